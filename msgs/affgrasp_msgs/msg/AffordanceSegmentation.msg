@@ -1,0 +1,7 @@
+# The graspable and functional parts of the object chosen for a task.
+std_msgs/Header header             # the image's stamp and optical frame
+string object_id                   # ObjectDetection.id of the chosen object
+string affordance                  # the task's affordance: cut, scoop, pound, support, screw, contain, stick
+float32 score                      # how certain the functional area is, 0..1 (see gat_segmenter README)
+sensor_msgs/Image graspable_mask   # mono8, full image size, 255 = graspable part
+sensor_msgs/Image functional_mask  # mono8, full image size, 255 = functional part

@@ -1,0 +1,242 @@
+//! Node start-up shared by every Rust node: the DDS context on `ROS_DOMAIN_ID`, the node with its
+//! name, namespace and sim time from `--ros-args`, the spinner, and endpoints created with the
+//! node's remapping rules applied.
+
+use ros2_client::{
+    Client, Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions,
+    ParameterValue, Publisher, QosProfile, Server, ServiceMapping, ServiceTypeName, Subscription,
+};
+use serde::{de::DeserializeOwned, Serialize};
+use thiserror::Error;
+
+use crate::msgs::{RosMessage, RosService};
+use crate::ros_args::{qualify, RosArgs};
+
+#[derive(Debug, Error)]
+pub enum StartError {
+    #[error("ROS_DOMAIN_ID={0:?} is not a domain id (a whole number 0..=232)")]
+    DomainId(String),
+    #[error("invalid node name or namespace: {0}")]
+    Name(String),
+    #[error("cannot create DDS endpoint for {what}: {source}")]
+    Dds {
+        what: String,
+        source: ros2_client::ros2::CreateError,
+    },
+    #[error("cannot start the DDS participant: {0}")]
+    Context(String),
+}
+
+/// `ROS_DOMAIN_ID`, read here because ros2-client does not read it. Unset or empty means 0.
+pub fn domain_id_from_env() -> Result<u16, StartError> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(s) if s.trim().is_empty() => Ok(0),
+        Ok(s) => match s.trim().parse::<u16>() {
+            Ok(d) if d <= 232 => Ok(d),
+            _ => Err(StartError::DomainId(s)),
+        },
+    }
+}
+
+/// Creates the DDS participant for this process on the configured domain.
+pub fn new_context() -> Result<Context, StartError> {
+    if std::env::var_os("ROS_DISTRO").is_none() {
+        // ros2-client warns when it cannot tell the distro; the wheels are Kilted.
+        std::env::set_var("ROS_DISTRO", "kilted");
+    }
+    let domain = domain_id_from_env()?;
+    Context::with_options(ContextOptions::new().domain_id(domain))
+        .map_err(|e| StartError::Context(format!("{e:?}")))
+}
+
+/// A running node of the cell.
+pub struct CellNode {
+    pub node: Node,
+    /// Kept alive for as long as the node: dropping it ends the participant.
+    pub context: Context,
+    name: String,
+    namespace: String,
+    remaps: Vec<(String, String)>,
+}
+
+impl CellNode {
+    /// Starts the node named `default_name` (or as `-r __node:=` says) and spawns its spinner on
+    /// the current tokio runtime.
+    pub fn start(default_name: &str, args: &RosArgs, use_sim_time: bool) -> Result<Self, StartError> {
+        let name = args.node_name.clone().unwrap_or_else(|| default_name.to_string());
+        let namespace = args.namespace.clone().unwrap_or_else(|| "/".to_string());
+        let node_name =
+            NodeName::new(&namespace, &name).map_err(|e| StartError::Name(format!("{e}")))?;
+        let context = new_context()?;
+        let options = NodeOptions::new()
+            .enable_rosout(true)
+            .declare_parameter("use_sim_time", ParameterValue::Boolean(use_sim_time));
+        let mut node = context
+            .new_node(node_name, options)
+            .map_err(|e| StartError::Context(format!("{e:?}")))?;
+        let spinner = node.spinner().map_err(|source| StartError::Dds {
+            what: "the node spinner".into(),
+            source,
+        })?;
+        tokio::spawn(spinner.spin());
+        let remaps = args
+            .remaps
+            .iter()
+            .map(|(from, to)| {
+                (
+                    qualify(from, &namespace, &name),
+                    qualify(to, &namespace, &name),
+                )
+            })
+            .collect();
+        Ok(CellNode {
+            node,
+            context,
+            name,
+            namespace,
+            remaps,
+        })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// `/namespace/name`
+    pub fn fully_qualified_name(&self) -> String {
+        qualify(&self.name, &self.namespace, &self.name)
+    }
+
+    /// The fully qualified name a topic or service resolves to after remapping.
+    pub fn resolve(&self, name: &str) -> String {
+        let full = qualify(name, &self.namespace, &self.name);
+        self.remaps
+            .iter()
+            .find(|(from, _)| *from == full)
+            .map(|(_, to)| to.clone())
+            .unwrap_or(full)
+    }
+
+    fn ros_name(&self, name: &str) -> Result<Name, StartError> {
+        let full = self.resolve(name);
+        Name::parse(&full).map_err(|e| StartError::Name(format!("{full}: {e}")))
+    }
+
+    fn topic(&self, name: &str, ty: MessageTypeName, qos: &QosProfile) -> Result<rustdds::Topic, StartError> {
+        let n = self.ros_name(name)?;
+        self.node.create_topic(&n, ty, qos).map_err(|source| StartError::Dds {
+            what: format!("topic {n}"),
+            source,
+        })
+    }
+
+    pub fn publisher<M: RosMessage + Serialize>(
+        &mut self,
+        name: &str,
+        qos: QosProfile,
+    ) -> Result<Publisher<M>, StartError> {
+        let topic = self.topic(name, M::type_name(), &qos)?;
+        self.node
+            .create_publisher(&topic, Some(qos))
+            .map_err(|source| StartError::Dds {
+                what: format!("publisher on {}", self.resolve(name)),
+                source,
+            })
+    }
+
+    pub fn subscription<M: RosMessage + DeserializeOwned + 'static>(
+        &mut self,
+        name: &str,
+        qos: QosProfile,
+    ) -> Result<Subscription<M>, StartError> {
+        let topic = self.topic(name, M::type_name(), &qos)?;
+        self.node
+            .create_subscription(&topic, Some(qos))
+            .map_err(|source| StartError::Dds {
+                what: format!("subscription on {}", self.resolve(name)),
+                source,
+            })
+    }
+
+    /// A service server. The Enhanced mapping is the one that interoperates with rmw_fastrtps.
+    pub fn server<S: RosService>(
+        &mut self,
+        name: &str,
+    ) -> Result<Server<S::Request, S::Response>, StartError> {
+        let n = self.ros_name(name)?;
+        self.node
+            .create_server::<S::Request, S::Response>(
+                ServiceMapping::Enhanced,
+                &n,
+                &ServiceTypeName::new(S::PACKAGE, S::NAME),
+                crate::qos::services(),
+                crate::qos::services(),
+            )
+            .map_err(|source| StartError::Dds {
+                what: format!("service server {n}"),
+                source,
+            })
+    }
+
+    pub fn client<S: RosService>(
+        &mut self,
+        name: &str,
+    ) -> Result<Client<S::Request, S::Response>, StartError> {
+        let n = self.ros_name(name)?;
+        self.node
+            .create_client::<S::Request, S::Response>(
+                ServiceMapping::Enhanced,
+                &n,
+                &ServiceTypeName::new(S::PACKAGE, S::NAME),
+                crate::qos::services(),
+                crate::qos::services(),
+            )
+            .map_err(|source| StartError::Dds {
+                what: format!("service client {n}"),
+                source,
+            })
+    }
+}
+
+/// Resolves on Ctrl-C or SIGTERM, so that nodes leave the graph cleanly (RustDDS then tells its
+/// peers it is gone instead of vanishing).
+pub async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut term = match signal(SignalKind::terminate()) {
+            Ok(s) => s,
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+                return;
+            }
+        };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {},
+            _ = term.recv() => {},
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn domain_id_comes_from_the_environment() {
+        // One test touches the variable, so there is no race with other tests.
+        std::env::set_var("ROS_DOMAIN_ID", "17");
+        assert_eq!(domain_id_from_env().unwrap(), 17);
+        std::env::set_var("ROS_DOMAIN_ID", "seventeen");
+        assert!(matches!(domain_id_from_env(), Err(StartError::DomainId(_))));
+        std::env::set_var("ROS_DOMAIN_ID", "400");
+        assert!(domain_id_from_env().is_err());
+        std::env::remove_var("ROS_DOMAIN_ID");
+        assert_eq!(domain_id_from_env().unwrap(), 0);
+    }
+}

@@ -1,0 +1,22 @@
+//! What every node of the Aff-Grasp cell needs once.
+//!
+//! - [`msgs`]: the Rust types that go on the wire, standard ROS 2 messages and the project's own
+//!   `affgrasp_msgs` (checked field for field against the `.msg`/`.srv` files by a test).
+//! - [`ros_args`] and [`params`]: `--ros-args` (remaps, `--params-file`, `-p`) as ROS 2 tools pass them,
+//!   and typed node configuration loaded from ROS parameter files.
+//! - [`cell_node`]: node start-up (domain id, sim time, spinner, Ctrl-C) and topic/service creation with
+//!   remapping and [`qos`] presets.
+//! - [`robot`]: the URDF as the one description of the robot, with forward kinematics.
+//! - [`camera`]: the pinhole camera model from sensor_msgs/CameraInfo.
+//! - [`launch_file`]: launch files (`launch_configs/*.yaml`).
+//! - [`logging`]: one `tracing` set-up for every node.
+
+pub mod camera;
+pub mod cell_node;
+pub mod launch_file;
+pub mod logging;
+pub mod msgs;
+pub mod params;
+pub mod qos;
+pub mod robot;
+pub mod ros_args;

@@ -1,0 +1,33 @@
+//! QoS presets, each matched to the data it carries (and to what rclpy uses for the same data).
+
+use std::time::Duration;
+
+use ros2_client::qos::{Durability, History, QosProfile, Reliability, WhenFull};
+
+/// Camera images and camera info: REP-2003 sensor data. A late frame is worth less than the next
+/// one, so best effort, keep the newest only.
+pub fn sensor_data() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability(Reliability::BestEffort)
+        .history(History::KeepLast { depth: 1 })
+}
+
+/// Commands, statuses, joint states, detections: every message matters, ordered, a short queue.
+pub fn reliable(depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::Wait(Duration::from_millis(100)),
+        })
+        .history(History::KeepLast { depth })
+}
+
+/// One-shot messages (a task string, a camera pose, the robot description): a reader that joins
+/// late still gets the last one.
+pub fn latched() -> QosProfile {
+    reliable(1).durability(Durability::TransientLocal)
+}
+
+/// What ROS 2 services use (rmw default for services: reliable, volatile, keep last 10).
+pub fn services() -> QosProfile {
+    reliable(10)
+}
