@@ -18,7 +18,12 @@ pub struct PinholeCamera {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum CameraError {
     #[error("camera info has zero size or focal length (width {width}, height {height}, fx {fx}, fy {fy})")]
-    Degenerate { width: u32, height: u32, fx: f64, fy: f64 },
+    Degenerate {
+        width: u32,
+        height: u32,
+        fx: f64,
+        fy: f64,
+    },
     #[error("distortion model {0:?} with non-zero coefficients is not supported (rectify first)")]
     Distorted(String),
 }
@@ -49,7 +54,8 @@ impl PinholeCamera {
 
     /// Pixel (u right, v down) of a point in the optical frame; None behind the camera.
     pub fn project(&self, p: &Point3<f64>) -> Option<Point2<f64>> {
-        (p.z > 0.0).then(|| Point2::new(self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy))
+        (p.z > 0.0)
+            .then(|| Point2::new(self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy))
     }
 
     /// The 3-D point at pixel (u, v) with depth `z` along the optical axis.
@@ -86,9 +92,15 @@ mod tests {
     fn rejects_degenerate_and_distorted_info() {
         let mut i = info();
         i.k[0] = 0.0;
-        assert!(matches!(PinholeCamera::from_camera_info(&i), Err(CameraError::Degenerate { .. })));
+        assert!(matches!(
+            PinholeCamera::from_camera_info(&i),
+            Err(CameraError::Degenerate { .. })
+        ));
         let mut i = info();
         i.d[0] = 0.1;
-        assert!(matches!(PinholeCamera::from_camera_info(&i), Err(CameraError::Distorted(_))));
+        assert!(matches!(
+            PinholeCamera::from_camera_info(&i),
+            Err(CameraError::Distorted(_))
+        ));
     }
 }

@@ -63,8 +63,15 @@ pub struct CellNode {
 impl CellNode {
     /// Starts the node named `default_name` (or as `-r __node:=` says) and spawns its spinner on
     /// the current tokio runtime.
-    pub fn start(default_name: &str, args: &RosArgs, use_sim_time: bool) -> Result<Self, StartError> {
-        let name = args.node_name.clone().unwrap_or_else(|| default_name.to_string());
+    pub fn start(
+        default_name: &str,
+        args: &RosArgs,
+        use_sim_time: bool,
+    ) -> Result<Self, StartError> {
+        let name = args
+            .node_name
+            .clone()
+            .unwrap_or_else(|| default_name.to_string());
         let namespace = args.namespace.clone().unwrap_or_else(|| "/".to_string());
         let node_name =
             NodeName::new(&namespace, &name).map_err(|e| StartError::Name(format!("{e}")))?;
@@ -123,12 +130,19 @@ impl CellNode {
         Name::parse(&full).map_err(|e| StartError::Name(format!("{full}: {e}")))
     }
 
-    fn topic(&self, name: &str, ty: MessageTypeName, qos: &QosProfile) -> Result<rustdds::Topic, StartError> {
+    fn topic(
+        &self,
+        name: &str,
+        ty: MessageTypeName,
+        qos: &QosProfile,
+    ) -> Result<rustdds::Topic, StartError> {
         let n = self.ros_name(name)?;
-        self.node.create_topic(&n, ty, qos).map_err(|source| StartError::Dds {
-            what: format!("topic {n}"),
-            source,
-        })
+        self.node
+            .create_topic(&n, ty, qos)
+            .map_err(|source| StartError::Dds {
+                what: format!("topic {n}"),
+                source,
+            })
     }
 
     pub fn publisher<M: RosMessage + Serialize>(
@@ -238,5 +252,43 @@ mod tests {
         assert!(domain_id_from_env().is_err());
         std::env::remove_var("ROS_DOMAIN_ID");
         assert_eq!(domain_id_from_env().unwrap(), 0);
+    }
+}
+
+/// The whole `main` of a node: logging, `--ros-args`, a tokio runtime, and one clear error line
+/// (and exit code 1) when start-up or the node fails.
+pub fn run_main<F, Fut>(node_name: &str, run: F) -> std::process::ExitCode
+where
+    F: FnOnce(RosArgs) -> Fut,
+    Fut: std::future::Future<Output = anyhow::Result<()>>,
+{
+    crate::logging::init(node_name);
+    let args = match RosArgs::from_env() {
+        Ok(a) => a,
+        Err(e) => {
+            tracing::error!("bad command line: {e}");
+            return std::process::ExitCode::from(2);
+        }
+    };
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+    {
+        Ok(r) => r,
+        Err(e) => {
+            tracing::error!("cannot start the async runtime: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(run(args)) {
+        Ok(()) => {
+            tracing::info!("stopped");
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            tracing::error!("{e:#}");
+            std::process::ExitCode::FAILURE
+        }
     }
 }

@@ -22,17 +22,30 @@ use crate::ros_args::RosArgs;
 #[derive(Debug, Error)]
 pub enum ParamError {
     #[error("cannot read parameter file {path}: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("parameter file {path} is not valid YAML: {source}")]
-    Yaml { path: PathBuf, source: serde_yaml::Error },
+    Yaml {
+        path: PathBuf,
+        source: serde_yaml::Error,
+    },
     #[error("parameter file {path}: {what}")]
     Layout { path: PathBuf, what: String },
     #[error("parameter `-p {name}:={value}`: {source}")]
-    Override { name: String, value: String, source: serde_yaml::Error },
+    Override {
+        name: String,
+        value: String,
+        source: serde_yaml::Error,
+    },
     #[error("parameter `use_sim_time` must be true or false, got {0:?}")]
     UseSimTime(Value),
     #[error("parameters of node {node}: {source}")]
-    Invalid { node: String, source: serde_yaml::Error },
+    Invalid {
+        node: String,
+        source: serde_yaml::Error,
+    },
     #[error("parameters of node {node}: {what}")]
     Rejected { node: String, what: String },
 }
@@ -101,7 +114,11 @@ fn read_file(path: &Path, node_fqn: &str) -> Result<Mapping, ParamError> {
     let top = match doc {
         Value::Mapping(m) => m,
         Value::Null => return Ok(Mapping::new()),
-        _ => return Err(layout("the top level must map node names to `ros__parameters`".into())),
+        _ => {
+            return Err(layout(
+                "the top level must map node names to `ros__parameters`".into(),
+            ))
+        }
     };
     let mut out = Mapping::new();
     for (key, body) in top {
@@ -122,7 +139,9 @@ fn read_file(path: &Path, node_fqn: &str) -> Result<Mapping, ParamError> {
                 for (k, v) in m.clone() {
                     match k.as_str() {
                         Some(name) => insert_dotted(&mut expanded, name, v),
-                        None => return Err(layout(format!("parameter name {k:?} is not a string"))),
+                        None => {
+                            return Err(layout(format!("parameter name {k:?} is not a string")))
+                        }
                     }
                 }
                 merge(&mut out, expanded)
@@ -237,7 +256,10 @@ mod tests {
     fn args(files: &[&tempfile_path::TempPath], params: &[(&str, &str)]) -> RosArgs {
         RosArgs {
             params_files: files.iter().map(|f| f.0.clone()).collect(),
-            params: params.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect(),
+            params: params
+                .iter()
+                .map(|(a, b)| (a.to_string(), b.to_string()))
+                .collect(),
             ..Default::default()
         }
     }
@@ -252,7 +274,13 @@ mod tests {
         let p = Parameters::load(&args(&[&f], &[("speed", "0.25")]), "/exec").unwrap();
         assert!(p.use_sim_time);
         let c: Cfg = p.into_config("/exec").unwrap();
-        assert_eq!(c, Cfg { speed: 0.25, gains: Gains { kp: 3.0 } });
+        assert_eq!(
+            c,
+            Cfg {
+                speed: 0.25,
+                gains: Gains { kp: 3.0 }
+            }
+        );
     }
 
     #[test]
@@ -269,15 +297,22 @@ mod tests {
     #[test]
     fn broken_files_name_the_file() {
         let f = write("exec: [1, 2\n");
-        let err = Parameters::load(&args(&[&f], &[]), "/exec").unwrap_err().to_string();
+        let err = Parameters::load(&args(&[&f], &[]), "/exec")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains(&f.0.display().to_string()), "{err}");
         let g = write("exec:\n  speed: 1\n");
-        let err = Parameters::load(&args(&[&g], &[]), "/exec").unwrap_err().to_string();
+        let err = Parameters::load(&args(&[&g], &[]), "/exec")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("ros__parameters"), "{err}");
         let missing = RosArgs {
             params_files: vec!["/nonexistent/p.yaml".into()],
             ..Default::default()
         };
-        assert!(matches!(Parameters::load(&missing, "/exec"), Err(ParamError::Read { .. })));
+        assert!(matches!(
+            Parameters::load(&missing, "/exec"),
+            Err(ParamError::Read { .. })
+        ));
     }
 }

@@ -136,7 +136,10 @@ mod tests {
         assert_eq!(a.params_files, vec![PathBuf::from("/tmp/p.yaml")]);
         assert_eq!(a.remaps, vec![("pick_pose".into(), "/goal".into())]);
         assert_eq!(a.params, vec![("speed".into(), "0.5".into())]);
-        assert_eq!(a.program_args, vec!["--verbose".to_string(), "tail".to_string()]);
+        assert_eq!(
+            a.program_args,
+            vec!["--verbose".to_string(), "tail".to_string()]
+        );
     }
 
     #[test]
@@ -159,7 +162,10 @@ mod tests {
     fn qualifies_names_like_rcl() {
         assert_eq!(qualify("/clock", "/", "n"), "/clock");
         assert_eq!(qualify("~/pick_pose", "/", "exec"), "/exec/pick_pose");
-        assert_eq!(qualify("joint_states", "/cell", "exec"), "/cell/joint_states");
+        assert_eq!(
+            qualify("joint_states", "/cell", "exec"),
+            "/cell/joint_states"
+        );
         assert_eq!(qualify("~/x", "/cell/", "exec"), "/cell/exec/x");
     }
 }

@@ -22,7 +22,11 @@ pub struct ObjectDetectionArray {
     pub target_id: String,
     pub detections: Vec<ObjectDetection>,
 }
-ros_message!(ObjectDetectionArray, "affgrasp_msgs", "ObjectDetectionArray");
+ros_message!(
+    ObjectDetectionArray,
+    "affgrasp_msgs",
+    "ObjectDetectionArray"
+);
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct AffordanceSegmentation {
@@ -33,7 +37,11 @@ pub struct AffordanceSegmentation {
     pub graspable_mask: Image,
     pub functional_mask: Image,
 }
-ros_message!(AffordanceSegmentation, "affgrasp_msgs", "AffordanceSegmentation");
+ros_message!(
+    AffordanceSegmentation,
+    "affgrasp_msgs",
+    "AffordanceSegmentation"
+);
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct GraspCandidate {

@@ -215,7 +215,11 @@ pub struct JointTrajectoryPoint {
     pub effort: Vec<f64>,
     pub time_from_start: Duration,
 }
-ros_message!(JointTrajectoryPoint, "trajectory_msgs", "JointTrajectoryPoint");
+ros_message!(
+    JointTrajectoryPoint,
+    "trajectory_msgs",
+    "JointTrajectoryPoint"
+);
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct JointTrajectory {
@@ -257,7 +261,10 @@ impl DiagnosticStatus {
     pub const STALE: u8 = 3;
 
     pub fn value(&self, key: &str) -> Option<&str> {
-        self.values.iter().find(|kv| kv.key == key).map(|kv| kv.value.as_str())
+        self.values
+            .iter()
+            .find(|kv| kv.key == key)
+            .map(|kv| kv.value.as_str())
     }
 }
 

@@ -1,0 +1,198 @@
+"""Scene YAML: which objects lie where on the table.
+
+    objects:
+      - {id: knife_1, type: knife, variant: 0, xyz: [0.45, 0.10, 0.0], yaw: 0.3}
+    target: cake_1        # optional: the id of the task's target object
+    seed: 0               # optional: jitters object sizes/colours (0 = nominal); the node's `seed`
+                          # parameter, when not 0, overrides it
+    description: "..."    # optional free text
+
+xyz is the body origin (the centre of the object's footprint) in base_link; z = 0 rests the object
+on the table (its lowest point touches the table top), z > 0 drops it from that height. yaw in rad.
+Every problem raises :class:`SceneError` naming the file, the object and the problem; nothing is
+half-loaded.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from . import objects as objlib
+
+# The table top, in base_link (top surface at z = 0).
+TABLE_X = (-0.2, 0.9)
+TABLE_Y = (-0.6, 0.6)
+# The robot's base cylinder (radius 0.07 m at the origin) plus clearance: no object there.
+BASE_KEEPOUT_R = 0.09
+
+SCENE_KEYS = {"objects", "target", "seed", "description"}
+OBJECT_KEYS = {"id", "type", "variant", "xyz", "yaw"}
+OBJECT_REQUIRED = {"id", "type", "xyz"}
+_ID_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+
+class SceneError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class PlacedObject:
+    id: str
+    type: str
+    variant: int
+    xyz: tuple[float, float, float]
+    yaw: float
+    spec: objlib.ObjectSpec
+
+    def corners_xy(self) -> np.ndarray:
+        """The footprint rectangle's 4 corners in the table frame."""
+        lo, hi = self.spec.aabb()
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        pts = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+        R = np.array([[c, -s], [s, c]])
+        return pts @ R.T + np.array(self.xyz[:2])
+
+
+@dataclass(frozen=True)
+class Scene:
+    path: str
+    objects: tuple[PlacedObject, ...]
+    target: str | None = None
+    seed: int = 0
+    description: str = ""
+    by_id: dict = field(default_factory=dict, compare=False)
+
+    def get(self, obj_id: str) -> PlacedObject:
+        return self.by_id[obj_id]
+
+
+def _num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _rects_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test for two convex quads (4x2 corners each)."""
+    for poly in (a, b):
+        for i in range(4):
+            edge = poly[(i + 1) % 4] - poly[i]
+            axis = np.array([-edge[1], edge[0]])
+            pa, pb = a @ axis, b @ axis
+            if pa.max() <= pb.min() + 1e-9 or pb.max() <= pa.min() + 1e-9:
+                return False
+    return True
+
+
+def parse_scene(data, source: str = "<scene>", seed_override: int | None = None) -> Scene:
+    """Validate a parsed YAML document. ``seed_override`` (when not None and not 0) replaces the
+    scene's own seed."""
+    def err(msg):
+        raise SceneError(f"scene {source}: {msg}")
+
+    if not isinstance(data, dict):
+        err("the top level must be a mapping with an `objects` list")
+    unknown = set(data) - SCENE_KEYS
+    if unknown:
+        err(f"unknown key(s) {sorted(unknown)} (allowed: {sorted(SCENE_KEYS)})")
+    objs = data.get("objects")
+    if not isinstance(objs, list) or not objs:
+        err("`objects` must be a non-empty list")
+    seed = data.get("seed", 0)
+    if not isinstance(seed, int) or isinstance(seed, bool):
+        err(f"`seed` must be an integer, got {seed!r}")
+    if seed_override:
+        seed = int(seed_override)
+    placed: list[PlacedObject] = []
+    by_id: dict[str, PlacedObject] = {}
+    for i, o in enumerate(objs):
+        where = f"object #{i}"
+        if not isinstance(o, dict):
+            err(f"{where}: must be a mapping, got {o!r}")
+        oid = o.get("id")
+        if isinstance(oid, str):
+            where = f"object {oid!r}"
+        unknown = set(o) - OBJECT_KEYS
+        if unknown:
+            err(f"{where}: unknown key(s) {sorted(unknown)} (allowed: {sorted(OBJECT_KEYS)})")
+        missing = OBJECT_REQUIRED - set(o)
+        if missing:
+            err(f"{where}: missing key(s) {sorted(missing)}")
+        if not isinstance(oid, str) or not _ID_RE.match(oid):
+            err(f"{where}: id must be a name of letters, digits and '_' starting with a letter, got {oid!r}")
+        if oid in by_id:
+            err(f"{where}: duplicate id {oid!r}")
+        otype = o["type"]
+        if not isinstance(otype, str) or otype not in objlib.types():
+            err(f"{where}: unknown object type {otype!r} (known: {', '.join(objlib.types())})")
+        variant = o.get("variant", 0)
+        xyz = o["xyz"]
+        if not (isinstance(xyz, list) and len(xyz) == 3 and all(_num(v) for v in xyz)):
+            err(f"{where}: xyz must be a list of 3 numbers, got {xyz!r}")
+        if xyz[2] < 0:
+            err(f"{where}: xyz z = {xyz[2]} is below the table top (z >= 0; 0 rests on the table)")
+        yaw = o.get("yaw", 0.0)
+        if not _num(yaw):
+            err(f"{where}: yaw must be a number (rad), got {yaw!r}")
+        try:
+            spec = objlib.build_object(otype, variant, seed)
+        except ValueError as e:
+            err(f"{where}: {e}")
+        p = PlacedObject(oid, otype, variant, (float(xyz[0]), float(xyz[1]), float(xyz[2])), float(yaw), spec)
+        corners = p.corners_xy()
+        if (corners[:, 0].min() < TABLE_X[0] or corners[:, 0].max() > TABLE_X[1]
+                or corners[:, 1].min() < TABLE_Y[0] or corners[:, 1].max() > TABLE_Y[1]):
+            err(f"{where}: off the table (footprint x {corners[:, 0].min():.3f}..{corners[:, 0].max():.3f}, "
+                f"y {corners[:, 1].min():.3f}..{corners[:, 1].max():.3f}; table x {TABLE_X[0]}..{TABLE_X[1]}, "
+                f"y {TABLE_Y[0]}..{TABLE_Y[1]})")
+        # the robot base: the footprint rectangle must keep clear of the base cylinder
+        dmin = _point_rect_distance(np.zeros(2), corners)
+        if dmin < BASE_KEEPOUT_R:
+            err(f"{where}: overlaps the robot base (footprint {dmin:.3f} m from the base axis, "
+                f"needs >= {BASE_KEEPOUT_R} m)")
+        for q in placed:
+            if _rects_overlap(corners, q.corners_xy()):
+                lo_p, hi_p = p.xyz[2], p.xyz[2] + float(p.spec.aabb()[1][2])
+                lo_q, hi_q = q.xyz[2], q.xyz[2] + float(q.spec.aabb()[1][2])
+                if lo_p < hi_q and lo_q < hi_p:
+                    err(f"{where}: footprint overlaps object {q.id!r}")
+        placed.append(p)
+        by_id[oid] = p
+    target = data.get("target")
+    if target is not None and target not in by_id:
+        err(f"target {target!r} is not the id of an object in the scene")
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        err("`description` must be a string")
+    return Scene(source, tuple(placed), target, int(seed), desc, by_id)
+
+
+def _point_rect_distance(p: np.ndarray, corners: np.ndarray) -> float:
+    """Distance from point p to a convex quad (0 when inside)."""
+    inside = True
+    dmin = math.inf
+    for i in range(4):
+        a, b = corners[i], corners[(i + 1) % 4]
+        e = b - a
+        t = float(np.clip(np.dot(p - a, e) / np.dot(e, e), 0.0, 1.0))
+        dmin = min(dmin, float(np.linalg.norm(p - (a + t * e))))
+        cross = e[0] * (p - a)[1] - e[1] * (p - a)[0]
+        if cross < 0:
+            inside = False
+    if inside:  # counter-clockwise corners: all crosses >= 0 means inside
+        return 0.0
+    return dmin
+
+
+def load_scene(path: str | Path, seed_override: int | None = None) -> Scene:
+    p = Path(path)
+    if not p.is_file():
+        raise SceneError(f"scene {p}: file not found")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        raise SceneError(f"scene {p}: not valid YAML: {e}") from e
+    return parse_scene(data, str(p), seed_override)
