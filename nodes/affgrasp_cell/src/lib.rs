@@ -20,3 +20,6 @@ pub mod params;
 pub mod qos;
 pub mod robot;
 pub mod ros_args;
+
+/// The ROS 2 client library the cell is built on, re-exported so nodes use the same version.
+pub use ros2_client;

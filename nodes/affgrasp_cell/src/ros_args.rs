@@ -87,6 +87,12 @@ impl RosArgs {
         Ok(out)
     }
 
+    /// The node's fully qualified name (`/ns/name`), `default_name` unless `__node:=` renames it.
+    pub fn node_fqn(&self, default_name: &str) -> String {
+        let name = self.node_name.as_deref().unwrap_or(default_name);
+        qualify(name, self.namespace.as_deref().unwrap_or("/"), name)
+    }
+
     /// The process's own arguments.
     pub fn from_env() -> Result<Self, RosArgsError> {
         Self::parse(std::env::args().skip(1))

@@ -1,0 +1,143 @@
+//! Parameters of the primitive executor (ROS parameters; see README.md for the table).
+
+use std::path::PathBuf;
+
+use affgrasp_cell::params::Validate;
+use serde::Deserialize;
+
+fn d_base() -> String {
+    "base_link".into()
+}
+fn d_tip() -> String {
+    "tcp".into()
+}
+fn d_gripper_joint() -> String {
+    "left_finger_joint".into()
+}
+fn d_velocity_scale() -> f64 {
+    0.4
+}
+fn d_acceleration() -> f64 {
+    1.5
+}
+fn d_cartesian_speed() -> f64 {
+    0.05
+}
+fn d_approach() -> f64 {
+    0.10
+}
+fn d_lift() -> f64 {
+    0.10
+}
+fn d_hold() -> f64 {
+    2.0
+}
+fn d_open() -> f64 {
+    0.085
+}
+fn d_effort() -> f64 {
+    20.0
+}
+fn d_ws_min() -> [f64; 3] {
+    [-0.30, -0.60, 0.017]
+}
+fn d_ws_max() -> [f64; 3] {
+    [0.85, 0.60, 0.90]
+}
+fn d_silence() -> f64 {
+    1.0
+}
+fn d_tolerance() -> f64 {
+    0.02
+}
+fn d_sample() -> f64 {
+    0.02
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The robot description (required).
+    pub urdf_path: PathBuf,
+    /// Frame grasp poses are planned in.
+    #[serde(default = "d_base")]
+    pub base_link: String,
+    /// The tool-centre-point link.
+    #[serde(default = "d_tip")]
+    pub tip_link: String,
+    /// The gripper's driven finger joint (opening per finger, metres).
+    #[serde(default = "d_gripper_joint")]
+    pub gripper_joint: String,
+    /// Fraction of the URDF joint velocity limits used for planning, (0, 1].
+    #[serde(default = "d_velocity_scale")]
+    pub velocity_scale: f64,
+    /// Joint acceleration for joint-space moves, rad/s^2.
+    #[serde(default = "d_acceleration")]
+    pub acceleration: f64,
+    /// Tool speed on straight-line moves (approach, lift, lower), m/s.
+    #[serde(default = "d_cartesian_speed")]
+    pub cartesian_speed: f64,
+    /// Pre-grasp distance back along the approach axis, m.
+    #[serde(default = "d_approach")]
+    pub approach_distance: f64,
+    /// Lift after grasping, m.
+    #[serde(default = "d_lift")]
+    pub lift_height: f64,
+    /// Hold after the lift before reporting done, s (sim time).
+    #[serde(default = "d_hold")]
+    pub hold_s: f64,
+    /// Opening before a grasp, m (between the fingers).
+    #[serde(default = "d_open")]
+    pub gripper_open_width: f64,
+    /// Grip force, N (capped by the finger joint's URDF effort limit).
+    #[serde(default = "d_effort")]
+    pub grip_effort: f64,
+    /// Workspace box of the tool-centre point in base_link, m. z min keeps the fingertips
+    /// (15 mm beyond the tcp) 2 mm above the table.
+    #[serde(default = "d_ws_min")]
+    pub workspace_min: [f64; 3],
+    #[serde(default = "d_ws_max")]
+    pub workspace_max: [f64; 3],
+    /// A motion stops when /joint_states is silent this long, s (wall clock).
+    #[serde(default = "d_silence")]
+    pub joint_states_timeout_s: f64,
+    /// A move has arrived when every joint is this close to its goal, rad.
+    #[serde(default = "d_tolerance")]
+    pub goal_tolerance: f64,
+    /// Sampling of sent trajectories, s.
+    #[serde(default = "d_sample")]
+    pub sample_period_s: f64,
+}
+
+impl Validate for Config {
+    fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("acceleration", self.acceleration),
+            ("cartesian_speed", self.cartesian_speed),
+            ("approach_distance", self.approach_distance),
+            ("grip_effort", self.grip_effort),
+            ("gripper_open_width", self.gripper_open_width),
+            ("joint_states_timeout_s", self.joint_states_timeout_s),
+            ("goal_tolerance", self.goal_tolerance),
+            ("sample_period_s", self.sample_period_s),
+        ];
+        for (name, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(format!("`{name}` must be a positive number, got {v}"));
+            }
+        }
+        if !(self.velocity_scale > 0.0 && self.velocity_scale <= 1.0) {
+            return Err(format!(
+                "`velocity_scale` must be in (0, 1], got {}",
+                self.velocity_scale
+            ));
+        }
+        if self.lift_height < 0.0 || self.hold_s < 0.0 {
+            return Err("`lift_height` and `hold_s` cannot be negative".into());
+        }
+        if (0..3).any(|i| self.workspace_min[i] >= self.workspace_max[i]) {
+            return Err("`workspace_min` must be below `workspace_max` on every axis".into());
+        }
+        Ok(())
+    }
+}

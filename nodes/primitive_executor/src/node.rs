@@ -1,0 +1,467 @@
+//! The executor's ROS wiring: goals in, trajectories and statuses out.
+//!
+//! | direction | topic | type | QoS |
+//! |---|---|---|---|
+//! | in | `~/pick_pose` | geometry_msgs/PoseStamped | reliable, depth 10 |
+//! | in | `~/place_pose` | geometry_msgs/PoseStamped | reliable, depth 10 |
+//! | in | `/joint_states` | sensor_msgs/JointState | reliable, depth 10 |
+//! | in | `/gripper/holding` | std_msgs/Bool | reliable, depth 10 |
+//! | out | `/arm_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
+//! | out | `/gripper_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
+//! | out | `/affgrasp/status` | diagnostic_msgs/DiagnosticStatus | reliable, depth 50 |
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
+use affgrasp_cell::msgs::standard::{
+    Bool, DiagnosticStatus, Duration as RosDuration, Header, JointState, JointTrajectory,
+    JointTrajectoryPoint, KeyValue, PoseStamped,
+};
+use affgrasp_cell::params::load_config;
+use affgrasp_cell::qos;
+use affgrasp_cell::robot::RobotModel;
+use affgrasp_cell::ros2_client::Publisher;
+use affgrasp_cell::ros_args::RosArgs;
+use anyhow::Context as _;
+use futures::StreamExt;
+use tokio::sync::{mpsc, watch};
+
+use crate::config::Config;
+use crate::stages::{Planner, Step};
+use crate::trajectory::Trajectory;
+
+pub const NODE_NAME: &str = "primitive_executor";
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum GoalKind {
+    Pick,
+    Place,
+}
+
+impl GoalKind {
+    fn word(self) -> &'static str {
+        match self {
+            GoalKind::Pick => "pick",
+            GoalKind::Place => "place",
+        }
+    }
+}
+
+/// Publishes `/affgrasp/status`.
+struct Status {
+    publisher: Publisher<DiagnosticStatus>,
+    name: String,
+}
+
+impl Status {
+    fn say(&self, goal: &str, stage: &str, state: &str, detail: &str) {
+        let level = match state {
+            "failed" | "refused" | "stopped" => DiagnosticStatus::ERROR,
+            _ => DiagnosticStatus::OK,
+        };
+        let message = if detail.is_empty() {
+            format!("{goal}: {stage}: {state}")
+        } else {
+            format!("{goal}: {stage}: {state}: {detail}")
+        };
+        if level == DiagnosticStatus::ERROR {
+            tracing::error!("{message}");
+        } else {
+            tracing::info!("{message}");
+        }
+        let kv = |k: &str, v: &str| KeyValue {
+            key: k.into(),
+            value: v.into(),
+        };
+        let msg = DiagnosticStatus {
+            level,
+            name: self.name.clone(),
+            message,
+            hardware_id: String::new(),
+            values: vec![
+                kv("goal", goal),
+                kv("stage", stage),
+                kv("state", state),
+                kv("detail", detail),
+            ],
+        };
+        if let Err(e) = self.publisher.publish(msg) {
+            tracing::warn!("status not published: {e:?}");
+        }
+    }
+}
+
+struct Executor {
+    planner: Planner,
+    joint_names: Vec<String>,
+    arm: Publisher<JointTrajectory>,
+    gripper: Publisher<JointTrajectory>,
+    status: Status,
+    joints: watch::Receiver<Option<JointState>>,
+    holding: watch::Receiver<Option<bool>>,
+}
+
+/// Why a running primitive stopped.
+#[derive(Debug, thiserror::Error)]
+enum ExecError {
+    #[error("/joint_states silent for {0:.1} s: stopped")]
+    Silent(f64),
+    #[error("the arm did not reach the goal within {0:.1} s")]
+    NotArrived(f64),
+    #[error("the gripper closed on nothing")]
+    NothingGrasped,
+    #[error("the object slipped out of the gripper")]
+    Slipped,
+    #[error("the gripper did not reach {0:.3} m")]
+    GripperStuck(f64),
+}
+
+pub fn positions_of(js: &JointState, names: &[String]) -> Option<Vec<f64>> {
+    names
+        .iter()
+        .map(|n| {
+            js.name
+                .iter()
+                .position(|x| x == n)
+                .and_then(|i| js.position.get(i).copied())
+        })
+        .collect()
+}
+
+pub fn to_message(names: &[String], t: &Trajectory) -> JointTrajectory {
+    JointTrajectory {
+        // A zero stamp means "start on receipt".
+        header: Header::default(),
+        joint_names: names.to_vec(),
+        points: t
+            .points
+            .iter()
+            .map(|p| JointTrajectoryPoint {
+                positions: p.positions.clone(),
+                velocities: p.velocities.clone(),
+                accelerations: vec![],
+                effort: vec![],
+                time_from_start: RosDuration::from_secs_f64(p.time),
+            })
+            .collect(),
+    }
+}
+
+impl Executor {
+    fn current(&self) -> Option<(Vec<f64>, f64)> {
+        let js = self.joints.borrow();
+        let js = js.as_ref()?;
+        Some((
+            positions_of(js, &self.joint_names)?,
+            js.header.stamp.as_secs_f64(),
+        ))
+    }
+
+    fn finger(&self) -> Option<f64> {
+        let js = self.joints.borrow();
+        positions_of(
+            js.as_ref()?,
+            std::slice::from_ref(&self.planner.config.gripper_joint),
+        )
+        .map(|v| v[0])
+    }
+
+    fn holding(&self) -> bool {
+        self.holding.borrow().unwrap_or(false)
+    }
+
+    /// Waits for the next joint state; errors when the topic has gone silent.
+    async fn next_state(&mut self) -> Result<(), ExecError> {
+        let timeout = Duration::from_secs_f64(self.planner.config.joint_states_timeout_s);
+        match tokio::time::timeout(timeout, self.joints.changed()).await {
+            Ok(Ok(())) => Ok(()),
+            _ => Err(ExecError::Silent(timeout.as_secs_f64())),
+        }
+    }
+
+    /// Holds the arm where it is (a one-point trajectory at the measured positions).
+    fn safe_stop(&self) {
+        if let Some((q, _)) = self.current() {
+            let t = Trajectory {
+                points: vec![crate::trajectory::TrajectoryPoint {
+                    time: 0.25,
+                    positions: q.clone(),
+                    velocities: vec![0.0; q.len()],
+                }],
+            };
+            let _ = self.arm.publish(to_message(&self.joint_names, &t));
+        }
+    }
+
+    async fn run_move(&mut self, t: &Trajectory) -> Result<(), ExecError> {
+        let (_, t0) = self.current().ok_or(ExecError::Silent(0.0))?;
+        let goal = t.last_positions().unwrap_or(&[]).to_vec();
+        let _ = self.arm.publish(to_message(&self.joint_names, t));
+        let wall_limit = t.duration() * 5.0 + 5.0;
+        let start = Instant::now();
+        loop {
+            self.next_state().await?;
+            if let Some((q, stamp)) = self.current() {
+                let err = q
+                    .iter()
+                    .zip(&goal)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                if stamp >= t0 + t.duration() && err < self.planner.config.goal_tolerance {
+                    return Ok(());
+                }
+            }
+            if start.elapsed().as_secs_f64() > wall_limit {
+                return Err(ExecError::NotArrived(wall_limit));
+            }
+        }
+    }
+
+    async fn run_gripper(
+        &mut self,
+        width: f64,
+        effort: f64,
+        expect_object: bool,
+    ) -> Result<(), ExecError> {
+        let target = width / 2.0;
+        let from = self.finger().unwrap_or(target);
+        let v = self.planner.gripper_limits.velocity * 0.8;
+        let time = ((target - from).abs() / v).max(0.1);
+        let msg = JointTrajectory {
+            header: Header::default(),
+            joint_names: vec![self.planner.config.gripper_joint.clone()],
+            points: vec![JointTrajectoryPoint {
+                positions: vec![target],
+                velocities: vec![0.0],
+                accelerations: vec![],
+                effort: vec![effort],
+                time_from_start: RosDuration::from_secs_f64(time),
+            }],
+        };
+        let _ = self.gripper.publish(msg);
+        let start = Instant::now();
+        let limit = time * 3.0 + 3.0;
+        let mut still_since: Option<(f64, f64)> = None; // (finger position, stamp)
+        loop {
+            self.next_state().await?;
+            let Some(f) = self.finger() else { continue };
+            let stamp = self.current().map_or(0.0, |c| c.1);
+            if !expect_object && (f - target).abs() < 0.0015 {
+                return Ok(());
+            }
+            if expect_object {
+                if f < 0.001 {
+                    return Err(ExecError::NothingGrasped);
+                }
+                // Closed on something: the fingers stopped moving for 0.3 s with contact.
+                match still_since {
+                    Some((p, s)) if (p - f).abs() < 2e-4 => {
+                        if stamp - s > 0.3 {
+                            return if self.holding() {
+                                Ok(())
+                            } else {
+                                Err(ExecError::NothingGrasped)
+                            };
+                        }
+                    }
+                    _ => still_since = Some((f, stamp)),
+                }
+            }
+            if start.elapsed().as_secs_f64() > limit {
+                return Err(ExecError::GripperStuck(width));
+            }
+        }
+    }
+
+    async fn run_hold(&mut self, seconds: f64, holding: bool) -> Result<(), ExecError> {
+        let (_, t0) = self.current().ok_or(ExecError::Silent(0.0))?;
+        let start = Instant::now();
+        loop {
+            self.next_state().await?;
+            if holding && !self.holding() {
+                return Err(ExecError::Slipped);
+            }
+            if self.current().is_some_and(|(_, s)| s >= t0 + seconds) {
+                return Ok(());
+            }
+            if start.elapsed().as_secs_f64() > seconds * 5.0 + 5.0 {
+                return Err(ExecError::NotArrived(seconds));
+            }
+        }
+    }
+
+    /// Plans the whole goal, then runs it stage by stage.
+    async fn execute(&mut self, kind: GoalKind, goal: PoseStamped) {
+        let word = kind.word();
+        let Some((q_now, _)) = self.current() else {
+            self.status
+                .say(word, "plan", "refused", "no /joint_states received yet");
+            return;
+        };
+        let plan = self
+            .planner
+            .to_base(&goal.header.frame_id, &goal.pose.to_isometry())
+            .and_then(|pose| match kind {
+                GoalKind::Pick => self.planner.plan_pick(&q_now, &pose),
+                GoalKind::Place => self.planner.plan_place(&q_now, &pose),
+            });
+        let steps = match plan {
+            Ok(s) => s,
+            Err(e) => {
+                self.status.say(word, "plan", "refused", &e.to_string());
+                return;
+            }
+        };
+        self.status
+            .say(word, "plan", "done", &format!("{} stages", steps.len()));
+        for step in &steps {
+            self.status.say(word, step.stage(), "running", "");
+            let r = match step {
+                Step::Move { trajectory, .. } => self.run_move(trajectory).await,
+                Step::Gripper {
+                    width,
+                    effort,
+                    expect_object,
+                    ..
+                } => self.run_gripper(*width, *effort, *expect_object).await,
+                Step::Hold {
+                    seconds, holding, ..
+                } => self.run_hold(*seconds, *holding).await,
+            };
+            if let Err(e) = r {
+                self.safe_stop();
+                self.status
+                    .say(word, step.stage(), "failed", &e.to_string());
+                return;
+            }
+            self.status.say(word, step.stage(), "done", "");
+        }
+        self.status.say(word, "all stages", "done", "");
+    }
+}
+
+/// Forwards every message of a subscription into a watch channel (newest wins).
+fn watch_topic<M, T>(
+    sub: affgrasp_cell::ros2_client::Subscription<M>,
+    map: impl Fn(M) -> T + Send + 'static,
+) -> watch::Receiver<Option<T>>
+where
+    M: 'static + Send + Sync + serde::de::DeserializeOwned,
+    T: Send + Sync + 'static,
+{
+    let (tx, rx) = watch::channel(None);
+    tokio::spawn(async move {
+        let stream = sub.async_stream();
+        tokio::pin!(stream);
+        while let Some(r) = stream.next().await {
+            match r {
+                Ok((m, _)) => {
+                    if tx.send(Some(map(m))).is_err() {
+                        return;
+                    }
+                }
+                Err(e) => tracing::warn!("message dropped: {e:?}"),
+            }
+        }
+    });
+    rx
+}
+
+pub async fn run(args: RosArgs) -> anyhow::Result<()> {
+    let fqn = args.node_fqn(NODE_NAME);
+    let (config, sim_time) = load_config::<Config>(&args, &fqn)?;
+    let robot =
+        RobotModel::from_file(&config.urdf_path).context("loading the robot description")?;
+    let planner = Planner::new(robot, config).context("the arm chain in the URDF")?;
+    let joint_names = planner.joint_names();
+    let mut node = CellNode::start(NODE_NAME, &args, sim_time)?;
+    let arm =
+        node.publisher::<JointTrajectory>("/arm_controller/joint_trajectory", qos::reliable(10))?;
+    let gripper = node
+        .publisher::<JointTrajectory>("/gripper_controller/joint_trajectory", qos::reliable(10))?;
+    let status = Status {
+        publisher: node.publisher::<DiagnosticStatus>("/affgrasp/status", qos::reliable(50))?,
+        name: node.name().to_string(),
+    };
+    let joints = watch_topic(
+        node.subscription::<JointState>("/joint_states", qos::reliable(10))?,
+        |m| m,
+    );
+    let holding = watch_topic(
+        node.subscription::<Bool>("/gripper/holding", qos::reliable(10))?,
+        |m| m.data,
+    );
+    let pick = node.subscription::<PoseStamped>("~/pick_pose", qos::reliable(10))?;
+    let place = node.subscription::<PoseStamped>("~/place_pose", qos::reliable(10))?;
+    tracing::info!(
+        "ready: arm {} ({} joints), goals on {} and {}",
+        planner.robot.name,
+        joint_names.len(),
+        node.resolve("~/pick_pose"),
+        node.resolve("~/place_pose")
+    );
+
+    let busy = Arc::new(AtomicBool::new(false));
+    let (goal_tx, mut goal_rx) = mpsc::channel::<(GoalKind, PoseStamped)>(1);
+    let status_name = status.name.clone();
+    let refusals = Status {
+        publisher: node.publisher::<DiagnosticStatus>("/affgrasp/status", qos::reliable(50))?,
+        name: status_name,
+    };
+    let mut executor = Executor {
+        planner,
+        joint_names,
+        arm,
+        gripper,
+        status,
+        joints,
+        holding,
+    };
+    let worker_busy = busy.clone();
+    let worker = tokio::spawn(async move {
+        while let Some((kind, goal)) = goal_rx.recv().await {
+            executor.execute(kind, goal).await;
+            worker_busy.store(false, Ordering::SeqCst);
+        }
+        executor.safe_stop();
+    });
+
+    let picks = pick.async_stream();
+    let places = place.async_stream();
+    tokio::pin!(picks, places);
+    let stop = shutdown_signal();
+    tokio::pin!(stop);
+    loop {
+        let (kind, msg) = tokio::select! {
+            _ = &mut stop => break,
+            m = picks.next() => (GoalKind::Pick, m),
+            m = places.next() => (GoalKind::Place, m),
+        };
+        let goal = match msg {
+            Some(Ok((g, _))) => g,
+            Some(Err(e)) => {
+                tracing::warn!("goal dropped: {e:?}");
+                continue;
+            }
+            None => break,
+        };
+        if busy.swap(true, Ordering::SeqCst) {
+            refusals.say(
+                kind.word(),
+                "accept",
+                "refused",
+                "busy with another goal; send it again when this one is done",
+            );
+            continue;
+        }
+        refusals.say(kind.word(), "accept", "done", "");
+        if goal_tx.send((kind, goal)).await.is_err() {
+            break;
+        }
+    }
+    drop(goal_tx);
+    worker.abort();
+    Ok(())
+}

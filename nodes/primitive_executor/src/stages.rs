@@ -1,0 +1,299 @@
+//! Motion primitives as named stages ("open gripper", "move to pre-grasp", "approach", "close
+//! gripper", "lift", "hold", ...). A whole primitive is planned and every trajectory checked
+//! against the limits before anything moves; a goal that cannot be planned is refused.
+
+use affgrasp_cell::robot::{JointLimits, RobotError, RobotModel};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use thiserror::Error;
+
+use crate::config::Config;
+use crate::kinematics::IkSolver;
+use crate::trajectory::{
+    cartesian_move, check, joint_move, MotionLimits, PlanError, Trajectory, Workspace,
+};
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Step {
+    /// A checked joint trajectory of the arm.
+    Move {
+        stage: &'static str,
+        trajectory: Trajectory,
+    },
+    /// Gripper to an opening width (m) with a force limit (N). `expect_object`: a close that
+    /// must end holding something.
+    Gripper {
+        stage: &'static str,
+        width: f64,
+        effort: f64,
+        expect_object: bool,
+    },
+    /// Keep still for a while (s of sim time), checking the grasp holds when `holding`.
+    Hold {
+        stage: &'static str,
+        seconds: f64,
+        holding: bool,
+    },
+}
+
+impl Step {
+    pub fn stage(&self) -> &'static str {
+        match self {
+            Step::Move { stage, .. } | Step::Gripper { stage, .. } | Step::Hold { stage, .. } => {
+                stage
+            }
+        }
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum RefusedGoal {
+    #[error("{stage}: {source}")]
+    Plan {
+        stage: &'static str,
+        source: PlanError,
+    },
+    #[error("grasp pose is in frame `{0}`, which is not fixed to the base in the URDF")]
+    UnknownFrame(String),
+    #[error("grasp pose has a non-finite value or a zero quaternion")]
+    BadPose,
+    #[error("the gripper cannot open to {want:.3} m (at most {max:.3} m)")]
+    GripperWidth { want: f64, max: f64 },
+}
+
+/// Plans primitives for the arm of one URDF.
+#[derive(Debug, Clone)]
+pub struct Planner {
+    pub robot: RobotModel,
+    pub ik: IkSolver,
+    pub limits: MotionLimits,
+    pub gripper_limits: JointLimits,
+    pub config: Config,
+}
+
+impl Planner {
+    pub fn new(robot: RobotModel, config: Config) -> Result<Self, RobotError> {
+        let chain = robot.chain(&config.base_link, &config.tip_link)?;
+        let joints = chain.limits();
+        let gripper_limits = robot
+            .joint(&config.gripper_joint)
+            .and_then(|j| j.limits)
+            .ok_or_else(|| {
+                RobotError::UnknownLink(format!("gripper joint {}", config.gripper_joint))
+            })?;
+        let limits = MotionLimits {
+            joints,
+            velocity_scale: config.velocity_scale,
+            acceleration: config.acceleration,
+            workspace: Workspace {
+                min: Point3::from(config.workspace_min),
+                max: Point3::from(config.workspace_max),
+            },
+        };
+        Ok(Planner {
+            ik: IkSolver::new(chain),
+            robot,
+            limits,
+            gripper_limits,
+            config,
+        })
+    }
+
+    pub fn joint_names(&self) -> Vec<String> {
+        self.ik.chain.joint_names()
+    }
+
+    /// A pose given in `frame` expressed in the base frame (frames fixed to the base only).
+    pub fn to_base(
+        &self,
+        frame: &str,
+        pose: &Isometry3<f64>,
+    ) -> Result<Isometry3<f64>, RefusedGoal> {
+        let frame = if frame.is_empty() {
+            self.config.base_link.as_str()
+        } else {
+            frame
+        };
+        let t = self
+            .robot
+            .fixed_transform(&self.config.base_link, frame)
+            .map_err(|_| RefusedGoal::UnknownFrame(frame.to_string()))?;
+        Ok(t * pose)
+    }
+
+    fn max_width(&self) -> f64 {
+        2.0 * self.gripper_limits.upper
+    }
+
+    fn checked(&self, stage: &'static str, q0: &[f64], t: Trajectory) -> Result<Step, RefusedGoal> {
+        check(&t, q0, &self.ik.chain, &self.limits)
+            .map_err(|source| RefusedGoal::Plan { stage, source })?;
+        Ok(Step::Move {
+            stage,
+            trajectory: t,
+        })
+    }
+
+    fn joint_stage(
+        &self,
+        stage: &'static str,
+        q0: &[f64],
+        target: &Isometry3<f64>,
+    ) -> Result<(Step, Vec<f64>), RefusedGoal> {
+        let q1 = self.ik.solve(target, q0).map_err(|e| RefusedGoal::Plan {
+            stage,
+            source: e.into(),
+        })?;
+        let t = joint_move(q0, &q1, &self.limits, self.config.sample_period_s);
+        Ok((self.checked(stage, q0, t)?, q1))
+    }
+
+    fn line_stage(
+        &self,
+        stage: &'static str,
+        q0: &[f64],
+        target: &Isometry3<f64>,
+    ) -> Result<(Step, Vec<f64>), RefusedGoal> {
+        let t = cartesian_move(
+            &self.ik,
+            q0,
+            target,
+            self.config.cartesian_speed,
+            0.005,
+            &self.limits,
+        )
+        .map_err(|source| RefusedGoal::Plan { stage, source })?;
+        let q1 = t.last_positions().unwrap_or(q0).to_vec();
+        Ok((self.checked(stage, q0, t)?, q1))
+    }
+
+    fn gripper(
+        &self,
+        stage: &'static str,
+        width: f64,
+        expect_object: bool,
+    ) -> Result<Step, RefusedGoal> {
+        if width > self.max_width() + 1e-9 || width < 0.0 {
+            return Err(RefusedGoal::GripperWidth {
+                want: width,
+                max: self.max_width(),
+            });
+        }
+        Ok(Step::Gripper {
+            stage,
+            width,
+            effort: self.config.grip_effort.min(self.gripper_limits.effort),
+            expect_object,
+        })
+    }
+
+    /// Pick: open gripper, move to pre-grasp, approach, close gripper, lift, hold.
+    /// `grasp` is the tool-centre-point pose at the grasp in the base frame (z = approach).
+    /// A parallel-jaw grasp is the same grasp turned half a turn about its approach axis: both
+    /// are tried, the one that plans with the least wrist rotation wins.
+    pub fn plan_pick(
+        &self,
+        q_now: &[f64],
+        grasp: &Isometry3<f64>,
+    ) -> Result<Vec<Step>, RefusedGoal> {
+        if !grasp.translation.vector.iter().all(|v| v.is_finite())
+            || !grasp.rotation.coords.iter().all(|v| v.is_finite())
+        {
+            return Err(RefusedGoal::BadPose);
+        }
+        let flipped =
+            grasp * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+        let mut best: Option<(f64, Vec<Step>)> = None;
+        let mut first_err = None;
+        for g in [*grasp, flipped] {
+            match self.plan_pick_once(q_now, &g) {
+                Ok(steps) => {
+                    let cost = motion_cost(&steps);
+                    if best.as_ref().is_none_or(|(c, _)| cost < *c) {
+                        best = Some((cost, steps));
+                    }
+                }
+                // Report the variant that got furthest: a limit hit says more than an IK miss.
+                Err(e) => match (&first_err, &e) {
+                    (None, _)
+                    | (
+                        Some(RefusedGoal::Plan {
+                            source: PlanError::Ik(_),
+                            ..
+                        }),
+                        RefusedGoal::Plan { .. },
+                    ) => first_err = Some(e),
+                    _ => {}
+                },
+            }
+        }
+        match (best, first_err) {
+            (Some((_, steps)), _) => Ok(steps),
+            (None, Some(e)) => Err(e),
+            (None, None) => Err(RefusedGoal::BadPose),
+        }
+    }
+
+    fn plan_pick_once(
+        &self,
+        q_now: &[f64],
+        grasp: &Isometry3<f64>,
+    ) -> Result<Vec<Step>, RefusedGoal> {
+        let approach_axis = grasp.rotation * Vector3::z();
+        let pre = Translation3::from(-approach_axis * self.config.approach_distance) * grasp;
+        let lifted = Translation3::new(0.0, 0.0, self.config.lift_height) * grasp;
+        let mut steps =
+            vec![self.gripper("open gripper", self.config.gripper_open_width, false)?];
+        let (s, q) = self.joint_stage("move to pre-grasp", q_now, &pre)?;
+        steps.push(s);
+        let (s, q) = self.line_stage("approach", &q, grasp)?;
+        steps.push(s);
+        steps.push(self.gripper("close gripper", 0.0, true)?);
+        let (s, _) = self.line_stage("lift", &q, &lifted)?;
+        steps.push(s);
+        steps.push(Step::Hold {
+            stage: "hold",
+            seconds: self.config.hold_s,
+            holding: true,
+        });
+        Ok(steps)
+    }
+
+    /// Place: move above the place pose, lower, open gripper, retreat.
+    pub fn plan_place(
+        &self,
+        q_now: &[f64],
+        place: &Isometry3<f64>,
+    ) -> Result<Vec<Step>, RefusedGoal> {
+        let above = Translation3::new(0.0, 0.0, self.config.lift_height) * place;
+        let (s1, q) = self.joint_stage("move above place", q_now, &above)?;
+        let (s2, q) = self.line_stage("lower", &q, place)?;
+        let (s3, _) = self.line_stage("retreat", &q, &above)?;
+        Ok(vec![
+            s1,
+            s2,
+            self.gripper("open gripper", self.config.gripper_open_width, false)?,
+            s3,
+        ])
+    }
+}
+
+/// Total joint travel of the moves, used to prefer the grasp variant with less wrist rotation.
+fn motion_cost(steps: &[Step]) -> f64 {
+    let mut cost = 0.0;
+    let mut prev: Option<Vec<f64>> = None;
+    for s in steps {
+        if let Step::Move { trajectory, .. } = s {
+            for p in &trajectory.points {
+                if let Some(q) = &prev {
+                    cost += q
+                        .iter()
+                        .zip(&p.positions)
+                        .map(|(a, b)| (a - b).abs())
+                        .sum::<f64>();
+                }
+                prev = Some(p.positions.clone());
+            }
+        }
+    }
+    cost
+}

@@ -1,0 +1,308 @@
+//! Time-parameterised joint trajectories that respect every limit: joint-space moves with a
+//! synchronised trapezoidal velocity profile, straight-line Cartesian moves through IK, and the
+//! final check that every trajectory passes before it is sent.
+
+use affgrasp_cell::robot::{Chain, JointLimits};
+use nalgebra::{Isometry3, Point3, Vector3};
+use thiserror::Error;
+
+use crate::kinematics::{IkError, IkSolver};
+
+/// Box the tool-centre point must stay in, in the base frame (metres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Workspace {
+    pub min: Point3<f64>,
+    pub max: Point3<f64>,
+}
+
+impl Workspace {
+    pub fn contains(&self, p: &Point3<f64>) -> bool {
+        (0..3).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
+    }
+}
+
+/// The limits a motion is planned within.
+#[derive(Debug, Clone)]
+pub struct MotionLimits {
+    pub joints: Vec<JointLimits>,
+    /// Fraction of the URDF velocity limits that planning uses (0, 1].
+    pub velocity_scale: f64,
+    /// rad/s^2 for every joint
+    pub acceleration: f64,
+    pub workspace: Workspace,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrajectoryPoint {
+    /// seconds from the start of the trajectory
+    pub time: f64,
+    pub positions: Vec<f64>,
+    pub velocities: Vec<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    pub points: Vec<TrajectoryPoint>,
+}
+
+impl Trajectory {
+    pub fn duration(&self) -> f64 {
+        self.points.last().map_or(0.0, |p| p.time)
+    }
+    pub fn last_positions(&self) -> Option<&[f64]> {
+        self.points.last().map(|p| p.positions.as_slice())
+    }
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum PlanError {
+    #[error("joint `{joint}` would go to {value:.4}, outside its limits [{lower:.4}, {upper:.4}]")]
+    JointLimit {
+        joint: String,
+        value: f64,
+        lower: f64,
+        upper: f64,
+    },
+    #[error("joint `{joint}` would move at {speed:.3}, over its limit {limit:.3} (between t={t0:.3} s and t={t1:.3} s)")]
+    VelocityLimit {
+        joint: String,
+        speed: f64,
+        limit: f64,
+        t0: f64,
+        t1: f64,
+    },
+    #[error("the tool-centre point would leave the workspace at ({x:.3}, {y:.3}, {z:.3}) m")]
+    Workspace { x: f64, y: f64, z: f64 },
+    #[error("inverse kinematics: {0}")]
+    Ik(#[from] IkError),
+    #[error("the straight-line path needs a joint jump of {jump:.3} rad at {fraction:.0}% of the way (a singularity or a wrist flip)")]
+    Discontinuous { jump: f64, fraction: f64 },
+    #[error("the trajectory is malformed: {0}")]
+    Malformed(String),
+}
+
+/// Trapezoidal (or triangular) profile of one scalar move of length `d` with speed `v` and
+/// acceleration `a`: (total time, position fraction at time t).
+fn trapezoid_time(d: f64, v: f64, a: f64) -> f64 {
+    if d <= 0.0 {
+        return 0.0;
+    }
+    if d < v * v / a {
+        2.0 * (d / a).sqrt()
+    } else {
+        d / v + v / a
+    }
+}
+
+/// Position along [0, 1] and its rate at time t of a trapezoidal profile of duration `t_total`
+/// with acceleration phases of `t_acc` each.
+fn profile(t: f64, t_total: f64, t_acc: f64) -> (f64, f64) {
+    if t_total <= 0.0 {
+        return (1.0, 0.0);
+    }
+    let v = 1.0 / (t_total - t_acc); // peak rate of the unit move
+    let a = v / t_acc;
+    if t <= t_acc {
+        (0.5 * a * t * t, a * t)
+    } else if t <= t_total - t_acc {
+        (0.5 * a * t_acc * t_acc + v * (t - t_acc), v)
+    } else {
+        let r = t_total - t;
+        (1.0 - 0.5 * a * r * r, a * r)
+    }
+}
+
+/// A point-to-point joint move, all joints starting and stopping together, sampled every `dt`.
+pub fn joint_move(q0: &[f64], q1: &[f64], limits: &MotionLimits, dt: f64) -> Trajectory {
+    let n = q0.len();
+    // The slowest joint sets the time; the others are scaled into the same profile.
+    let mut t_total: f64 = 0.0;
+    for i in 0..n {
+        let d = (q1[i] - q0[i]).abs();
+        let v = limits.joints[i].velocity * limits.velocity_scale;
+        t_total = t_total.max(trapezoid_time(d, v, limits.acceleration));
+    }
+    if t_total <= 0.0 {
+        return Trajectory {
+            points: vec![TrajectoryPoint {
+                time: 0.0,
+                positions: q1.to_vec(),
+                velocities: vec![0.0; n],
+            }],
+        };
+    }
+    // Acceleration phase: the shortest that keeps every joint's acceleration within the limit
+    // (ta (T - ta) >= d / a); the slowest joint then also peaks exactly at its speed limit.
+    let mut t_acc: f64 = 0.0;
+    for i in 0..n {
+        let d = (q1[i] - q0[i]).abs();
+        let disc = (t_total * t_total - 4.0 * d / limits.acceleration).max(0.0);
+        t_acc = t_acc.max((t_total - disc.sqrt()) / 2.0);
+    }
+    let t_acc = t_acc.clamp(1e-3, t_total / 2.0);
+    let steps = (t_total / dt).ceil().max(1.0) as usize;
+    let points = (1..=steps)
+        .map(|k| {
+            let t = t_total * k as f64 / steps as f64;
+            let (s, ds) = profile(t, t_total, t_acc);
+            TrajectoryPoint {
+                time: t,
+                positions: (0..n).map(|i| q0[i] + (q1[i] - q0[i]) * s).collect(),
+                velocities: (0..n).map(|i| (q1[i] - q0[i]) * ds).collect(),
+            }
+        })
+        .collect();
+    Trajectory { points }
+}
+
+/// A straight line of the tip from its pose at `q0` to `target` at Cartesian `speed` (m/s, with
+/// the orientation slerped along), solved by IK every `step` metres, then slowed wherever a joint
+/// would exceed its velocity limit.
+pub fn cartesian_move(
+    ik: &IkSolver,
+    q0: &[f64],
+    target: &Isometry3<f64>,
+    speed: f64,
+    step: f64,
+    limits: &MotionLimits,
+) -> Result<Trajectory, PlanError> {
+    let start = ik.chain.forward(q0);
+    let dist = (target.translation.vector - start.translation.vector).norm();
+    let angle = (target.rotation * start.rotation.inverse()).angle();
+    // Also sample rotations: one waypoint per ~3 degrees.
+    let n = ((dist / step).ceil() as usize)
+        .max((angle / 0.05).ceil() as usize)
+        .max(1);
+    let mut qs = vec![q0.to_vec()];
+    for k in 1..=n {
+        let s = k as f64 / n as f64;
+        let p = start.translation.vector.lerp(&target.translation.vector, s);
+        let r = start.rotation.slerp(&target.rotation, s);
+        let pose = Isometry3::from_parts(p.into(), r);
+        let prev = &qs[k - 1];
+        let q = ik.solve(&pose, prev)?;
+        let jump = q
+            .iter()
+            .zip(prev)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        if jump > 0.25 {
+            return Err(PlanError::Discontinuous {
+                jump,
+                fraction: 100.0 * s,
+            });
+        }
+        qs.push(q);
+    }
+    // Segment times from the Cartesian speed, stretched to the joint velocity limits, with a
+    // gentle ramp at both ends (quarter speed on the first and last 10% of the path).
+    let seg_len = (dist / n as f64).max(angle / n as f64 * 0.1);
+    let mut times = vec![0.0];
+    for k in 1..=n {
+        let s = (k as f64 - 0.5) / n as f64;
+        let ramp = (s.min(1.0 - s) / 0.1).clamp(0.25, 1.0);
+        let mut dt = seg_len / (speed * ramp);
+        for (i, l) in limits.joints.iter().enumerate() {
+            let dq = (qs[k][i] - qs[k - 1][i]).abs();
+            dt = dt.max(dq / (l.velocity * limits.velocity_scale));
+        }
+        times.push(times[k - 1] + dt.max(1e-3));
+    }
+    let nj = q0.len();
+    let points = (1..=n)
+        .map(|k| {
+            let velocities = if k == n {
+                vec![0.0; nj]
+            } else {
+                (0..nj)
+                    .map(|i| (qs[k + 1][i] - qs[k - 1][i]) / (times[k + 1] - times[k - 1]))
+                    .collect()
+            };
+            TrajectoryPoint {
+                time: times[k],
+                positions: qs[k].clone(),
+                velocities,
+            }
+        })
+        .collect();
+    Ok(Trajectory { points })
+}
+
+/// The gate every trajectory passes before it is sent: positions in the joint limits, speeds
+/// between points within the URDF velocity limits, the tool-centre point inside the workspace
+/// (checked at every point and between points every 5 mm). `q_start` is where the arm is now.
+pub fn check(
+    traj: &Trajectory,
+    q_start: &[f64],
+    chain: &Chain,
+    limits: &MotionLimits,
+) -> Result<(), PlanError> {
+    let names = chain.joint_names();
+    let n = names.len();
+    if q_start.len() != n {
+        return Err(PlanError::Malformed(format!(
+            "start has {} joint values, the arm has {n}",
+            q_start.len()
+        )));
+    }
+    let mut prev_t = 0.0;
+    let mut prev_q = q_start.to_vec();
+    for p in &traj.points {
+        if p.positions.len() != n || !p.positions.iter().all(|v| v.is_finite()) {
+            return Err(PlanError::Malformed(
+                "a point has the wrong number of values or a non-finite one".into(),
+            ));
+        }
+        if p.time <= prev_t && !(prev_t == 0.0 && p.time == 0.0 && prev_q == p.positions) {
+            return Err(PlanError::Malformed(format!(
+                "time does not increase at t={:.3} s",
+                p.time
+            )));
+        }
+        for i in 0..n {
+            let l = &limits.joints[i];
+            let v = p.positions[i];
+            if v < l.lower || v > l.upper {
+                return Err(PlanError::JointLimit {
+                    joint: names[i].clone(),
+                    value: v,
+                    lower: l.lower,
+                    upper: l.upper,
+                });
+            }
+            let dt = p.time - prev_t;
+            if dt > 0.0 {
+                let speed = (v - prev_q[i]).abs() / dt;
+                if speed > l.velocity * (1.0 + 1e-9) {
+                    return Err(PlanError::VelocityLimit {
+                        joint: names[i].clone(),
+                        speed,
+                        limit: l.velocity,
+                        t0: prev_t,
+                        t1: p.time,
+                    });
+                }
+            }
+        }
+        let a = chain.forward(&prev_q).translation.vector;
+        let b = chain.forward(&p.positions).translation.vector;
+        let samples = (((b - a).norm() / 0.005).ceil() as usize).max(1);
+        for k in 1..=samples {
+            let s = k as f64 / samples as f64;
+            let q: Vec<f64> = (0..n)
+                .map(|i| prev_q[i] + (p.positions[i] - prev_q[i]) * s)
+                .collect();
+            let tcp: Vector3<f64> = chain.forward(&q).translation.vector;
+            if !limits.workspace.contains(&Point3::from(tcp)) {
+                return Err(PlanError::Workspace {
+                    x: tcp.x,
+                    y: tcp.y,
+                    z: tcp.z,
+                });
+            }
+        }
+        prev_t = p.time;
+        prev_q = p.positions.clone();
+    }
+    Ok(())
+}

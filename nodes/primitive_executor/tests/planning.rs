@@ -1,0 +1,224 @@
+//! The executor's algorithm without DDS: IK, trajectories and the limit gate, on the cell URDF.
+
+use affgrasp_cell::robot::RobotModel;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use primitive_executor::config::Config;
+use primitive_executor::kinematics::pose_error;
+use primitive_executor::stages::{Planner, RefusedGoal, Step};
+use primitive_executor::trajectory::{check, joint_move, PlanError, Trajectory, TrajectoryPoint};
+use rand::{Rng, SeedableRng};
+
+const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/affgrasp_arm.urdf");
+
+fn planner() -> Planner {
+    let cfg: Config = serde_yaml_from(&format!("urdf_path: {URDF}"));
+    Planner::new(RobotModel::from_file(URDF).unwrap(), cfg).unwrap()
+}
+
+fn serde_yaml_from(text: &str) -> Config {
+    let args = affgrasp_cell::ros_args::RosArgs {
+        params: text
+            .lines()
+            .map(|l| {
+                let (a, b) = l.split_once(": ").unwrap();
+                (a.to_string(), b.to_string())
+            })
+            .collect(),
+        ..Default::default()
+    };
+    affgrasp_cell::params::load_config::<Config>(&args, "/primitive_executor")
+        .unwrap()
+        .0
+}
+
+/// The home pose of the sim: tcp above the table, pointing down.
+const HOME: [f64; 6] = [0.0, 0.2, 1.6, 0.0, 1.34, 0.0];
+
+fn top_grasp(x: f64, y: f64, z: f64, yaw: f64) -> Isometry3<f64> {
+    // tcp z (approach) points down: rotate pi about x, then yaw about the vertical.
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+    )
+}
+
+#[test]
+fn ik_recovers_random_reachable_poses_within_limits() {
+    let p = planner();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    let limits = p.ik.limits.clone();
+    let mut solved = 0;
+    for _ in 0..100 {
+        let q: Vec<f64> = limits
+            .iter()
+            .map(|l| rng.random_range(l.lower * 0.9..l.upper * 0.9))
+            .collect();
+        let target = p.ik.chain.forward(&q);
+        // Seed near, not at, the answer.
+        let seed: Vec<f64> = q.iter().map(|v| v + rng.random_range(-0.3..0.3)).collect();
+        if let Ok(sol) = p.ik.solve(&target, &seed) {
+            let e = pose_error(&p.ik.chain.forward(&sol), &target);
+            assert!(e.fixed_rows::<3>(0).norm() < 2e-4 && e.fixed_rows::<3>(3).norm() < 2e-3);
+            for (v, l) in sol.iter().zip(&limits) {
+                assert!(*v >= l.lower && *v <= l.upper);
+            }
+            solved += 1;
+        }
+    }
+    assert!(solved >= 95, "IK solved only {solved}/100 reachable poses");
+}
+
+#[test]
+fn joint_moves_respect_velocity_and_acceleration_limits() {
+    let p = planner();
+    let q0 = HOME.to_vec();
+    let q1 = vec![1.2, -0.3, 1.0, 0.5, 0.8, -1.0];
+    let t = joint_move(&q0, &q1, &p.limits, 0.02);
+    check(&t, &q0, &p.ik.chain, &p.limits).unwrap();
+    let last = t.points.last().unwrap();
+    assert_eq!(last.positions, q1);
+    for pt in &t.points {
+        for (i, v) in pt.velocities.iter().enumerate() {
+            assert!(
+                v.abs() <= p.limits.joints[i].velocity * p.limits.velocity_scale * 1.001,
+                "joint {i} at {v}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_gate_rejects_joint_velocity_and_workspace_violations() {
+    let p = planner();
+    let q0 = HOME.to_vec();
+    let point = |time: f64, positions: Vec<f64>| TrajectoryPoint {
+        time,
+        velocities: vec![0.0; 6],
+        positions,
+    };
+    let mut beyond = q0.clone();
+    beyond[1] = 2.5; // shoulder_lift limit is 2.0
+    let e = check(
+        &Trajectory {
+            points: vec![point(10.0, beyond)],
+        },
+        &q0,
+        &p.ik.chain,
+        &p.limits,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, PlanError::JointLimit { ref joint, .. } if joint == "shoulder_lift_joint"),
+        "{e}"
+    );
+    let mut fast = q0.clone();
+    fast[0] += 1.0;
+    let e = check(
+        &Trajectory {
+            points: vec![point(0.1, fast)],
+        },
+        &q0,
+        &p.ik.chain,
+        &p.limits,
+    )
+    .unwrap_err();
+    assert!(matches!(e, PlanError::VelocityLimit { .. }), "{e}");
+    // Straight down through the table.
+    let pi = std::f64::consts::PI;
+    let down = p.ik.solve(&top_grasp(0.45, 0.0, 0.05, pi), &q0).unwrap();
+    let through = p.ik.solve(&top_grasp(0.45, 0.0, -0.05, pi), &down);
+    if let Ok(q) = through {
+        let e = check(
+            &Trajectory {
+                points: vec![point(20.0, q)],
+            },
+            &down,
+            &p.ik.chain,
+            &p.limits,
+        )
+        .unwrap_err();
+        assert!(matches!(e, PlanError::Workspace { .. }), "{e}");
+    }
+}
+
+#[test]
+fn a_pick_plans_in_named_stages_that_all_pass_the_gate() {
+    let p = planner();
+    let steps = p
+        .plan_pick(&HOME, &top_grasp(0.45, 0.05, 0.03, 0.4))
+        .unwrap();
+    let names: Vec<_> = steps.iter().map(Step::stage).collect();
+    assert_eq!(
+        names,
+        [
+            "open gripper",
+            "move to pre-grasp",
+            "approach",
+            "close gripper",
+            "lift",
+            "hold"
+        ]
+    );
+    let mut q = HOME.to_vec();
+    for s in &steps {
+        if let Step::Move { trajectory, .. } = s {
+            check(trajectory, &q, &p.ik.chain, &p.limits).unwrap();
+            q = trajectory.last_positions().unwrap().to_vec();
+        }
+    }
+    // The lift ends 10 cm above the grasp.
+    let tcp = p.ik.chain.forward(&q).translation.vector;
+    assert!(
+        (tcp.z - 0.13).abs() < 1e-3 && (tcp.x - 0.45).abs() < 1e-3,
+        "{tcp:?}"
+    );
+}
+
+#[test]
+fn unreachable_goals_are_refused_not_clipped() {
+    let p = planner();
+    // Too far away.
+    let e = p
+        .plan_pick(&HOME, &top_grasp(1.5, 0.0, 0.05, 0.0))
+        .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            RefusedGoal::Plan {
+                stage: "move to pre-grasp",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    // Below the table surface: outside the workspace.
+    let e = p
+        .plan_pick(&HOME, &top_grasp(0.45, 0.0, 0.0, 0.0))
+        .unwrap_err();
+    assert!(e.to_string().contains("workspace"), "{e}");
+    // A frame the URDF does not have.
+    assert!(matches!(
+        p.to_base("map", &Isometry3::identity()),
+        Err(RefusedGoal::UnknownFrame(_))
+    ));
+    // Not a number.
+    let nan = top_grasp(f64::NAN, 0.0, 0.1, 0.0);
+    assert!(matches!(
+        p.plan_pick(&HOME, &nan),
+        Err(RefusedGoal::BadPose)
+    ));
+}
+
+#[test]
+fn goals_in_the_camera_frame_are_taken_through_the_urdf() {
+    let p = planner();
+    let cam = p
+        .robot
+        .fixed_transform("base_link", "camera_optical_frame")
+        .unwrap();
+    let in_base = top_grasp(0.45, 0.0, 0.05, 0.0);
+    let in_cam = cam.inverse() * in_base;
+    let back = p.to_base("camera_optical_frame", &in_cam).unwrap();
+    assert!((back.translation.vector - in_base.translation.vector).norm() < 1e-9);
+}
