@@ -18,7 +18,7 @@ impl Validate for Config {
 }
 
 pub async fn run(args: RosArgs) -> anyhow::Result<()> {
-    let (_cfg, sim_time) = load_config::<Config>(&args, "/detector")?;
+    let (_cfg, sim_time) = load_config::<Config>(&args, &args.node_fqn("detector"))?;
     let mut node = CellNode::start("detector", &args, sim_time)?;
     let color = node.subscription::<Image>("/camera/color/image_raw", qos::sensor_data())?;
     let _depth = node.subscription::<Image>("/camera/depth/image_raw", qos::sensor_data())?;

@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# Installs what the cell needs, idempotently, on a Debian machine: apt packages, the pinned
+# Python venv (ROS 2 Kilted wheels from PyPI, MuJoCo), and the cargo build. Safe to run again:
+# each step is skipped when it is already done. Source it to get the environment it exports.
+#
+# Environment it reads:
+#   AFFGRASP_CACHE  where the venv (and, on CI, the cargo target dir) are kept; default ~/.cache/affgrasp
+#   CI=true         keep cargo's build outside the checkout, in $AFFGRASP_CACHE/target
+set -euo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cache="${AFFGRASP_CACHE:-$HOME/.cache/affgrasp}"
+mkdir -p "$cache"
+log() { printf '[setup] %s\n' "$*" >&2; }
+
+# --- apt packages -------------------------------------------------------------------------
+# libosmesa6: MuJoCo's off-screen rendering on the CPU; iproute2 + util-linux: the private
+# network namespace (ip, unshare); procps: pgrep/ps used by tests; python3-venv for Debian's python.
+apt_packages=(libosmesa6 libgl1 iproute2 util-linux procps)
+missing=()
+for p in "${apt_packages[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+python_bin="${AFFGRASP_BASE_PYTHON:-python3}"
+if ! "$python_bin" -c 'import venv, ensurepip' 2>/dev/null; then
+    missing+=(python3-venv)
+fi
+if [ "${#missing[@]}" -gt 0 ]; then
+    log "installing apt packages: ${missing[*]}"
+    sudo_cmd=()
+    [ "$(id -u)" = "0" ] || sudo_cmd=(sudo)
+    "${sudo_cmd[@]}" apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive "${sudo_cmd[@]}" apt-get install -y -qq "${missing[@]}" >/dev/null
+fi
+pyver="$("$python_bin" -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')"
+if [ "$pyver" != "3.11" ]; then
+    log "the ROS 2 Kilted wheels on PyPI are built for CPython 3.11; $python_bin is $pyver."
+    log "set AFFGRASP_BASE_PYTHON to a python3.11 (Debian 12 ships one as python3)."
+    exit 1
+fi
+
+# --- the Python venv (pinned) --------------------------------------------------------------
+req="$repo/nodes/sim_bridge/requirements.txt"
+key="$( (cat "$req"; echo "$pyver") | sha256sum | cut -c1-12)"
+venv="$cache/venv-$key"
+if [ ! -f "$venv/.complete" ]; then
+    log "creating the Python venv $venv (ROS 2 wheels, MuJoCo; pinned in $req)"
+    rm -rf "$venv"
+    "$python_bin" -m venv "$venv"
+    "$venv/bin/pip" install -q --disable-pip-version-check -r "$req"
+    "$venv/bin/pip" install -q --disable-pip-version-check --no-deps -e "$repo/nodes/sim_bridge"
+    touch "$venv/.complete"
+elif ! "$venv/bin/python" -c 'import sim_bridge' 2>/dev/null; then
+    "$venv/bin/pip" install -q --disable-pip-version-check --no-deps -e "$repo/nodes/sim_bridge"
+fi
+export AFFGRASP_VENV="$venv"
+export AFFGRASP_PYTHON="$venv/bin/python"
+
+# --- cargo -----------------------------------------------------------------------------------
+if [ "${CI:-}" = "true" ] && [ -z "${CARGO_TARGET_DIR:-}" ]; then
+    export CARGO_TARGET_DIR="$cache/target"
+fi
+target="${CARGO_TARGET_DIR:-$repo/target}"
+export AFFGRASP_BIN_DIR="$target/debug"
+if ! command -v cargo >/dev/null 2>&1; then
+    log "cargo is missing: install Rust (rustup, or Debian's cargo >= 1.88) and run this again"
+    exit 1
+fi
+log "building the Rust nodes (cargo build --workspace)"
+(cd "$repo" && cargo build --quiet --workspace --bins)
+
+# Everything the nodes and tests need to find each other.
+export MUJOCO_GL="${MUJOCO_GL:-osmesa}"
+export ROS_DISTRO=kilted
+log "ready: venv $AFFGRASP_VENV, binaries $AFFGRASP_BIN_DIR"
