@@ -378,7 +378,7 @@ fn list<'a, I: IntoIterator<Item = &'a String>>(names: I) -> String {
 
 /// Substitutes inside a parameter value, recursively; substituted scalars are read again as YAML
 /// so that numbers and booleans get their type.
-fn substitute_value(v: &Value, scope: &Scope, location: &str) -> Result<Value, String> {
+fn substitute_value(v: &Value, scope: &Scope) -> Result<Value, String> {
     Ok(match v {
         Value::String(s) => {
             let (text, any) = substitute(s, scope)?;
@@ -394,13 +394,13 @@ fn substitute_value(v: &Value, scope: &Scope, location: &str) -> Result<Value, S
         Value::Sequence(items) => Value::Sequence(
             items
                 .iter()
-                .map(|i| substitute_value(i, scope, location))
+                .map(|i| substitute_value(i, scope))
                 .collect::<Result<_, _>>()?,
         ),
         Value::Mapping(m) => {
             let mut out = Mapping::new();
             for (k, v) in m {
-                out.insert(k.clone(), substitute_value(v, scope, location)?);
+                out.insert(k.clone(), substitute_value(v, scope)?);
             }
             Value::Mapping(out)
         }
@@ -576,7 +576,7 @@ fn resolve_into(
                 .as_str()
                 .ok_or_else(|| invalid(format!("{at}: parameter name {k:?} is not a string")))?;
             let loc = format!("{at}.parameters.{key}");
-            let v = substitute_value(v, &scope, &loc).map_err(subst_err(loc))?;
+            let v = substitute_value(v, &scope).map_err(subst_err(loc))?;
             parameters.insert(k.clone(), v);
         }
         let mut remappings = Vec::new();

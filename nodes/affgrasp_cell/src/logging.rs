@@ -1,13 +1,19 @@
 //! One logging set-up for every node: `tracing` to stderr, filtered by `RUST_LOG`
-//! (default `info`, RustDDS and ros2-client at `warn`). Each line carries the node name, so a
+//! (default [`DEFAULT_FILTER`]). Each line carries the node name, so a
 //! node's output reads the same alone and under the launcher.
 
 use tracing_subscriber::EnvFilter;
 
+/// Used when `RUST_LOG` is unset. RustDDS warns about every UDP datagram over 2 kB
+/// (`udp_sender`) and logs an error for each reader and writer it removes while the node shuts
+/// down (`dds::pubsub`, "Cannot remove ... Disconnected"): both are harmless noise here.
+pub const DEFAULT_FILTER: &str =
+    "info,rustdds=warn,ros2_client=warn,rustdds::network::udp_sender=error,rustdds::dds::pubsub=off";
+
 /// Call once, first thing in `main`.
 pub fn init(node_name: &str) {
-    let filter = EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| EnvFilter::new("info,rustdds=warn,ros2_client=warn"));
+    let filter =
+        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(DEFAULT_FILTER));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)

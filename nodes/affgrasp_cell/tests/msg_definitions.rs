@@ -30,7 +30,10 @@ fn parse_fields(text: &str) -> Vec<Field> {
             }
             let ty = parts.next()?.to_string();
             let rest = parts.next()?;
-            Some(Field { ty, name: rest.to_string() })
+            Some(Field {
+                ty,
+                name: rest.to_string(),
+            })
         })
         .collect()
 }
@@ -46,7 +49,10 @@ impl Definitions {
         let venv = std::env::var("AFFGRASP_VENV").unwrap_or_else(|_| {
             panic!("AFFGRASP_VENV is not set: run the tests through scripts/test.sh, which sets up the venv")
         });
-        Definitions { ours, standard: PathBuf::from(venv).join("share") }
+        Definitions {
+            ours,
+            standard: PathBuf::from(venv).join("share"),
+        }
     }
 
     /// (package, kind, name) -> text of the definition.
@@ -57,7 +63,8 @@ impl Definitions {
             self.standard.join(package).join(kind)
         };
         let path = dir.join(format!("{name}.{kind}"));
-        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
+        std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
     }
 }
 
@@ -108,25 +115,38 @@ impl Checker<'_> {
                     other => panic!("{at}: `{ros_ty}` is a sequence, the Rust type is {other:?}"),
                 }
             } else {
-                let n: usize = bound.parse().unwrap_or_else(|_| panic!("{at}: bad array bound in {ros_ty}"));
+                let n: usize = bound
+                    .parse()
+                    .unwrap_or_else(|_| panic!("{at}: bad array bound in {ros_ty}"));
                 match fmt {
                     Format::TupleArray { content, size } => {
-                        assert_eq!(*size, n, "{at}: `{ros_ty}` has {n} elements, the Rust array {size}");
+                        assert_eq!(
+                            *size, n,
+                            "{at}: `{ros_ty}` has {n} elements, the Rust array {size}"
+                        );
                         self.check_format(package, elem, content, at)
                     }
-                    other => panic!("{at}: `{ros_ty}` is a fixed array, the Rust type is {other:?}"),
+                    other => {
+                        panic!("{at}: `{ros_ty}` is a fixed array, the Rust type is {other:?}")
+                    }
                 }
             }
             return;
         }
         if let Some(p) = primitive(ros_ty) {
-            assert_eq!(*fmt, p, "{at}: `{ros_ty}` on the wire differs from the Rust type");
+            assert_eq!(
+                *fmt, p,
+                "{at}: `{ros_ty}` on the wire differs from the Rust type"
+            );
             return;
         }
         let (pkg, name) = rust_name(package, ros_ty);
         match fmt {
             Format::TypeName(rust) => {
-                assert_eq!(*rust, name, "{at}: `{ros_ty}` is not the Rust struct `{rust}`");
+                assert_eq!(
+                    *rust, name,
+                    "{at}: `{ros_ty}` is not the Rust struct `{rust}`"
+                );
                 self.check_message(&pkg, "msg", &name, None);
             }
             other => panic!("{at}: `{ros_ty}` is a message, the Rust type is {other:?}"),
@@ -134,9 +154,18 @@ impl Checker<'_> {
     }
 
     /// Checks the Rust struct named `rust` (default: `name`) against `package/kind/name`.
-    fn check_message(&mut self, package: &str, kind: &str, name: &str, section: Option<(usize, &str)>) {
+    fn check_message(
+        &mut self,
+        package: &str,
+        kind: &str,
+        name: &str,
+        section: Option<(usize, &str)>,
+    ) {
         let rust = section.map_or(name.to_string(), |(_, r)| r.to_string());
-        let id = format!("{package}/{kind}/{name}{}", section.map_or(String::new(), |(i, _)| format!("#{i}")));
+        let id = format!(
+            "{package}/{kind}/{name}{}",
+            section.map_or(String::new(), |(i, _)| format!("#{i}"))
+        );
         if self.checked.contains(&id) {
             return;
         }
@@ -154,7 +183,10 @@ impl Checker<'_> {
         };
         let ros = parse_fields(&text);
         let Some(ContainerFormat::Struct(rust_fields)) = self.registry.get(&rust) else {
-            panic!("{id}: no Rust struct `{rust}` was traced (got {:?})", self.registry.get(&rust));
+            panic!(
+                "{id}: no Rust struct `{rust}` was traced (got {:?})",
+                self.registry.get(&rust)
+            );
         };
         if ros.is_empty() {
             // An empty ROS message carries one hidden byte.
@@ -165,7 +197,10 @@ impl Checker<'_> {
         }
         let ros_names: Vec<_> = ros.iter().map(|f| f.name.as_str()).collect();
         let rust_names: Vec<_> = rust_fields.iter().map(|f| f.name.as_str()).collect();
-        assert_eq!(ros_names, rust_names, "{id}: field names or order differ from Rust `{rust}`");
+        assert_eq!(
+            ros_names, rust_names,
+            "{id}: field names or order differ from Rust `{rust}`"
+        );
         for (f, r) in ros.iter().zip(rust_fields) {
             self.check_format(package, &f.ty, &r.value, &format!("{id}.{}", f.name));
         }
@@ -179,11 +214,34 @@ fn trace_all() -> Registry {
         ($($t:ty),* $(,)?) => { $( tracer.trace_type::<$t>(&samples).unwrap(); )* };
     }
     trace!(
-        s::Time, s::Duration, s::Header, s::Bool, s::Float64, s::Point, s::Vector3, s::Quaternion, s::Pose,
-        s::PoseStamped, s::Image, s::RegionOfInterest, s::CameraInfo, s::JointState, s::JointTrajectoryPoint,
-        s::JointTrajectory, s::Clock, s::KeyValue, s::DiagnosticStatus, s::TriggerRequest, s::TriggerResponse,
-        a::ObjectDetection, a::ObjectDetectionArray, a::AffordanceSegmentation, a::GraspCandidate,
-        a::GraspCandidateArray, a::ProposeGraspsRequest, a::ProposeGraspsResponse,
+        s::Time,
+        s::Duration,
+        s::Header,
+        s::Bool,
+        s::Float64,
+        s::Point,
+        s::Vector3,
+        s::Quaternion,
+        s::Pose,
+        s::PoseStamped,
+        s::Image,
+        s::RegionOfInterest,
+        s::CameraInfo,
+        s::JointState,
+        s::JointTrajectoryPoint,
+        s::JointTrajectory,
+        s::Clock,
+        s::KeyValue,
+        s::DiagnosticStatus,
+        s::TriggerRequest,
+        s::TriggerResponse,
+        a::ObjectDetection,
+        a::ObjectDetectionArray,
+        a::AffordanceSegmentation,
+        a::GraspCandidate,
+        a::GraspCandidateArray,
+        a::ProposeGraspsRequest,
+        a::ProposeGraspsResponse,
     );
     tracer.registry().unwrap()
 }
@@ -192,13 +250,26 @@ fn trace_all() -> Registry {
 fn rust_types_match_their_interface_definitions() {
     let defs = Definitions::find();
     let registry = trace_all();
-    let mut c = Checker { defs: &defs, registry: &registry, checked: vec![] };
+    let mut c = Checker {
+        defs: &defs,
+        registry: &registry,
+        checked: vec![],
+    };
     let messages: BTreeMap<&str, &[&str]> = BTreeMap::from([
         ("builtin_interfaces", &["Time", "Duration"][..]),
         ("std_msgs", &["Header", "Bool", "Float64"][..]),
-        ("geometry_msgs", &["Point", "Vector3", "Quaternion", "Pose", "PoseStamped"][..]),
-        ("sensor_msgs", &["Image", "RegionOfInterest", "CameraInfo", "JointState"][..]),
-        ("trajectory_msgs", &["JointTrajectoryPoint", "JointTrajectory"][..]),
+        (
+            "geometry_msgs",
+            &["Point", "Vector3", "Quaternion", "Pose", "PoseStamped"][..],
+        ),
+        (
+            "sensor_msgs",
+            &["Image", "RegionOfInterest", "CameraInfo", "JointState"][..],
+        ),
+        (
+            "trajectory_msgs",
+            &["JointTrajectoryPoint", "JointTrajectory"][..],
+        ),
         ("rosgraph_msgs", &["Clock"][..]),
         ("diagnostic_msgs", &["KeyValue", "DiagnosticStatus"][..]),
     ]);
@@ -219,8 +290,18 @@ fn rust_types_match_their_interface_definitions() {
             if kind == "msg" {
                 c.check_message("affgrasp_msgs", "msg", &name, None);
             } else {
-                c.check_message("affgrasp_msgs", "srv", &name, Some((0, &format!("{name}Request"))));
-                c.check_message("affgrasp_msgs", "srv", &name, Some((1, &format!("{name}Response"))));
+                c.check_message(
+                    "affgrasp_msgs",
+                    "srv",
+                    &name,
+                    Some((0, &format!("{name}Request"))),
+                );
+                c.check_message(
+                    "affgrasp_msgs",
+                    "srv",
+                    &name,
+                    Some((1, &format!("{name}Response"))),
+                );
             }
         }
     }
@@ -232,9 +313,14 @@ fn the_checker_catches_a_mismatch() {
     // A definition that swaps two fields of Point must fail the comparison.
     let fields = parse_fields("float64 y\nfloat64 x\nfloat64 z\n");
     let registry = trace_all();
-    let Some(ContainerFormat::Struct(rust)) = registry.get("Point") else { panic!() };
+    let Some(ContainerFormat::Struct(rust)) = registry.get("Point") else {
+        panic!()
+    };
     let names: Vec<_> = rust.iter().map(|f| f.name.clone()).collect();
-    assert_ne!(fields.iter().map(|f| f.name.clone()).collect::<Vec<_>>(), names);
+    assert_ne!(
+        fields.iter().map(|f| f.name.clone()).collect::<Vec<_>>(),
+        names
+    );
     // Constants and defaults are not fields.
     let f = parse_fields("uint8 OK=0\nbyte WARN = 1\nfloat64 w 1 # default\n");
     assert_eq!(f.len(), 1);

@@ -20,11 +20,16 @@ impl Validate for Config {
 pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let (_cfg, sim_time) = load_config::<Config>(&args, &args.node_fqn("gat_segmenter"))?;
     let mut node = CellNode::start("gat_segmenter", &args, sim_time)?;
-    let detections = node.subscription::<ObjectDetectionArray>("/detector/detections", qos::reliable(5))?;
+    let detections =
+        node.subscription::<ObjectDetectionArray>("/detector/detections", qos::reliable(5))?;
     let _color = node.subscription::<Image>("/camera/color/image_raw", qos::sensor_data())?;
     let _depth = node.subscription::<Image>("/camera/depth/image_raw", qos::sensor_data())?;
-    let _masks = node.publisher::<AffordanceSegmentation>("~/affordance_masks", qos::reliable(5))?;
-    tracing::info!("joined the graph as {}; segmentation is not implemented yet", node.fully_qualified_name());
+    let _masks =
+        node.publisher::<AffordanceSegmentation>("~/affordance_masks", qos::reliable(5))?;
+    tracing::info!(
+        "joined the graph as {}; segmentation is not implemented yet",
+        node.fully_qualified_name()
+    );
     let stream = detections.async_stream();
     tokio::pin!(stream);
     let stop = shutdown_signal();

@@ -1,5 +1,7 @@
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
-use affgrasp_cell::msgs::affgrasp::{AffordanceSegmentation, GraspCandidateArray, ProposeGrasps, ProposeGraspsResponse};
+use affgrasp_cell::msgs::affgrasp::{
+    AffordanceSegmentation, GraspCandidateArray, ProposeGrasps, ProposeGraspsResponse,
+};
 use affgrasp_cell::msgs::standard::Image;
 use affgrasp_cell::params::{load_config, Validate};
 use affgrasp_cell::qos;
@@ -20,11 +22,17 @@ impl Validate for Config {
 pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let (_cfg, sim_time) = load_config::<Config>(&args, &args.node_fqn("grasp_proposer"))?;
     let mut node = CellNode::start("grasp_proposer", &args, sim_time)?;
-    let _masks = node.subscription::<AffordanceSegmentation>("/gat_segmenter/affordance_masks", qos::reliable(5))?;
+    let _masks = node.subscription::<AffordanceSegmentation>(
+        "/gat_segmenter/affordance_masks",
+        qos::reliable(5),
+    )?;
     let _depth = node.subscription::<Image>("/camera/depth/image_raw", qos::sensor_data())?;
     let _grasps = node.publisher::<GraspCandidateArray>("~/grasp_candidates", qos::reliable(5))?;
     let server = node.server::<ProposeGrasps>("~/propose_grasps")?;
-    tracing::info!("joined the graph as {}; grasp proposal is not implemented yet", node.fully_qualified_name());
+    tracing::info!(
+        "joined the graph as {}; grasp proposal is not implemented yet",
+        node.fully_qualified_name()
+    );
     let requests = server.receive_request_stream();
     tokio::pin!(requests);
     let stop = shutdown_signal();

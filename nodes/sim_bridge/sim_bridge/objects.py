@@ -4,9 +4,9 @@ Every geom carries a part label. Tools have a ``grasp`` part (the handle) and a 
 named after the tool's affordance (cut, scoop, stick, pound, support, screw, contain). Targets are
 labelled ``target`` and distractors ``distractor``.
 
-Body frame of every object: origin at the centre of its footprint (the xy bounding box) on the
-table, z up, z = 0 at the object's lowest point; tools lie with their long axis along +x, the handle
-at -x and the functional part at +x. Sizes in metres, masses in kilograms.
+Body frame of every object: origin at the centre of its bounding box (resting upright, z up), so
+the lowest point is at z = -rest_height; tools lie with their long axis along +x, the handle at -x
+and the functional part at +x. Sizes in metres, masses in kilograms.
 
     python -m sim_bridge.objects --list          # types, parts, affordances, variants
     python -m sim_bridge.objects --describe knife --variant 1
@@ -71,16 +71,22 @@ class ObjectSpec:
         return float(sum(g.mass for g in self.geoms))
 
     def parts(self) -> list[str]:
+        """Part labels, `grasp` first."""
         out: list[str] = []
         for g in self.geoms:
             if g.part not in out:
                 out.append(g.part)
-        return out
+        return sorted(out, key=lambda p: p != "grasp")
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         """Axis-aligned bounding box (lo, hi) of all geoms in the body frame."""
         los, his = zip(*(geom_aabb(g) for g in self.geoms))
         return np.min(los, axis=0), np.max(his, axis=0)
+
+    @property
+    def rest_height(self) -> float:
+        """Height of the body origin above the table when the object rests on it."""
+        return float(-self.aabb()[0][2])
 
     def footprint_radius(self) -> float:
         """Radius of the smallest origin-centred circle holding the footprint (for reach/table checks)."""
@@ -456,10 +462,10 @@ def type_info(obj_type: str) -> TypeInfo:
 
 
 def _normalise(geoms: list[GeomSpec]) -> list[GeomSpec]:
-    """Shift geoms so the footprint is centred on the origin and the lowest point is at z = 0."""
+    """Shift geoms so the bounding box is centred on the origin."""
     lo = np.min([geom_aabb(g)[0] for g in geoms], axis=0)
     hi = np.max([geom_aabb(g)[1] for g in geoms], axis=0)
-    off = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+    off = (lo + hi) / 2
     return [replace(g, pos=tuple(float(v) for v in np.asarray(g.pos) - off)) for g in geoms]
 
 
@@ -531,7 +537,8 @@ def describe_parts(spec: ObjectSpec, instance_id: str | None = None) -> dict:
         p["aabb_max"] = p["aabb_max"].tolist()
     lo, hi = spec.aabb()
     return {"type": spec.type, "variant": spec.variant, "category": spec.category,
-            "affordance": spec.affordance, "mass": spec.mass, "aabb_min": lo.tolist(), "aabb_max": hi.tolist(),
+            "affordance": spec.affordance, "mass": spec.mass, "rest_height": spec.rest_height,
+            "aabb_min": lo.tolist(), "aabb_max": hi.tolist(),
             "parts": parts}
 
 

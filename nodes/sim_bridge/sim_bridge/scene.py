@@ -7,8 +7,9 @@
                           # parameter, when not 0, overrides it
     description: "..."    # optional free text
 
-xyz is the body origin (the centre of the object's footprint) in base_link; z = 0 rests the object
-on the table (its lowest point touches the table top), z > 0 drops it from that height. yaw in rad.
+xyz places the object in base_link: x, y of its body origin (the centre of its bounding box) and
+z = the height of its lowest point above the table top: 0 rests it on the table, z > 0 drops it from
+that height (the builder lifts the body origin by the object's rest height). yaw in rad about z.
 Every problem raises :class:`SceneError` naming the file, the object and the problem; nothing is
 half-loaded.
 """
@@ -48,6 +49,15 @@ class PlacedObject:
     xyz: tuple[float, float, float]
     yaw: float
     spec: objlib.ObjectSpec
+
+    @property
+    def height(self) -> float:
+        lo, hi = self.spec.aabb()
+        return float(hi[2] - lo[2])
+
+    def body_position(self) -> tuple[float, float, float]:
+        """Where the body origin starts: lifted so the lowest point is xyz[2] above the table."""
+        return (self.xyz[0], self.xyz[1], self.xyz[2] + self.spec.rest_height)
 
     def corners_xy(self) -> np.ndarray:
         """The footprint rectangle's 4 corners in the table frame."""
@@ -155,8 +165,8 @@ def parse_scene(data, source: str = "<scene>", seed_override: int | None = None)
                 f"needs >= {BASE_KEEPOUT_R} m)")
         for q in placed:
             if _rects_overlap(corners, q.corners_xy()):
-                lo_p, hi_p = p.xyz[2], p.xyz[2] + float(p.spec.aabb()[1][2])
-                lo_q, hi_q = q.xyz[2], q.xyz[2] + float(q.spec.aabb()[1][2])
+                lo_p, hi_p = p.xyz[2], p.xyz[2] + p.height
+                lo_q, hi_q = q.xyz[2], q.xyz[2] + q.height
                 if lo_p < hi_q and lo_q < hi_p:
                     err(f"{where}: footprint overlaps object {q.id!r}")
         placed.append(p)

@@ -1,0 +1,29 @@
+# The simulated cell: the MuJoCo sim bridge (camera, robot, /clock) and the primitive executor.
+# Shared by the scenarios (pick_demo.yaml, ...), which include it; runs alone too:
+#   affgrasp_launch launch_configs/cell_sim.yaml scene:=launch_configs/scenes/pick_block.yaml
+description: The simulated cell, sim bridge and primitive executor.
+arguments:
+  scene: {default: "$(dirname)/scenes/pick_block.yaml", description: "scene YAML for the sim bridge (objects, target)"}
+  seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
+  rate: {default: "15.0", description: "camera rate, Hz (a float: 10.0, not 10)"}
+nodes:
+  - name: sim_bridge
+    python_module: sim_bridge
+    parameters:
+      urdf_path: "$(dirname)/../urdf/affgrasp_arm.urdf"
+      scene: "$(arg scene)"
+      seed: "$(arg seed)"                 # int; not 0: overrides the scene's `seed` (sim_bridge/scene.py)
+      camera_rate_hz: "$(arg rate)"       # Hz; 15 is the most rclpy -> Rust delivers without loss at
+                                          # 640x480 RELIABLE (shared/notes/dds.md: 20-30 Hz lost 10-50 %)
+    environment:
+      # The source tree's package, also where it is not pip-installed.
+      PYTHONPATH: "$(dirname)/../nodes/sim_bridge"
+      # Fast DDS default socket buffers drop most Rust -> rclpy images; 4 MB receive them all
+      # (shared/notes/dds.md, "Large messages").
+      FASTDDS_BUILTIN_TRANSPORTS: "DEFAULT?sockets_size=4MB"
+      MUJOCO_GL: osmesa                   # headless rendering, no display (shared/notes/platform.md)
+  - name: primitive_executor
+    executable: primitive_executor
+    parameters:
+      urdf_path: "$(dirname)/../urdf/affgrasp_arm.urdf"
+      use_sim_time: true                  # the sim bridge publishes /clock

@@ -1,0 +1,429 @@
+"""The ROS 2 wiring of the sim bridge: parameters, publishers, subscriptions, services, threads.
+
+Threads: the main thread spins the rclpy executor (subscriptions, services, parameter services);
+the physics thread owns MuJoCo (model, data, renderer), steps physics locked to the wall clock,
+renders and publishes. Callbacks hand work to the physics thread through a queue and, for services,
+wait for its answer, so MuJoCo is only ever touched by one thread.
+"""
+from __future__ import annotations
+
+import array
+import json
+import math
+import queue
+import signal
+import sys
+import threading
+import time
+from concurrent.futures import Future
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
+
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import PoseStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from . import frames
+from .camera import CameraRenderer, Intrinsics
+from .model_builder import CAMERA_LINK, CAMERA_NAME, BASE_LINK, ModelConfig
+from .scene import SceneError, load_scene
+from .sim import HOME_POSITIONS, Simulator
+from .trajectory import TrajectoryError, TrajectoryPoint, TrajectoryRequest
+from .urdf import UrdfError
+
+CLOCK_PERIOD = 0.005  # s of sim time between /clock messages
+JOINT_STATE_PERIOD = 0.01  # 100 Hz sim time
+HOLDING_PERIOD = 1.0 / 30.0  # 30 Hz sim time
+RTF_LOG_PERIOD = 5.0  # s wall
+MAX_LAG = 0.25  # s: further behind the wall clock than this, the sim stops trying to catch up
+
+# QoS: commands and state RELIABLE; camera streams sensor-data (BEST_EFFORT, depth 1) since
+# large RELIABLE images stall rclpy -> Rust (shared/notes/dds.md); the camera pose is latched.
+QOS_STATE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+QOS_SENSOR = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+QOS_LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+_D = ModelConfig()
+# name -> (default, description, read_only). Read-only parameters take effect at start-up only.
+PARAMETERS = {
+    "urdf_path": ("", "robot URDF (required)", True),
+    "scene": ("", "scene YAML (required); re-read by ~/reset_scene", False),
+    "seed": (0, "object size/colour jitter seed (0 = the scene's own seed); read by ~/reset_scene", False),
+    "camera_rate_hz": (15.0, "camera frame rate, Hz of sim time", False),
+    "camera_width": (_D.camera_width, "image width, px", True),
+    "camera_height": (_D.camera_height, "image height, px", True),
+    "camera_fovy_deg": (_D.camera_fovy_deg, "vertical field of view, deg", True),
+    "real_time_factor": (1.0, "sim time per wall time; 0 = as fast as possible", False),
+    "frame_dir": ("out/frames", "directory for ~/save_frame and periodic frames", False),
+    "save_frames_every_s": (0.0, "save a frame every this many s of sim time; 0 = off", False),
+    "home_positions": (list(HOME_POSITIONS), "start/reset arm joint angles, rad", True),
+    "arm_kp": (list(_D.arm_kp), "arm servo position gains, N m/rad", True),
+    "arm_kv": (list(_D.arm_kv), "arm servo velocity gains, N m s/rad", True),
+    "arm_armature": (list(_D.arm_armature), "arm joint reflected inertia, kg m^2", True),
+    "finger_kp": (_D.finger_kp, "finger servo gain, N/m", True),
+    "finger_kv": (_D.finger_kv, "finger servo damping, N s/m", True),
+    "finger_force": (_D.finger_force, "default finger force limit (gripper effort overrides), N", True),
+}
+
+
+def _stamp(t: float) -> TimeMsg:
+    sec = int(math.floor(t))
+    return TimeMsg(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
+
+
+def _to_request(msg: JointTrajectory) -> TrajectoryRequest:
+    pts = []
+    for p in msg.points:
+        d = p.time_from_start
+        pts.append(TrajectoryPoint(d.sec + d.nanosec * 1e-9, list(p.positions),
+                                   list(p.velocities) if len(p.velocities) else None,
+                                   list(p.effort) if len(p.effort) else None))
+    st = msg.header.stamp
+    return TrajectoryRequest(list(msg.joint_names), pts, st.sec + st.nanosec * 1e-9)
+
+
+class StartupError(Exception):
+    pass
+
+
+class SimBridgeNode(Node):
+    def __init__(self):
+        super().__init__("sim_bridge")
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        for name, (default, desc, ro) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=ro))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.log = self.get_logger()
+        p = self._params()
+        if not p["urdf_path"]:
+            raise StartupError("parameter urdf_path is required (the robot URDF)")
+        if not p["scene"]:
+            raise StartupError("parameter scene is required (a scene YAML)")
+        cfg = ModelConfig(arm_kp=tuple(p["arm_kp"]), arm_kv=tuple(p["arm_kv"]),
+                          arm_armature=tuple(p["arm_armature"]), finger_kp=p["finger_kp"],
+                          finger_kv=p["finger_kv"], finger_force=p["finger_force"],
+                          camera_fovy_deg=p["camera_fovy_deg"], camera_width=p["camera_width"],
+                          camera_height=p["camera_height"])
+        try:
+            cfg.validate()
+            scene = load_scene(p["scene"], p["seed"])
+            self.sim = Simulator(p["urdf_path"], scene, cfg, p["home_positions"])
+        except (UrdfError, SceneError, ValueError) as e:
+            raise StartupError(str(e)) from e
+        self.intr = Intrinsics.from_fovy(cfg.camera_width, cfg.camera_height, cfg.camera_fovy_deg)
+        self.log.info(f"loaded {p['urdf_path']} and scene {p['scene']} "
+                      f"({len(scene.objects)} objects: {', '.join(o.id for o in scene.objects)})")
+
+        self.pub_clock = self.create_publisher(Clock, "/clock", QOS_STATE)
+        self.pub_js = self.create_publisher(JointState, "/joint_states", QOS_STATE)
+        self.pub_rgb = self.create_publisher(Image, "camera/color/image_raw", QOS_SENSOR)
+        self.pub_depth = self.create_publisher(Image, "camera/depth/image_raw", QOS_SENSOR)
+        self.pub_rgb_info = self.create_publisher(CameraInfo, "camera/color/camera_info", QOS_SENSOR)
+        self.pub_depth_info = self.create_publisher(CameraInfo, "camera/depth/camera_info", QOS_SENSOR)
+        self.pub_cam_pose = self.create_publisher(PoseStamped, "camera/pose", QOS_LATCHED)
+        self.pub_holding = self.create_publisher(Bool, "gripper/holding", QOS_STATE)
+        self.create_subscription(JointTrajectory, "/arm_controller/joint_trajectory",
+                                 lambda m: self._jobs.put(("arm", m)), QOS_STATE)
+        self.create_subscription(JointTrajectory, "/gripper_controller/joint_trajectory",
+                                 lambda m: self._jobs.put(("gripper", m)), QOS_STATE)
+        self.create_service(Trigger, "~/reset_scene", self._srv_reset)
+        self.create_service(Trigger, "~/trial_outcome", self._srv_outcome)
+        self.create_service(Trigger, "~/save_frame", self._srv_save_frame)
+
+        self.stop = threading.Event()
+        self.thread_error: str | None = None
+        self._renderer: CameraRenderer | None = None
+        self._last_frame = None  # (rgb, depth, sim time)
+        self._thread = threading.Thread(target=self._physics_thread, name="physics", daemon=True)
+
+    # ------------------------------------------------------------------ parameters
+    def _params(self) -> dict:
+        return {n: self.get_parameter(n).value for n in PARAMETERS}
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        for prm in params:
+            v = prm.value
+            if prm.name == "camera_rate_hz" and not (isinstance(v, float) and 0 < v <= 120):
+                return SetParametersResult(successful=False, reason="camera_rate_hz must be a float in (0, 120]")
+            if prm.name == "real_time_factor" and not (isinstance(v, float) and v >= 0):
+                return SetParametersResult(successful=False, reason="real_time_factor must be a float >= 0")
+            if prm.name == "save_frames_every_s" and not (isinstance(v, float) and v >= 0):
+                return SetParametersResult(successful=False, reason="save_frames_every_s must be a float >= 0")
+            if prm.name == "seed" and not isinstance(v, int):
+                return SetParametersResult(successful=False, reason="seed must be an integer")
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ services (executor thread)
+    def _call_in_physics(self, fn, timeout: float = 60.0):
+        fut: Future = Future()
+        self._jobs.put(("call", fn, fut))
+        return fut.result(timeout=timeout)
+
+    def _srv_reset(self, request, response):
+        p = self._params()
+        try:
+            scene = load_scene(p["scene"], p["seed"])
+            self._call_in_physics(lambda: self._reset(scene))
+        except (SceneError, UrdfError, ValueError) as e:
+            self.log.error(f"reset_scene refused, the old scene keeps running: {e}")
+            response.success, response.message = False, str(e)
+            return response
+        except Exception as e:  # a timeout or a MuJoCo failure
+            self.log.error(f"reset_scene failed: {e!r}")
+            response.success, response.message = False, f"reset failed: {e!r}"
+            return response
+        response.success = True
+        response.message = f"loaded {p['scene']} (seed {scene.seed}): {', '.join(o.id for o in scene.objects)}"
+        self.log.info(f"reset_scene: {response.message}")
+        return response
+
+    def _srv_outcome(self, request, response):
+        try:
+            out = self._call_in_physics(self.sim.outcome)
+            response.success, response.message = True, json.dumps(out)
+        except Exception as e:
+            response.success, response.message = False, f"outcome failed: {e!r}"
+        return response
+
+    def _srv_save_frame(self, request, response):
+        try:
+            paths = self._call_in_physics(lambda: self._save_frame(fresh=True))
+            response.success, response.message = True, json.dumps(paths)
+        except Exception as e:
+            self.log.error(f"save_frame failed: {e!r}")
+            response.success, response.message = False, f"save_frame failed: {e!r}"
+        return response
+
+    # ------------------------------------------------------------------ physics thread
+    def start(self) -> None:
+        self._thread.start()
+
+    def join(self, timeout: float = 10.0) -> None:
+        self._thread.join(timeout)
+
+    def _reset(self, scene) -> None:
+        old = self.sim.scene
+        try:
+            self.sim.load(scene)
+        except Exception:
+            self.sim.load(old)  # keep the old scene running
+            raise
+        self._make_renderer()
+        self._publish_camera_pose()
+
+    def _make_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self._renderer = CameraRenderer(self.sim.bm.model, CAMERA_NAME, self.intr.width, self.intr.height)
+
+    def _save_frame(self, fresh: bool) -> list[str]:
+        if fresh or self._last_frame is None:
+            rgb, depth = self._renderer.render(self.sim.data)
+            t = self.sim.time
+        else:
+            rgb, depth, t = self._last_frame
+        paths = frames.save_frame(rgb, depth, self._params()["frame_dir"], t)
+        self.log.debug(f"saved {paths}")
+        return paths
+
+    def _handle_jobs(self) -> None:
+        while True:
+            try:
+                job = self._jobs.get_nowait()
+            except queue.Empty:
+                return
+            kind = job[0]
+            if kind == "call":
+                fn, fut = job[1], job[2]
+                try:
+                    fut.set_result(fn())
+                except Exception as e:
+                    fut.set_exception(e)
+            else:
+                msg = job[1]
+                try:
+                    req = _to_request(msg)
+                    if kind == "arm":
+                        self.sim.command_arm(req)
+                    else:
+                        self.sim.command_gripper(req)
+                    self.log.debug(f"{kind} trajectory accepted: {len(req.points)} points, ends "
+                                   f"{req.points[-1].time_from_start:.3f} s after start")
+                except TrajectoryError as e:
+                    self.log.error(f"{kind} trajectory rejected: {e}")
+
+    def _physics_thread(self) -> None:
+        try:
+            self._make_renderer()
+            self._publish_camera_pose()
+            self._loop()
+        except Exception as e:
+            self.thread_error = f"physics thread failed: {e!r}"
+            self.log.error(self.thread_error)
+            self.stop.set()
+        finally:
+            if self._renderer is not None:
+                self._renderer.close()
+                self._renderer = None
+
+    def _loop(self) -> None:
+        sim = self.sim
+        dt = sim.timestep
+        t = sim.time
+        next_clock = t
+        next_js = t
+        next_hold = t
+        next_cam = t
+        next_save = t
+        wall0, sim0 = time.monotonic(), t
+        rtf_wall, rtf_sim = wall0, t
+        rtf_prev = None
+        while not self.stop.is_set():
+            self._handle_jobs()
+            p_rtf = self.get_parameter("real_time_factor").value
+            if rtf_prev is None or p_rtf != rtf_prev:
+                wall0, sim0, rtf_prev = time.monotonic(), sim.time, p_rtf
+            t = sim.time
+            now = time.monotonic()
+            if p_rtf > 0:
+                target = sim0 + p_rtf * (now - wall0)
+                if target - t > MAX_LAG:  # too far behind: drop the backlog rather than spiral
+                    self.log.warn(f"physics {target - t:.2f} s behind the wall clock; skipping ahead")
+                    wall0, sim0 = now, t
+                    target = t + dt
+                if t + dt > target + 1e-12:
+                    time.sleep(min(0.002, (t + dt - target) / p_rtf))
+                    continue
+                n = max(1, min(int((target - t) / dt), 50))
+            else:
+                n = 10
+            for _ in range(n):
+                sim.step(1)
+                t = sim.time
+                if t >= next_clock - 1e-9:
+                    self.pub_clock.publish(Clock(clock=_stamp(t)))
+                    next_clock += CLOCK_PERIOD
+                    if next_clock < t:
+                        next_clock = t + CLOCK_PERIOD
+                if t >= next_js - 1e-9:
+                    self._publish_joint_state(t)
+                    next_js = max(next_js + JOINT_STATE_PERIOD, t)
+                if t >= next_hold - 1e-9:
+                    self.pub_holding.publish(Bool(data=sim.holding()))
+                    next_hold = max(next_hold + HOLDING_PERIOD, t)
+            if t >= next_cam - 1e-9:
+                rate = self.get_parameter("camera_rate_hz").value
+                self._publish_camera(t)
+                next_cam = max(next_cam + 1.0 / rate, t)
+            every = self.get_parameter("save_frames_every_s").value
+            if every > 0 and t >= next_save - 1e-9:
+                self._save_frame(fresh=False)
+                next_save = max(next_save + every, t)
+            elif every <= 0:
+                next_save = t
+            now = time.monotonic()
+            if now - rtf_wall >= RTF_LOG_PERIOD:
+                self.log.info(f"real-time factor {(t - rtf_sim) / (now - rtf_wall):.2f} "
+                              f"(sim time {t:.1f} s)")
+                rtf_wall, rtf_sim = now, t
+
+    # ------------------------------------------------------------------ publishing
+    def _publish_joint_state(self, t: float) -> None:
+        js = self.sim.joint_state()
+        msg = JointState()
+        msg.header.stamp = _stamp(t)
+        msg.name = js.names
+        msg.position, msg.velocity, msg.effort = js.position, js.velocity, js.effort
+        self.pub_js.publish(msg)
+
+    def _camera_info(self, stamp) -> CameraInfo:
+        ci = CameraInfo()
+        ci.header.stamp = stamp
+        ci.header.frame_id = CAMERA_LINK
+        ci.width, ci.height = self.intr.width, self.intr.height
+        ci.distortion_model = "plumb_bob"
+        ci.d = [0.0] * 5
+        ci.k = self.intr.K
+        ci.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        ci.p = self.intr.P
+        return ci
+
+    def _publish_camera(self, t: float) -> None:
+        rgb, depth = self._renderer.render(self.sim.data)
+        self._last_frame = (rgb, depth, t)
+        stamp = _stamp(t)
+        h, w = rgb.shape[:2]
+        im = Image()
+        im.header.stamp = stamp
+        im.header.frame_id = CAMERA_LINK
+        im.height, im.width, im.encoding, im.is_bigendian, im.step = h, w, "rgb8", 0, 3 * w
+        im.data = array.array("B", rgb.tobytes())
+        self.pub_rgb.publish(im)
+        dm = Image()
+        dm.header.stamp = stamp
+        dm.header.frame_id = CAMERA_LINK
+        dm.height, dm.width, dm.encoding, dm.is_bigendian, dm.step = h, w, "32FC1", 0, 4 * w
+        dm.data = array.array("B", depth.astype("<f4").tobytes())
+        self.pub_depth.publish(dm)
+        ci = self._camera_info(stamp)
+        self.pub_rgb_info.publish(ci)
+        self.pub_depth_info.publish(ci)
+
+    def _publish_camera_pose(self) -> None:
+        pos, quat = self.sim.camera_pose()
+        msg = PoseStamped()
+        msg.header.stamp = _stamp(self.sim.time)
+        msg.header.frame_id = BASE_LINK
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in pos)
+        msg.pose.orientation.w, msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z = (
+            float(v) for v in quat)
+        self.pub_cam_pose.publish(msg)
+
+
+def main(argv=None) -> int:
+    args = sys.argv if argv is None else argv
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        node = SimBridgeNode()
+    except StartupError as e:
+        rclpy.logging.get_logger("sim_bridge").fatal(f"start-up failed: {e}")
+        rclpy.try_shutdown()
+        return 2
+    node.stop = stop
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    node.start()
+    node.get_logger().info("running")
+    rc = 0
+    try:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        stop.set()
+        node.join()
+        if node.thread_error:
+            rc = 1
+        node.get_logger().info("shutting down")
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return rc

@@ -1,0 +1,107 @@
+"""Ground truth read off the simulation: contacts, the grasp state and the trial outcome.
+
+For tests and benchmarks only: nothing on the robot's side may use this.
+"""
+from __future__ import annotations
+
+import numpy as np
+import mujoco
+
+from .model_builder import FINGER_LINKS, BuiltModel
+
+LIFT_THRESHOLD = 0.05  # m: an object counts as lifted above this
+HOLD_FORCE = 0.5  # N: per finger, to count as touching with force
+CLOSED_Q = 0.001  # m: per-finger opening at or below this is "fully closed"
+
+
+def contacts(bm: BuiltModel, data: mujoco.MjData) -> list[dict]:
+    """Every active contact: geom names and normal force (N)."""
+    out = []
+    f6 = np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if c.efc_address < 0:
+            continue
+        mujoco.mj_contactForce(bm.model, data, i, f6)
+        out.append({"geom1": bm.geom_name(int(c.geom1)), "geom2": bm.geom_name(int(c.geom2)),
+                    "force_n": float(abs(f6[0]))})
+    return out
+
+
+def finger_contacts(bm: BuiltModel, data: mujoco.MjData) -> dict[str, dict[str, float]]:
+    """Per finger link: geom touched -> normal force (N), over active contacts."""
+    res: dict[str, dict[str, float]] = {ln: {} for ln in FINGER_LINKS}
+    f6 = np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if c.efc_address < 0:
+            continue
+        g1, g2 = int(c.geom1), int(c.geom2)
+        for ln, geoms in bm.finger_geoms.items():
+            other = g2 if g1 in geoms else g1 if g2 in geoms else None
+            if other is None:
+                continue
+            mujoco.mj_contactForce(bm.model, data, i, f6)
+            name = bm.geom_name(other)
+            res[ln][name] = res[ln].get(name, 0.0) + float(abs(f6[0]))
+    return res
+
+
+def held_object(bm: BuiltModel, data: mujoco.MjData) -> str | None:
+    """The object both fingers press on with force while the fingers are not fully closed."""
+    if data.qpos[bm.finger_qadr] <= CLOSED_Q:
+        return None
+    fc = finger_contacts(bm, data)
+    per_finger = []
+    for ln in FINGER_LINKS:
+        force: dict[str, float] = {}
+        for gname, f in fc[ln].items():
+            gid = mujoco.mj_name2id(bm.model, mujoco.mjtObj.mjOBJ_GEOM, gname)
+            inst = bm.geom_part.get(gid)
+            if inst is not None:
+                force[inst[0]] = force.get(inst[0], 0.0) + f
+        per_finger.append({k for k, f in force.items() if f >= HOLD_FORCE})
+    both = per_finger[0] & per_finger[1]
+    return sorted(both)[0] if both else None
+
+
+def _pose_in(p_ref, R_ref, p, R) -> list[float]:
+    p_rel = R_ref.T @ (p - p_ref)
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R_ref.T @ R).reshape(9))
+    return [float(v) for v in p_rel] + [float(v) for v in q]
+
+
+def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[str, np.ndarray],
+                  sim_time: float | None = None) -> dict:
+    """The JSON-able outcome: objects, lifted ids, contacts, finger contacts, holding."""
+    p_tcp = data.xpos[bm.tcp_body].copy()
+    R_tcp = data.xmat[bm.tcp_body].reshape(3, 3).copy()
+    objs = {}
+    lifted = []
+    for oid, b in bm.object_bodies.items():
+        p = data.xpos[b].copy()
+        R = data.xmat[b].reshape(3, 3)
+        p0 = np.asarray(initial_positions.get(oid, p))
+        lift = float(p[2] - p0[2])
+        objs[oid] = {
+            "type": bm.object_types[oid],
+            "position": [float(v) for v in p],
+            "quaternion": [float(v) for v in data.xquat[b]],
+            "initial_position": [float(v) for v in p0],
+            "lift_height": lift,
+            "pose_in_tcp": _pose_in(p_tcp, R_tcp, p, R),
+        }
+        if lift > LIFT_THRESHOLD:
+            lifted.append(oid)
+    fc = finger_contacts(bm, data)
+    return {
+        "sim_time": float(data.time if sim_time is None else sim_time),
+        "objects": objs,
+        "lifted": lifted,
+        "holding": held_object(bm, data),
+        "gripper_opening": float(2.0 * data.qpos[bm.finger_qadr]),
+        "tcp_pose": [float(v) for v in p_tcp] + [float(v) for v in data.xquat[bm.tcp_body]],
+        "contacts": contacts(bm, data),
+        "finger_contacts": {ln: sorted(g) for ln, g in fc.items()},
+    }

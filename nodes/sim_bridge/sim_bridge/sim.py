@@ -1,0 +1,131 @@
+"""The simulated cell without ROS: model + data + the two trajectory followers.
+
+Everything the node publishes or serves is read from here, and everything it receives is handed
+here; tests drive it directly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from . import outcome
+from .model_builder import ARM_JOINTS, FINGER_JOINT, BuiltModel, ModelConfig, build_model, set_joint_state
+from .scene import Scene
+from .trajectory import JointLimits, TrajectoryFollower, TrajectoryRequest, gripper_ctrl
+
+# Arm "home": tcp at (0.30, 0, 0.30) m in base_link pointing straight down, fingers open.
+HOME_POSITIONS = (0.0, -0.073, 1.9905, 0.0, 1.2241, 0.0)
+SETTLE_S = 0.25  # physics run after a scene load so objects rest before initial poses are taken
+
+
+@dataclass
+class JointStateSample:
+    names: list[str]
+    position: list[float]
+    velocity: list[float]
+    effort: list[float]
+
+
+class Simulator:
+    def __init__(self, urdf_path: str, scene: Scene, config: ModelConfig | None = None,
+                 home_positions=HOME_POSITIONS, finger_open: float | None = None):
+        self.urdf_path = urdf_path
+        self.config = config or ModelConfig()
+        self.home = np.asarray(home_positions, dtype=float)
+        if self.home.shape != (len(ARM_JOINTS),):
+            raise ValueError(f"home_positions must be {len(ARM_JOINTS)} numbers, got {list(home_positions)}")
+        self.finger_open = finger_open
+        self.bm: BuiltModel | None = None
+        self.data: mujoco.MjData | None = None
+        self.scene: Scene | None = None
+        self.initial_positions: dict[str, np.ndarray] = {}
+        self.load(scene, keep_time=False)
+
+    # ------------------------------------------------------------------ scene
+    def load(self, scene: Scene, keep_time: bool = True) -> None:
+        """(Re)build the model for ``scene``; the arm returns home, sim time keeps running."""
+        bm = build_model(self.urdf_path, scene.objects, self.config)
+        arm_lim = JointLimits.from_urdf(bm.urdf, ARM_JOINTS)
+        bad = np.nonzero((self.home < arm_lim.lower) | (self.home > arm_lim.upper))[0]
+        if bad.size:
+            raise ValueError(f"home_positions: {ARM_JOINTS[bad[0]]} = {self.home[bad[0]]} outside the URDF limits")
+        grip_lim = JointLimits.from_urdf(bm.urdf, [FINGER_JOINT])
+        t = self.data.time if (keep_time and self.data is not None) else 0.0
+        data = mujoco.MjData(bm.model)
+        data.time = t
+        open_q = float(grip_lim.upper[0] if self.finger_open is None else self.finger_open)
+        set_joint_state(bm, data, self.home, open_q)
+        self.arm = TrajectoryFollower(arm_lim, self.home.copy())
+        self.arm.hold(self.home, t)
+        self.gripper = TrajectoryFollower(grip_lim, np.array([open_q]), clamp_effort=True)
+        self.gripper.hold([open_q], t)
+        self.bm, self.data, self.scene = bm, data, scene
+        mujoco.mj_forward(bm.model, data)
+        self.step_for(SETTLE_S)
+        self.initial_positions = {oid: data.xpos[b].copy() for oid, b in bm.object_bodies.items()}
+
+    # ------------------------------------------------------------------ physics
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def timestep(self) -> float:
+        return float(self.bm.model.opt.timestep)
+
+    def _apply_controls(self) -> None:
+        bm, d, t = self.bm, self.data, self.data.time
+        q, v = self.arm.setpoint(t)
+        d.ctrl[bm.arm_pos_act] = q
+        d.ctrl[bm.arm_vel_act] = v
+        g, _ = self.gripper.setpoint(t)
+        f = self.gripper.effort(t)
+        force = self.config.finger_force if f is None else f
+        bm.model.actuator_forcerange[bm.gripper_act] = (-force, force)
+        d.ctrl[bm.gripper_act] = gripper_ctrl(float(g[0]), force, self.config.finger_kp)
+
+    def step(self, n: int = 1) -> None:
+        m, d = self.bm.model, self.data
+        for _ in range(n):
+            self._apply_controls()
+            mujoco.mj_step(m, d)
+
+    def step_for(self, seconds: float) -> None:
+        self.step(max(0, int(round(seconds / self.timestep))))
+
+    # ------------------------------------------------------------------ commands
+    def command_arm(self, req: TrajectoryRequest) -> None:
+        """Raises TrajectoryError when rejected."""
+        self.arm.accept(req, self.time)
+
+    def command_gripper(self, req: TrajectoryRequest) -> None:
+        self.gripper.accept(req, self.time)
+
+    # ------------------------------------------------------------------ state
+    def joint_state(self) -> JointStateSample:
+        bm, d = self.bm, self.data
+        qadr = list(bm.arm_qadr) + [bm.finger_qadr, bm.mimic_qadr]
+        dadr = list(bm.arm_dofadr) + [bm.finger_dofadr, bm.mimic_dofadr]
+        eff = [float(d.qfrc_actuator[a]) for a in bm.arm_dofadr]
+        f_finger = float(d.qfrc_actuator[bm.finger_dofadr])
+        # the mimic finger is driven through the same mechanism: report the same actuator force
+        eff += [f_finger, f_finger]
+        return JointStateSample(bm.joint_names, [float(d.qpos[a]) for a in qadr],
+                                [float(d.qvel[a]) for a in dadr], eff)
+
+    def holding(self) -> bool:
+        return outcome.held_object(self.bm, self.data) is not None
+
+    def outcome(self) -> dict:
+        return outcome.trial_outcome(self.bm, self.data, self.initial_positions)
+
+    def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Optical frame pose in base_link (= world): position, quaternion (w, x, y, z)."""
+        b = self.bm.camera_body
+        return self.data.xpos[b].copy(), self.data.xquat[b].copy()
+
+    def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        b = self.bm.tcp_body
+        return self.data.xpos[b].copy(), self.data.xmat[b].reshape(3, 3).copy()

@@ -1,0 +1,67 @@
+"""A scripted top-down grasp driven through the trajectory followers (no DDS)."""
+import math
+
+import numpy as np
+import pytest
+
+from sim_bridge import objects as ol, scripted
+from sim_bridge.scene import load_scene
+from sim_bridge.sim import Simulator
+
+
+def _grasp_and_lift(sim, obj_id, grasp_z):
+    b = sim.bm.object_bodies[obj_id]
+    c = np.array(ol.describe_parts(sim.bm.object_specs[obj_id])["parts"].get(
+        "grasp", {"centroid": [0, 0, 0]})["centroid"])
+    R_obj = sim.data.xmat[b].reshape(3, 3)
+    p_handle = sim.data.xpos[b] + R_obj @ c
+    yaw = math.atan2(R_obj[1, 0], R_obj[0, 0])
+    above = np.array([p_handle[0], p_handle[1], 0.12])
+    R = scripted.top_down_grasp_rotation(sim, above, yaw)
+    scripted.move_tcp(sim, above, R, 2.0)
+    scripted.move_tcp(sim, [p_handle[0], p_handle[1], grasp_z], R, 1.5)
+    scripted.gripper(sim, 0.0, 0.6, settle=0.5)
+    before = sim.outcome()
+    scripted.move_tcp(sim, [p_handle[0], p_handle[1], grasp_z + 0.10], R, 1.5, settle=0.0)
+    sim.step_for(2.0)
+    return before, sim.outcome()
+
+
+def test_knife_top_grasp_holds_through_lift_and_hold(urdf_path, scenes_dir):
+    sim = Simulator(urdf_path, load_scene(scenes_dir / "knife_cake.yaml"))
+    assert not sim.holding()
+    before, after = _grasp_and_lift(sim, "knife_1", 0.02)
+    assert before["holding"] == "knife_1"
+    assert sim.holding()
+    k0, k1 = before["objects"]["knife_1"], after["objects"]["knife_1"]
+    slip = np.linalg.norm(np.array(k1["pose_in_tcp"][:3]) - np.array(k0["pose_in_tcp"][:3]))
+    assert slip < 0.005, f"slip {slip * 1000:.1f} mm"
+    # rotation in the grasp stays small too
+    q0, q1 = np.array(k0["pose_in_tcp"][3:]), np.array(k1["pose_in_tcp"][3:])
+    assert 2 * math.degrees(math.acos(min(1.0, abs(float(q0 @ q1))))) < 5.0
+    assert k1["lift_height"] > 0.09
+    assert after["lifted"] == ["knife_1"]
+    # the fingers touch the handle only
+    for finger, geoms in after["finger_contacts"].items():
+        assert geoms and all(g.startswith("knife_1/grasp/") for g in geoms), (finger, geoms)
+    # the other objects stayed where they were
+    for oid in ("cake_1", "block_1", "bottle_1"):
+        o = after["objects"][oid]
+        assert np.linalg.norm(np.array(o["position"]) - np.array(o["initial_position"])) < 0.002
+
+
+def test_block_pick_at_its_reported_position(urdf_path, scenes_dir):
+    """The tcp at the block's reported position (its centre) grasps it: fingertips 15 mm below."""
+    sim = Simulator(urdf_path, load_scene(scenes_dir / "pick_block.yaml"))
+    z = sim.outcome()["objects"]["block_1"]["position"][2]
+    assert z == pytest.approx(0.03, abs=1e-3)
+    before, after = _grasp_and_lift(sim, "block_1", z)
+    assert before["holding"] == "block_1" and after["holding"] == "block_1"
+    assert after["lifted"] == ["block_1"]
+    assert 0.09 <= after["objects"]["block_1"]["lift_height"] <= 0.11
+    assert after["gripper_opening"] == pytest.approx(0.04, abs=0.003)
+    slip = np.linalg.norm(np.array(after["objects"]["block_1"]["pose_in_tcp"][:3]) -
+                          np.array(before["objects"]["block_1"]["pose_in_tcp"][:3]))
+    assert slip < 0.003, f"slip {slip * 1000:.1f} mm"
+    for finger, geoms in after["finger_contacts"].items():
+        assert geoms and all(g.startswith("block_1/") for g in geoms), (finger, geoms)

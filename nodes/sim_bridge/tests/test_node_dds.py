@@ -1,0 +1,252 @@
+"""The node over DDS: start it in a subprocess and talk to it with an rclpy client.
+
+Runs only inside a network namespace whose only interface is lo (the project's rule for DDS), e.g.
+
+    unshare -n bash -c 'ip link set lo up; ip link set lo multicast on;
+        ip route add 224.0.0.0/4 dev lo; exec "$0" "$@"' python -m pytest tests
+"""
+import json
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import PKG_ROOT, SCENES, URDF, only_loopback
+
+pytestmark = [pytest.mark.dds,
+              pytest.mark.skipif(not only_loopback(), reason="DDS tests run only in a loopback-only netns")]
+
+DOMAIN = random.Random(os.getpid() ^ int(time.time())).randrange(20, 200)
+
+
+def _env():
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", MUJOCO_GL="osmesa",
+               PYTHONPATH=str(PKG_ROOT) + os.pathsep + env.get("PYTHONPATH", ""), PYTHONUNBUFFERED="1")
+    return env
+
+
+def _params_file(tmp: Path, **over) -> Path:
+    p = {"urdf_path": str(URDF), "scene": str(SCENES / "knife_cake.yaml"), "frame_dir": str(tmp / "frames"),
+         "camera_rate_hz": 15.0, "real_time_factor": 1.0}
+    p.update(over)
+    lines = ["sim_bridge:", "  ros__parameters:"] + [f"    {k}: {json.dumps(v)}" for k, v in p.items()]
+    f = tmp / "params.yaml"
+    f.write_text("\n".join(lines) + "\n")
+    return f
+
+
+def _start(tmp: Path, **over):
+    log = open(tmp / "node.log", "w")
+    proc = subprocess.Popen([sys.executable, "-m", "sim_bridge", "--ros-args", "-r", "__node:=sim_bridge",
+                             "--params-file", str(_params_file(tmp, **over))],
+                            cwd=str(tmp), env=_env(), stdout=log, stderr=subprocess.STDOUT)
+    return proc, tmp / "node.log"
+
+
+@pytest.fixture(scope="module")
+def node(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("node")
+    proc, log = _start(tmp)
+    yield proc, log, tmp
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+
+
+@pytest.fixture(scope="module")
+def client(node):
+    import rclpy
+    from rclpy.node import Node
+    rclpy.init(domain_id=DOMAIN)
+    n = Node("sim_bridge_test_client")
+    yield n
+    n.destroy_node()
+    rclpy.shutdown()
+
+
+def _spin_until(node, cond, timeout):
+    import rclpy
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if cond():
+            return True
+    return False
+
+
+def _call(node, srv_type, name, request, timeout=30.0):
+    import rclpy
+    cli = node.create_client(srv_type, name)
+    assert cli.wait_for_service(timeout_sec=20.0), f"service {name} not available"
+    fut = cli.call_async(request)
+    rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+    assert fut.done(), f"{name} did not answer"
+    node.destroy_client(cli)
+    return fut.result()
+
+
+def _set_param(node, name, value):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value) if isinstance(value, str) else \
+        ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+    res = _call(node, SetParameters, "/sim_bridge/set_parameters",
+                SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+    return res.results[0]
+
+
+def test_node_publishes_and_serves(node, client):
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import CameraInfo, Image, JointState
+    from std_msgs.msg import Bool
+    from std_srvs.srv import Trigger
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    proc, log, tmp = node
+    got = {k: [] for k in ("clock", "js", "rgb", "depth", "rgb_info", "depth_info", "pose", "holding")}
+
+    def keep(key, limit=400):
+        def cb(m):
+            if len(got[key]) < limit:
+                got[key].append((time.monotonic(), m))
+        return cb
+
+    rel = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    client.create_subscription(Clock, "/clock", keep("clock", 5000), rel)
+    client.create_subscription(JointState, "/joint_states", keep("js", 5000), rel)
+    client.create_subscription(Image, "/camera/color/image_raw", keep("rgb", 3), qos_profile_sensor_data)
+    client.create_subscription(Image, "/camera/depth/image_raw", keep("depth", 3), qos_profile_sensor_data)
+    client.create_subscription(CameraInfo, "/camera/color/camera_info", keep("rgb_info", 3), qos_profile_sensor_data)
+    client.create_subscription(CameraInfo, "/camera/depth/camera_info", keep("depth_info", 3),
+                               qos_profile_sensor_data)
+    client.create_subscription(PoseStamped, "/camera/pose", keep("pose", 10), latched)
+    client.create_subscription(Bool, "/gripper/holding", keep("holding", 1000), rel)
+    ok = _spin_until(client, lambda: all(len(v) >= 1 for v in got.values()) and len(got["rgb"]) >= 2
+                     and len(got["depth"]) >= 2, 40.0)
+    assert proc.poll() is None, log.read_text()
+    assert ok, {k: len(v) for k, v in got.items()}
+
+    # --- messages
+    rgb = got["rgb"][-1][1]
+    assert (rgb.width, rgb.height, rgb.encoding, rgb.step) == (640, 480, "rgb8", 1920)
+    assert rgb.header.frame_id == "camera_optical_frame" and len(rgb.data) == 640 * 480 * 3
+    depth = got["depth"][-1][1]
+    assert (depth.width, depth.height, depth.encoding, depth.step) == (640, 480, "32FC1", 2560)
+    import numpy as np
+    d = np.frombuffer(bytes(depth.data), dtype="<f4").reshape(480, 640)
+    assert 0.3 < d[d > 0].min() and d.max() < 5.0
+    info = got["rgb_info"][-1][1]
+    assert (info.width, info.height, info.distortion_model) == (640, 480, "plumb_bob")
+    assert list(info.d) == [0.0] * 5
+    assert info.k[2] == pytest.approx(319.5) and info.k[5] == pytest.approx(239.5)
+    assert info.k[0] == pytest.approx(240 / np.tan(np.radians(29)))
+    assert info.header.frame_id == "camera_optical_frame"
+    pose = got["pose"][-1][1]
+    assert pose.header.frame_id == "base_link"
+    assert (pose.pose.position.x, pose.pose.position.y, pose.pose.position.z) == pytest.approx((1.0, 0.0, 0.8))
+    js = got["js"][-1][1]
+    assert list(js.name) == ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
+                             "wrist_2_joint", "wrist_3_joint", "left_finger_joint", "right_finger_joint"]
+    assert len(js.position) == len(js.velocity) == len(js.effort) == 8
+    assert got["holding"][-1][1].data is False
+    # stamps are sim time, /clock moves forward
+    clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for _, m in got["clock"]]
+    assert all(b > a for a, b in zip(clocks, clocks[1:]))
+    st = rgb.header.stamp
+    assert abs(st.sec + st.nanosec * 1e-9 - clocks[-1]) < 2.0
+
+    # --- rates over ~1 s of wall time (real_time_factor 1)
+    n_js, n_clock = len(got["js"]), len(got["clock"])
+    t0 = time.monotonic()
+    _spin_until(client, lambda: time.monotonic() - t0 > 1.0, 2.0)
+    dt = time.monotonic() - t0
+    assert (len(got["js"]) - n_js) / dt > 70
+    assert (len(got["clock"]) - n_clock) / dt > 140
+
+    # --- gripper command: close to 2 cm per finger
+    pub_g = client.create_publisher(JointTrajectory, "/gripper_controller/joint_trajectory", rel)
+    pub_a = client.create_publisher(JointTrajectory, "/arm_controller/joint_trajectory", rel)
+    _spin_until(client, lambda: pub_g.get_subscription_count() > 0 and pub_a.get_subscription_count() > 0, 10.0)
+    gt = JointTrajectory(joint_names=["left_finger_joint"])
+    gt.points = [JointTrajectoryPoint(positions=[0.02], effort=[15.0])]
+    gt.points[0].time_from_start.nanosec = 500_000_000
+    pub_g.publish(gt)
+    # an arm trajectory with an unknown joint is rejected and ignored
+    bad = JointTrajectory(joint_names=["shoulder_pan_joint", "nope"])
+    bad.points = [JointTrajectoryPoint(positions=[0.1, 0.1])]
+    bad.points[0].time_from_start.sec = 1
+    pub_a.publish(bad)
+    q_arm0 = list(got["js"][-1][1].position[:6])
+    assert _spin_until(client, lambda: abs(got["js"][-1][1].position[6] - 0.02) < 1e-3, 10.0), \
+        got["js"][-1][1].position
+    assert got["js"][-1][1].position[7] == pytest.approx(0.02, abs=1e-3)
+    assert got["js"][-1][1].position[:6] == pytest.approx(q_arm0, abs=1e-4)
+    assert _spin_until(client, lambda: "arm trajectory rejected: unknown joint" in log.read_text(), 5.0)
+
+    # --- trial outcome
+    res = _call(client, Trigger, "/sim_bridge/trial_outcome", Trigger.Request())
+    assert res.success
+    out = json.loads(res.message)
+    assert set(out["objects"]) == {"knife_1", "block_1", "bottle_1", "cake_1"}
+    k = out["objects"]["knife_1"]
+    assert k["type"] == "knife" and len(k["quaternion"]) == 4 and len(k["pose_in_tcp"]) == 7
+    assert abs(k["lift_height"]) < 0.005 and out["lifted"] == []
+    assert out["sim_time"] > 0 and isinstance(out["contacts"], list)
+    assert set(out["finger_contacts"]) == {"left_finger_link", "right_finger_link"}
+    assert any(c["geom1"] == "table/top" or c["geom2"] == "table/top" for c in out["contacts"])
+
+    # --- save_frame
+    res = _call(client, Trigger, "/sim_bridge/save_frame", Trigger.Request())
+    assert res.success, res.message
+    paths = json.loads(res.message)
+    assert len(paths) == 2 and all(Path(p).is_file() for p in paths)
+
+    # --- reset: a bad scene is refused and the old one keeps running; a good one replaces it
+    bad_scene = tmp / "bad.yaml"
+    bad_scene.write_text("objects:\n  - {id: x_1, type: spork, xyz: [0.4, 0.0, 0.0]}\n")
+    assert _set_param(client, "scene", str(bad_scene)).successful
+    res = _call(client, Trigger, "/sim_bridge/reset_scene", Trigger.Request())
+    assert not res.success and "spork" in res.message and str(bad_scene) in res.message
+    n_pose = len(got["pose"])
+    assert _set_param(client, "scene", str(SCENES / "pick_block.yaml")).successful
+    assert _set_param(client, "seed", 3).successful
+    res = _call(client, Trigger, "/sim_bridge/reset_scene", Trigger.Request())
+    assert res.success, res.message
+    out = json.loads(_call(client, Trigger, "/sim_bridge/trial_outcome", Trigger.Request()).message)
+    assert set(out["objects"]) == {"block_1"}
+    assert _spin_until(client, lambda: len(got["pose"]) > n_pose, 10.0)
+    # the arm is home and the fingers open again
+    assert _spin_until(client, lambda: abs(got["js"][-1][1].position[6] - 0.045) < 1e-3, 5.0)
+
+    # --- clean exit on SIGINT, with the real-time factor logged on the way
+    _spin_until(client, lambda: "real-time factor" in log.read_text(), 8.0)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=15) == 0, log.read_text()
+    text = log.read_text()
+    rtfs = [float(x) for x in re.findall(r"real-time factor ([0-9.]+)", text)]
+    assert rtfs and min(rtfs) > 0.9, text
+    print("real-time factors logged:", rtfs)
+
+
+def test_startup_fails_on_a_missing_urdf(tmp_path):
+    proc, log = _start(tmp_path, urdf_path=str(tmp_path / "missing.urdf"))
+    assert proc.wait(timeout=30) != 0
+    assert "missing.urdf" in log.read_text() and "not found" in log.read_text()
+
+
+def test_startup_fails_on_an_unknown_object_type(tmp_path):
+    scene = tmp_path / "s.yaml"
+    scene.write_text("objects:\n  - {id: thing_1, type: teapot, xyz: [0.4, 0.0, 0.0]}\n")
+    proc, log = _start(tmp_path, scene=str(scene))
+    assert proc.wait(timeout=30) != 0
+    assert "unknown object type 'teapot'" in log.read_text()

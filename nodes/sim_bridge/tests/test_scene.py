@@ -1,0 +1,70 @@
+import pytest
+import yaml
+
+from sim_bridge.scene import SceneError, load_scene, parse_scene
+
+SCENE_FILES = ["pick_block.yaml", "knife_cake.yaml", "hammer_nail.yaml", "clutter.yaml"]
+
+
+@pytest.mark.parametrize("name", SCENE_FILES)
+def test_project_scenes_load_and_are_within_reach(scenes_dir, name):
+    sc = load_scene(scenes_dir / name)
+    for o in sc.objects:
+        assert 0.30 <= o.xyz[0] <= 0.60 and abs(o.xyz[1]) <= 0.25, o.id
+    if name == "clutter.yaml":
+        assert len(sc.objects) >= 5
+    if name == "knife_cake.yaml":
+        assert sc.target == "cake_1" and {o.type for o in sc.objects} >= {"knife", "cake"}
+    if name == "hammer_nail.yaml":
+        assert {o.type for o in sc.objects} == {"hammer", "spoon", "board_with_nail"}
+
+
+def _write(tmp_path, doc):
+    p = tmp_path / "s.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+def _obj(**kw):
+    o = {"id": "knife_1", "type": "knife", "variant": 0, "xyz": [0.45, 0.1, 0.0], "yaw": 0.3}
+    o.update(kw)
+    return o
+
+
+@pytest.mark.parametrize("doc, pattern", [
+    ({"objects": [_obj(type="spork")]}, r"object 'knife_1': unknown object type 'spork'"),
+    ({"objects": [_obj(colour="red")]}, r"object 'knife_1': unknown key\(s\) \['colour'\]"),
+    ({"objects": [_obj()], "lights": 3}, r"unknown key\(s\) \['lights'\]"),
+    ({"objects": [_obj(), _obj(xyz=[0.45, -0.2, 0.0])]}, r"object 'knife_1': duplicate id 'knife_1'"),
+    ({"objects": [_obj(xyz=[1.2, 0.0, 0.0])]}, r"object 'knife_1': off the table"),
+    ({"objects": [_obj(xyz=[0.45, 0.59, 0.0])]}, r"object 'knife_1': off the table"),
+    ({"objects": [_obj(xyz=[0.45, 0.1])]}, r"xyz must be a list of 3 numbers"),
+    ({"objects": [_obj(variant=7)]}, r"variant must be an int"),
+    ({"objects": [_obj(), _obj(id="knife_2", xyz=[0.46, 0.1, 0.0])]}, r"object 'knife_2': footprint overlaps"),
+    ({"objects": [_obj(xyz=[0.05, 0.0, 0.0], yaw=0.0)]}, r"overlaps the robot base"),
+    ({"objects": [_obj()], "target": "cake_9"}, r"target 'cake_9'"),
+    ({"objects": []}, r"non-empty list"),
+])
+def test_scene_errors_name_file_object_and_problem(tmp_path, doc, pattern):
+    p = _write(tmp_path, doc)
+    with pytest.raises(SceneError, match=pattern) as e:
+        load_scene(p)
+    assert str(p) in str(e.value)
+
+
+def test_missing_and_malformed_files(tmp_path):
+    with pytest.raises(SceneError, match="file not found"):
+        load_scene(tmp_path / "nope.yaml")
+    p = tmp_path / "bad.yaml"
+    p.write_text("objects: [ {id: a")
+    with pytest.raises(SceneError, match="not valid YAML"):
+        load_scene(p)
+
+
+def test_seed_jitters_reproducibly():
+    doc = {"objects": [_obj()]}
+    a = parse_scene(doc, seed_override=5).objects[0].spec
+    b = parse_scene(doc, seed_override=5).objects[0].spec
+    c = parse_scene(doc).objects[0].spec
+    assert a == b
+    assert a != c

@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# The test suite, as CI runs it (.ci/run): sets up what is missing (scripts/setup.sh), then runs,
+# inside a private network namespace with only loopback (DDS stays on this machine):
+#   1. cargo test --workspace          Rust unit tests, message-definition and kinematics checks,
+#                                      launcher tests with real nodes
+#   2. pytest nodes/sim_bridge/tests   the sim bridge: model, objects, scenes, physics, its ROS node
+#   3. pytest tests/integration        the cell over DDS: launch files, pick and lift, bad input
+set -euo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$repo"
+source scripts/setup.sh
+exec scripts/netns.sh bash -c '
+    set -euo pipefail
+    echo "== cargo test"
+    cargo test --workspace --quiet -- --test-threads=2
+    echo "== sim bridge tests"
+    "$AFFGRASP_PYTHON" -m pytest -q -p no:cacheprovider nodes/sim_bridge/tests
+    echo "== integration tests"
+    "$AFFGRASP_PYTHON" -m pytest -q -p no:cacheprovider tests/integration
+'

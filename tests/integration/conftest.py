@@ -1,0 +1,184 @@
+"""Shared harness of the headless integration tests: run a launch file with the real launcher,
+and talk to the running graph from a real rclpy node.
+
+Every test runs inside the private network namespace that scripts/test.sh makes (DDS stays on
+loopback), each launch on its own ROS domain, so that tests never see each other's traffic.
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import re
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+LAUNCH_DIR = REPO / "launch_configs"
+
+# Large images from RustDDS need bigger Fast DDS socket buffers on the rclpy side (see README).
+os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "DEFAULT?sockets_size=4MB")
+
+_domains = itertools.count((os.getpid() % 50) * 4 + 1)
+
+
+def pytest_configure(config):
+    if os.environ.get("AFFGRASP_NETNS") != "1":
+        pytest.exit("the integration tests speak DDS: run them through scripts/test.sh "
+                    "(inside a private network namespace with only loopback)", returncode=2)
+    for var in ("AFFGRASP_BIN_DIR", "AFFGRASP_PYTHON"):
+        if not os.environ.get(var):
+            pytest.exit(f"{var} is not set: run the tests through scripts/test.sh", returncode=2)
+
+
+def next_domain() -> int:
+    return next(_domains) % 200 + 1
+
+
+class Launch:
+    """The launcher running one launch file, its output collected line by line."""
+
+    def __init__(self, launch_file, *arguments: str, domain: int | None = None, extra_env=None):
+        self.domain = domain if domain is not None else next_domain()
+        env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain), RUST_LOG="info")
+        env.update(extra_env or {})
+        self.lines: list[str] = []
+        self._cv = threading.Condition()
+        cmd = [str(Path(os.environ["AFFGRASP_BIN_DIR"]) / "affgrasp_launch"), str(launch_file), *arguments]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     env=env, start_new_session=True)
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            with self._cv:
+                self.lines.append(line.rstrip("\n"))
+                self._cv.notify_all()
+        with self._cv:
+            self._cv.notify_all()
+
+    def output(self) -> str:
+        with self._cv:
+            return "\n".join(self.lines)
+
+    def wait_for(self, pattern: str, timeout: float) -> re.Match:
+        """Waits until a line matches; fails with the whole output otherwise."""
+        rx = re.compile(pattern)
+        deadline = time.monotonic() + timeout
+        seen = 0
+        with self._cv:
+            while True:
+                for line in self.lines[seen:]:
+                    m = rx.search(line)
+                    if m:
+                        return m
+                seen = len(self.lines)
+                left = deadline - time.monotonic()
+                if left <= 0 or (self.proc.poll() is not None and not self._reader.is_alive()):
+                    raise AssertionError(f"no line matching {pattern!r} within {timeout} s; output:\n"
+                                         + "\n".join(self.lines[-80:]))
+                self._cv.wait(min(left, 0.5))
+
+    def wait_up(self, timeout: float = 90.0):
+        self.wait_for(r"\[launch\] all \d+ nodes up", timeout)
+
+    def wait_exit(self, timeout: float) -> int:
+        rc = self.proc.wait(timeout=timeout)
+        self._reader.join(timeout=5)
+        return rc
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(timeout=5)
+        self._reader.join(timeout=5)
+
+
+@pytest.fixture
+def launch():
+    started: list[Launch] = []
+
+    def start(launch_file, *arguments, **kw) -> Launch:
+        lf = Path(launch_file)
+        if not lf.is_absolute():
+            lf = LAUNCH_DIR / lf
+        l = Launch(lf, *arguments, **kw)
+        started.append(l)
+        return l
+
+    yield start
+    for l in started:
+        l.stop()
+
+
+class Client:
+    """A real rclpy node on the launch's domain, with helpers to wait on the graph."""
+
+    def __init__(self, domain: int, name: str = "test_client"):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, predicate, timeout: float, what: str):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+            value = predicate()
+            if value:
+                return value
+        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+    def spin_for(self, seconds: float):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def call(self, srv_type, name: str, request=None, timeout: float = 20.0):
+        cli = self.node.create_client(srv_type, name)
+        self.spin_until(lambda: cli.service_is_ready(), timeout, f"service {name}")
+        fut = cli.call_async(request if request is not None else srv_type.Request())
+        self.spin_until(lambda: fut.done(), timeout, f"a response from {name}")
+        self.node.destroy_client(cli)
+        return fut.result()
+
+    def trial_outcome(self) -> dict:
+        from std_srvs.srv import Trigger
+
+        r = self.call(Trigger, "/sim_bridge/trial_outcome")
+        assert r.success, r.message
+        return json.loads(r.message)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def client_for():
+    made: list[Client] = []
+
+    def make(launch: Launch) -> Client:
+        c = Client(launch.domain)
+        made.append(c)
+        return c
+
+    yield make
+    for c in made:
+        c.close()
