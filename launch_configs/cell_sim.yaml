@@ -3,6 +3,7 @@
 #   affgrasp_launch launch_configs/cell_sim.yaml scene:=launch_configs/scenes/pick_block.yaml
 description: The simulated cell, sim bridge and primitive executor.
 arguments:
+  urdf: {default: "$(dirname)/../urdf/affgrasp_arm.urdf", description: "the robot description, read by the sim and the executor alike"}
   scene: {default: "$(dirname)/scenes/pick_block.yaml", description: "scene YAML for the sim bridge (objects, target)"}
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
   rate: {default: "15.0", description: "camera rate, Hz (a float: 10.0, not 10)"}
@@ -10,7 +11,7 @@ nodes:
   - name: sim_bridge
     python_module: sim_bridge
     parameters:
-      urdf_path: "$(dirname)/../urdf/affgrasp_arm.urdf"
+      urdf_path: "$(arg urdf)"
       scene: "$(arg scene)"
       seed: "$(arg seed)"                 # int; not 0: overrides the scene's `seed` (sim_bridge/scene.py)
       camera_rate_hz: "$(arg rate)"       # Hz; 15 is the most rclpy -> Rust delivers without loss at
@@ -25,5 +26,5 @@ nodes:
   - name: primitive_executor
     executable: primitive_executor
     parameters:
-      urdf_path: "$(dirname)/../urdf/affgrasp_arm.urdf"
+      urdf_path: "$(arg urdf)"
       use_sim_time: true                  # the sim bridge publishes /clock

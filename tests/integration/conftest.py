@@ -45,7 +45,7 @@ class Launch:
 
     def __init__(self, launch_file, *arguments: str, domain: int | None = None, extra_env=None):
         self.domain = domain if domain is not None else next_domain()
-        env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain), RUST_LOG="info")
+        env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain))
         env.update(extra_env or {})
         self.lines: list[str] = []
         self._cv = threading.Condition()

@@ -1,16 +1,21 @@
-//! Watching the ROS graph for the launched nodes: a ros2-client node of the launcher's own
-//! reports the name of every node that another participant announces on `ros_discovery_info`
-//! (ros2-client and rclpy nodes both publish it).
+//! Watching the ROS graph for the launched nodes. Every ROS 2 participant (ros2-client and rclpy
+//! alike) announces its nodes on the DDS topic `ros_discovery_info`, transient-local, keep last 1.
+//! The launcher reads that topic with a reader of its own (transient local, a deep history), so
+//! an announcement made before the launcher matched its writer is still delivered, and a burst of
+//! announcements from many participants is not overwritten. (ros2-client's own discovery
+//! events come through a small channel that drops when full, and its discovery reader is
+//! volatile with depth 1: under load the launcher missed nodes that way.)
 
 use affgrasp_cell::cell_node::new_context;
-use ros2_client::{Context, Node, NodeEvent, NodeName, NodeOptions};
-
-/// The launcher's node name in the graph.
-pub const NODE_NAME: &str = "affgrasp_launch";
+use affgrasp_cell::ros2_client::builtin_topics::ros_discovery;
+use affgrasp_cell::ros2_client::entities_info::ParticipantEntitiesInfo;
+use affgrasp_cell::ros2_client::Context;
+use futures::StreamExt;
+use rustdds::policy::{Durability, History, Reliability};
+use rustdds::{CDRDeserializerAdapter, QosPolicyBuilder, TopicKind};
 
 /// Keeps the watcher's participant alive; dropping it leaves the graph.
 pub struct GraphWatch {
-    _node: Node,
     _context: Context,
 }
 
@@ -21,35 +26,46 @@ where
     F: Fn(String) -> bool + Send + 'static,
 {
     let context = new_context().map_err(|e| format!("cannot watch the ROS graph: {e}"))?;
-    let name = NodeName::new("/", NODE_NAME).map_err(|e| format!("node name: {e}"))?;
-    let mut node = context
-        .new_node(name, NodeOptions::new().enable_rosout(false))
-        .map_err(|e| format!("cannot create the launcher's graph node: {e:?}"))?;
-    let spinner = node
-        .spinner()
-        .map_err(|e| format!("cannot start the graph node's spinner: {e:?}"))?;
+    let dp = context.domain_participant();
+    let qos = QosPolicyBuilder::new()
+        .durability(Durability::TransientLocal)
+        .reliability(Reliability::Reliable {
+            max_blocking_time: rustdds::Duration::ZERO,
+        })
+        .history(History::KeepLast { depth: 256 })
+        .build();
+    let topic = dp
+        .create_topic(
+            ros_discovery::TOPIC_NAME.to_string(),
+            ros_discovery::TYPE_NAME.to_string(),
+            &qos,
+            TopicKind::NoKey,
+        )
+        .map_err(|e| format!("cannot create the discovery topic: {e:?}"))?;
+    let subscriber = dp
+        .create_subscriber(&qos)
+        .map_err(|e| format!("cannot create the discovery subscriber: {e:?}"))?;
+    let reader = subscriber
+        .create_simple_datareader_no_key::<ParticipantEntitiesInfo, CDRDeserializerAdapter<ParticipantEntitiesInfo>>(
+            &topic,
+            Some(qos),
+        )
+        .map_err(|e| format!("cannot read {}: {e:?}", ros_discovery::TOPIC_NAME))?;
     tokio::spawn(async move {
-        if let Err(e) = spinner.spin().await {
-            tracing::warn!("graph watcher stopped: {e:?}");
-        }
-    });
-    let events = node
-        .status_receiver()
-        .ok_or("the graph node has no spinner, so no discovery events")?;
-    tokio::spawn(async move {
-        // The channel behind `events` is small and drops when full: forward at once.
-        while let Ok(event) = events.recv().await {
-            if let NodeEvent::ParticipantEntities(info) = event {
-                for n in info.nodes() {
-                    if !send(n.fully_qualified_name()) {
-                        return;
+        let stream = reader.as_async_stream();
+        tokio::pin!(stream);
+        while let Some(change) = stream.next().await {
+            match change {
+                Ok(c) => {
+                    for n in c.into_value().nodes() {
+                        if !send(n.fully_qualified_name()) {
+                            return;
+                        }
                     }
                 }
+                Err(e) => tracing::debug!("discovery sample dropped: {e:?}"),
             }
         }
     });
-    Ok(GraphWatch {
-        _node: node,
-        _context: context,
-    })
+    Ok(GraphWatch { _context: context })
 }

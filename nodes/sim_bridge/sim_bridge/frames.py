@@ -37,10 +37,17 @@ def write_png(image: np.ndarray, path: str | Path) -> Path:
     return p
 
 
-def save_frame(rgb: np.ndarray, depth: np.ndarray | None, frame_dir: str | Path, sim_time: float) -> list[str]:
-    """Writes rgb_<ms>.png (and depth_<ms>.png) into frame_dir; returns the paths."""
+# The cell camera sees the table between ~0.65 and ~1.3 m: colour that range, the floor saturates.
+DEPTH_PNG_RANGE = (0.6, 1.4)
+
+
+def save_frame(rgb: np.ndarray, depth: np.ndarray | None, frame_dir: str | Path, sim_time: float,
+               depth_range: tuple[float, float] | None = DEPTH_PNG_RANGE) -> list[str]:
+    """Writes rgb_<ms>.png (and depth_<ms>.png, colourised over depth_range metres, None = auto)
+    into frame_dir; returns the paths."""
     stem = f"{int(round(sim_time * 1000)):09d}"
     paths = [str(write_png(rgb, Path(frame_dir) / f"rgb_{stem}.png"))]
     if depth is not None:
-        paths.append(str(write_png(colourise_depth(depth), Path(frame_dir) / f"depth_{stem}.png")))
+        near, far = depth_range if depth_range else (None, None)
+        paths.append(str(write_png(colourise_depth(depth, near, far), Path(frame_dir) / f"depth_{stem}.png")))
     return paths

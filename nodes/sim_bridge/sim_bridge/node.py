@@ -16,10 +16,9 @@ import sys
 import threading
 import time
 from concurrent.futures import Future
-from pathlib import Path
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
@@ -213,12 +212,7 @@ class SimBridgeNode(Node):
         self._thread.join(timeout)
 
     def _reset(self, scene) -> None:
-        old = self.sim.scene
-        try:
-            self.sim.load(scene)
-        except Exception:
-            self.sim.load(old)  # keep the old scene running
-            raise
+        self.sim.load(scene)  # builds the new model first: on an error the old one runs on untouched
         self._make_renderer()
         self._publish_camera_pose()
 
@@ -263,6 +257,8 @@ class SimBridgeNode(Node):
                                    f"{req.points[-1].time_from_start:.3f} s after start")
                 except TrajectoryError as e:
                     self.log.error(f"{kind} trajectory rejected: {e}")
+                except Exception as e:  # a malformed message must not stop the physics
+                    self.log.error(f"{kind} trajectory rejected: cannot read it: {e!r}")
 
     def _physics_thread(self) -> None:
         try:
@@ -406,6 +402,10 @@ def main(argv=None) -> int:
         node = SimBridgeNode()
     except StartupError as e:
         rclpy.logging.get_logger("sim_bridge").fatal(f"start-up failed: {e}")
+        rclpy.try_shutdown()
+        return 2
+    except Exception as e:  # e.g. a parameter of the wrong type in the params file
+        rclpy.logging.get_logger("sim_bridge").fatal(f"start-up failed: {e!r}")
         rclpy.try_shutdown()
         return 2
     node.stop = stop

@@ -45,7 +45,6 @@ def tcp_line(sim: Simulator, pos, R, duration: float, n: int = 10, start_q=None)
 
 
 def _interp_rot(R0, R1, s):
-    import mujoco
     q0 = kinematics.quat_wxyz_from_mat(R0)
     q1 = kinematics.quat_wxyz_from_mat(R1)
     if np.dot(q0, q1) < 0:

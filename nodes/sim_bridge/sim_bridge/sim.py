@@ -52,16 +52,19 @@ class Simulator:
         if bad.size:
             raise ValueError(f"home_positions: {ARM_JOINTS[bad[0]]} = {self.home[bad[0]]} outside the URDF limits")
         grip_lim = JointLimits.from_urdf(bm.urdf, [FINGER_JOINT])
+        open_q = float(grip_lim.upper[0] if self.finger_open is None else self.finger_open)
+        if not grip_lim.lower[0] <= open_q <= grip_lim.upper[0]:
+            raise ValueError(f"finger opening {open_q} outside the URDF limits")
+        # everything that can fail is above: from here on the old scene is replaced
         t = self.data.time if (keep_time and self.data is not None) else 0.0
         data = mujoco.MjData(bm.model)
         data.time = t
-        open_q = float(grip_lim.upper[0] if self.finger_open is None else self.finger_open)
         set_joint_state(bm, data, self.home, open_q)
-        self.arm = TrajectoryFollower(arm_lim, self.home.copy())
-        self.arm.hold(self.home, t)
-        self.gripper = TrajectoryFollower(grip_lim, np.array([open_q]), clamp_effort=True)
-        self.gripper.hold([open_q], t)
-        self.bm, self.data, self.scene = bm, data, scene
+        arm = TrajectoryFollower(arm_lim, self.home.copy())
+        arm.hold(self.home, t)
+        grip = TrajectoryFollower(grip_lim, np.array([open_q]), clamp_effort=True)
+        grip.hold([open_q], t)
+        self.bm, self.data, self.scene, self.arm, self.gripper = bm, data, scene, arm, grip
         mujoco.mj_forward(bm.model, data)
         self.step_for(SETTLE_S)
         self.initial_positions = {oid: data.xpos[b].copy() for oid, b in bm.object_bodies.items()}

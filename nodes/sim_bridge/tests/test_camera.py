@@ -100,3 +100,19 @@ def test_save_frame_writes_pngs(knife_scene, tmp_path):
     assert Image.open(paths[1]).mode == "RGB"
     c = colourise_depth(np.array([[0.0, 1.0], [2.0, np.nan]], dtype=np.float32))
     assert (c[0, 0] == 0).all() and (c[1, 1] == 0).all() and c[0, 1].any()
+
+
+def test_depth_is_zero_where_nothing_is_seen():
+    spec = mujoco.MjSpec()
+    spec.visual.quality.offsamples = 0
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1, 0.1, 0.1], pos=[0, 0, -1.0])
+    # looking straight down: the box fills the centre, the rest sees nothing
+    spec.worldbody.add_camera(name="c", pos=[0, 0, 0], fovy=60.0)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    with CameraRenderer(m, "c", 64, 48) as r:
+        _, depth = r.render(d)
+    assert depth[24, 32] == pytest.approx(0.9, abs=1e-3)
+    assert depth[0, 0] == 0.0 and depth[47, 63] == 0.0
+    assert np.isfinite(depth).all()

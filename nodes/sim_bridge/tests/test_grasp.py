@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sim_bridge import objects as ol, scripted
-from sim_bridge.scene import load_scene
+from sim_bridge.scene import load_scene, parse_scene
 from sim_bridge.sim import Simulator
 
 
@@ -65,3 +65,41 @@ def test_block_pick_at_its_reported_position(urdf_path, scenes_dir):
     assert slip < 0.003, f"slip {slip * 1000:.1f} mm"
     for finger, geoms in after["finger_contacts"].items():
         assert geoms and all(g.startswith("block_1/") for g in geoms), (finger, geoms)
+
+
+TOOLS = ["fork", "hammer", "knife", "scissors", "pan", "cup", "spoon", "ladle", "spatula", "shovel", "trowel",
+         "screwdriver"]
+
+
+@pytest.mark.parametrize("tool", TOOLS)
+def test_every_tool_lifts_by_its_handle(urdf_path, tool):
+    """Top-down grasp on the handle, at the handle point nearest the centre of mass, fingertips
+    clear of the table: held through a 10 cm lift and a 2 s hold, touching the handle only."""
+    sc = parse_scene({"objects": [{"id": "t_1", "type": tool, "xyz": [0.45, 0.0, 0.0], "yaw": 0.4}]})
+    sim = Simulator(urdf_path, sc)
+    spec = sim.bm.object_specs["t_1"]
+    g = ol.describe_parts(spec)["parts"]["grasp"]
+    lo, hi = np.array(g["aabb_min"]), np.array(g["aabb_max"])
+    com = sum(np.array(x.pos) * x.mass for x in spec.geoms) / spec.mass
+    c = np.array([np.clip(com[0], lo[0] + 0.015, hi[0] - 0.015), g["centroid"][1], g["centroid"][2]])
+    b = sim.bm.object_bodies["t_1"]
+    R_obj = sim.data.xmat[b].reshape(3, 3)
+    p = sim.data.xpos[b] + R_obj @ c
+    top = sim.data.xpos[b][2] + hi[2]
+    # tcp 15 mm above the fingertips: tips >= 5 mm above the table, fingers reaching <= 5.5 cm down
+    gz = min(max(0.02, top - 0.055 + 0.02), top - 0.005)
+    R = scripted.top_down_grasp_rotation(sim, [p[0], p[1], top + 0.1], math.atan2(R_obj[1, 0], R_obj[0, 0]))
+    scripted.move_tcp(sim, [p[0], p[1], top + 0.1], R, 1.5)
+    scripted.move_tcp(sim, [p[0], p[1], gz], R, 1.0)
+    scripted.gripper(sim, 0.0, 0.6, settle=0.5)
+    before = sim.outcome()
+    scripted.move_tcp(sim, [p[0], p[1], gz + 0.10], R, 1.5, settle=0.0)
+    sim.step_for(2.0)
+    after = sim.outcome()
+    assert after["holding"] == "t_1"
+    assert after["objects"]["t_1"]["lift_height"] > 0.09
+    slip = np.linalg.norm(np.array(after["objects"]["t_1"]["pose_in_tcp"][:3]) -
+                          np.array(before["objects"]["t_1"]["pose_in_tcp"][:3]))
+    assert slip < 0.005, f"{tool}: slip {slip * 1000:.1f} mm"
+    for finger, geoms in after["finger_contacts"].items():
+        assert geoms and all(x.startswith("t_1/grasp/") for x in geoms), (finger, geoms)

@@ -95,8 +95,12 @@ def _call(node, srv_type, name, request, timeout=30.0):
 def _set_param(node, name, value):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
-    pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value) if isinstance(value, str) else \
-        ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+    if isinstance(value, str):
+        pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    elif isinstance(value, float):
+        pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    else:
+        pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
     res = _call(node, SetParameters, "/sim_bridge/set_parameters",
                 SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
     return res.results[0]
@@ -210,6 +214,14 @@ def test_node_publishes_and_serves(node, client):
     assert res.success, res.message
     paths = json.loads(res.message)
     assert len(paths) == 2 and all(Path(p).is_file() for p in paths)
+
+    # --- periodic frames
+    assert _set_param(client, "frame_dir", str(tmp / "periodic")).successful
+    assert _set_param(client, "save_frames_every_s", 0.2).successful
+    assert not _set_param(client, "camera_width", 10).successful  # start-up only
+    assert _spin_until(client, lambda: len(list((tmp / "periodic").glob("rgb_*.png"))) >= 2, 10.0)
+    assert _set_param(client, "save_frames_every_s", 0.0).successful
+    assert list((tmp / "periodic").glob("depth_*.png"))
 
     # --- reset: a bad scene is refused and the old one keeps running; a good one replaces it
     bad_scene = tmp / "bad.yaml"

@@ -1,0 +1,11 @@
+# The whole cell graph in simulation: sim bridge and executor (cell_sim.yaml) with the perception
+# chain (perception.yaml). The task-level scenarios build on it.
+#   affgrasp_launch launch_configs/full_cell.yaml [scene:=...] [seed:=3]
+description: The whole cell in simulation, sim bridge to executor.
+arguments:
+  scene: {default: "$(dirname)/scenes/knife_cake.yaml", description: "scene YAML for the sim bridge"}
+  seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
+include:
+  - file: "$(dirname)/cell_sim.yaml"
+    arguments: {scene: "$(arg scene)", seed: "$(arg seed)"}
+  - file: "$(dirname)/perception.yaml"

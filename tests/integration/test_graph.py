@@ -1,0 +1,71 @@
+"""A real rclpy client lists the running graph of launch_configs/full_cell.yaml: every node of
+the launch file, and every topic and service with the type and the node a ROS 2 tool shows."""
+from __future__ import annotations
+
+NODES = {"sim_bridge", "primitive_executor", "detector", "gat_segmenter", "grasp_proposer"}
+
+# topic -> (type, publishing nodes, subscribing nodes)
+TOPICS = {
+    "/clock": ("rosgraph_msgs/msg/Clock", {"sim_bridge"}, set()),
+    "/joint_states": ("sensor_msgs/msg/JointState", {"sim_bridge"}, {"primitive_executor"}),
+    "/camera/color/image_raw": ("sensor_msgs/msg/Image", {"sim_bridge"}, {"detector", "gat_segmenter"}),
+    "/camera/depth/image_raw": ("sensor_msgs/msg/Image", {"sim_bridge"}, {"detector", "grasp_proposer"}),
+    "/camera/color/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, {"detector"}),
+    "/camera/depth/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, set()),
+    "/camera/pose": ("geometry_msgs/msg/PoseStamped", {"sim_bridge"}, set()),
+    "/gripper/holding": ("std_msgs/msg/Bool", {"sim_bridge"}, {"primitive_executor"}),
+    "/arm_controller/joint_trajectory": ("trajectory_msgs/msg/JointTrajectory", {"primitive_executor"},
+                                         {"sim_bridge"}),
+    "/gripper_controller/joint_trajectory": ("trajectory_msgs/msg/JointTrajectory", {"primitive_executor"},
+                                             {"sim_bridge"}),
+    "/affgrasp/status": ("diagnostic_msgs/msg/DiagnosticStatus", {"primitive_executor"}, set()),
+    "/affgrasp/task": ("std_msgs/msg/String", set(), {"detector"}),
+    "/primitive_executor/pick_pose": ("geometry_msgs/msg/PoseStamped", set(), {"primitive_executor"}),
+    "/primitive_executor/place_pose": ("geometry_msgs/msg/PoseStamped", set(), {"primitive_executor"}),
+    "/detector/detections": ("affgrasp_msgs/msg/ObjectDetectionArray", {"detector"}, {"gat_segmenter"}),
+    "/gat_segmenter/affordance_masks": ("affgrasp_msgs/msg/AffordanceSegmentation", {"gat_segmenter"},
+                                        {"grasp_proposer"}),
+    "/grasp_proposer/grasp_candidates": ("affgrasp_msgs/msg/GraspCandidateArray", {"grasp_proposer"}, set()),
+}
+
+SERVICES = {
+    "/sim_bridge/reset_scene": "std_srvs/srv/Trigger",
+    "/sim_bridge/trial_outcome": "std_srvs/srv/Trigger",
+    "/sim_bridge/save_frame": "std_srvs/srv/Trigger",
+    "/grasp_proposer/propose_grasps": "affgrasp_msgs/srv/ProposeGrasps",
+}
+
+
+def test_rclpy_sees_every_node_topic_and_service_with_its_type(launch, client_for):
+    l = launch("full_cell.yaml")
+    l.wait_up()
+    c = client_for(l)
+    n = c.node
+
+    def graph_complete():
+        names = {name for name, _ns in n.get_node_names_and_namespaces()}
+        topics = dict(n.get_topic_names_and_types())
+        services = dict(n.get_service_names_and_types())
+        return NODES <= names and set(TOPICS) <= set(topics) and set(SERVICES) <= set(services)
+
+    try:
+        c.spin_until(graph_complete, 30, "the whole graph")
+    except AssertionError:
+        names = sorted(n.get_node_names_and_namespaces())
+        raise AssertionError(f"nodes {names}\ntopics {sorted(n.get_topic_names_and_types())}\n"
+                             f"services {sorted(n.get_service_names_and_types())}")
+    topics = dict(n.get_topic_names_and_types())
+    for topic, (ty, pubs, subs) in TOPICS.items():
+        types = topics[topic]
+        if topic == "/clock":
+            # ros2-client's spinner always reads /clock as builtin_interfaces/Time (the same bytes
+            # as rosgraph_msgs/Clock under another type name; README, "Known limitations").
+            types = [t for t in types if t != "builtin_interfaces/msg/Time"]
+        assert types == [ty], (topic, topics[topic])
+        seen_pubs = {i.node_name for i in n.get_publishers_info_by_topic(topic)}
+        seen_subs = {i.node_name for i in n.get_subscriptions_info_by_topic(topic)}
+        assert pubs <= seen_pubs, (topic, "publishers", seen_pubs)
+        assert subs <= seen_subs, (topic, "subscribers", seen_subs)
+    services = dict(n.get_service_names_and_types())
+    for srv, ty in SERVICES.items():
+        assert services[srv] == [ty], (srv, services[srv])
