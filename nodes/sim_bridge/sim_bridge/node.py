@@ -40,7 +40,7 @@ from .sim import HOME_POSITIONS, Simulator
 from .trajectory import TrajectoryError, TrajectoryPoint, TrajectoryRequest
 from .urdf import UrdfError
 
-CLOCK_PERIOD = 0.005  # s of sim time between /clock messages
+CLOCK_PERIOD = 0.005  # s of sim time: the most between two /clock messages
 JOINT_STATE_PERIOD = 0.01  # 100 Hz sim time
 HOLDING_PERIOD = 1.0 / 30.0  # 30 Hz sim time
 RTF_LOG_PERIOD = 5.0  # s wall
@@ -144,6 +144,7 @@ class SimBridgeNode(Node):
         self.thread_error: str | None = None
         self._renderer: CameraRenderer | None = None
         self._last_frame = None  # (rgb, depth, sim time)
+        self._reanchor = False
         self._thread = threading.Thread(target=self._physics_thread, name="physics", daemon=True)
 
     # ------------------------------------------------------------------ parameters
@@ -213,6 +214,7 @@ class SimBridgeNode(Node):
 
     def _reset(self, scene) -> None:
         self.sim.load(scene)  # builds the new model first: on an error the old one runs on untouched
+        self._reanchor = True  # the load ran physics (settling): tie sim time to the wall clock anew
         self._make_renderer()
         self._publish_camera_pose()
 
@@ -277,6 +279,8 @@ class SimBridgeNode(Node):
     def _loop(self) -> None:
         sim = self.sim
         dt = sim.timestep
+        # /clock on whole physics steps, at most CLOCK_PERIOD apart (every 2 steps at dt = 2 ms)
+        clock_every = max(1, int(CLOCK_PERIOD / dt + 1e-9)) * dt
         t = sim.time
         next_clock = t
         next_js = t
@@ -289,8 +293,8 @@ class SimBridgeNode(Node):
         while not self.stop.is_set():
             self._handle_jobs()
             p_rtf = self.get_parameter("real_time_factor").value
-            if rtf_prev is None or p_rtf != rtf_prev:
-                wall0, sim0, rtf_prev = time.monotonic(), sim.time, p_rtf
+            if rtf_prev is None or p_rtf != rtf_prev or self._reanchor:
+                wall0, sim0, rtf_prev, self._reanchor = time.monotonic(), sim.time, p_rtf, False
             t = sim.time
             now = time.monotonic()
             if p_rtf > 0:
@@ -310,9 +314,7 @@ class SimBridgeNode(Node):
                 t = sim.time
                 if t >= next_clock - 1e-9:
                     self.pub_clock.publish(Clock(clock=_stamp(t)))
-                    next_clock += CLOCK_PERIOD
-                    if next_clock < t:
-                        next_clock = t + CLOCK_PERIOD
+                    next_clock = t + clock_every
                 if t >= next_js - 1e-9:
                     self._publish_joint_state(t)
                     next_js = max(next_js + JOINT_STATE_PERIOD, t)

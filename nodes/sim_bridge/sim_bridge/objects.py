@@ -488,7 +488,7 @@ def build_object(obj_type: str, variant: int = 0, seed: int = 0) -> ObjectSpec:
         rng, scale = None, 1.0
     geoms = info.builder(variant, scale)
     if rng is not None:
-        geoms = [replace(g, rgba=_jitter_rgba(g.rgba, rng)) for g in geoms]
+        geoms = [replace(g, rgba=_jitter_rgba(g.rgba, rng), mass=g.mass * scale) for g in geoms]
     return ObjectSpec(obj_type, variant, info.category, info.affordance, tuple(_normalise(geoms)))
 
 

@@ -108,6 +108,7 @@ def test_slow_move_tracks_within_1mm(urdf_path, scenes_dir):
         d_ref.qpos[sim.bm.arm_qadr] = q_ref
         mujoco.mj_kinematics(sim.bm.model, d_ref)
         worst_p = max(worst_p, float(np.linalg.norm(d_ref.xpos[sim.bm.tcp_body] - sim.data.xpos[sim.bm.tcp_body])))
+    print(f"worst tracking error: tcp {worst_p * 1000:.3f} mm, joint {math.degrees(worst_q):.4f} deg")
     assert worst_p < 1e-3, f"tcp tracking error {worst_p * 1000:.2f} mm"
     assert worst_q < math.radians(0.5), f"joint tracking error {math.degrees(worst_q):.3f} deg"
     np.testing.assert_allclose(sim.tcp_pose()[0], goal_p, atol=1e-3)

@@ -166,6 +166,10 @@ def test_node_publishes_and_serves(node, client):
     # stamps are sim time, /clock moves forward
     clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for _, m in got["clock"]]
     assert all(b > a for a, b in zip(clocks, clocks[1:]))
+    gaps = [b - a for a, b in zip(clocks, clocks[1:])]
+    # /clock at least every 5 ms of sim time. A busy test reader may drop some (keep last 10), so
+    # the publisher's cadence shows in the typical gap, not the largest.
+    assert sorted(gaps)[len(gaps) // 2] <= 0.005 + 1e-6, gaps
     st = rgb.header.stamp
     assert abs(st.sec + st.nanosec * 1e-9 - clocks[-1]) < 2.0
 
