@@ -20,6 +20,7 @@ pub mod params;
 pub mod qos;
 pub mod robot;
 pub mod ros_args;
+pub mod task;
 
 /// The ROS 2 client library the cell is built on, re-exported so nodes use the same version.
 pub use ros2_client;
