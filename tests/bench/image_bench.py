@@ -45,6 +45,17 @@ def camera_qos() -> tuple[QoSProfile, str]:
                            history=HistoryPolicy.KEEP_LAST), "local copy (BEST_EFFORT, KEEP_LAST 1)")
 
 
+def vm_hwm_kib() -> int | None:
+    """This process's peak resident memory (VmHWM), KiB."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return None
+
+
 def wall_stamp(msg: Image, t: float) -> None:
     sec = int(t)
     msg.header.stamp.sec = sec
@@ -165,6 +176,7 @@ def main(argv=None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     result["qos"] = qos_from
+    result["vm_hwm_kib"] = vm_hwm_kib()
     result["fastdds_builtin_transports"] = os.environ.get("FASTDDS_BUILTIN_TRANSPORTS", "")
     Path(a.out).write_text(json.dumps(result))
     return 0

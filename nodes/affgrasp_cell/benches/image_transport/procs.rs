@@ -51,8 +51,14 @@ impl Proc {
         let log_file = Arc::new(Mutex::new(
             File::create(log).with_context(|| format!("cannot create {}", log.display()))?,
         ));
-        let out = child.stdout.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>);
-        let err = child.stderr.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>);
+        let out = child
+            .stdout
+            .take()
+            .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>);
+        let err = child
+            .stderr
+            .take()
+            .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>);
         for stream in [out, err].into_iter().flatten() {
             let lines = lines.clone();
             let log_file = log_file.clone();
@@ -94,10 +100,18 @@ impl Proc {
         }
     }
 
-    pub fn signal(&self, sig: i32) {
-        // SAFETY: kill(2) only sends a signal to our own child.
-        unsafe {
-            libc::kill(self.pid() as libc::pid_t, sig);
+    /// Sends `sig` (a name: INT, KILL) to the child, with kill(1): no libc binding needed.
+    pub fn signal(&self, sig: &str) {
+        let ok = Command::new("kill")
+            .arg(format!("-{sig}"))
+            .arg(self.pid().to_string())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false);
+        if !ok {
+            eprintln!("[bench] kill -{sig} {} ({}) failed", self.pid(), self.name);
         }
     }
 
@@ -106,11 +120,14 @@ impl Proc {
         if let Ok(Some(s)) = self.child.try_wait() {
             return Some(s);
         }
-        self.signal(libc::SIGINT);
+        self.signal("INT");
         match self.wait_timeout(grace) {
             Ok(Some(s)) => Some(s),
             _ => {
-                eprintln!("[bench] {} did not stop on SIGINT within {grace:?}; killing it", self.name);
+                eprintln!(
+                    "[bench] {} did not stop on SIGINT within {grace:?}; killing it",
+                    self.name
+                );
                 let _ = self.child.kill();
                 let _ = self.child.wait();
                 None

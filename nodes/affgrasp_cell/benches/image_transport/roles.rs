@@ -145,10 +145,15 @@ async fn publisher(o: &RoleOpts) -> anyhow::Result<serde_json::Value> {
     let rgb0 = image(o.width, o.height, "rgb8", 3, |i| (i % 256) as u8);
     let depth_px = 1.25f32.to_le_bytes();
     let depth0 = image(o.width, o.height, "32FC1", 4, |i| depth_px[i % 4]);
-    let match_s = wait_until("a subscriber on both topics", o.timeout, || {
-        p_rgb.get_subscription_count(&node.node) > 0 && p_depth.get_subscription_count(&node.node) > 0
-    })
-    .await?;
+    let t_match = Instant::now();
+    let both = futures::future::join(
+        p_rgb.wait_for_subscription(&node.node),
+        p_depth.wait_for_subscription(&node.node),
+    );
+    tokio::time::timeout(Duration::from_secs_f64(o.timeout), both)
+        .await
+        .map_err(|_| anyhow::anyhow!("no subscriber on both topics after {:.0} s", o.timeout))?;
+    let match_s = t_match.elapsed().as_secs_f64();
     if let Some(ready) = &o.ready_file {
         wait_until("the subscriber's ready file", o.timeout, || ready.exists()).await?;
     }
@@ -187,10 +192,21 @@ async fn publisher(o: &RoleOpts) -> anyhow::Result<serde_json::Value> {
     // Let the last fragments leave before the participant goes.
     tokio::time::sleep(Duration::from_millis(500)).await;
     Ok(json!({
-        "role": "pub", "sent": sent, "start": start, "end": end, "match_s": match_s,
+        "role": "pub", "sent": sent, "vm_hwm_kib": own_vm_hwm_kib(), "start": start, "end": end, "match_s": match_s,
         "frames_late": late,
         "send_rate_hz": if sent > 1 { (sent - 1) as f64 / (end - start) } else { 0.0 },
     }))
+}
+
+/// This process's peak resident memory (VmHWM), KiB.
+fn own_vm_hwm_kib() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/self/status").ok()?;
+    text.lines()
+        .find(|l| l.starts_with("VmHWM:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
 }
 
 /// One received image: frame number (-1 when frame_id is not a number), header stamp (s),
@@ -200,7 +216,8 @@ type Record = (i64, f64, f64, bool);
 fn record(img: &Image) -> Record {
     let now = wall_now();
     let seq = img.header.frame_id.parse::<i64>().unwrap_or(-1);
-    let size_ok = img.data.len() == (img.step as usize) * (img.height as usize) && !img.data.is_empty();
+    let size_ok =
+        img.data.len() == (img.step as usize) * (img.height as usize) && !img.data.is_empty();
     let ok = size_ok && (seq < 0 || img.data[0] == (seq % 256) as u8);
     (seq, img.header.stamp.as_secs_f64(), now, ok)
 }
@@ -209,10 +226,15 @@ async fn subscriber(o: &RoleOpts) -> anyhow::Result<serde_json::Value> {
     let mut node = CellNode::start("image_bench_sub", &RosArgs::default(), false)?;
     let s_rgb = node.subscription::<Image>(&o.color_topic, qos::sensor_data())?;
     let s_depth = node.subscription::<Image>(&o.depth_topic, qos::sensor_data())?;
-    let match_s = wait_until("a publisher on both topics", o.timeout, || {
-        s_rgb.get_publisher_count(&node.node) > 0 && s_depth.get_publisher_count(&node.node) > 0
-    })
-    .await?;
+    let t_match = Instant::now();
+    let both = futures::future::join(
+        s_rgb.wait_for_publisher(&node.node),
+        s_depth.wait_for_publisher(&node.node),
+    );
+    tokio::time::timeout(Duration::from_secs_f64(o.timeout), both)
+        .await
+        .map_err(|_| anyhow::anyhow!("no publisher on both topics after {:.0} s", o.timeout))?;
+    let match_s = t_match.elapsed().as_secs_f64();
     if let Some(ready) = &o.ready_file {
         std::fs::write(ready, "ready\n")
             .with_context(|| format!("cannot write {}", ready.display()))?;
@@ -264,7 +286,7 @@ async fn subscriber(o: &RoleOpts) -> anyhow::Result<serde_json::Value> {
         v.iter().map(|r| json!([r.0, r.1, r.2, r.3])).collect()
     };
     Ok(json!({
-        "role": "sub", "match_s": match_s, "errors": errors,
+        "role": "sub", "match_s": match_s, "errors": errors, "vm_hwm_kib": own_vm_hwm_kib(),
         "first_frame_wall": first_frame_wall, "end": end,
         "records": {"color": as_json(&color), "depth": as_json(&depth)},
     }))
