@@ -13,6 +13,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AffordanceSegmentation.msg"
   "msg/GraspCandidate.msg"
   "msg/GraspCandidateArray.msg"
+  "srv/DetectObjects.srv"
+  "srv/SegmentAffordances.srv"
   "srv/ProposeGrasps.srv"
   DEPENDENCIES std_msgs geometry_msgs sensor_msgs
 )

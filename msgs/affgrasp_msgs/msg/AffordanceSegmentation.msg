@@ -5,3 +5,5 @@ string affordance                  # the task's affordance: cut, scoop, pound, s
 float32 score                      # how certain the functional area is, 0..1 (see gat_segmenter README)
 sensor_msgs/Image graspable_mask   # mono8, full image size, 255 = graspable part
 sensor_msgs/Image functional_mask  # mono8, full image size, 255 = functional part
+geometry_msgs/Point graspable_point   # centroid of the graspable part in base_link, m
+geometry_msgs/Point functional_point  # centroid of the functional part in base_link, m

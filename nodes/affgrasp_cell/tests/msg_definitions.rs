@@ -242,6 +242,10 @@ fn trace_all() -> Registry {
         a::GraspCandidateArray,
         a::ProposeGraspsRequest,
         a::ProposeGraspsResponse,
+        a::DetectObjectsRequest,
+        a::DetectObjectsResponse,
+        a::SegmentAffordancesRequest,
+        a::SegmentAffordancesResponse,
     );
     tracer.registry().unwrap()
 }
@@ -305,7 +309,7 @@ fn rust_types_match_their_interface_definitions() {
             }
         }
     }
-    assert!(c.checked.len() >= 28, "checked only {:?}", c.checked);
+    assert!(c.checked.len() >= 32, "checked only {:?}", c.checked);
 }
 
 #[test]

@@ -44,7 +44,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
                 Some(Ok((id, req))) => {
                     let resp = ProposeGraspsResponse {
                         success: false,
-                        message: format!("no grasps for `{}`: grasp proposal is not implemented yet", req.object_id),
+                        message: format!("no grasps for `{}`: grasp proposal is not implemented yet", req.segmentation.object_id),
                         ..Default::default()
                     };
                     if let Err(e) = server.async_send_response(id, resp).await {

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::standard::{Header, Image, Point, Pose, RegionOfInterest};
+use super::standard::{Header, Image, Point, Pose, RegionOfInterest, Vector3};
 use super::{ros_message, RosService};
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -13,6 +13,8 @@ pub struct ObjectDetection {
     pub r#box: RegionOfInterest,
     pub mask: Image,
     pub centroid: Point,
+    pub base_centroid: Point,
+    pub base_size: Vector3,
 }
 ros_message!(ObjectDetection, "affgrasp_msgs", "ObjectDetection");
 
@@ -36,6 +38,8 @@ pub struct AffordanceSegmentation {
     pub score: f32,
     pub graspable_mask: Image,
     pub functional_mask: Image,
+    pub graspable_point: Point,
+    pub functional_point: Point,
 }
 ros_message!(
     AffordanceSegmentation,
@@ -60,25 +64,52 @@ pub struct GraspCandidateArray {
 }
 ros_message!(GraspCandidateArray, "affgrasp_msgs", "GraspCandidateArray");
 
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct ProposeGraspsRequest {
-    pub object_id: String,
-    pub handover: bool,
+/// Declares the request and response types of a service and its `RosService` marker.
+macro_rules! ros_service {
+    ($marker:ident, $name:literal, $req:ident { $($rf:ident : $rt:ty),* $(,)? }, $resp:ident { $($sf:ident : $st:ty),* $(,)? }) => {
+        #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+        pub struct $req { $(pub $rf: $rt),* }
+        #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+        pub struct $resp { $(pub $sf: $st),* }
+        impl ros2_client::Message for $req {}
+        impl ros2_client::Message for $resp {}
+        pub struct $marker;
+        impl RosService for $marker {
+            const PACKAGE: &'static str = "affgrasp_msgs";
+            const NAME: &'static str = $name;
+            type Request = $req;
+            type Response = $resp;
+        }
+    };
 }
 
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct ProposeGraspsResponse {
-    pub grasps: GraspCandidateArray,
-    pub success: bool,
-    pub message: String,
-}
-impl ros2_client::Message for ProposeGraspsRequest {}
-impl ros2_client::Message for ProposeGraspsResponse {}
+ros_service!(
+    DetectObjects,
+    "DetectObjects",
+    DetectObjectsRequest { target: String },
+    DetectObjectsResponse {
+        detections: ObjectDetectionArray,
+        success: bool,
+        message: String
+    }
+);
 
-pub struct ProposeGrasps;
-impl RosService for ProposeGrasps {
-    const PACKAGE: &'static str = "affgrasp_msgs";
-    const NAME: &'static str = "ProposeGrasps";
-    type Request = ProposeGraspsRequest;
-    type Response = ProposeGraspsResponse;
-}
+ros_service!(
+    SegmentAffordances, "SegmentAffordances",
+    SegmentAffordancesRequest { detections: ObjectDetectionArray, affordance: String, handover: bool },
+    SegmentAffordancesResponse { chosen: AffordanceSegmentation, scores: Vec<f32>, success: bool, message: String }
+);
+
+ros_service!(
+    ProposeGrasps,
+    "ProposeGrasps",
+    ProposeGraspsRequest {
+        segmentation: AffordanceSegmentation,
+        handover: bool
+    },
+    ProposeGraspsResponse {
+        grasps: GraspCandidateArray,
+        success: bool,
+        message: String
+    }
+);
