@@ -24,7 +24,13 @@ pub fn reliable(depth: usize) -> QosProfile {
 /// One-shot messages (a task string, a camera pose, the robot description): a reader that joins
 /// late still gets the last one.
 pub fn latched() -> QosProfile {
-    reliable(1).durability(Durability::TransientLocal)
+    transient_local(1)
+}
+
+/// Reliable and transient local with a history of `depth`: a late reader gets the last `depth`
+/// messages (on the reader side: it asks for them).
+pub fn transient_local(depth: usize) -> QosProfile {
+    reliable(depth).durability(Durability::TransientLocal)
 }
 
 /// What ROS 2 services use (rmw default for services: reliable, volatile, keep last 10).

@@ -53,6 +53,9 @@ fn d_tolerance() -> f64 {
 fn d_sample() -> f64 {
     0.02
 }
+fn d_perception_timeout() -> f64 {
+    10.0
+}
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -107,6 +110,9 @@ pub struct Config {
     /// Sampling of sent trajectories, s.
     #[serde(default = "d_sample")]
     pub sample_period_s: f64,
+    /// Longest wait for each perception service of a task (detect, segment, grasps), s (wall).
+    #[serde(default = "d_perception_timeout")]
+    pub perception_timeout_s: f64,
 }
 
 impl Validate for Config {
@@ -120,6 +126,7 @@ impl Validate for Config {
             ("joint_states_timeout_s", self.joint_states_timeout_s),
             ("goal_tolerance", self.goal_tolerance),
             ("sample_period_s", self.sample_period_s),
+            ("perception_timeout_s", self.perception_timeout_s),
         ];
         for (name, v) in positive {
             if !(v > 0.0 && v.is_finite()) {

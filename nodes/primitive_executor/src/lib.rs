@@ -5,5 +5,6 @@
 pub mod config;
 pub mod kinematics;
 pub mod node;
+pub mod primitives;
 pub mod stages;
 pub mod trajectory;

@@ -15,38 +15,60 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
+use affgrasp_cell::msgs::affgrasp::{
+    DetectObjects, DetectObjectsRequest, ProposeGrasps, ProposeGraspsRequest, SegmentAffordances,
+    SegmentAffordancesRequest,
+};
 use affgrasp_cell::msgs::standard::{
     Bool, DiagnosticStatus, Duration as RosDuration, Header, JointState, JointTrajectory,
     JointTrajectoryPoint, KeyValue, PoseStamped,
 };
+use affgrasp_cell::msgs::RosService;
 use affgrasp_cell::params::load_config;
 use affgrasp_cell::qos;
 use affgrasp_cell::robot::RobotModel;
-use affgrasp_cell::ros2_client::Publisher;
+use affgrasp_cell::ros2_client::{Client, MessageInfo, Publisher};
 use affgrasp_cell::ros_args::RosArgs;
+use affgrasp_cell::task::{parse_task, Affordance, Task};
 use anyhow::Context as _;
 use futures::StreamExt;
+use nalgebra::{Point3, Vector3};
 use tokio::sync::{mpsc, watch};
 
 use crate::config::Config;
+use crate::primitives::{plan_primitive, PrimitiveParams, ToolUse};
 use crate::stages::{Planner, Step};
 use crate::trajectory::Trajectory;
 
 pub const NODE_NAME: &str = "primitive_executor";
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum GoalKind {
-    Pick,
-    Place,
+/// One piece of work for the executor; one runs at a time.
+#[derive(Debug, Clone)]
+enum Job {
+    Pick(PoseStamped),
+    Place(PoseStamped),
+    /// A task string from `/affgrasp/task`.
+    Task(String),
 }
 
-impl GoalKind {
-    fn word(self) -> &'static str {
+impl Job {
+    fn word(&self) -> &'static str {
         match self {
-            GoalKind::Pick => "pick",
-            GoalKind::Place => "place",
+            Job::Pick(_) => "pick",
+            Job::Place(_) => "place",
+            Job::Task(_) => "task",
         }
     }
+}
+
+type Srv<S> = Client<<S as RosService>::Request, <S as RosService>::Response>;
+
+/// The perception chain, called stage by stage for a task.
+struct Perception {
+    detect: Srv<DetectObjects>,
+    segment: Srv<SegmentAffordances>,
+    grasps: Srv<ProposeGrasps>,
+    timeout: Duration,
 }
 
 /// Publishes `/affgrasp/status`.
@@ -101,6 +123,8 @@ struct Executor {
     status: Status,
     joints: watch::Receiver<Option<JointState>>,
     holding: watch::Receiver<Option<bool>>,
+    perception: Option<Perception>,
+    primitive: PrimitiveParams,
 }
 
 /// Why a running primitive stopped.
@@ -292,31 +316,9 @@ impl Executor {
         }
     }
 
-    /// Plans the whole goal, then runs it stage by stage.
-    async fn execute(&mut self, kind: GoalKind, goal: PoseStamped) {
-        let word = kind.word();
-        let Some((q_now, _)) = self.current() else {
-            self.status
-                .say(word, "plan", "refused", "no /joint_states received yet");
-            return;
-        };
-        let plan = self
-            .planner
-            .to_base(&goal.header.frame_id, &goal.pose.to_isometry())
-            .and_then(|pose| match kind {
-                GoalKind::Pick => self.planner.plan_pick(&q_now, &pose),
-                GoalKind::Place => self.planner.plan_place(&q_now, &pose),
-            });
-        let steps = match plan {
-            Ok(s) => s,
-            Err(e) => {
-                self.status.say(word, "plan", "refused", &e.to_string());
-                return;
-            }
-        };
-        self.status
-            .say(word, "plan", "done", &format!("{} stages", steps.len()));
-        for step in &steps {
+    /// Runs planned steps in order, reporting each; on a failure the arm holds where it is.
+    async fn run_steps(&mut self, word: &str, steps: &[Step]) -> bool {
+        for step in steps {
             self.status.say(word, step.stage(), "running", "");
             let r = match step {
                 Step::Move { trajectory, .. } => self.run_move(trajectory).await,
@@ -334,11 +336,254 @@ impl Executor {
                 self.safe_stop();
                 self.status
                     .say(word, step.stage(), "failed", &e.to_string());
-                return;
+                return false;
             }
             self.status.say(word, step.stage(), "done", "");
+            // Milestones a task's client follows.
+            match step {
+                Step::Gripper {
+                    expect_object: true,
+                    ..
+                } => self.status.say(word, "grasped", "done", ""),
+                Step::Move { stage: "lift", .. } => self.status.say(word, "lifted", "done", ""),
+                _ => {}
+            }
         }
-        self.status.say(word, "all stages", "done", "");
+        true
+    }
+
+    /// Plans the whole goal, then runs it stage by stage.
+    async fn execute(&mut self, job: Job) {
+        let word = job.word();
+        let Some((q_now, _)) = self.current() else {
+            self.status
+                .say(word, "plan", "refused", "no /joint_states received yet");
+            return;
+        };
+        let steps = match job {
+            Job::Task(text) => return self.run_task(&text, q_now).await,
+            Job::Pick(goal) | Job::Place(goal) => {
+                let pick = word == "pick";
+                self.planner
+                    .to_base(&goal.header.frame_id, &goal.pose.to_isometry())
+                    .and_then(|pose| {
+                        if pick {
+                            self.planner.plan_pick(&q_now, &pose)
+                        } else {
+                            self.planner.plan_place(&q_now, &pose)
+                        }
+                    })
+            }
+        };
+        let steps = match steps {
+            Ok(s) => s,
+            Err(e) => {
+                self.status.say(word, "plan", "refused", &e.to_string());
+                return;
+            }
+        };
+        self.status
+            .say(word, "plan", "done", &format!("{} stages", steps.len()));
+        if self.run_steps(word, &steps).await {
+            self.status.say(word, "all stages", "done", "");
+        }
+    }
+
+    /// A task: parse, detect, segment, choose a grasp, then pick, lift and apply the tool.
+    async fn run_task(&mut self, text: &str, q_now: Vec<f64>) {
+        let word = "task";
+        let task = match parse_task(text) {
+            Ok(t) => t,
+            Err(e) => return self.status.say(word, "parse", "refused", &e.to_string()),
+        };
+        let (affordance, target) = match &task {
+            Task::Use {
+                affordance, target, ..
+            } => (*affordance, target.clone()),
+            Task::Handover { object } => {
+                let why = format!("handing over `{object}` is not built yet (cut and pound work)");
+                return self.status.say(word, "parse", "refused", &why);
+            }
+        };
+        if !matches!(affordance, Affordance::Cut | Affordance::Pound) {
+            let why = format!("there is no `{affordance}` primitive yet (cut and pound work)");
+            return self.status.say(word, "parse", "refused", &why);
+        }
+        self.status.say(word, "parse", "done", &task.to_string());
+        let Some(perception) = self.perception.as_ref() else {
+            return self.status.say(
+                word,
+                "detect",
+                "failed",
+                "no perception services configured",
+            );
+        };
+        let timeout = perception.timeout;
+
+        // detect
+        let req = DetectObjectsRequest {
+            target: target.clone(),
+        };
+        let detected = match call::<DetectObjects>(&perception.detect, req, timeout).await {
+            Ok(r) if r.success => r.detections,
+            Ok(r) => return self.status.say(word, "detect", "failed", &r.message),
+            Err(e) => {
+                return self
+                    .status
+                    .say(word, "detect", "failed", &format!("detector: {e}"))
+            }
+        };
+        let Some(target_det) = detected
+            .detections
+            .iter()
+            .find(|d| d.id == detected.target_id)
+            .cloned()
+        else {
+            let why = format!("no `{target}` in the scene");
+            return self.status.say(word, "detect", "failed", &why);
+        };
+        let mut candidates = detected.clone();
+        candidates.detections.retain(|d| d.id != detected.target_id);
+        candidates.target_id.clear();
+        if candidates.detections.is_empty() {
+            return self.status.say(
+                word,
+                "detect",
+                "failed",
+                "no object in view besides the target",
+            );
+        }
+        self.status.say(
+            word,
+            "detected",
+            "done",
+            &format!(
+                "target {} and {} other objects",
+                target_det.id,
+                candidates.detections.len()
+            ),
+        );
+
+        // segment
+        let req = SegmentAffordancesRequest {
+            detections: candidates,
+            affordance: affordance.name().to_string(),
+            handover: false,
+        };
+        let chosen = match call::<SegmentAffordances>(&perception.segment, req, timeout).await {
+            Ok(r) if r.success => r.chosen,
+            Ok(r) => return self.status.say(word, "segment", "failed", &r.message),
+            Err(e) => {
+                return self
+                    .status
+                    .say(word, "segment", "failed", &format!("segmenter: {e}"))
+            }
+        };
+        self.status.say(
+            word,
+            "segmented",
+            "done",
+            &format!(
+                "{} affords {affordance} (score {:.2})",
+                chosen.object_id, chosen.score
+            ),
+        );
+
+        // grasps
+        let req = ProposeGraspsRequest {
+            segmentation: chosen.clone(),
+            handover: false,
+        };
+        let grasps = match call::<ProposeGrasps>(&perception.grasps, req, timeout).await {
+            Ok(r) if r.success => r.grasps,
+            Ok(r) => return self.status.say(word, "choose grasp", "failed", &r.message),
+            Err(e) => {
+                return self.status.say(
+                    word,
+                    "choose grasp",
+                    "failed",
+                    &format!("grasp proposer: {e}"),
+                )
+            }
+        };
+        let point = |p: &affgrasp_cell::msgs::standard::Point| Point3::new(p.x, p.y, p.z);
+        let vector = |v: &affgrasp_cell::msgs::standard::Vector3| Vector3::new(v.x, v.y, v.z);
+        let mut first_refusal = None;
+        let mut plan = None;
+        for (i, g) in grasps.grasps.iter().enumerate() {
+            let grasp = match self
+                .planner
+                .to_base(&grasps.header.frame_id, &g.pose.to_isometry())
+            {
+                Ok(p) => p,
+                Err(e) => {
+                    first_refusal.get_or_insert(e.to_string());
+                    continue;
+                }
+            };
+            let tool = ToolUse {
+                grasp,
+                functional_point: point(&chosen.functional_point),
+                graspable_point: point(&chosen.graspable_point),
+                target_centre: point(&target_det.base_centroid),
+                target_size: vector(&target_det.base_size),
+            };
+            let steps = self.planner.plan_pick(&q_now, &grasp).and_then(|mut pick| {
+                let q_lifted = last_arm_positions(&pick).unwrap_or_else(|| q_now.clone());
+                let apply =
+                    plan_primitive(&self.planner, &q_lifted, affordance, &tool, &self.primitive)?;
+                pick.extend(apply);
+                Ok(pick)
+            });
+            match steps {
+                Ok(s) => {
+                    plan = Some((i, g.score, s));
+                    break;
+                }
+                Err(e) => {
+                    first_refusal.get_or_insert(e.to_string());
+                }
+            }
+        }
+        let Some((i, score, steps)) = plan else {
+            let why = format!(
+                "none of {} grasps can be carried out within the limits: {}",
+                grasps.grasps.len(),
+                first_refusal.unwrap_or_else(|| "no grasps".into())
+            );
+            return self.status.say(word, "choose grasp", "failed", &why);
+        };
+        self.status.say(
+            word,
+            "grasp chosen",
+            "done",
+            &format!("grasp {i} (score {score:.2}), {} stages", steps.len()),
+        );
+        if self.run_steps(word, &steps).await {
+            self.status
+                .say(word, "applied", "done", &format!("{affordance} {target}"));
+            self.status.say(word, "all stages", "done", "");
+        }
+    }
+}
+
+fn last_arm_positions(steps: &[Step]) -> Option<Vec<f64>> {
+    steps.iter().rev().find_map(|s| match s {
+        Step::Move { trajectory, .. } => trajectory.last_positions().map(<[f64]>::to_vec),
+        _ => None,
+    })
+}
+
+/// A service call with a time limit.
+async fn call<S: RosService>(
+    client: &Srv<S>,
+    request: S::Request,
+    timeout: Duration,
+) -> Result<S::Response, String> {
+    match tokio::time::timeout(timeout, client.async_call_service(request)).await {
+        Ok(Ok(r)) => Ok(r),
+        Ok(Err(e)) => Err(format!("{e:?}")),
+        Err(_) => Err(format!("no answer within {:.0} s", timeout.as_secs_f64())),
     }
 }
 
@@ -403,12 +648,23 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         node.resolve("~/place_pose")
     );
 
+    // Tasks: two readers, one transient local (a task published once before this node matched its
+    // publisher is still delivered) and one volatile (matches `ros2 topic pub` with default QoS);
+    // a message both deliver is taken once (same publisher and sequence number).
+    let task_latched = node.subscription::<String>("/affgrasp/task", qos::transient_local(10))?;
+    let task_volatile = node.subscription::<String>("/affgrasp/task", qos::reliable(10))?;
+    let perception = Perception {
+        detect: node.client::<DetectObjects>("/detector/detect_objects")?,
+        segment: node.client::<SegmentAffordances>("/gat_segmenter/segment_affordances")?,
+        grasps: node.client::<ProposeGrasps>("/grasp_proposer/propose_grasps")?,
+        timeout: Duration::from_secs_f64(planner.config.perception_timeout_s),
+    };
+
     let busy = Arc::new(AtomicBool::new(false));
-    let (goal_tx, mut goal_rx) = mpsc::channel::<(GoalKind, PoseStamped)>(1);
-    let status_name = status.name.clone();
+    let (job_tx, mut job_rx) = mpsc::channel::<Job>(1);
     let refusals = Status {
         publisher: node.publisher::<DiagnosticStatus>("/affgrasp/status", qos::reliable(50))?,
-        name: status_name,
+        name: status.name.clone(),
     };
     let mut executor = Executor {
         planner,
@@ -418,11 +674,13 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         status,
         joints,
         holding,
+        perception: Some(perception),
+        primitive: PrimitiveParams::default(),
     };
     let worker_busy = busy.clone();
     let worker = tokio::spawn(async move {
-        while let Some((kind, goal)) = goal_rx.recv().await {
-            executor.execute(kind, goal).await;
+        while let Some(job) = job_rx.recv().await {
+            executor.execute(job).await;
             worker_busy.store(false, Ordering::SeqCst);
         }
         executor.safe_stop();
@@ -430,38 +688,69 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
 
     let picks = pick.async_stream();
     let places = place.async_stream();
-    tokio::pin!(picks, places);
+    let tasks_a = task_latched.async_stream();
+    let tasks_b = task_volatile.async_stream();
+    tokio::pin!(picks, places, tasks_a, tasks_b);
     let stop = shutdown_signal();
     tokio::pin!(stop);
+    let mut seen_tasks: std::collections::VecDeque<(String, i64)> = Default::default();
     loop {
-        let (kind, msg) = tokio::select! {
+        let received = tokio::select! {
             _ = &mut stop => break,
-            m = picks.next() => (GoalKind::Pick, m),
-            m = places.next() => (GoalKind::Place, m),
+            m = picks.next() => m.map(|r| r.map(|(g, i)| (Job::Pick(g), i))),
+            m = places.next() => m.map(|r| r.map(|(g, i)| (Job::Place(g), i))),
+            m = tasks_a.next() => m.map(|r| r.map(|(t, i)| (Job::Task(t), i))),
+            m = tasks_b.next() => m.map(|r| r.map(|(t, i)| (Job::Task(t), i))),
         };
-        let goal = match msg {
-            Some(Ok((g, _))) => g,
+        let job = match received {
+            Some(Ok((job @ Job::Task(_), info))) if !first_delivery(&mut seen_tasks, &info) => {
+                tracing::debug!("task {job:?} delivered by both readers; taken once");
+                continue;
+            }
+            Some(Ok((job, _))) => job,
             Some(Err(e)) => {
                 tracing::warn!("goal dropped: {e:?}");
                 continue;
             }
             None => break,
         };
+        if let Job::Task(t) = &job {
+            tracing::info!("task {t:?}");
+        }
         if busy.swap(true, Ordering::SeqCst) {
             refusals.say(
-                kind.word(),
+                job.word(),
                 "accept",
                 "refused",
                 "busy with another goal; send it again when this one is done",
             );
             continue;
         }
-        refusals.say(kind.word(), "accept", "done", "");
-        if goal_tx.send((kind, goal)).await.is_err() {
+        refusals.say(job.word(), "accept", "done", "");
+        if job_tx.send(job).await.is_err() {
             break;
         }
     }
-    drop(goal_tx);
+    drop(job_tx);
     worker.abort();
     Ok(())
+}
+
+/// True the first time a (publisher, sequence number) is seen.
+fn first_delivery(
+    seen: &mut std::collections::VecDeque<(String, i64)>,
+    info: &MessageInfo,
+) -> bool {
+    let key = (
+        format!("{:?}", info.publisher_gid()),
+        info.sequence_number(),
+    );
+    if seen.contains(&key) {
+        return false;
+    }
+    seen.push_back(key);
+    if seen.len() > 64 {
+        seen.pop_front();
+    }
+    true
 }

@@ -58,6 +58,8 @@ pub enum RefusedGoal {
     BadPose,
     #[error("the gripper cannot open to {want:.3} m (at most {max:.3} m)")]
     GripperWidth { want: f64, max: f64 },
+    #[error("there is no `{0}` primitive yet (cut and pound work)")]
+    NoPrimitive(affgrasp_cell::task::Affordance),
 }
 
 /// Plans primitives for the arm of one URDF.
@@ -133,7 +135,7 @@ impl Planner {
         })
     }
 
-    fn joint_stage(
+    pub fn joint_to(
         &self,
         stage: &'static str,
         q0: &[f64],
@@ -147,7 +149,7 @@ impl Planner {
         Ok((self.checked(stage, q0, t)?, q1))
     }
 
-    fn line_stage(
+    pub fn line_to(
         &self,
         stage: &'static str,
         q0: &[f64],
@@ -243,12 +245,12 @@ impl Planner {
         let lifted = Translation3::new(0.0, 0.0, self.config.lift_height) * grasp;
         let mut steps =
             vec![self.gripper("open gripper", self.config.gripper_open_width, false)?];
-        let (s, q) = self.joint_stage("move to pre-grasp", q_now, &pre)?;
+        let (s, q) = self.joint_to("move to pre-grasp", q_now, &pre)?;
         steps.push(s);
-        let (s, q) = self.line_stage("approach", &q, grasp)?;
+        let (s, q) = self.line_to("approach", &q, grasp)?;
         steps.push(s);
         steps.push(self.gripper("close gripper", 0.0, true)?);
-        let (s, _) = self.line_stage("lift", &q, &lifted)?;
+        let (s, _) = self.line_to("lift", &q, &lifted)?;
         steps.push(s);
         steps.push(Step::Hold {
             stage: "hold",
@@ -265,9 +267,9 @@ impl Planner {
         place: &Isometry3<f64>,
     ) -> Result<Vec<Step>, RefusedGoal> {
         let above = Translation3::new(0.0, 0.0, self.config.lift_height) * place;
-        let (s1, q) = self.joint_stage("move above place", q_now, &above)?;
-        let (s2, q) = self.line_stage("lower", &q, place)?;
-        let (s3, _) = self.line_stage("retreat", &q, &above)?;
+        let (s1, q) = self.joint_to("move above place", q_now, &above)?;
+        let (s2, q) = self.line_to("lower", &q, place)?;
+        let (s3, _) = self.line_to("retreat", &q, &above)?;
         Ok(vec![
             s1,
             s2,

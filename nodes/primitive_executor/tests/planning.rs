@@ -222,3 +222,83 @@ fn goals_in_the_camera_frame_are_taken_through_the_urdf() {
     let back = p.to_base("camera_optical_frame", &in_cam).unwrap();
     assert!((back.translation.vector - in_base.translation.vector).norm() < 1e-9);
 }
+
+#[test]
+fn cut_and_pound_primitives_plan_from_the_lifted_arm() {
+    use affgrasp_cell::task::Affordance;
+    use nalgebra::{Point3, Vector3};
+    use primitive_executor::primitives::{plan_primitive, PrimitiveParams, ToolUse};
+    let p = planner();
+    // A knife lying along x: handle grasped at x = 0.40, blade centre 12 cm further at x = 0.52.
+    let grasp = top_grasp(0.40, -0.10, 0.02, std::f64::consts::FRAC_PI_2);
+    let pick = p.plan_pick(&HOME, &grasp).unwrap();
+    let q_lifted = pick
+        .iter()
+        .rev()
+        .find_map(|s| match s {
+            Step::Move { trajectory, .. } => trajectory.last_positions().map(<[f64]>::to_vec),
+            _ => None,
+        })
+        .unwrap();
+    let tool = ToolUse {
+        grasp,
+        functional_point: Point3::new(0.52, -0.10, 0.015),
+        graspable_point: Point3::new(0.40, -0.10, 0.02),
+        target_centre: Point3::new(0.45, 0.15, 0.035),
+        target_size: Vector3::new(0.12, 0.12, 0.07),
+    };
+    // The functional point stays where the tcp puts it.
+    let want = Point3::new(0.45, 0.15, 0.2);
+    let tcp = tool.tcp_for(want);
+    assert!((tcp * (grasp.inverse() * tool.functional_point) - want).norm() < 1e-9);
+
+    let cut = plan_primitive(
+        &p,
+        &q_lifted,
+        Affordance::Cut,
+        &tool,
+        &PrimitiveParams::default(),
+    )
+    .unwrap();
+    let names: Vec<_> = cut.iter().map(Step::stage).collect();
+    assert_eq!(
+        names,
+        [
+            "move above target",
+            "lower onto target",
+            "saw",
+            "saw",
+            "saw",
+            "saw",
+            "saw",
+            "saw",
+            "raise"
+        ]
+    );
+    // The lowest point of the blade is just below the cake's top.
+    let Step::Move { trajectory, .. } = &cut[1] else {
+        panic!()
+    };
+    let tcp_low = p.ik.chain.forward(trajectory.last_positions().unwrap());
+    let blade = tcp_low * (grasp.inverse() * tool.functional_point);
+    assert!((blade.z - (0.07 - 0.01)).abs() < 1e-3, "blade at {blade:?}");
+
+    let pound = plan_primitive(
+        &p,
+        &q_lifted,
+        Affordance::Pound,
+        &tool,
+        &PrimitiveParams::default(),
+    )
+    .unwrap();
+    assert_eq!(pound.iter().filter(|s| s.stage() == "strike").count(), 3);
+    let e = plan_primitive(
+        &p,
+        &q_lifted,
+        Affordance::Scoop,
+        &tool,
+        &PrimitiveParams::default(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("no `scoop` primitive"), "{e}");
+}
