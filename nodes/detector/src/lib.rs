@@ -1,3 +1,6 @@
+pub mod crops;
+pub mod proposals;
+
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::msgs::affgrasp::ObjectDetectionArray;
 use affgrasp_cell::msgs::standard::{CameraInfo, Image};

@@ -1,3 +1,6 @@
+pub mod antipodal;
+pub mod grasp;
+
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, GraspCandidateArray, ProposeGrasps, ProposeGraspsResponse,

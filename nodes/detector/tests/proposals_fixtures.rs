@@ -1,0 +1,142 @@
+//! Proposals on sim-rendered scenes against the renderer's per-pixel object labels.
+
+mod common;
+
+use common::{iou, Fixture};
+use detector::proposals::{propose, ProposalError, ProposalParams, RansacParams, SupportPlane};
+
+fn check_scene(name: &str, expected_objects: usize, params: &ProposalParams) {
+    let fx = Fixture::load(name);
+    let robot = fx.robot_mask();
+    let props = propose(
+        &fx.depth,
+        &fx.camera,
+        &fx.camera_in_base,
+        Some(&robot),
+        params,
+    )
+    .unwrap();
+    let instances = fx.instances();
+    assert_eq!(instances.len(), expected_objects);
+    let (w, h) = (fx.camera.width, fx.camera.height);
+    let masks: Vec<Vec<bool>> = props.iter().map(|p| p.full_mask(w, h)).collect();
+    let mut used = vec![false; props.len()];
+    for inst in &instances {
+        let truth = fx.instance_mask(inst);
+        let (best, score) = masks
+            .iter()
+            .enumerate()
+            .map(|(i, m)| (i, iou(m, &truth)))
+            .fold((usize::MAX, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        println!("{name}: {inst}: IoU {score:.3} (proposal {best})");
+        assert!(score >= 0.7, "{name}: {inst} best IoU {score:.3}");
+        assert!(!used[best], "{name}: two objects share proposal {best}");
+        used[best] = true;
+    }
+    assert_eq!(props.len(), expected_objects, "{name}: extra proposals");
+    // none is the table: every proposal is mostly object pixels
+    let table = fx.mask_of(&fx.label_ids(|l| l["kind"] == "table"));
+    for (p, m) in props.iter().zip(&masks) {
+        let on_table = m.iter().zip(&table).filter(|(a, b)| **a && **b).count();
+        assert!(
+            on_table * 10 < p.pixel_count,
+            "{name}: proposal {:?} is table",
+            p.bbox
+        );
+        assert!(p.max_height > 0.0 && p.obb.half_extents.iter().all(|e| *e > 0.0));
+    }
+}
+
+#[test]
+fn knife_cake_has_four_objects() {
+    check_scene("knife_cake", 4, &ProposalParams::default());
+}
+
+#[test]
+fn clutter_has_seven_objects() {
+    check_scene("clutter", 7, &ProposalParams::default());
+}
+
+#[test]
+fn ransac_plane_gives_the_same_objects() {
+    let params = ProposalParams {
+        plane: SupportPlane::Fit(RansacParams::default()),
+        ..Default::default()
+    };
+    check_scene("knife_cake", 4, &params);
+    check_scene("clutter", 7, &params);
+}
+
+#[test]
+fn proposals_are_deterministic() {
+    let fx = Fixture::load("clutter");
+    let params = ProposalParams {
+        plane: SupportPlane::Fit(RansacParams::default()),
+        ..Default::default()
+    };
+    let a = propose(&fx.depth, &fx.camera, &fx.camera_in_base, None, &params).unwrap();
+    let b = propose(&fx.depth, &fx.camera, &fx.camera_in_base, None, &params).unwrap();
+    assert_eq!(a, b);
+}
+
+#[test]
+fn empty_table_gives_none() {
+    let fx = Fixture::load("empty");
+    let robot = fx.robot_mask();
+    for plane in [
+        SupportPlane::Known(detector::proposals::Plane::table()),
+        SupportPlane::Fit(RansacParams::default()),
+    ] {
+        let params = ProposalParams {
+            plane,
+            ..Default::default()
+        };
+        let props = propose(
+            &fx.depth,
+            &fx.camera,
+            &fx.camera_in_base,
+            Some(&robot),
+            &params,
+        )
+        .unwrap();
+        assert!(props.is_empty(), "{props:?}");
+    }
+}
+
+#[test]
+fn all_zero_depth_is_an_error() {
+    let fx = Fixture::load("empty");
+    let zero = vec![0.0f32; fx.depth.len()];
+    let err = propose(
+        &zero,
+        &fx.camera,
+        &fx.camera_in_base,
+        None,
+        &ProposalParams::default(),
+    );
+    assert_eq!(err, Err(ProposalError::NoDepth));
+    assert!(err.unwrap_err().to_string().contains("no valid reading"));
+}
+
+#[test]
+fn without_a_robot_mask_the_arm_is_the_only_extra_proposal() {
+    let fx = Fixture::load("knife_cake");
+    let props = propose(
+        &fx.depth,
+        &fx.camera,
+        &fx.camera_in_base,
+        None,
+        &ProposalParams::default(),
+    )
+    .unwrap();
+    let robot = fx.robot_mask();
+    let robotic: Vec<_> = props
+        .iter()
+        .filter(|p| {
+            let m = p.full_mask(fx.camera.width, fx.camera.height);
+            m.iter().zip(&robot).filter(|(a, b)| **a && **b).count() * 2 > p.pixel_count
+        })
+        .collect();
+    println!("{} proposals, {} on the robot", props.len(), robotic.len());
+    assert!(props.len() - robotic.len() == 4);
+}

@@ -1,0 +1,3 @@
+//! Helpers of the grasp proposer.
+
+pub mod gripper;
