@@ -41,7 +41,7 @@ fi
 # --- the Python venv (pinned) --------------------------------------------------------------
 req="$repo/scripts/python-requirements.txt"
 lock="$repo/scripts/python-requirements.lock"
-key="$( (cat "$req" "$lock" "$repo/nodes/sim_bridge/requirements.txt"; echo "$pyver") | sha256sum | cut -c1-12)"
+key="$( (cat "$req" "$lock" "$repo/nodes/sim_bridge/requirements.txt" "$repo/tests/bags/requirements.txt"; echo "$pyver") | sha256sum | cut -c1-12)"
 venv="$cache/venv-$key"
 if [ ! -f "$venv/.complete" ]; then
     log "creating the Python venv $venv (ROS 2 wheels, MuJoCo, ONNX Runtime; pinned in $req)"

@@ -5,6 +5,7 @@
 #                                      launcher tests with real nodes
 #   2. pytest nodes/sim_bridge/tests   the sim bridge: model, objects, scenes, physics, its ROS node
 #   3. pytest tests/integration        the cell over DDS: launch files, pick and lift, bad input
+#   4. pytest tests/bags               rosbag2 bags against rosbags and Foxglove's MCAP reader
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
@@ -17,4 +18,6 @@ exec scripts/netns.sh bash -c '
     "$AFFGRASP_PYTHON" -m pytest -q -p no:cacheprovider nodes/sim_bridge/tests
     echo "== integration tests"
     "$AFFGRASP_PYTHON" -m pytest -q -p no:cacheprovider tests/integration
+    echo "== bag interop tests"
+    "$AFFGRASP_PYTHON" -m pytest -q -p no:cacheprovider tests/bags
 '

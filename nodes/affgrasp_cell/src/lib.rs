@@ -13,6 +13,7 @@
 
 pub mod camera;
 pub mod cell_node;
+pub mod image;
 pub mod launch_file;
 pub mod logging;
 pub mod msgs;

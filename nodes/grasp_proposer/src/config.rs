@@ -1,0 +1,56 @@
+//! Parameters of the grasp proposer (see README.md).
+
+use std::path::PathBuf;
+
+use affgrasp_cell::params::Validate;
+use serde::Deserialize;
+
+fn d_base() -> String {
+    "base_link".into()
+}
+fn d_samples() -> usize {
+    160
+}
+fn d_seed() -> u64 {
+    7
+}
+fn d_max() -> usize {
+    20
+}
+fn d_age() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The robot description: gripper geometry and the camera's pose come from it.
+    pub urdf_path: PathBuf,
+    /// Frame the grasps are given in.
+    #[serde(default = "d_base")]
+    pub base_frame: String,
+    /// Grasp samples per request.
+    #[serde(default = "d_samples")]
+    pub samples: usize,
+    /// Sampling seed (the same request and frame give the same grasps).
+    #[serde(default = "d_seed")]
+    pub seed: u64,
+    /// At most this many grasps per answer, best first.
+    #[serde(default = "d_max")]
+    pub max_grasps: usize,
+    /// A depth frame older than this (wall clock) counts as a silent camera, s.
+    #[serde(default = "d_age")]
+    pub max_frame_age_s: f64,
+}
+
+impl Validate for Config {
+    fn validate(&self) -> Result<(), String> {
+        if self.samples == 0 || self.max_grasps == 0 {
+            return Err("`samples` and `max_grasps` must be at least 1".into());
+        }
+        if !(self.max_frame_age_s > 0.0) {
+            return Err("`max_frame_age_s` must be positive".into());
+        }
+        Ok(())
+    }
+}
