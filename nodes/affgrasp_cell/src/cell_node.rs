@@ -130,6 +130,10 @@ impl CellNode {
         Name::parse(&full).map_err(|e| StartError::Name(format!("{full}: {e}")))
     }
 
+    /// The DDS topic for `name`, with the QoS of `qos` and resource limits that match its history.
+    /// RustDDS keeps up to 64 samples per topic unless the topic's QoS limits it, whatever the
+    /// history depth says: for 2 MB camera frames that was 250 MB per image topic. Endpoints are
+    /// then created with no QoS of their own, so they take the topic's.
     fn topic(
         &self,
         name: &str,
@@ -137,12 +141,30 @@ impl CellNode {
         qos: &QosProfile,
     ) -> Result<rustdds::Topic, StartError> {
         let n = self.ros_name(name)?;
-        self.node
-            .create_topic(&n, ty, qos)
-            .map_err(|source| StartError::Dds {
-                what: format!("topic {n}"),
-                source,
+        let node_name = NodeName::new(&self.namespace, &self.name)
+            .map_err(|e| StartError::Name(format!("{e}")))?;
+        let depth = match qos.history {
+            ros2_client::qos::History::KeepLast { depth } => depth.max(1),
+            ros2_client::qos::History::KeepAll => 64,
+        };
+        let limit = i32::try_from(depth * 2).unwrap_or(i32::MAX);
+        let limits = rustdds::QosPolicyBuilder::new()
+            .resource_limits(rustdds::policy::ResourceLimits {
+                max_samples: limit,
+                max_instances: 1,
+                max_samples_per_instance: limit,
             })
+            .build();
+        let policies = rustdds::QosPolicies::from(qos).modify_by(&limits);
+        self.context
+            .domain_participant()
+            .create_topic(
+                n.to_dds_name("rt", &node_name, ""),
+                ty.dds_msg_type(),
+                &policies,
+                rustdds::TopicKind::NoKey,
+            )
+            .map_err(|e| StartError::Context(format!("topic {n}: {e:?}")))
     }
 
     pub fn publisher<M: RosMessage + Serialize>(
@@ -152,7 +174,7 @@ impl CellNode {
     ) -> Result<Publisher<M>, StartError> {
         let topic = self.topic(name, M::type_name(), &qos)?;
         self.node
-            .create_publisher(&topic, Some(qos))
+            .create_publisher(&topic, None)
             .map_err(|source| StartError::Dds {
                 what: format!("publisher on {}", self.resolve(name)),
                 source,
@@ -166,7 +188,7 @@ impl CellNode {
     ) -> Result<Subscription<M>, StartError> {
         let topic = self.topic(name, M::type_name(), &qos)?;
         self.node
-            .create_subscription(&topic, Some(qos))
+            .create_subscription(&topic, None)
             .map_err(|source| StartError::Dds {
                 what: format!("subscription on {}", self.resolve(name)),
                 source,
