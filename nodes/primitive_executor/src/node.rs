@@ -355,9 +355,18 @@ impl Executor {
     /// Plans the whole goal, then runs it stage by stage.
     async fn execute(&mut self, job: Job) {
         let word = job.word();
+        // A goal that arrives with the robot just starting waits a little for its first state.
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while self.current().is_none() && Instant::now() < deadline {
+            let _ = tokio::time::timeout(Duration::from_millis(200), self.joints.changed()).await;
+        }
         let Some((q_now, _)) = self.current() else {
-            self.status
-                .say(word, "plan", "refused", "no /joint_states received yet");
+            self.status.say(
+                word,
+                "plan",
+                "refused",
+                "no /joint_states received within 10 s",
+            );
             return;
         };
         let steps = match job {

@@ -1,0 +1,79 @@
+"""Task strings on /affgrasp/task from a real rclpy client: refusals with a reason and no motion,
+a task published once at start-up is not lost, one task at a time."""
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from test_bad_input import _arm_commands
+from test_pick import StatusLog, wait_for_robot
+
+LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def task_refusal(client, status, pub, text, timeout=30):
+    n = len(status.items)
+    pub.publish(String(data=text))
+    return client.spin_until(
+        lambda: next((s for s in status.items[n:] if StatusLog.value(s, "goal") == "task"
+                      and StatusLog.value(s, "state") in ("refused", "failed")), None),
+        timeout, f"a refusal of {text!r}")
+
+
+def test_a_task_published_once_at_start_up_is_not_lost(launch, client_for):
+    l = launch("cell_sim.yaml")
+    c = client_for(l)
+    status = StatusLog(c)
+    # Published at once, before the executor exists: transient local keeps it for the late reader.
+    pub = c.node.create_publisher(String, "/affgrasp/task", LATCHED)
+    pub.publish(String(data="juggle the cake"))
+    l.wait_up()
+    s = c.spin_until(lambda: next((s for s in status.items if StatusLog.value(s, "stage") == "parse"), None),
+                     60, "the executor to answer the early task")
+    assert StatusLog.value(s, "state") == "refused" and "unknown verb" in s.message, s.message
+    # Delivered once, though the executor reads the topic with two readers.
+    c.spin_for(1.0)
+    assert sum(1 for s in status.items if StatusLog.value(s, "stage") == "parse") == 1, status.text()
+
+
+def test_malformed_unknown_and_unsupported_tasks_are_refused_without_motion(launch, client_for):
+    l = launch("cell_sim.yaml")
+    l.wait_up()
+    c = client_for(l)
+    states = wait_for_robot(c)
+    status = StatusLog(c)
+    commands = _arm_commands(c)
+    pub = c.node.create_publisher(String, "/affgrasp/task", 10)  # volatile, as `ros2 topic pub`
+    c.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the executor's task reader")
+    cases = {
+        "": "empty",
+        "   ": "empty",
+        "juggle the cake": "unknown verb",
+        "cut": "needs a target",
+        "cut and scoop the cake": "ambiguous",
+        "cut <cake>; rm -rf /": "characters",
+        "scoop the soup": "no `scoop` primitive",
+        "hand me the scissors": "not built yet",
+    }
+    for text, reason in cases.items():
+        s = task_refusal(c, status, pub, text)
+        assert reason in s.message, (text, s.message)
+    c.spin_for(0.5)
+    assert commands == [], "a refused task moved the arm"
+    before, after = states[0].position, states[-1].position
+    assert max(abs(a - b) for a, b in zip(before, after)) < 1e-3
+
+
+def test_a_task_without_perception_fails_at_detect_without_motion(launch, client_for):
+    # cell_sim has no detector: the task is parsed, then the detect stage fails with a reason.
+    l = launch("cell_sim.yaml")
+    l.wait_up()
+    c = client_for(l)
+    wait_for_robot(c)
+    status = StatusLog(c)
+    commands = _arm_commands(c)
+    pub = c.node.create_publisher(String, "/affgrasp/task", 10)
+    c.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the executor's task reader")
+    s = task_refusal(c, status, pub, "cut the cake", timeout=40)
+    assert StatusLog.value(s, "stage") == "detect" and "no answer" in s.message, s.message
+    assert commands == []
