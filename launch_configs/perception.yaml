@@ -1,15 +1,20 @@
 # The perception chain: detector -> gat_segmenter -> grasp_proposer, on the camera topics of the
 # sim bridge (or of a real camera driver). Scenarios include it next to cell_sim.yaml:
 #   include: [{file: "$(dirname)/cell_sim.yaml"}, {file: "$(dirname)/perception.yaml"}]
-# Each node subscribes to its producer's topic by its absolute name (/camera/color/image_raw,
-# /detector/detections, /gat_segmenter/affordance_masks): add `remappings` only to rewire.
+# The executor calls the three nodes' services stage by stage for a task; their topics
+# (/detector/detections, /gat_segmenter/affordance_masks, /grasp_proposer/grasp_candidates) show
+# each result to anyone who listens.
 description: Perception, detection to grasp candidates.
 arguments:
   sim_time: {default: "true", description: "follow the sim bridge's /clock (false with a real camera)"}
+  urdf: {default: "$(dirname)/../urdf/affgrasp_arm.urdf", description: "the robot description (camera pose, gripper geometry)"}
+  target_model: {default: "$(dirname)/../nodes/detector/models/target_classifier", description: "the detector's target classifier (ONNX + metadata.json)"}
 nodes:
   - name: detector
     executable: detector
     parameters:
+      urdf_path: "$(arg urdf)"
+      model_dir: "$(arg target_model)"
       use_sim_time: "$(arg sim_time)"
   - name: gat_segmenter
     executable: gat_segmenter
@@ -18,4 +23,5 @@ nodes:
   - name: grasp_proposer
     executable: grasp_proposer
     parameters:
+      urdf_path: "$(arg urdf)"
       use_sim_time: "$(arg sim_time)"

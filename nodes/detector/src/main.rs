@@ -1,7 +1,5 @@
-//! detector: finds the task's target and the other objects in the RGB-D frames.
-//! This version joins the graph with its endpoints and logs what it receives; detection comes
-//! with the task-to-grasp issue.
+//! detector: finds the objects on the table in the RGB-D frames and names the task's target.
 
 fn main() -> std::process::ExitCode {
-    affgrasp_cell::cell_node::run_main("detector", detector::run)
+    affgrasp_cell::cell_node::run_main(detector::node::NODE_NAME, detector::run)
 }

@@ -1,0 +1,65 @@
+//! Parameters of the detector (see README.md).
+
+use std::path::PathBuf;
+
+use affgrasp_cell::params::Validate;
+use serde::Deserialize;
+
+fn d_base() -> String {
+    "base_link".into()
+}
+fn d_age() -> f64 {
+    1.0
+}
+fn d_height() -> f64 {
+    0.25
+}
+fn d_ws_min() -> [f64; 3] {
+    [0.15, -0.60, -0.05]
+}
+fn d_ws_max() -> [f64; 3] {
+    [0.90, 0.60, 0.40]
+}
+fn d_threads() -> usize {
+    1
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The robot description: the camera's pose in the base frame comes from it.
+    pub urdf_path: PathBuf,
+    /// The target classifier's model directory (model ONNX + metadata.json).
+    pub model_dir: PathBuf,
+    #[serde(default = "d_base")]
+    pub base_frame: String,
+    /// A frame older than this (wall clock) counts as a silent camera, s.
+    #[serde(default = "d_age")]
+    pub max_frame_age_s: f64,
+    /// Points higher than this above the table are not objects (the arm at home), m.
+    #[serde(default = "d_height")]
+    pub max_object_height: f64,
+    /// Objects are looked for in this box of base_link (leaves out the robot's base), m.
+    #[serde(default = "d_ws_min")]
+    pub workspace_min: [f64; 3],
+    #[serde(default = "d_ws_max")]
+    pub workspace_max: [f64; 3],
+    /// ONNX Runtime intra-op threads.
+    #[serde(default = "d_threads")]
+    pub threads: usize,
+}
+
+impl Validate for Config {
+    fn validate(&self) -> Result<(), String> {
+        if !(self.max_frame_age_s > 0.0 && self.max_object_height > 0.0) {
+            return Err("`max_frame_age_s` and `max_object_height` must be positive".into());
+        }
+        if (0..3).any(|i| self.workspace_min[i] >= self.workspace_max[i]) {
+            return Err("`workspace_min` must be below `workspace_max` on every axis".into());
+        }
+        if self.threads == 0 {
+            return Err("`threads` must be at least 1".into());
+        }
+        Ok(())
+    }
+}

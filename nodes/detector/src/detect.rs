@@ -1,0 +1,138 @@
+//! One DetectObjects request answered from one RGB-D frame, with no DDS: proposals from depth,
+//! a class for each from the crop classifier, and the task's target among them.
+
+use affgrasp_cell::camera::PinholeCamera;
+use affgrasp_cell::image::{depth_metres, rgb_bytes};
+use affgrasp_cell::msgs::affgrasp::{ObjectDetection, ObjectDetectionArray};
+use affgrasp_cell::msgs::standard::{
+    CameraInfo, Image, Point, RegionOfInterest, Vector3 as RosVector3,
+};
+use nalgebra::{Isometry3, Point3};
+
+use crate::proposals::{propose, Proposal, ProposalParams};
+use crate::recognition::{RgbImage, TargetRecognizer};
+
+fn point(p: &Point3<f64>) -> Point {
+    Point {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+    }
+}
+
+/// Axis-aligned size in base_link of a proposal's oriented box.
+fn base_size(p: &Proposal) -> RosVector3 {
+    let h = p.obb.half_extents;
+    let mut lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    let mut hi = -lo;
+    for sx in [-1.0, 1.0] {
+        for sy in [-1.0, 1.0] {
+            for sz in [-1.0, 1.0] {
+                let c = p.obb.pose * Point3::new(sx * h.x, sy * h.y, sz * h.z);
+                for i in 0..3 {
+                    lo[i] = lo[i].min(c[i]);
+                    hi[i] = hi[i].max(c[i]);
+                }
+            }
+        }
+    }
+    RosVector3 {
+        x: hi.x - lo.x,
+        y: hi.y - lo.y,
+        z: hi.z - lo.z,
+    }
+}
+
+/// Detections in `color`/`depth` (the same render), with `target` recognised among them when it
+/// is not empty. Errors say why nothing can be detected.
+pub fn detect(
+    color: &Image,
+    depth: &Image,
+    info: &CameraInfo,
+    camera_in_base: &Isometry3<f64>,
+    params: &ProposalParams,
+    recognizer: &mut TargetRecognizer,
+    target: &str,
+) -> Result<ObjectDetectionArray, String> {
+    if (color.width, color.height) != (depth.width, depth.height) {
+        return Err(format!(
+            "colour {}x{} and depth {}x{} differ",
+            color.width, color.height, depth.width, depth.height
+        ));
+    }
+    let camera = PinholeCamera::from_camera_info(info).map_err(|e| format!("camera info: {e}"))?;
+    let depth_m = depth_metres(depth).map_err(|e| format!("depth image: {e}"))?;
+    let rgb = rgb_bytes(color).map_err(|e| format!("colour image: {e}"))?;
+    let proposals = propose(&depth_m, &camera, camera_in_base, None, params)
+        .map_err(|e| format!("proposals: {e}"))?;
+    if proposals.is_empty() {
+        return Err("no object on the table".into());
+    }
+    let image = RgbImage {
+        rgb: &rgb,
+        width: color.width,
+        height: color.height,
+    };
+    let boxes: Vec<_> = proposals.iter().map(|p| p.bbox).collect();
+    let crops = recognizer
+        .crops(&image, &boxes)
+        .map_err(|e| format!("crops: {e}"))?;
+    let scores = recognizer
+        .classify(&crops)
+        .map_err(|e| format!("classifier: {e}"))?;
+    let detections: Vec<ObjectDetection> = proposals
+        .iter()
+        .zip(&scores)
+        .enumerate()
+        .map(|(i, (p, s))| {
+            let (label, score) = s
+                .iter()
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(l, v)| (l.clone(), *v))
+                .unwrap_or_else(|| ("object".into(), 0.0));
+            ObjectDetection {
+                id: format!("obj_{i}"),
+                label,
+                score,
+                r#box: RegionOfInterest {
+                    x_offset: p.bbox.x,
+                    y_offset: p.bbox.y,
+                    width: p.bbox.w,
+                    height: p.bbox.h,
+                    do_rectify: false,
+                },
+                mask: Image {
+                    header: color.header.clone(),
+                    height: p.bbox.h,
+                    width: p.bbox.w,
+                    encoding: "mono8".into(),
+                    is_bigendian: 0,
+                    step: p.bbox.w,
+                    data: p.mask.iter().map(|m| if *m { 255 } else { 0 }).collect(),
+                },
+                centroid: point(&p.centroid_camera),
+                base_centroid: point(&p.centroid_base),
+                base_size: base_size(p),
+            }
+        })
+        .collect();
+    let target_id = if target.is_empty() {
+        String::new()
+    } else {
+        recognizer
+            .match_target(target, &scores)
+            .map(|m| detections[m.proposal].id.clone())
+            .ok_or_else(|| {
+                let seen: Vec<String> = detections
+                    .iter()
+                    .map(|d| format!("{} ({:.2})", d.label, d.score))
+                    .collect();
+                format!("no `{target}` in the scene (seen: {})", seen.join(", "))
+            })?
+    };
+    Ok(ObjectDetectionArray {
+        header: color.header.clone(),
+        target_id,
+        detections,
+    })
+}
