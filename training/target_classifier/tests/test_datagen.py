@@ -1,0 +1,29 @@
+import numpy as np
+
+from target_classifier import CLASSES
+
+
+def test_one_scene_gives_labelled_crops():
+    from target_classifier.datagen import render_scene, sample_scene
+
+    rng = np.random.default_rng(1)
+    types = ["cake", "knife", "board_with_nail"]
+    scene = sample_scene(rng, types, (0, 1))
+    assert sorted(p.type for p in scene.objects) == sorted(types)
+    objs, rgb = render_scene(scene, rng)
+    assert rgb.shape == (480, 640, 3)
+    assert objs, "no object seen"
+    for t, v, box, n, crop in objs:
+        assert t in CLASSES and v in (0, 1)
+        assert crop.shape == (224, 224, 3) and crop.dtype == np.uint8
+        assert n > 0 and box[2] > 0 and box[3] > 0
+
+
+def test_split_files(tmp_path):
+    from target_classifier.dataset import load_split
+    from target_classifier.datagen import generate_split
+
+    generate_split(tmp_path, "test", 1, seed=3, progress=False)
+    crops, labels = load_split(tmp_path, "test")
+    assert crops.shape == (len(CLASSES), 224, 224, 3)
+    assert sorted(labels.tolist()) == list(range(len(CLASSES)))
