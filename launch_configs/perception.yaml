@@ -9,6 +9,7 @@ arguments:
   sim_time: {default: "true", description: "follow the sim bridge's /clock (false with a real camera)"}
   urdf: {default: "$(dirname)/../urdf/affgrasp_arm.urdf", description: "the robot description (camera pose, gripper geometry)"}
   target_model: {default: "$(dirname)/../nodes/detector/models/target_classifier", description: "the detector's target classifier (ONNX + metadata.json)"}
+  gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v1", description: "the GAT model directory (ONNX + metadata.json)"}
 nodes:
   - name: detector
     executable: detector
@@ -19,6 +20,9 @@ nodes:
   - name: gat_segmenter
     executable: gat_segmenter
     parameters:
+      urdf_path: "$(arg urdf)"
+      model_dir: "$(arg gat_model)"
+      use_depth: true                     # run the depth feature injector (the full GAT)
       use_sim_time: "$(arg sim_time)"
   - name: grasp_proposer
     executable: grasp_proposer

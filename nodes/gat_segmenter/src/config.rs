@@ -1,0 +1,72 @@
+//! Parameters of the GAT segmenter (see README.md).
+
+use std::path::PathBuf;
+
+use affgrasp_cell::params::Validate;
+use serde::Deserialize;
+
+fn d_base() -> String {
+    "base_link".into()
+}
+fn d_true() -> bool {
+    true
+}
+fn d_threads() -> usize {
+    2
+}
+fn d_area() -> usize {
+    20
+}
+fn d_min_score() -> f32 {
+    0.75
+}
+fn d_age() -> f64 {
+    1.0
+}
+fn d_margin() -> f64 {
+    0.15
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The robot description: the camera's pose in the base frame comes from it.
+    pub urdf_path: PathBuf,
+    /// The GAT model directory (ONNX files + metadata.json: classes, input size, normalisation, tau).
+    pub model_dir: PathBuf,
+    /// Run the graph with the depth feature injector (false: the RGB-only export).
+    #[serde(default = "d_true")]
+    pub use_depth: bool,
+    /// ONNX Runtime intra-op threads.
+    #[serde(default = "d_threads")]
+    pub threads: usize,
+    /// An object needs at least this many of its pixels decoded as the affordance to score.
+    #[serde(default = "d_area")]
+    pub min_area_px: usize,
+    /// No object is chosen below this score (0..1).
+    #[serde(default = "d_min_score")]
+    pub min_score: f32,
+    /// Margin around an object's box in its crop, as a fraction of the box's long side.
+    #[serde(default = "d_margin")]
+    pub crop_margin: f64,
+    #[serde(default = "d_base")]
+    pub base_frame: String,
+    /// A frame older than this (wall clock) counts as a silent camera, s.
+    #[serde(default = "d_age")]
+    pub max_frame_age_s: f64,
+}
+
+impl Validate for Config {
+    fn validate(&self) -> Result<(), String> {
+        if self.threads == 0 {
+            return Err("`threads` must be at least 1".into());
+        }
+        if !(0.0..=1.0).contains(&self.min_score) {
+            return Err("`min_score` must be in [0, 1]".into());
+        }
+        if !(self.max_frame_age_s > 0.0 && self.crop_margin >= 0.0) {
+            return Err("`max_frame_age_s` must be positive and `crop_margin` not negative".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,168 @@
+//! The segmenter's ROS wiring.
+//!
+//! | direction | name | type | QoS |
+//! |---|---|---|---|
+//! | in | `/camera/color/image_raw` | sensor_msgs/Image | sensor data |
+//! | in | `/camera/depth/image_raw` | sensor_msgs/Image | sensor data |
+//! | in | `/camera/color/camera_info` | sensor_msgs/CameraInfo | sensor data |
+//! | out | `~/affordance_masks` | affgrasp_msgs/AffordanceSegmentation | reliable, depth 5 |
+//! | service | `~/segment_affordances` | affgrasp_msgs/SegmentAffordances | services |
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
+use affgrasp_cell::msgs::affgrasp::{
+    AffordanceSegmentation, SegmentAffordances, SegmentAffordancesRequest,
+    SegmentAffordancesResponse,
+};
+use affgrasp_cell::msgs::standard::{CameraInfo, Image};
+use affgrasp_cell::params::load_config;
+use affgrasp_cell::qos;
+use affgrasp_cell::robot::RobotModel;
+use affgrasp_cell::ros_args::RosArgs;
+use anyhow::Context as _;
+use futures::StreamExt;
+
+use crate::config::Config;
+use crate::model::{DepthMode, GatModel, GatOptions};
+use crate::segment::segment;
+
+pub const NODE_NAME: &str = "gat_segmenter";
+
+/// The last few RGB-D frames, to answer a request from the frame its detections came from.
+#[derive(Default)]
+struct Frames {
+    color: VecDeque<Image>,
+    depth: VecDeque<(Image, Instant)>,
+    info: Option<CameraInfo>,
+}
+
+impl Frames {
+    fn for_request(
+        &self,
+        req: &SegmentAffordancesRequest,
+        max_age: f64,
+    ) -> Result<(&Image, &Image, &CameraInfo), String> {
+        let (_, at) = self.depth.back().ok_or("no depth image received yet")?;
+        let age = at.elapsed().as_secs_f64();
+        if age > max_age {
+            return Err(format!("the camera has been silent for {age:.1} s"));
+        }
+        let stamp = req.detections.header.stamp;
+        let depth = self
+            .depth
+            .iter()
+            .rev()
+            .find(|(d, _)| d.header.stamp == stamp)
+            .or(self.depth.back())
+            .map(|(d, _)| d)
+            .ok_or("no depth image")?;
+        let color = self
+            .color
+            .iter()
+            .rev()
+            .find(|c| c.header.stamp == depth.header.stamp)
+            .ok_or("no colour image with the depth image's stamp")?;
+        Ok((
+            color,
+            depth,
+            self.info.as_ref().ok_or("no camera info received yet")?,
+        ))
+    }
+}
+
+fn keep<T>(q: &mut VecDeque<T>, item: T) {
+    q.push_back(item);
+    if q.len() > 8 {
+        q.pop_front();
+    }
+}
+
+pub async fn run(args: RosArgs) -> anyhow::Result<()> {
+    let (cfg, sim_time) = load_config::<Config>(&args, &args.node_fqn(NODE_NAME))?;
+    let robot = RobotModel::from_file(&cfg.urdf_path).context("loading the robot description")?;
+    let opts = GatOptions {
+        threads: cfg.threads,
+        depth: if cfg.use_depth {
+            DepthMode::WithDepth
+        } else {
+            DepthMode::NoDepth
+        },
+        runtime_library: None,
+    };
+    let mut model = GatModel::load(&cfg.model_dir, &opts)
+        .with_context(|| format!("loading the GAT model from {}", cfg.model_dir.display()))?;
+    let mut node = CellNode::start(NODE_NAME, &args, sim_time)?;
+    let color_sub = node.subscription::<Image>("/camera/color/image_raw", qos::sensor_data())?;
+    let depth_sub = node.subscription::<Image>("/camera/depth/image_raw", qos::sensor_data())?;
+    let info_sub =
+        node.subscription::<CameraInfo>("/camera/color/camera_info", qos::sensor_data())?;
+    let masks_pub =
+        node.publisher::<AffordanceSegmentation>("~/affordance_masks", qos::reliable(5))?;
+    let server = node.server::<SegmentAffordances>("~/segment_affordances")?;
+    tracing::info!(
+        "ready: {} with {} ({}, classes {})",
+        node.resolve("~/segment_affordances"),
+        model.metadata().name,
+        if cfg.use_depth {
+            "depth injector on"
+        } else {
+            "RGB only"
+        },
+        model.metadata().classes.join(", ")
+    );
+
+    let mut frames = Frames::default();
+    let colors = color_sub.async_stream();
+    let depths = depth_sub.async_stream();
+    let infos = info_sub.async_stream();
+    let requests = server.receive_request_stream();
+    tokio::pin!(colors, depths, infos, requests);
+    let stop = shutdown_signal();
+    tokio::pin!(stop);
+    loop {
+        tokio::select! {
+            _ = &mut stop => return Ok(()),
+            c = colors.next() => if let Some(Ok((img, _))) = c { keep(&mut frames.color, img) },
+            d = depths.next() => if let Some(Ok((img, _))) = d { keep(&mut frames.depth, (img, Instant::now())) },
+            i = infos.next() => if let Some(Ok((info, _))) = i { frames.info = Some(info) },
+            r = requests.next() => match r {
+                Some(Ok((id, req))) => {
+                    let started = Instant::now();
+                    let result = frames.for_request(&req, cfg.max_frame_age_s).and_then(|(color, depth, info)| {
+                        let camera_in_base = robot
+                            .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
+                            .map_err(|e| format!("camera frame `{}`: {e}", depth.header.frame_id))?;
+                        segment(&req, color, depth, info, &camera_in_base, &mut model, cfg.crop_margin, cfg.min_area_px, cfg.min_score)
+                    });
+                    let resp = match result {
+                        Ok(s) => {
+                            tracing::info!(
+                                affordance = %req.affordance,
+                                chosen = %s.chosen.object_id,
+                                score = s.chosen.score,
+                                scores = ?s.scores,
+                                ms = started.elapsed().as_secs_f64() * 1e3,
+                                "segmented"
+                            );
+                            if let Err(e) = masks_pub.publish(s.chosen.clone()) {
+                                tracing::warn!("masks not published: {e:?}");
+                            }
+                            SegmentAffordancesResponse { chosen: s.chosen, scores: s.scores, success: true, message: String::new() }
+                        }
+                        Err(message) => {
+                            tracing::error!("segmentation for `{}` failed: {message}", req.affordance);
+                            SegmentAffordancesResponse { success: false, message, ..Default::default() }
+                        }
+                    };
+                    if let Err(e) = server.async_send_response(id, resp).await {
+                        tracing::warn!("response not sent: {e:?}");
+                    }
+                }
+                Some(Err(e)) => tracing::warn!("request dropped: {e:?}"),
+                None => return Ok(()),
+            },
+        }
+    }
+}

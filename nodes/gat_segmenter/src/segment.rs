@@ -1,0 +1,191 @@
+//! One SegmentAffordances request answered from one RGB-D frame with no DDS: crop every
+//! candidate, run GAT on the batch, score each object for the task's affordance, and return the
+//! chosen object's parts as full-image masks with their 3-D centroids in the base frame.
+
+use affgrasp_cell::camera::PinholeCamera;
+use affgrasp_cell::image::{depth_metres, mask_image, rgb_bytes};
+use affgrasp_cell::msgs::affgrasp::{
+    AffordanceSegmentation, ObjectDetection, SegmentAffordancesRequest,
+};
+use affgrasp_cell::msgs::standard::{CameraInfo, Image, Point};
+use detector::crops::{crop_rgbd, CropParams, CropWindow};
+use detector::proposals::PixelBox;
+use nalgebra::{Isometry3, Point3};
+
+use crate::model::{Crop, GatModel};
+use crate::selection::{choose, object_parts, Candidate};
+
+pub struct Segmented {
+    pub chosen: AffordanceSegmentation,
+    pub scores: Vec<f32>,
+}
+
+/// Full-image mask of a detection (its mask is local to its box).
+fn full_mask(d: &ObjectDetection, width: u32, height: u32) -> Vec<bool> {
+    let mut m = vec![false; (width as usize) * (height as usize)];
+    let b = &d.r#box;
+    for r in 0..b.height.min(d.mask.height) {
+        for c in 0..b.width.min(d.mask.width) {
+            let (u, v) = (b.x_offset + c, b.y_offset + r);
+            if u < width
+                && v < height
+                && d.mask
+                    .data
+                    .get((r * d.mask.step + c) as usize)
+                    .is_some_and(|x| *x != 0)
+            {
+                m[(v * width + u) as usize] = true;
+            }
+        }
+    }
+    m
+}
+
+/// Mean of the mask's back-projected points, in the base frame.
+fn centroid(
+    mask: &[bool],
+    depth: &[f32],
+    camera: &PinholeCamera,
+    camera_in_base: &Isometry3<f64>,
+) -> Option<Point> {
+    let w = camera.width as usize;
+    let (mut sum, mut n) = (nalgebra::Vector3::zeros(), 0usize);
+    for (i, m) in mask.iter().enumerate() {
+        if *m && depth[i] > 0.0 {
+            let p = camera.deproject((i % w) as f64, (i / w) as f64, f64::from(depth[i]));
+            sum += (camera_in_base * p).coords;
+            n += 1;
+        }
+    }
+    (n > 0).then(|| {
+        let c = Point3::from(sum / n as f64);
+        Point {
+            x: c.x,
+            y: c.y,
+            z: c.z,
+        }
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+pub fn segment(
+    req: &SegmentAffordancesRequest,
+    color: &Image,
+    depth: &Image,
+    info: &CameraInfo,
+    camera_in_base: &Isometry3<f64>,
+    model: &mut GatModel,
+    crop_margin: f64,
+    min_area_px: usize,
+    min_score: f32,
+) -> Result<Segmented, String> {
+    let classes = model.metadata().classes.clone();
+    let aff = classes
+        .iter()
+        .position(|c| *c == req.affordance)
+        .ok_or_else(|| {
+            format!(
+                "the model knows no `{}` affordance (it has {})",
+                req.affordance,
+                classes.join(", ")
+            )
+        })?;
+    let grasp = classes
+        .iter()
+        .position(|c| c == "grasp")
+        .ok_or("the model has no `grasp` class")?;
+    let dets: &[ObjectDetection] = if req.handover {
+        &req.detections.detections[..req.detections.detections.len().min(1)]
+    } else {
+        &req.detections.detections
+    };
+    if dets.is_empty() {
+        return Err("no candidate objects".into());
+    }
+    let (w, h) = (color.width, color.height);
+    let camera = PinholeCamera::from_camera_info(info).map_err(|e| format!("camera info: {e}"))?;
+    let depth_m = depth_metres(depth).map_err(|e| format!("depth image: {e}"))?;
+    let rgb = rgb_bytes(color).map_err(|e| format!("colour image: {e}"))?;
+    let [size_h, size_w] = model.metadata().input_size;
+    let params = CropParams {
+        size: size_w.max(size_h) as u32,
+        margin: crop_margin,
+        min_side: 32,
+        pad_rgb: [0, 0, 0],
+    };
+    let masks: Vec<Vec<bool>> = dets.iter().map(|d| full_mask(d, w, h)).collect();
+    let mut crops = Vec::with_capacity(dets.len());
+    for d in dets {
+        let b = PixelBox {
+            x: d.r#box.x_offset,
+            y: d.r#box.y_offset,
+            w: d.r#box.width,
+            h: d.r#box.height,
+        };
+        crops.push(
+            crop_rgbd(&rgb, Some(&depth_m), w, h, b, &params)
+                .map_err(|e| format!("crop of {}: {e}", d.id))?,
+        );
+    }
+    let inputs: Vec<Crop<'_>> = crops
+        .iter()
+        .map(|c| Crop {
+            width: params.size as usize,
+            height: params.size as usize,
+            rgb: &c.rgb,
+            depth: c.depth.as_deref(),
+        })
+        .collect();
+    let maps = model.infer(&inputs).map_err(|e| format!("GAT: {e}"))?;
+    let labels: Vec<_> = maps.iter().map(|m| model.decode(m)).collect();
+    let parts: Vec<_> = dets
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let window: CropWindow = crops[i].window;
+            let c = Candidate {
+                mask: &masks[i],
+                bbox: (
+                    d.r#box.x_offset,
+                    d.r#box.y_offset,
+                    d.r#box.width,
+                    d.r#box.height,
+                ),
+                window,
+                scores: &maps[i],
+                labels: &labels[i],
+            };
+            object_parts(&c, w, h, aff, grasp, min_area_px)
+        })
+        .collect();
+    let scores: Vec<f32> = parts.iter().map(|p| p.score).collect();
+    let best = choose(&parts, min_score).ok_or_else(|| {
+        let seen: Vec<String> = dets
+            .iter()
+            .zip(&scores)
+            .map(|(d, s)| format!("{} {:.2}", d.id, s))
+            .collect();
+        format!(
+            "no object affords {} (scores: {}; at least {min_score:.2} needed)",
+            req.affordance,
+            seen.join(", ")
+        )
+    })?;
+    let p = &parts[best];
+    if p.graspable_pixels == 0 {
+        return Err(format!("{} has no graspable part in view", dets[best].id));
+    }
+    let chosen = AffordanceSegmentation {
+        header: color.header.clone(),
+        object_id: dets[best].id.clone(),
+        affordance: req.affordance.clone(),
+        score: p.score,
+        graspable_mask: mask_image(color.header.clone(), w, h, &p.graspable),
+        functional_mask: mask_image(color.header.clone(), w, h, &p.functional),
+        graspable_point: centroid(&p.graspable, &depth_m, &camera, camera_in_base)
+            .unwrap_or_default(),
+        functional_point: centroid(&p.functional, &depth_m, &camera, camera_in_base)
+            .unwrap_or_default(),
+    };
+    Ok(Segmented { chosen, scores })
+}
