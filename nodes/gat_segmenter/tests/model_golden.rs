@@ -1,0 +1,259 @@
+//! The shipped model through ort matches the golden outputs computed by onnxruntime in Python at
+//! export time (within 1e-4); missing or corrupt models and metadata give typed errors.
+//!
+//! Needs ONNX Runtime: AFFGRASP_VENV (scripts/setup.sh) or ORT_DYLIB_PATH.
+
+use std::path::{Path, PathBuf};
+
+use gat_segmenter::crops::{read_gray8, CropDataset};
+use gat_segmenter::model::{
+    decode, Crop, DepthMode, GatModel, GatOptions, ModelError, ModelMetadata, AFFORDANCES,
+};
+
+pub const SHIPPED: &str = "gat_mobilenetv2_sim_v1";
+
+fn shipped_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("models")
+        .join(SHIPPED)
+}
+
+fn read_f32(path: &Path) -> Vec<f32> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect()
+}
+
+fn check_golden(mode: DepthMode, key: &str) {
+    let dir = shipped_dir();
+    let meta_json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("metadata.json")).expect("metadata"),
+    )
+    .expect("json");
+    let golden = &meta_json["golden"];
+    let stride = golden["stride"].as_u64().expect("stride") as usize;
+    let out = &golden["outputs"][key];
+    let shape: Vec<usize> = out["shape"]
+        .as_array()
+        .expect("shape")
+        .iter()
+        .map(|v| v.as_u64().expect("dim") as usize)
+        .collect();
+    let expected = read_f32(
+        &dir.join("golden")
+            .join(out["scores"].as_str().expect("scores file")),
+    );
+    assert_eq!(expected.len(), shape.iter().product::<usize>());
+
+    let data = CropDataset::open(dir.join("golden")).expect("golden crops");
+    let samples: Vec<_> = (0..data.len())
+        .map(|i| data.load(i).expect("crop"))
+        .collect();
+    assert_eq!(samples.len(), shape[0]);
+    let crops: Vec<Crop<'_>> = samples
+        .iter()
+        .map(|s| Crop {
+            width: s.rgb.width,
+            height: s.rgb.height,
+            rgb: &s.rgb.data,
+            depth: (mode == DepthMode::WithDepth).then_some(s.depth_m.as_slice()),
+        })
+        .collect();
+    let opts = GatOptions {
+        threads: 2,
+        depth: mode,
+        runtime_library: None,
+    };
+    let mut model =
+        GatModel::load(&dir, &opts).unwrap_or_else(|e| panic!("loading the shipped model: {e}"));
+    assert_eq!(model.metadata().classes, AFFORDANCES);
+    let maps = model.infer(&crops).expect("inference");
+    let (l, gh, gw) = (shape[1], shape[2], shape[3]);
+    let mut max_diff = 0f32;
+    for (b, m) in maps.iter().enumerate() {
+        assert_eq!(
+            (m.channels, m.height / stride, m.width / stride),
+            (l, gh, gw)
+        );
+        for c in 0..l {
+            for y in 0..gh {
+                for x in 0..gw {
+                    let got = m.data[(c * m.height + y * stride) * m.width + x * stride];
+                    let want = expected[((b * l + c) * gh + y) * gw + x];
+                    max_diff = max_diff.max((got - want).abs());
+                }
+            }
+        }
+        // decoded labels equal the golden ones except where a score sits within 1e-4 of tau
+        let labels = model.decode(m);
+        let want = read_gray8(
+            &dir.join("golden")
+                .join(out["labels"][b].as_str().expect("labels file")),
+        )
+        .expect("png");
+        let differ = labels
+            .data
+            .iter()
+            .zip(&want.data)
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(
+            differ * 1000 <= labels.data.len(),
+            "crop {b}: {differ} labels differ from the golden ones"
+        );
+    }
+    assert!(max_diff <= 1e-4, "{key}: max |ort - golden| = {max_diff}");
+    println!("{key}: max |ort - golden| = {max_diff:e}");
+}
+
+#[test]
+fn golden_outputs_with_depth_injector() {
+    check_golden(DepthMode::WithDepth, "with_depth");
+}
+
+#[test]
+fn golden_outputs_without_depth_injector() {
+    check_golden(DepthMode::NoDepth, "no_depth");
+}
+
+#[test]
+fn crops_of_another_size_are_resized_both_ways() {
+    let opts = GatOptions {
+        threads: 1,
+        depth: DepthMode::NoDepth,
+        runtime_library: None,
+    };
+    let mut model = GatModel::load(shipped_dir(), &opts).expect("shipped model");
+    let (w, h) = (150usize, 120usize);
+    let rgb: Vec<u8> = (0..w * h * 3).map(|i| (i % 253) as u8).collect();
+    let maps = model
+        .infer(&[Crop {
+            width: w,
+            height: h,
+            rgb: &rgb,
+            depth: None,
+        }])
+        .expect("inference");
+    assert_eq!((maps[0].channels, maps[0].height, maps[0].width), (8, h, w));
+    assert!(maps[0]
+        .data
+        .iter()
+        .all(|v| v.is_finite() && (0.0..=1.0).contains(v)));
+    let labels = decode(&maps[0], 0.7, false);
+    assert_eq!(labels.data.len(), w * h);
+}
+
+#[test]
+fn bad_crops_are_errors_not_panics() {
+    let opts = GatOptions {
+        threads: 1,
+        depth: DepthMode::WithDepth,
+        runtime_library: None,
+    };
+    let mut model = GatModel::load(shipped_dir(), &opts).expect("shipped model");
+    let rgb = vec![0u8; 10];
+    let e = model
+        .infer(&[Crop {
+            width: 4,
+            height: 4,
+            rgb: &rgb,
+            depth: None,
+        }])
+        .unwrap_err();
+    assert!(matches!(e, ModelError::BadInput(_)), "{e}");
+    let rgb = vec![0u8; 4 * 4 * 3];
+    let e = model
+        .infer(&[Crop {
+            width: 4,
+            height: 4,
+            rgb: &rgb,
+            depth: None,
+        }])
+        .unwrap_err();
+    assert!(
+        matches!(e, ModelError::BadInput(ref m) if m.contains("no depth")),
+        "{e}"
+    );
+}
+
+fn copy_model(dst: &Path) {
+    let src = shipped_dir();
+    for f in ["metadata.json", "model.onnx", "model_no_depth.onnx"] {
+        std::fs::copy(src.join(f), dst.join(f)).expect("copy");
+    }
+}
+
+#[test]
+fn missing_model_folder_and_files_are_typed_errors() {
+    let opts = GatOptions::default();
+    let e = GatModel::load("/nonexistent/gat_model", &opts).unwrap_err();
+    assert!(matches!(e, ModelError::MissingDir(_)), "{e}");
+
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let e = GatModel::load(tmp.path(), &opts).unwrap_err();
+    assert!(
+        matches!(e, ModelError::MissingFile(ref p) if p.ends_with("metadata.json")),
+        "{e}"
+    );
+
+    copy_model(tmp.path());
+    std::fs::remove_file(tmp.path().join("model.onnx")).expect("rm");
+    let e = GatModel::load(tmp.path(), &opts).unwrap_err();
+    assert!(
+        matches!(e, ModelError::MissingFile(ref p) if p.ends_with("model.onnx")),
+        "{e}"
+    );
+}
+
+#[test]
+fn corrupt_metadata_is_a_typed_error() {
+    let opts = GatOptions::default();
+    let tmp = tempfile::tempdir().expect("tempdir");
+    copy_model(tmp.path());
+    std::fs::write(tmp.path().join("metadata.json"), "{ not json").expect("write");
+    let e = GatModel::load(tmp.path(), &opts).unwrap_err();
+    assert!(matches!(e, ModelError::BadMetadata { .. }), "{e}");
+
+    let text = std::fs::read_to_string(shipped_dir().join("metadata.json")).expect("read");
+    let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    v["tau"] = serde_json::json!(3.0);
+    std::fs::write(tmp.path().join("metadata.json"), v.to_string()).expect("write");
+    let e = GatModel::load(tmp.path(), &opts).unwrap_err();
+    assert!(
+        matches!(e, ModelError::BadMetadata { ref reason, .. } if reason.contains("tau")),
+        "{e}"
+    );
+
+    // metadata whose input names the graph does not have
+    let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    v["depth"]["input"] = serde_json::json!("depth_m");
+    std::fs::write(tmp.path().join("metadata.json"), v.to_string()).expect("write");
+    let e = GatModel::load(tmp.path(), &opts).unwrap_err();
+    assert!(matches!(e, ModelError::Signature { .. }), "{e}");
+}
+
+#[test]
+fn corrupt_onnx_file_is_a_typed_error() {
+    let opts = GatOptions::default();
+    let tmp = tempfile::tempdir().expect("tempdir");
+    copy_model(tmp.path());
+    std::fs::write(tmp.path().join("model.onnx"), b"this is not an ONNX model").expect("write");
+    let e = GatModel::load(tmp.path(), &opts).unwrap_err();
+    assert!(matches!(e, ModelError::Session { .. }), "{e}");
+    // truncated
+    let bytes = std::fs::read(shipped_dir().join("model.onnx")).expect("read");
+    std::fs::write(tmp.path().join("model.onnx"), &bytes[..bytes.len() / 3]).expect("write");
+    let e = GatModel::load(tmp.path(), &opts).unwrap_err();
+    assert!(matches!(e, ModelError::Session { .. }), "{e}");
+}
+
+#[test]
+fn metadata_of_the_shipped_model_reads() {
+    let m = ModelMetadata::read(&shipped_dir().join("metadata.json")).expect("metadata");
+    assert_eq!(m.input_size, [224, 224]);
+    assert!(!m.background_channel);
+    assert!((m.tau - 0.7).abs() < 1e-6);
+    assert!(m.files.with_depth.is_some() && m.files.no_depth.is_some());
+}
