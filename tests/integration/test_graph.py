@@ -10,8 +10,8 @@ TOPICS = {
     "/joint_states": ("sensor_msgs/msg/JointState", {"sim_bridge"}, {"primitive_executor"}),
     "/camera/color/image_raw": ("sensor_msgs/msg/Image", {"sim_bridge"}, {"detector", "gat_segmenter"}),
     "/camera/depth/image_raw": ("sensor_msgs/msg/Image", {"sim_bridge"}, {"detector", "grasp_proposer"}),
-    "/camera/color/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, {"detector"}),
-    "/camera/depth/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, set()),
+    "/camera/color/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, {"detector", "gat_segmenter"}),
+    "/camera/depth/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, {"grasp_proposer"}),
     "/camera/pose": ("geometry_msgs/msg/PoseStamped", {"sim_bridge"}, set()),
     "/gripper/holding": ("std_msgs/msg/Bool", {"sim_bridge"}, {"primitive_executor"}),
     "/arm_controller/joint_trajectory": ("trajectory_msgs/msg/JointTrajectory", {"primitive_executor"},
@@ -19,12 +19,11 @@ TOPICS = {
     "/gripper_controller/joint_trajectory": ("trajectory_msgs/msg/JointTrajectory", {"primitive_executor"},
                                              {"sim_bridge"}),
     "/affgrasp/status": ("diagnostic_msgs/msg/DiagnosticStatus", {"primitive_executor"}, set()),
-    "/affgrasp/task": ("std_msgs/msg/String", set(), {"detector"}),
+    "/affgrasp/task": ("std_msgs/msg/String", set(), {"primitive_executor"}),
     "/primitive_executor/pick_pose": ("geometry_msgs/msg/PoseStamped", set(), {"primitive_executor"}),
     "/primitive_executor/place_pose": ("geometry_msgs/msg/PoseStamped", set(), {"primitive_executor"}),
-    "/detector/detections": ("affgrasp_msgs/msg/ObjectDetectionArray", {"detector"}, {"gat_segmenter"}),
-    "/gat_segmenter/affordance_masks": ("affgrasp_msgs/msg/AffordanceSegmentation", {"gat_segmenter"},
-                                        {"grasp_proposer"}),
+    "/detector/detections": ("affgrasp_msgs/msg/ObjectDetectionArray", {"detector"}, set()),
+    "/gat_segmenter/affordance_masks": ("affgrasp_msgs/msg/AffordanceSegmentation", {"gat_segmenter"}, set()),
     "/grasp_proposer/grasp_candidates": ("affgrasp_msgs/msg/GraspCandidateArray", {"grasp_proposer"}, set()),
 }
 
@@ -33,6 +32,8 @@ SERVICES = {
     "/sim_bridge/trial_outcome": "std_srvs/srv/Trigger",
     "/sim_bridge/save_frame": "std_srvs/srv/Trigger",
     "/grasp_proposer/propose_grasps": "affgrasp_msgs/srv/ProposeGrasps",
+    "/detector/detect_objects": "affgrasp_msgs/srv/DetectObjects",
+    "/gat_segmenter/segment_affordances": "affgrasp_msgs/srv/SegmentAffordances",
 }
 
 
