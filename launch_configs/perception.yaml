@@ -29,3 +29,10 @@ nodes:
     parameters:
       urdf_path: "$(arg urdf)"
       use_sim_time: "$(arg sim_time)"
+  - name: debug_overlay                   # a look at it: detections, masks, grasps over the RGB frame
+    executable: debug_overlay
+    required: false                       # a debugging aid: its death does not stop the cell
+    parameters:
+      urdf_path: "$(arg urdf)"
+      rate_hz: 5.0                        # Hz, most overlays per second on /debug_overlay/image
+      use_sim_time: "$(arg sim_time)"
