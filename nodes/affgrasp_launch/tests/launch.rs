@@ -5,7 +5,7 @@
 //! (they refuse to run elsewhere), and they need the detector binary built:
 //!
 //! ```sh
-//! cargo build -p detector
+//! cargo build -p detector   (and AFFGRASP_VENV set: the detector loads its ONNX model)
 //! unshare -n bash -c 'ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo; exec "$0" "$@"' \
 //!     cargo test -p affgrasp_launch
 //! ```
@@ -294,11 +294,12 @@ environment:
 nodes:
   - name: detector
     executable: detector
-    parameters: {{use_sim_time: false}}
+    parameters: {{use_sim_time: false, urdf_path: "{repo}/urdf/affgrasp_arm.urdf", model_dir: "{repo}/nodes/detector/models/target_classifier"}}
   - name: tiny_{pid}
     python_module: tiny_node
 {extra}"#,
-        pid = std::process::id()
+        pid = std::process::id(),
+        repo = concat!(env!("CARGO_MANIFEST_DIR"), "/../..")
     );
     dir.write("graph.yaml", &text)
 }
@@ -326,7 +327,7 @@ fn nodes_join_lines_are_prefixed_and_sigint_stops_everything() {
         "{out}"
     );
     assert!(
-        out.contains("[detector] ") && out.contains("joined the graph as /detector"),
+        out.contains("[detector] ") && out.contains("ready: /detector/detect_objects"),
         "{out}"
     );
     assert!(out.contains(&format!("[{tiny}] to stderr too")), "{out}");
@@ -369,7 +370,7 @@ fn killing_a_required_node_stops_the_launch_with_3() {
     );
     // The detector's last lines, repeated in the report.
     assert!(
-        out.contains("[launch] error:   | ") && out.contains("joined the graph as /detector"),
+        out.contains("[launch] error:   | ") && out.contains("ready: /detector/detect_objects"),
         "{out}"
     );
     for pid in pids {
