@@ -13,10 +13,12 @@ from conftest import LAUNCH_DIR
 from test_pick import StatusLog, wait_for_robot
 
 SEEDS = [int(s) for s in os.environ.get("AFFGRASP_TOOL_SEEDS", "1,2").split(",")]
+# AFFGRASP_GAT_MODEL: another GAT model directory than the shipped one (launch argument gat_model).
 
 
 def run_task(launch, client_for, scene: str, seed: int, task: str, contact_stage: str):
-    l = launch("full_cell.yaml", f"scene:={LAUNCH_DIR / 'scenes' / scene}", f"seed:={seed}")
+    extra = [f"gat_model:={os.environ['AFFGRASP_GAT_MODEL']}"] if os.environ.get("AFFGRASP_GAT_MODEL") else []
+    l = launch("full_cell.yaml", f"scene:={LAUNCH_DIR / 'scenes' / scene}", f"seed:={seed}", *extra)
     l.wait_up()
     c = client_for(l)
     wait_for_robot(c)

@@ -120,6 +120,36 @@ pub fn mask_bools(img: &Image) -> Result<Vec<bool>, ImageError> {
         .collect())
 }
 
+/// A mono8 mask local to `bbox` (x, y, w, h) placed into a full `width x height` image.
+pub fn mask_in_image(
+    mask: &Image,
+    bbox: (u32, u32, u32, u32),
+    width: u32,
+    height: u32,
+) -> Result<Vec<bool>, ImageError> {
+    let local = mask_bools(mask)?;
+    let (bx, by, bw, bh) = bbox;
+    if (mask.width, mask.height) != (bw, bh) {
+        return Err(ImageError::Size {
+            width: mask.width,
+            height: mask.height,
+            step: mask.step,
+            need: (bw * bh) as usize,
+            have: local.len(),
+        });
+    }
+    let mut full = vec![false; (width as usize) * (height as usize)];
+    for r in 0..bh {
+        for c in 0..bw {
+            let (u, v) = (bx + c, by + r);
+            if u < width && v < height && local[(r * bw + c) as usize] {
+                full[(v * width + u) as usize] = true;
+            }
+        }
+    }
+    Ok(full)
+}
+
 /// Booleans as a mono8 mask image (255 = set).
 pub fn mask_image(header: Header, width: u32, height: u32, mask: &[bool]) -> Image {
     Image {

@@ -3,7 +3,7 @@
 //! grasps (finger line, centre, approach) drawn over it.
 
 use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::image::{mask_bools, rgb_bytes};
+use affgrasp_cell::image::{mask_in_image, rgb_bytes};
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, GraspCandidateArray, ObjectDetectionArray,
 };
@@ -48,10 +48,15 @@ pub fn draw(
             (&seg.graspable_mask, [255u8, 80, 0]),
             (&seg.functional_mask, [0u8, 0, 255]),
         ] {
-            if (mask.width, mask.height) != (color.width, color.height) {
+            let b = &seg.r#box;
+            let Ok(m) = mask_in_image(
+                mask,
+                (b.x_offset, b.y_offset, b.width, b.height),
+                color.width,
+                color.height,
+            ) else {
                 continue;
-            }
-            let m = mask_bools(mask)?;
+            };
             for (i, on) in m.iter().enumerate() {
                 if *on {
                     let (u, v) = ((i as i32) % w, (i as i32) / w);

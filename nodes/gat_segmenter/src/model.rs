@@ -168,10 +168,11 @@ impl ModelMetadata {
         if !(16..=4096).contains(&h) || !(16..=4096).contains(&w) {
             return Err(format!("input_size {h}x{w} out of range"));
         }
-        if !(self.tau > 0.0 && self.tau < 1.0) {
+        if !self.tau.is_finite() || self.tau <= 0.0 || self.tau >= 1.0 {
             return Err(format!("tau {} not in (0, 1)", self.tau));
         }
-        if self.rgb.std.iter().any(|s| !(*s > 0.0)) || !(self.rgb.scale > 0.0) {
+        let positive = |v: f32| v.is_finite() && v > 0.0;
+        if !self.rgb.std.iter().all(|s| positive(*s)) || !positive(self.rgb.scale) {
             return Err("rgb std and scale must be > 0".into());
         }
         if self.depth.unit != "m" {

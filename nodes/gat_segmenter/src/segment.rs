@@ -175,13 +175,31 @@ pub fn segment(
     if p.graspable_pixels == 0 {
         return Err(format!("{} has no graspable part in view", dets[best].id));
     }
+    let b = dets[best].r#box;
+    let local = |m: &[bool]| -> Vec<bool> {
+        (b.y_offset..b.y_offset + b.height)
+            .flat_map(|v| (b.x_offset..b.x_offset + b.width).map(move |u| (u, v)))
+            .map(|(u, v)| u < w && v < h && m[(v * w + u) as usize])
+            .collect()
+    };
     let chosen = AffordanceSegmentation {
         header: color.header.clone(),
         object_id: dets[best].id.clone(),
         affordance: req.affordance.clone(),
         score: p.score,
-        graspable_mask: mask_image(color.header.clone(), w, h, &p.graspable),
-        functional_mask: mask_image(color.header.clone(), w, h, &p.functional),
+        r#box: b,
+        graspable_mask: mask_image(
+            color.header.clone(),
+            b.width,
+            b.height,
+            &local(&p.graspable),
+        ),
+        functional_mask: mask_image(
+            color.header.clone(),
+            b.width,
+            b.height,
+            &local(&p.functional),
+        ),
         graspable_point: centroid(&p.graspable, &depth_m, &camera, camera_in_base)
             .unwrap_or_default(),
         functional_point: centroid(&p.functional, &depth_m, &camera, camera_in_base)

@@ -1,7 +1,7 @@
 //! One ProposeGrasps request answered from one depth frame, with no DDS.
 
 use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::image::{depth_metres, mask_bools};
+use affgrasp_cell::image::{depth_metres, mask_in_image};
 use affgrasp_cell::msgs::affgrasp::{GraspCandidate, GraspCandidateArray, ProposeGraspsRequest};
 use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image, Pose};
 use nalgebra::Isometry3;
@@ -27,19 +27,33 @@ pub fn answer(
     };
     let camera = PinholeCamera::from_camera_info(info).map_err(|e| format!("camera info: {e}"))?;
     let depth_m = depth_metres(depth).map_err(|e| format!("depth image: {e}"))?;
-    let mask = mask_bools(mask_img).map_err(|e| format!("{part} mask: {e}"))?;
-    if (mask_img.width, mask_img.height) != (depth.width, depth.height) {
-        return Err(format!(
-            "the {part} mask is {}x{}, the depth image {}x{}",
-            mask_img.width, mask_img.height, depth.width, depth.height
-        ));
-    }
+    let b = &seg.r#box;
+    let mask = mask_in_image(
+        mask_img,
+        (b.x_offset, b.y_offset, b.width, b.height),
+        depth.width,
+        depth.height,
+    )
+    .map_err(|e| format!("the {part} mask does not fit its box: {e}"))?;
+    // Obstacles: everything in view but the object itself. The object's other part (the blade
+    // next to the handle) is not "another object between the fingers". The segmentation has the
+    // object's box, not its exact outline, so the whole box counts as the object.
+    let (w, h) = (depth.width, depth.height);
+    let scene: Vec<bool> = (0..h)
+        .flat_map(|v| (0..w).map(move |u| (u, v)))
+        .map(|(u, v)| {
+            !(u >= b.x_offset
+                && u < b.x_offset + b.width
+                && v >= b.y_offset
+                && v < b.y_offset + b.height)
+        })
+        .collect();
     let input = GraspInput {
         depth: &depth_m,
         camera: &camera,
         camera_in_base,
         part_mask: &mask,
-        scene_mask: None,
+        scene_mask: Some(&scene),
     };
     let set = propose_grasps(&input, gripper, params)
         .map_err(|e| format!("no grasp on the {part} part: {e}"))?;

@@ -36,6 +36,7 @@ pub struct AffordanceSegmentation {
     pub object_id: String,
     pub affordance: String,
     pub score: f32,
+    pub r#box: RegionOfInterest,
     pub graspable_mask: Image,
     pub functional_mask: Image,
     pub graspable_point: Point,

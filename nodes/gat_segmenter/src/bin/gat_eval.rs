@@ -75,12 +75,13 @@ fn main() -> ExitCode {
 fn overlay(rgb: &Image<u8>, label: &[u8]) -> Vec<u8> {
     let mut out = Vec::with_capacity(rgb.data.len());
     for (i, &l) in label.iter().enumerate() {
-        for c in 0..3 {
+        let colour = PALETTE[l as usize % PALETTE.len()];
+        for (c, &pc) in colour.iter().enumerate() {
             let v = rgb.data[i * 3 + c] as f32;
             let o = if l == 0 {
                 v * 0.35
             } else {
-                v * 0.3 + PALETTE[l as usize % PALETTE.len()][c] as f32 * 0.7
+                v * 0.3 + pc as f32 * 0.7
             };
             out.push(o.round().clamp(0.0, 255.0) as u8);
         }
