@@ -5,5 +5,5 @@ float32 score                      # confidence of the label, 0..1
 sensor_msgs/RegionOfInterest box   # bounding box, image pixels
 sensor_msgs/Image mask             # mono8, the size of box, 255 where the object is
 geometry_msgs/Point centroid       # object centroid in the camera optical frame (the header's frame), m
-geometry_msgs/Point base_centroid  # the same point in base_link, m
+geometry_msgs/Point base_centroid  # centre of the object's box in base_link (from the table up), m
 geometry_msgs/Vector3 base_size    # axis-aligned extent of the object's points in base_link, m

@@ -111,7 +111,7 @@ pub fn detect(
                     data: p.mask.iter().map(|m| if *m { 255 } else { 0 }).collect(),
                 },
                 centroid: point(&p.centroid_camera),
-                base_centroid: point(&p.centroid_base),
+                base_centroid: point(&Point3::from(p.obb.pose.translation.vector)),
                 base_size: base_size(p),
             }
         })

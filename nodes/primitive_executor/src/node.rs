@@ -517,9 +517,20 @@ impl Executor {
         };
         let point = |p: &affgrasp_cell::msgs::standard::Point| Point3::new(p.x, p.y, p.z);
         let vector = |v: &affgrasp_cell::msgs::standard::Vector3| Vector3::new(v.x, v.y, v.z);
+        // The tool hangs from the grasp: a grasp near the functional part (and so near a heavy
+        // head) keeps it from turning in the fingers. Candidates are tried nearest first, the
+        // proposer's score breaking near-ties.
+        let functional = point(&chosen.functional_point);
+        let mut order: Vec<usize> = (0..grasps.grasps.len()).collect();
+        let key = |g: &affgrasp_cell::msgs::affgrasp::GraspCandidate| {
+            let p = &g.pose.position;
+            (Point3::new(p.x, p.y, p.z) - functional).norm() - 0.05 * f64::from(g.score)
+        };
+        order.sort_by(|a, b| key(&grasps.grasps[*a]).total_cmp(&key(&grasps.grasps[*b])));
         let mut first_refusal = None;
         let mut plan = None;
-        for (i, g) in grasps.grasps.iter().enumerate() {
+        for i in order {
+            let g = &grasps.grasps[i];
             let grasp = match self
                 .planner
                 .to_base(&grasps.header.frame_id, &g.pose.to_isometry())

@@ -1,0 +1,75 @@
+# The ablation on AED-sim, in the issue's order. Each step trains the base config with the listed
+# overrides on a short wall-clock schedule (time_budget_min per step, 2 CPU cores) and is evaluated
+# on AED-sim with and/or without the depth injector. Steps with the same `run` share one training.
+base: gat_mobilenet.yaml
+time_budget_min: 7
+paper:  # the paper's ablation (DINOv2 ViT-B/14, AED), mIoU, for the steps that correspond
+  baseline: 45.45
+  embedder: 48.83
+  up4: 51.41
+  focal_dice: 53.12
+  cosine_no_bg: 56.70
+  dfi_train_only: 60.15
+  dfi: 64.66
+  lora: 68.62
+steps:
+  - name: baseline
+    label: "frozen encoder, linear head, BCE"
+    run: baseline
+    set: {model.head: linear_bg, model.embedder: false, model.upsample: 1, model.dfi: false, model.lora: false,
+          train.loss: bce}
+    eval_depth: false
+  - name: embedder
+    label: "+ embedder"
+    run: embedder
+    set: {model.head: linear_bg, model.embedder: true, model.upsample: 1, model.dfi: false, model.lora: false,
+          train.loss: bce}
+    eval_depth: false
+  - name: up4
+    label: "+ up x4"
+    run: up4
+    set: {model.head: linear_bg, model.embedder: true, model.upsample: 4, model.dfi: false, model.lora: false,
+          train.loss: bce}
+    eval_depth: false
+  - name: focal_dice
+    label: "focal + dice"
+    run: focal_dice
+    set: {model.head: linear_bg, model.embedder: true, model.upsample: 4, model.dfi: false, model.lora: false,
+          train.loss: focal_dice}
+    eval_depth: false
+  - name: cosine_no_bg
+    label: "cosine, no background"
+    run: cosine_no_bg
+    set: {model.head: cosine, model.embedder: true, model.upsample: 4, model.dfi: false, model.lora: false,
+          train.loss: focal_dice}
+    eval_depth: false
+  - name: dfi_train_only
+    label: "+ injector (training only)"
+    run: dfi
+    set: {model.head: cosine, model.embedder: true, model.upsample: 4, model.dfi: true, model.lora: false,
+          train.loss: focal_dice}
+    eval_depth: false
+  - name: dfi
+    label: "+ injector"
+    run: dfi
+    set: {model.head: cosine, model.embedder: true, model.upsample: 4, model.dfi: true, model.lora: false,
+          train.loss: focal_dice}
+    eval_depth: true
+  - name: lora
+    label: "+ LoRA (GAT)"
+    run: lora
+    set: {model.head: cosine, model.embedder: true, model.upsample: 4, model.dfi: true, model.lora: true,
+          train.loss: focal_dice}
+    eval_depth: true
+  - name: scratch_mobilenet
+    label: "GAT, MobileNetV2 from scratch"
+    run: scratch_mobilenet
+    group: pretraining
+    set: {model.pretrained: false, model.freeze_encoder: false, model.lora: false}
+    eval_depth: true
+  - name: scratch_vit
+    label: "GAT, ViT-Ti/14 from scratch"
+    run: scratch_vit
+    group: pretraining
+    set: {model.encoder: vit_scratch, model.pretrained: false, model.freeze_encoder: false, model.lora: false}
+    eval_depth: true

@@ -1,0 +1,127 @@
+"""``python -m gat_training <subcommand>``: one CLI for data generation, training, export,
+evaluation, the ablation study and the benchmark. Every path comes from the command line."""
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+
+log = logging.getLogger("gat_training")
+
+
+def _generate(a) -> int:
+    from .datagen.dataset import generate
+
+    out = generate(a.out, a.domain, a.count, a.seed, workers=a.workers, progress=not a.no_progress)
+    log.info("wrote %d %s crops to %s", a.count, a.domain, out)
+    return 0
+
+
+def _train(a) -> int:
+    from .train import train_from_config
+
+    train_from_config(a.config, a.out, train_dir=a.train, val_dir=a.val, overrides=a.set, threads=a.threads,
+                      progress=not a.no_progress)
+    return 0
+
+
+def _export(a) -> int:
+    from .export import export_model_dir
+
+    export_model_dir(a.checkpoint, a.out, golden_dir=a.golden, name=a.name)
+    return 0
+
+
+def _evaluate(a) -> int:
+    from .evaluate import evaluate_checkpoint
+
+    evaluate_checkpoint(a.checkpoint, a.data, out_json=a.json, use_depth=not a.no_depth, threads=a.threads)
+    return 0
+
+
+def _ablate(a) -> int:
+    from .ablation import run_ablation
+
+    run_ablation(a.plan, a.out, train_dir=a.train, val_dir=a.val, eval_dir=a.eval, only=a.only,
+                 threads=a.threads, progress=not a.no_progress)
+    return 0
+
+
+def _plot(a) -> int:
+    from .ablation import plot_ablation
+
+    plot_ablation(a.results, a.out)
+    return 0
+
+
+def _bench(a) -> int:
+    from .bench import model_cost
+
+    model_cost(a.checkpoint, a.out)
+    return 0
+
+
+def main(argv=None) -> int:
+    logging.basicConfig(level=logging.INFO, stream=sys.stdout, format="%(asctime)s %(levelname)s %(message)s")
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    ap = argparse.ArgumentParser(prog="python -m gat_training", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    g = sub.add_parser("generate", help="render simulated crops (train or aed_sim domain)")
+    g.add_argument("--domain", choices=["train", "aed_sim"], required=True)
+    g.add_argument("--count", type=int, required=True)
+    g.add_argument("--seed", type=int, required=True)
+    g.add_argument("--out", required=True)
+    g.add_argument("--workers", type=int, default=2)
+    g.add_argument("--no-progress", action="store_true")
+    g.set_defaults(fn=_generate)
+
+    t = sub.add_parser("train", help="train a GAT variant from a YAML config")
+    t.add_argument("--config", required=True)
+    t.add_argument("--train", required=True, help="training crops folder")
+    t.add_argument("--val", required=True, help="validation crops folder (training domain)")
+    t.add_argument("--out", required=True, help="run folder: log, checkpoints, final.pt")
+    t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
+    t.add_argument("--threads", type=int, default=2)
+    t.add_argument("--no-progress", action="store_true")
+    t.set_defaults(fn=_train)
+
+    e = sub.add_parser("export", help="export a checkpoint to ONNX (+ no-depth variant, metadata, golden)")
+    e.add_argument("--checkpoint", required=True)
+    e.add_argument("--out", required=True, help="model folder")
+    e.add_argument("--golden", help="crops folder to take the golden inputs from")
+    e.add_argument("--name", default=None)
+    e.set_defaults(fn=_export)
+
+    v = sub.add_parser("evaluate", help="evaluate a checkpoint in PyTorch (the Rust gat_eval is the reference)")
+    v.add_argument("--checkpoint", required=True)
+    v.add_argument("--data", required=True)
+    v.add_argument("--json")
+    v.add_argument("--no-depth", action="store_true")
+    v.add_argument("--threads", type=int, default=2)
+    v.set_defaults(fn=_evaluate)
+
+    b = sub.add_parser("ablate", help="train and evaluate the ablation plan")
+    b.add_argument("--plan", required=True)
+    b.add_argument("--train", required=True)
+    b.add_argument("--val", required=True)
+    b.add_argument("--eval", required=True)
+    b.add_argument("--out", required=True)
+    b.add_argument("--only", action="append", help="run only these step names")
+    b.add_argument("--threads", type=int, default=2)
+    b.add_argument("--no-progress", action="store_true")
+    b.set_defaults(fn=_ablate)
+
+    p = sub.add_parser("plot", help="plot an ablation results JSON")
+    p.add_argument("--results", required=True)
+    p.add_argument("--out", required=True)
+    p.set_defaults(fn=_plot)
+
+    c = sub.add_parser("cost", help="params and FLOPs of a checkpoint, with and without the injector")
+    c.add_argument("--checkpoint", required=True)
+    c.add_argument("--out")
+    c.set_defaults(fn=_bench)
+
+    a = ap.parse_args(argv)
+    return a.fn(a)

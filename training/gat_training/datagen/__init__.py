@@ -1,0 +1,1 @@
+"""Simulated affordance crops rendered with MuJoCo from the sim bridge's object library."""

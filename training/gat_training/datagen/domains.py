@@ -1,0 +1,101 @@
+"""The two rendering domains: ``train`` and ``aed_sim`` (the held-out, cross-domain evaluation set).
+
+AED-sim differs from training on purpose, in the spirit of the paper's cross-domain AED:
+- objects: only variant 2 of each of the 12 tools (training sees variants 0 and 1 only), and
+  instance seeds from a disjoint range (each seed jitters lengths and colours);
+- textures: speckle, edge and cross patterns and stripes that training never renders (training:
+  flat, gradient, checker, wood grain and value noise);
+- colours: a different palette (saturated and pastel hues, dark metals; training: library colours,
+  near-greys and random hues within a narrower saturation range);
+- lighting: tinted lights, a wider intensity range and cast shadows (training: white lights, no
+  shadows, like the cell camera);
+- camera distance: 0.85-1.2 m (training: 0.40-0.85 m), so crops are smaller in native pixels and
+  blurrier once resized to 224; a slightly wider elevation range.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+# Cell camera intrinsics (sim_bridge.model_builder.ModelConfig: 640x480, fovy 58 deg): the focal
+# length in pixels decides how many native pixels a crop has at a given distance.
+CELL_FOCAL_PX = 240.0 / 0.5543090514527688  # (h / 2) / tan(29 deg) = 432.96
+
+
+@dataclass(frozen=True)
+class Domain:
+    name: str
+    variants: tuple[int, ...]
+    instance_seed_range: tuple[int, int]
+    object_textures: tuple[str, ...]  # kinds from datagen.textures
+    table_textures: tuple[str, ...]
+    palette: str  # "train" | "shift"
+    p_library_colours: float  # keep the object library's own colours for a part
+    p_metal_functional: float  # functional part rendered as bare metal
+    light_tint: float  # max per-channel deviation of light colour from white
+    light_intensity: tuple[float, float]
+    headlight: tuple[float, float]
+    p_shadows: float
+    distance: tuple[float, float]  # camera distance to the object centre, m
+    elevation_deg: tuple[float, float]
+    margin: tuple[float, float]  # crop margin around the projected object box (fraction)
+    centre_jitter: float  # crop centre offset, fraction of the object's half size
+    n_clutter: tuple[int, int]
+    p_occluder: float
+    views_per_scene: int
+    render_size: int = 256
+    min_native_px: int = 40
+    extra: dict = field(default_factory=dict)
+
+
+TRAIN = Domain(
+    name="train",
+    variants=(0, 1),
+    instance_seed_range=(1, 1_000_000),
+    object_textures=("flat", "flat", "gradient", "checker", "wood", "noise"),
+    table_textures=("flat", "checker", "wood", "noise", "gradient"),
+    palette="train",
+    p_library_colours=0.3,
+    p_metal_functional=0.6,
+    light_tint=0.0,
+    light_intensity=(0.35, 0.8),
+    headlight=(0.15, 0.45),
+    p_shadows=0.0,
+    distance=(0.40, 0.85),
+    elevation_deg=(40.0, 90.0),
+    margin=(0.05, 0.35),
+    centre_jitter=0.15,
+    n_clutter=(0, 4),
+    p_occluder=0.3,
+    views_per_scene=8,
+)
+
+AED_SIM = Domain(
+    name="aed_sim",
+    variants=(2,),
+    instance_seed_range=(2_000_000, 3_000_000),
+    object_textures=("flat", "speckle", "edge", "cross", "stripes"),
+    table_textures=("speckle", "stripes", "edge", "flat"),
+    palette="shift",
+    p_library_colours=0.2,
+    p_metal_functional=0.5,
+    light_tint=0.25,
+    light_intensity=(0.25, 1.0),
+    headlight=(0.1, 0.5),
+    p_shadows=0.5,
+    distance=(0.85, 1.2),
+    elevation_deg=(35.0, 90.0),
+    margin=(0.10, 0.25),
+    centre_jitter=0.1,
+    n_clutter=(1, 5),
+    p_occluder=0.3,
+    views_per_scene=4,
+)
+
+DOMAINS = {d.name: d for d in (TRAIN, AED_SIM)}
+
+
+def get_domain(name: str) -> Domain:
+    try:
+        return DOMAINS[name]
+    except KeyError:
+        raise ValueError(f"unknown domain {name!r} (known: {', '.join(DOMAINS)})") from None

@@ -1,0 +1,88 @@
+"""Procedural textures (RGB uint8 arrays) and colour palettes, all drawn from a numpy Generator."""
+from __future__ import annotations
+
+import colorsys
+
+import numpy as np
+
+TEXTURE_KINDS = ("flat", "gradient", "checker", "wood", "noise", "speckle", "edge", "cross", "stripes")
+
+
+def hsv(h: float, s: float, v: float) -> np.ndarray:
+    return np.array(colorsys.hsv_to_rgb(h % 1.0, s, v))
+
+
+def sample_colour(rng: np.random.Generator, palette: str) -> np.ndarray:
+    """An RGB colour in [0, 1]."""
+    if palette == "train":
+        return hsv(rng.random(), rng.uniform(0.0, 0.75), rng.uniform(0.12, 0.95))
+    if palette == "shift":
+        k = rng.random()
+        if k < 0.45:  # saturated
+            return hsv(rng.random(), rng.uniform(0.75, 1.0), rng.uniform(0.5, 1.0))
+        if k < 0.8:  # pastel
+            return hsv(rng.random(), rng.uniform(0.15, 0.4), rng.uniform(0.85, 1.0))
+        return hsv(rng.random(), rng.uniform(0.0, 0.3), rng.uniform(0.05, 0.3))  # near black
+    raise ValueError(f"unknown palette {palette!r}")
+
+
+def sample_metal(rng: np.random.Generator, palette: str) -> np.ndarray:
+    if palette == "train":
+        v = rng.uniform(0.45, 0.85)
+        return np.clip(v + rng.uniform(-0.04, 0.04, 3), 0, 1)
+    v = rng.uniform(0.25, 0.95)  # darker and brighter metals, warmer or colder tints
+    return np.clip(v * (1 + rng.uniform(-0.12, 0.12, 3)), 0, 1)
+
+
+def _smooth_noise(rng: np.random.Generator, n: int, cells: int) -> np.ndarray:
+    """Value noise in [0, 1]: a random grid upsampled bilinearly."""
+    g = rng.random((cells + 1, cells + 1))
+    x = np.linspace(0, cells, n, endpoint=False)
+    i = x.astype(int)
+    f = x - i
+    f = f * f * (3 - 2 * f)
+    a = g[i][:, i] * (1 - f)[None, :] + g[i][:, i + 1] * f[None, :]
+    b = g[i + 1][:, i] * (1 - f)[None, :] + g[i + 1][:, i + 1] * f[None, :]
+    return a * (1 - f)[:, None] + b * f[:, None]
+
+
+def make_texture(kind: str, rng: np.random.Generator, c1: np.ndarray, c2: np.ndarray, n: int = 64) -> np.ndarray:
+    """An n x n RGB texture of the given kind mixing colours c1 and c2 (RGB in [0, 1])."""
+    yy, xx = np.mgrid[0:n, 0:n] / n
+    if kind == "flat":
+        t = np.zeros((n, n)) + rng.uniform(-0.03, 0.03, (n, n))
+        t = np.clip(t, 0, 1)
+    elif kind == "gradient":
+        a = rng.uniform(0, np.pi)
+        t = (np.cos(a) * xx + np.sin(a) * yy)
+        t = (t - t.min()) / max(np.ptp(t), 1e-6)
+    elif kind == "checker":
+        k = int(rng.integers(2, 9))
+        t = ((np.floor(xx * k) + np.floor(yy * k)) % 2).astype(float)
+    elif kind == "wood":
+        freq = rng.uniform(6, 20)
+        warp = _smooth_noise(rng, n, 4) * rng.uniform(1.0, 3.0)
+        t = 0.5 + 0.5 * np.sin(2 * np.pi * (freq * yy + warp))
+        t = t ** rng.uniform(0.5, 2.0)
+    elif kind == "noise":
+        t = _smooth_noise(rng, n, int(rng.integers(3, 12)))
+    elif kind == "speckle":
+        t = (rng.random((n, n)) < rng.uniform(0.05, 0.3)).astype(float)
+    elif kind == "edge":
+        k = int(rng.integers(3, 10))
+        w = rng.uniform(0.08, 0.25)
+        fx, fy = (xx * k) % 1.0, (yy * k) % 1.0
+        t = ((fx < w) | (fy < w)).astype(float)
+    elif kind == "cross":
+        k = int(rng.integers(3, 9))
+        fx, fy = (xx * k) % 1.0 - 0.5, (yy * k) % 1.0 - 0.5
+        w = rng.uniform(0.05, 0.15)
+        t = (((np.abs(fx) < w) & (np.abs(fy) < 0.35)) | ((np.abs(fy) < w) & (np.abs(fx) < 0.35))).astype(float)
+    elif kind == "stripes":
+        a = rng.uniform(0, np.pi)
+        k = rng.uniform(3, 12)
+        t = ((np.cos(a) * xx + np.sin(a) * yy) * k % 1.0 < 0.5).astype(float)
+    else:
+        raise ValueError(f"unknown texture kind {kind!r}")
+    rgb = c1[None, None, :] * (1 - t[..., None]) + c2[None, None, :] * t[..., None]
+    return (np.clip(rgb, 0, 1) * 255).astype(np.uint8)

@@ -1,0 +1,71 @@
+"""ONNX export: parity with PyTorch through onnxruntime, metadata, golden files, the no-depth graph."""
+import json
+
+import numpy as np
+import onnxruntime as ort
+import torch
+from PIL import Image
+
+from gat_training.datagen.dataset import SCHEMA
+from gat_training.export import decode_np, export_model_dir, preprocess_rgb
+from gat_training.model.gat import GAT, ModelConfig
+from gat_training.train import save_checkpoint
+
+
+def _fake_crops(folder, n=2):
+    rng = np.random.default_rng(0)
+    for sub in ("rgb", "depth", "label"):
+        (folder / sub).mkdir(parents=True)
+    samples = []
+    for i in range(n):
+        sid = f"{i:06d}"
+        Image.fromarray(rng.integers(0, 255, (224, 224, 3), dtype=np.uint8)).save(folder / "rgb" / f"{sid}.png")
+        Image.fromarray(rng.integers(500, 900, (224, 224)).astype(np.uint16)).save(folder / "depth" / f"{sid}.png")
+        Image.fromarray(rng.integers(0, 9, (224, 224)).astype(np.uint8)).save(folder / "label" / f"{sid}.png")
+        samples.append({"id": sid, "tool": "knife"})
+    from gat_training import AFFORDANCES
+    (folder / "index.json").write_text(json.dumps({"schema": SCHEMA, "classes": list(AFFORDANCES),
+                                                   "generator": {"domain": "test"}, "samples": samples}))
+
+
+def test_export_parity_metadata_and_golden(tmp_path):
+    m = GAT(ModelConfig(pretrained=False))
+    with torch.no_grad():  # move the zero-initialised parts so the test sees them
+        for n, p in m.named_parameters():
+            if n.endswith("lora_b.weight") or n.endswith("beta"):
+                p.normal_(std=0.05)
+    ck = tmp_path / "model.pt"
+    save_checkpoint(ck, m, {}, {"iter": 0})
+    crops = tmp_path / "crops"
+    _fake_crops(crops)
+    out = export_model_dir(ck, tmp_path / "model", golden_dir=crops)
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["schema"] == "affgrasp-gat-model/1"
+    assert meta["classes"][0] == "grasp" and len(meta["classes"]) == 8
+    assert meta["input_size"] == [224, 224] and meta["tau"] == 0.7
+    assert meta["files"]["with_depth"]["inputs"] == ["rgb", "depth"]
+    assert meta["files"]["no_depth"]["inputs"] == ["rgb"]
+    for f in meta["files"].values():
+        assert f["parity_max_abs_diff"] < 1e-4
+
+    # independent parity check on the golden crops, batch of 2 (dynamic batch axis)
+    m.eval()
+    rgb = np.stack([np.asarray(Image.open(crops / "rgb" / f"{i:06d}.png")) for i in range(2)])
+    depth = np.stack([np.asarray(Image.open(crops / "depth" / f"{i:06d}.png")).astype(np.float32) / 1000.0
+                      for i in range(2)])[:, None]
+    x = preprocess_rgb(rgb)
+    with torch.no_grad():
+        ref = m(torch.from_numpy(x), torch.from_numpy(depth)).numpy()
+        ref_nd = m(torch.from_numpy(x), None, use_dfi=False).numpy()
+    got = ort.InferenceSession(str(out / "model.onnx")).run(["scores"], {"rgb": x, "depth": depth})[0]
+    got_nd = ort.InferenceSession(str(out / "model_no_depth.onnx")).run(["scores"], {"rgb": x})[0]
+    assert np.abs(got - ref).max() < 1e-4
+    assert np.abs(got_nd - ref_nd).max() < 1e-4
+    assert np.abs(got - got_nd).max() > 1e-3  # the injector matters once beta != 0
+
+    g = meta["golden"]["outputs"]["with_depth"]
+    stored = np.frombuffer((out / "golden" / g["scores"]).read_bytes(), dtype="<f4").reshape(g["shape"])
+    assert np.abs(stored - got[:, :, ::4, ::4]).max() < 1e-6
+    lab = np.asarray(Image.open(out / "golden" / g["labels"][0]))
+    assert np.array_equal(lab, decode_np(got, 0.7, False)[0])
+    assert (out / "golden" / "index.json").exists() and (out / "golden" / "label" / "000000.png").exists()

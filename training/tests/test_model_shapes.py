@@ -1,0 +1,83 @@
+"""Output shapes and ranges of the GAT variants, and the zero start of the depth injector."""
+import pytest
+import torch
+
+from gat_training.model.gat import GAT, ModelConfig
+
+
+def _inputs(b=2, s=112):
+    return torch.randn(b, 3, s, s), torch.rand(b, 1, s, s) * 0.4 + 0.5
+
+
+@pytest.mark.parametrize("head,channels", [("cosine", 8), ("linear_bg", 9)])
+def test_mobilenet_output_shape(head, channels):
+    m = GAT(ModelConfig(pretrained=False, head=head)).eval()
+    rgb, d = _inputs()
+    with torch.no_grad():
+        out = m(rgb, d)
+    assert out.shape == (2, channels, 112, 112)
+    if head == "cosine":
+        lo, hi = torch.tensor(1e-4), torch.tensor(1 - 1e-4)
+        assert out.min() >= lo and out.max() <= hi
+    assert m.decode(out).shape == (2, 112, 112)
+
+
+def test_vit_output_shape_and_stages():
+    m = GAT(ModelConfig(encoder="vit_scratch", pretrained=False, freeze_encoder=False, lora=False)).eval()
+    rgb, d = _inputs(s=112)
+    with torch.no_grad():
+        f = m.features(rgb, d)
+        out = m(rgb, d)
+    assert f.shape == (2, 192, 8, 8)  # 112 / 14
+    assert out.shape == (2, 8, 112, 112)
+
+
+def test_mobilenet_feature_stride_is_16():
+    m = GAT(ModelConfig(pretrained=False)).eval()
+    rgb, d = _inputs(s=224)
+    with torch.no_grad():
+        f = m.features(rgb, d)
+    assert f.shape == (2, 320, 14, 14)
+
+
+@pytest.mark.parametrize("encoder", ["mobilenet_v2", "vit_scratch"])
+def test_injector_starts_at_zero(encoder):
+    cfg = ModelConfig(encoder=encoder, pretrained=False, freeze_encoder=encoder == "mobilenet_v2",
+                      lora=encoder == "mobilenet_v2")
+    m = GAT(cfg).eval()
+    for a in m.dfi.attn:
+        assert torch.count_nonzero(a.beta) == 0
+    rgb, d = _inputs()
+    with torch.no_grad():
+        with_dfi = m(rgb, d, use_dfi=True)
+        without = m(rgb, None, use_dfi=False)
+    assert torch.equal(with_dfi, without)
+
+
+def test_injector_changes_features_once_beta_moves():
+    m = GAT(ModelConfig(pretrained=False)).eval()
+    with torch.no_grad():
+        for a in m.dfi.attn:
+            a.beta.fill_(0.5)
+    rgb, d = _inputs()
+    with torch.no_grad():
+        assert not torch.allclose(m(rgb, d), m(rgb, None, use_dfi=False))
+
+
+def test_missing_depth_is_an_error():
+    m = GAT(ModelConfig(pretrained=False)).eval()
+    with pytest.raises(ValueError, match="depth"):
+        m(torch.randn(1, 3, 112, 112))
+
+
+def test_unknown_config_key_is_named():
+    with pytest.raises(ValueError, match="encodr"):
+        ModelConfig.from_dict({"encodr": "mobilenet_v2"})
+
+
+def test_pretrained_mobilenet_weights_load():
+    from gat_training.model.encoders import MobileNetV2Encoder, mobilenet_weights_path
+
+    assert mobilenet_weights_path().stat().st_size > 10_000_000
+    enc = MobileNetV2Encoder(pretrained=True)
+    assert float(enc.stem[0][0].weight.detach().abs().sum()) > 0
