@@ -202,6 +202,13 @@ mod tests {
         let mut functional = vec![false; (w * h) as usize];
         functional[(40 * w + 50) as usize] = true;
         let seg = AffordanceSegmentation {
+            r#box: RegionOfInterest {
+                x_offset: 0,
+                y_offset: 0,
+                width: w,
+                height: h,
+                do_rectify: false,
+            },
             functional_mask: affgrasp_cell::image::mask_image(
                 Default::default(),
                 w,
