@@ -171,7 +171,9 @@ def test_node_publishes_and_serves(node, client):
     # the publisher's cadence shows in the typical gap, not the largest.
     assert sorted(gaps)[len(gaps) // 2] <= 0.005 + 1e-6, gaps
     st = rgb.header.stamp
-    assert abs(st.sec + st.nanosec * 1e-9 - clocks[-1]) < 2.0
+    # The image is stamped in sim time: within the span of /clock seen (a loaded machine may deliver
+    # the newest image late, so not "close to the last clock").
+    assert clocks[0] - 1.0 <= st.sec + st.nanosec * 1e-9 <= clocks[-1] + 1.0, (st, clocks[0], clocks[-1])
 
     # --- rates over ~1 s of wall time (real_time_factor 1)
     n_js, n_clock = len(got["js"]), len(got["clock"])
