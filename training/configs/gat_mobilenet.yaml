@@ -25,7 +25,7 @@ train:
   focal_alpha: 0.5
   dice_weight: 1.0
   time_budget_min: 50      # 2 CPU cores: the iteration count shrinks to fit
-  sizes: [[160, 0.7], [224, 0.3]]   # crop size per phase (fraction of iterations)
+  sizes: [[160, 0.65], [224, 0.35]]   # crop size per phase (fraction of iterations)
   val_every: 250
   val_count: 200
   ckpt_every: 250

@@ -83,6 +83,7 @@ def save_checkpoint(path: Path, model: GAT, cfg: dict, extra: dict) -> None:
 def load_checkpoint(path: str | Path) -> tuple[GAT, dict]:
     ck = torch.load(path, map_location="cpu", weights_only=False)
     mc = dict(ck["model_config"])
+    mc.setdefault("dfi_locality", False)  # checkpoints from before the locality prior
     mc["pretrained"] = False  # the weights come from the checkpoint
     mc["weights"] = None
     model = GAT(ModelConfig.from_dict(mc))
@@ -215,7 +216,7 @@ def _train(cfg, out, train_data, val_data, threads, progress) -> Path:
         if it % tc.val_every == 0 or done:
             v = evaluate_model(model, val_data, use_dfi=True, limit=tc.val_count)
             rec = {"iter": it, "val_miou": v["miou"], "val_f1": v["f1"], "val_acc": v["acc"]}
-            if model.dfi is not None:
+            if model.dfi is not None and done:
                 v2 = evaluate_model(model, val_data, use_dfi=False, limit=tc.val_count)
                 rec["val_miou_no_dfi"] = v2["miou"]
             log.info("validation at %d: %s", it, {k: round(x, 4) for k, x in rec.items()})

@@ -6,7 +6,12 @@ it to that stage's width and a cross-attention layer takes the image features as
 depth tokens as keys and values. Its output is scaled by a learnable per-channel vector beta,
 initialised to 0, and added residually: at initialisation the encoder's features are unchanged.
 Both query and key tokens get a fixed 2D sine position code on normalised coordinates, so that
-stage grids of different sizes (56x56 ... 14x14 for MobileNetV2) address the same image locations.
+stage grids of different sizes (56x56 ... 14x14 for MobileNetV2) address the same image locations,
+and the attention logits get a locality prior, -s * d^2 with d the distance between a query's and a
+key's image location in depth-token cells and s = softplus(w) >= 0 learnable per stage (s = 0.5 at
+the start: each image location first looks at the depth around it, and may learn to look wider).
+Depth is the one input the texture, colour and lighting of a scene do not change; the prior lets
+the injector pass it on where it belongs from the first iterations.
 """
 from __future__ import annotations
 
@@ -62,7 +67,7 @@ class CrossAttention(nn.Module):
         self.beta = nn.Parameter(torch.zeros(dim))
 
     def forward(self, x: torch.Tensor, kv: torch.Tensor, pos_q: torch.Tensor | None,
-                pos_k: torch.Tensor | None) -> torch.Tensor:
+                pos_k: torch.Tensor | None, bias: torch.Tensor | None = None) -> torch.Tensor:
         b, n, c = x.shape
         m = kv.shape[1]
         h = self.heads
@@ -74,14 +79,17 @@ class CrossAttention(nn.Module):
         q = q.reshape(b, n, h, c // h).transpose(1, 2)
         k = k.reshape(b, m, h, c // h).transpose(1, 2)
         v = v.reshape(b, m, h, c // h).transpose(1, 2)
-        a = torch.softmax((q @ k.transpose(-2, -1)) * (c // h) ** -0.5, dim=-1)
+        logits = (q @ k.transpose(-2, -1)) * (c // h) ** -0.5
+        if bias is not None:
+            logits = logits + bias
+        a = torch.softmax(logits, dim=-1)
         o = (a @ v).transpose(1, 2).reshape(b, n, c)
         return x + self.beta * self.proj(o)
 
 
 class DepthFeatureInjector(nn.Module):
     def __init__(self, widths: list[int], token_stride: int, stem_dim: int = 64, kv_dim: int = 64,
-                 positional: bool = True, cls_tokens: int = 0):
+                 positional: bool = True, cls_tokens: int = 0, locality: bool = True):
         super().__init__()
         self.token_stride = token_stride
         self.cls_tokens = cls_tokens  # leading tokens without a grid position (the ViT's cls)
@@ -95,7 +103,25 @@ class DepthFeatureInjector(nn.Module):
         self.attn = nn.ModuleList([CrossAttention(w, kv_dim, heads=max(1, w // 32) if w % 32 == 0 else 1)
                                    for w in widths])
         self.kv_dim = kv_dim
+        self.locality = locality
+        # softplus(w) = 0.5 at the start
+        self.locality_w = nn.Parameter(torch.full((len(widths),), math.log(math.exp(0.5) - 1.0))) if locality else None
         self._codes: dict = {}
+
+    def _dist2(self, qh: int, qw: int, kh: int, kw: int, like: torch.Tensor, cls: int) -> torch.Tensor:
+        """(cls + qh*qw, kh*kw) squared distances in key cells between pixel-centre locations."""
+        key = ("d2", qh, qw, kh, kw, cls, like.dtype)
+        d2 = self._codes.get(key)
+        if d2 is None:
+            qy = ((torch.arange(qh, dtype=like.dtype) + 0.5) / qh)[:, None].expand(qh, qw).reshape(-1)
+            qx = ((torch.arange(qw, dtype=like.dtype) + 0.5) / qw)[None, :].expand(qh, qw).reshape(-1)
+            ky = ((torch.arange(kh, dtype=like.dtype) + 0.5) / kh)[:, None].expand(kh, kw).reshape(-1)
+            kx = ((torch.arange(kw, dtype=like.dtype) + 0.5) / kw)[None, :].expand(kh, kw).reshape(-1)
+            d2 = ((qy[:, None] - ky[None, :]) * kh) ** 2 + ((qx[:, None] - kx[None, :]) * kw) ** 2
+            if cls:  # the cls token has no location: no prior
+                d2 = torch.cat([torch.zeros(cls, kh * kw, dtype=like.dtype), d2])
+            self._codes[key] = d2
+        return d2
 
     def _code(self, gh: int, gw: int, dim: int, like: torch.Tensor, cls: int = 0) -> torch.Tensor:
         key = (gh, gw, dim, cls, like.dtype)
@@ -126,4 +152,8 @@ class DepthFeatureInjector(nn.Module):
         if self.positional:
             pos_q = self._code(grid[0], grid[1], tokens.shape[-1], tokens, self.cls_tokens)
             pos_k = self._code(int(gh), int(gw), self.kv_dim, tokens)
-        return self.attn[k](tokens, kv, pos_q, pos_k)
+        bias = None
+        if self.locality_w is not None:
+            d2 = self._dist2(grid[0], grid[1], int(gh), int(gw), tokens, self.cls_tokens)
+            bias = -F.softplus(self.locality_w[k]) * d2
+        return self.attn[k](tokens, kv, pos_q, pos_k, bias)

@@ -32,6 +32,7 @@ class ModelConfig:
     lora_dropout: float = 0.0  # the paper's 0.1 (on ViT qkv) costs ~20% of a MobileNetV2 step on CPU
     dfi: bool = True
     dfi_positional: bool = True
+    dfi_locality: bool = True  # a learnable locality prior on the injector's attention (see dfi.py)
     embedder: bool = True
     embedder_ratio: int = 4
     upsample: int = 4
@@ -100,7 +101,7 @@ class GAT(nn.Module):
         self.dfi = None
         if cfg.dfi:
             self.dfi = DepthFeatureInjector(self.encoder.widths, self.encoder.stride,
-                                            positional=cfg.dfi_positional,
+                                            positional=cfg.dfi_positional, locality=cfg.dfi_locality,
                                             cls_tokens=1 if self.encoder.kind == "vit" else 0)
         self.embedder = Embedder(dim, cfg.embedder_ratio) if cfg.embedder else None
         if cfg.head == "cosine":
