@@ -197,9 +197,10 @@ def test_node_publishes_and_serves(node, client):
     bad.points[0].time_from_start.sec = 1
     pub_a.publish(bad)
     q_arm0 = list(got["js"][-1][1].position[:6])
-    assert _spin_until(client, lambda: abs(got["js"][-1][1].position[6] - 0.02) < 1e-3, 10.0), \
-        got["js"][-1][1].position
-    assert got["js"][-1][1].position[7] == pytest.approx(0.02, abs=1e-3)
+    # Both fingers reach the opening (the mimic finger follows through an equality constraint, a
+    # little behind the driven one).
+    assert _spin_until(client, lambda: all(abs(got["js"][-1][1].position[k] - 0.02) < 1e-3 for k in (6, 7)),
+                       10.0), got["js"][-1][1].position
     assert got["js"][-1][1].position[:6] == pytest.approx(q_arm0, abs=1e-4)
     assert _spin_until(client, lambda: "arm trajectory rejected: unknown joint" in log.read_text(), 5.0)
 
