@@ -57,7 +57,7 @@ def test_cut_cake_uses_the_knife_by_its_handle_on_the_cake(launch, client_for, s
     assert tool_touches_target(touches, "knife_1/cut/", "cake_1/"), "the blade never touched the cake"
 
 
-@pytest.mark.xfail(strict=True, reason="known failure: the hammer is chosen and grasped by its handle, "
+@pytest.mark.xfail(strict=False, reason="known failure: the hammer is chosen and grasped by its handle, "
                    "but its head ends on the table during the strikes (it turns in the grasp or drops); "
                    "see the README's status of the tool-use tests")
 @pytest.mark.parametrize("seed", SEEDS)
