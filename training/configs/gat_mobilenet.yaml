@@ -1,6 +1,9 @@
 # The shipped model: GAT on a frozen ImageNet MobileNetV2 (LoRA on its pointwise convolutions),
 # depth feature injector at the 4 stages, embedder MLP, x4 upsampling, cosine similarity against
 # 8 learnable affordance embeddings, no background class (tau), focal + dice loss.
+# This file is the config nodes/gat_segmenter/models/gat_mobilenetv2_sim_v1 was trained with (this
+# file at commit 88b99ca, which shipped it; its metadata.json has the same model block). Keep it so: changes for a
+# new model go in a new config (e.g. gat_mobilenet_tuned.yaml) and a new model folder.
 model:
   encoder: mobilenet_v2
   pretrained: true
@@ -11,6 +14,7 @@ model:
   lora_alpha: 4.0
   lora_dropout: 0.1
   dfi: true
+  dfi_locality: false      # the shipped model predates the injector's locality prior (dfi.py)
   embedder: true
   upsample: 4
   head: cosine
@@ -25,7 +29,7 @@ train:
   focal_alpha: 0.5
   dice_weight: 1.0
   time_budget_min: 50      # 2 CPU cores: the iteration count shrinks to fit
-  sizes: [[160, 0.65], [224, 0.35]]   # crop size per phase (fraction of iterations)
+  sizes: [[160, 0.7], [224, 0.3]]   # crop size per phase (fraction of iterations)
   val_every: 250
   val_count: 200
   ckpt_every: 250

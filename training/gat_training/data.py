@@ -2,8 +2,9 @@
 
 Augmentation (training only, batched): random resized crop (scale 0.6-1, aspect 0.8-1.25) and
 horizontal and vertical flips (as the paper) in one affine resampling, a random loss of resolution
-(crops from farther away have fewer native pixels), colour jitter, pixel noise; depth gets
-millimetre noise and holes. Evaluation uses the crops as they are (224x224).
+(crops from farther away have fewer native pixels), colour jitter (brightness, contrast,
+saturation, hue rotation; optionally grey images and RGB channel permutations), pixel noise; depth
+gets millimetre noise and holes. Evaluation uses the crops as they are (224x224).
 """
 from __future__ import annotations
 
@@ -28,6 +29,11 @@ class AugConfig:
     p_lowres: float = 0.5
     lowres: tuple[float, float] = (0.35, 1.0)
     noise: float = 0.02
+    # opt-in (configs/gat_mobilenet_tuned.yaml); the defaults reproduce the shipped model's
+    # augmentation exactly, random stream included
+    p_hue: float = 1.0  # probability of a hue rotation of up to +-hue turns
+    p_grey: float = 0.0  # probability of a grey image
+    p_channel_shuffle: float = 0.0  # probability of permuting the RGB channels
     depth_noise_m: float = 0.002
     p_depth_holes: float = 0.3
 
@@ -122,9 +128,19 @@ def augment(rgb, depth, label, a: AugConfig, gen=None, size: int | None = None):
     rgb = (rgb - m) * ct + m
     grey = rgb.mean(dim=1, keepdim=True)
     rgb = (rgb - grey) * sat + grey
-    if a.hue > 0:  # a small rotation of the chroma plane
+    if a.hue > 0:  # a rotation of the chroma plane
         ang = _u(gen, -a.hue, a.hue, b) * 2 * np.pi
+        if a.p_hue < 1.0:  # (no extra draw at the default: the shipped model's random stream)
+            ang = torch.where(torch.rand(b, generator=gen) < a.p_hue, ang, torch.zeros_like(ang))
         rgb = _hue_rotate(rgb, ang)
+    if a.p_channel_shuffle > 0:
+        perms = torch.stack([torch.randperm(3, generator=gen) for _ in range(b)])
+        keep = torch.rand(b, generator=gen) >= a.p_channel_shuffle
+        perms[keep] = torch.arange(3)
+        rgb = torch.gather(rgb, 1, perms[:, :, None, None].expand(-1, -1, h, w))
+    if a.p_grey > 0:
+        grey = rgb.mean(dim=1, keepdim=True).expand(-1, 3, -1, -1)
+        rgb = torch.where((torch.rand(b, generator=gen) < a.p_grey).view(b, 1, 1, 1), grey, rgb)
     rgb = rgb + torch.randn(rgb.shape, generator=gen) * a.noise
     rgb = rgb.clamp(0, 1)
     valid = depth > 0

@@ -133,7 +133,8 @@ def export_model_dir(checkpoint: str | Path, out_dir: str | Path, golden_dir: st
                    "background where every score < tau, else argmax + 1"),
         "files": files,
         "model": {**cfg.to_dict(), "lora_merged_layers": n_lora},
-        "train": {k: ck.get(k) for k in ("iter", "train_seconds", "train_images")},
+        # the run's whole config (model, train, aug) as trained: enough to reproduce it
+        "train": {**{k: ck.get(k) for k in ("iter", "train_seconds", "train_images")}, "config": ck.get("config")},
         **(extra_metadata or {}),
     }
     if golden_dir is not None:
