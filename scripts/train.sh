@@ -119,7 +119,13 @@ step_bench() {
     step_venv
     ort_env
     mkdir -p "$results"
-    gat cost --checkpoint "$runs/gat_mobilenet/final.pt" --out "$results/cost.json"
+    # parameters and FLOPs depend on the architecture only: the shipped model's config (its
+    # checkpoint is not kept), and the paper's architecture (DINOv2 ViT-B/14, 448 and 224 input)
+    gat cost --config configs/gat_mobilenet.yaml --out "$results/cost.json"
+    gat cost --config configs/gat_mobilenet.yaml --set model.encoder=vit_b14 --set model.pretrained=false \
+        --set model.input_size=448 --out "$results/cost_vit_b14_448.json"
+    gat cost --config configs/gat_mobilenet.yaml --set model.encoder=vit_b14 --set model.pretrained=false \
+        --out "$results/cost_vit_b14_224.json"
     (cd "$repo" && GAT_MODEL_DIR="$model_dir" GAT_BENCH_JSON="$results/bench.json" \
         cargo bench --quiet -p gat_segmenter --bench gat_infer)
 }

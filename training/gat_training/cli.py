@@ -58,7 +58,7 @@ def _plot(a) -> int:
 def _bench(a) -> int:
     from .bench import model_cost
 
-    model_cost(a.checkpoint, a.out)
+    model_cost(a.checkpoint, a.out, config=a.config, overrides=a.set)
     return 0
 
 
@@ -119,7 +119,11 @@ def main(argv=None) -> int:
     p.set_defaults(fn=_plot)
 
     c = sub.add_parser("cost", help="params and FLOPs of a checkpoint, with and without the injector")
-    c.add_argument("--checkpoint", required=True)
+    cg = c.add_mutually_exclusive_group(required=True)
+    cg.add_argument("--checkpoint")
+    cg.add_argument("--config", help="a training config: the architecture alone (no weights needed)")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key (with --config), e.g. model.encoder=vit_b14")
     c.add_argument("--out")
     c.set_defaults(fn=_bench)
 

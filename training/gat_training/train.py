@@ -136,11 +136,16 @@ def train(cfg: dict, out_dir: str | Path, train_data: CropSet, val_data: CropSet
     out.mkdir(parents=True, exist_ok=True)
     fh = logging.FileHandler(out / "train.log")
     fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
-    logging.getLogger("gat_training").addHandler(fh)
+    lg = logging.getLogger("gat_training")
+    level = lg.level
+    if lg.getEffectiveLevel() > logging.INFO:  # train.log gets the INFO lines even without the CLI's setup
+        lg.setLevel(logging.INFO)
+    lg.addHandler(fh)
     try:
         return _train(cfg, out, train_data, val_data, threads, progress)
     finally:
-        logging.getLogger("gat_training").removeHandler(fh)
+        lg.removeHandler(fh)
+        lg.setLevel(level)
         fh.close()
 
 

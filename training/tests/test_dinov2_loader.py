@@ -95,3 +95,23 @@ def test_gat_on_dinov2_uses_lora_on_qkv_and_patch_tokens(vits_checkpoint):
         out = m(rgb, d)
     assert f.shape == (1, 384, 16, 16)  # 224 / 14: the 37x37 position grid is interpolated
     assert out.shape == (1, 8, 224, 224)
+
+
+def test_the_loaded_weights_are_the_ones_used(vits_checkpoint, tmp_path):
+    """A different checkpoint gives different features; LoRA wraps the loaded qkv without changing it."""
+    path, state = vits_checkpoint
+    g = torch.Generator().manual_seed(2)
+    other = {k: torch.randn(v.shape, generator=g) * 0.02 for k, v in state.items()}
+    p2 = tmp_path / "other.pth"
+    torch.save(other, p2)
+    rgb = torch.randn(1, 3, 112, 112)
+    feats = []
+    for p in (path, p2):
+        m = GAT(ModelConfig(encoder="vit_s14", weights=str(p), dfi=False)).eval()
+        base = m.encoder.blocks[0].attn.qkv.base.weight
+        assert torch.equal(base, torch.load(p, weights_only=True)["blocks.0.attn.qkv.weight"])
+        assert not base.requires_grad
+        with torch.no_grad():
+            feats.append(m.features(rgb, None, use_dfi=False))
+    assert feats[0].shape == (1, 384, 8, 8)
+    assert not torch.allclose(feats[0], feats[1])

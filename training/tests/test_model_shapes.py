@@ -78,6 +78,26 @@ def test_unknown_config_key_is_named():
 def test_pretrained_mobilenet_weights_load():
     from gat_training.model.encoders import MobileNetV2Encoder, mobilenet_weights_path
 
-    assert mobilenet_weights_path().stat().st_size > 10_000_000
+    path = mobilenet_weights_path()
+    assert path.stat().st_size > 10_000_000
+    state = torch.load(path, map_location="cpu", weights_only=True)
     enc = MobileNetV2Encoder(pretrained=True)
-    assert float(enc.stem[0][0].weight.detach().abs().sum()) > 0
+    # the file's tensors, where the encoder keeps them (stem = features[0:4], stages = features[4:18])
+    assert torch.equal(enc.stem[0][0].weight, state["features.0.0.weight"])
+    assert torch.equal(enc.stem[1].conv[0][0].weight, state["features.1.conv.0.0.weight"])
+    assert torch.equal(enc.stages[3][3].conv[2].weight, state["features.17.conv.2.weight"])
+    assert torch.equal(enc.stem[0][1].running_var, state["features.0.1.running_var"])
+    scratch = MobileNetV2Encoder(pretrained=False)
+    assert not torch.equal(scratch.stem[0][0].weight, state["features.0.0.weight"])
+
+
+def test_frozen_encoder_folds_batchnorm_without_changing_the_function():
+    from gat_training.model.encoders import MobileNetV2Encoder, fold_batchnorm
+
+    enc = MobileNetV2Encoder(pretrained=True).eval()
+    x = torch.randn(1, 3, 96, 96)
+    with torch.no_grad():
+        ref = enc.run_stage(0, enc.stem(x))
+        assert fold_batchnorm(enc) > 0
+        got = enc.run_stage(0, enc.stem(x))
+    assert torch.allclose(ref, got, atol=1e-4)

@@ -1,0 +1,136 @@
+"""The configs describe what they say (the shipped one: the shipped model), a short training run
+writes what it promises, the opt-in augmentations do what they say, the cost counter is sane."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from gat_training.data import AugConfig, CropSet, augment
+from gat_training.model.gat import ModelConfig
+from gat_training.train import TrainConfig, load_checkpoint, load_config, train
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIGS = ROOT / "training" / "configs"
+SHIPPED = ROOT / "nodes" / "gat_segmenter" / "models" / "gat_mobilenetv2_sim_v1"
+
+
+def test_shipped_config_is_the_shipped_models_config():
+    cfg = load_config(CONFIGS / "gat_mobilenet.yaml")
+    meta = json.loads((SHIPPED / "metadata.json").read_text())
+    want = dict(meta["model"])
+    want.pop("lora_merged_layers")
+    want.setdefault("dfi_locality", False)  # exported before the option existed
+    assert ModelConfig.from_dict(cfg["model"]).to_dict() == want
+    assert meta["train"]["config"] == cfg
+
+
+@pytest.mark.parametrize("name", ["gat_mobilenet.yaml", "gat_mobilenet_tuned.yaml"])
+def test_configs_parse(name):
+    cfg = load_config(CONFIGS / name)
+    ModelConfig.from_dict(cfg["model"])
+    TrainConfig.from_dict(cfg["train"])
+    AugConfig.from_dict(cfg.get("aug"))
+
+
+def test_ablation_plan_steps_are_valid_and_runs_consistent():
+    from gat_training.ablation import _apply
+
+    plan = yaml.safe_load((CONFIGS / "ablation.yaml").read_text())
+    base = load_config(CONFIGS / plan["base"])
+    by_run = {}
+    for step in plan["steps"]:
+        cfg = _apply(base, step.get("set", {}))
+        ModelConfig.from_dict(cfg["model"])
+        TrainConfig.from_dict(cfg["train"])
+        by_run.setdefault(step["run"], []).append(cfg)
+    for run, cfgs in by_run.items():  # steps that share a training share its config
+        assert all(c == cfgs[0] for c in cfgs), run
+    names = [s["name"] for s in plan["steps"]]
+    assert set(plan["paper"]) <= set(names)
+
+
+def _stripes(b=2, s=32):
+    """Three distinct channel levels: red 0.8, green 0.5, blue 0.2 everywhere."""
+    rgb = torch.stack([torch.full((s, s), v) for v in (0.8, 0.5, 0.2)])[None].repeat(b, 1, 1, 1)
+    return rgb, torch.full((b, 1, s, s), 0.7), torch.zeros(b, 1, s, s)
+
+
+def _plain(**kw):
+    """Every random augmentation off except the ones in ``kw``."""
+    base = dict(brightness=0, contrast=0, saturation=0, hue=0, noise=0, p_lowres=0, p_depth_holes=0,
+                flip=False, scale=(1.0, 1.0), aspect=(1.0, 1.0))
+    return AugConfig(**{**base, **kw})
+
+
+def test_grey_and_channel_shuffle_are_opt_in_and_do_what_they_say():
+    rgb, d, lab = _stripes()
+    g = torch.Generator().manual_seed(0)
+    out, _, _ = augment(rgb, d, lab, _plain(), g)
+    assert torch.allclose(out, rgb, atol=1e-5)  # defaults: no grey, no permutation
+    out, _, _ = augment(rgb, d, lab, _plain(p_grey=1.0), torch.Generator().manual_seed(0))
+    assert torch.allclose(out[:, 0], out[:, 1]) and torch.allclose(out[:, 1], out[:, 2])
+    assert torch.allclose(out[:, 0], torch.full_like(out[:, 0], 0.5), atol=1e-5)
+    seen = set()
+    for seed in range(6):
+        out, _, _ = augment(rgb, d, lab, _plain(p_channel_shuffle=1.0), torch.Generator().manual_seed(seed))
+        for k in range(out.shape[0]):
+            levels = tuple(round(float(out[k, c].mean()), 3) for c in range(3))
+            assert sorted(levels) == [0.2, 0.5, 0.8]  # a permutation of the channels, nothing else
+            seen.add(levels)
+    assert len(seen) > 1
+
+
+def test_hue_probability_gates_the_rotation():
+    rgb, d, lab = _stripes()
+    out, _, _ = augment(rgb, d, lab, _plain(hue=0.5, p_hue=0.0), torch.Generator().manual_seed(0))
+    assert torch.allclose(out, rgb, atol=1e-5)
+    out, _, _ = augment(rgb, d, lab, _plain(hue=0.5, p_hue=1.0), torch.Generator().manual_seed(0))
+    assert (out - rgb).abs().amax(dim=(1, 2, 3)).min() > 1e-3  # every image rotated
+    # the grey level is kept by a rotation about the grey axis
+    assert torch.allclose(out.mean(dim=1), rgb.mean(dim=1), atol=1e-4)
+
+
+def _tiny_cropset(n=8, seed=0):
+    rng = np.random.default_rng(seed)
+    rgb = rng.integers(0, 255, (n, 224, 224, 3), dtype=np.uint8)
+    depth = rng.integers(500, 900, (n, 224, 224)).astype(np.uint16)
+    label = np.zeros((n, 224, 224), np.uint8)
+    label[:, 60:160, 80:140] = 1
+    label[:, 100:130, 90:120] = 2
+    rgb[label == 1] = (200, 40, 40)
+    return CropSet(rgb, depth, label)
+
+
+def test_a_short_training_run_writes_logs_metrics_and_a_loadable_checkpoint(tmp_path):
+    cfg = {"model": {"pretrained": False, "lora_dropout": 0.0},
+           "train": {"iters": 4, "batch_size": 4, "warmup": 2, "val_every": 4, "val_count": 4, "ckpt_every": 2,
+                     "log_every": 1, "sizes": [[64, 1.0]]}}
+    data = _tiny_cropset()
+    final = train(cfg, tmp_path / "run", data, data, threads=1, progress=False)
+    assert final == tmp_path / "run" / "final.pt" and final.exists()
+    assert (tmp_path / "run" / "last.pt").exists() and (tmp_path / "run" / "train.log").stat().st_size > 0
+    recs = [json.loads(x) for x in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    losses = [r["loss"] for r in recs if "loss" in r]
+    assert len(losses) == 4 and all(np.isfinite(losses))
+    val = [r for r in recs if "val_miou" in r]
+    assert val and 0.0 <= val[-1]["val_miou"] <= 1.0 and "val_miou_no_dfi" in val[-1]
+    model, ck = load_checkpoint(final)
+    assert ck["iter"] == 4 and ck["train_images"] == 16 and ck["config"] == cfg
+    # the trained injector moved off zero (beta is trained), and the checkpoint restores the weights
+    assert any(torch.count_nonzero(a.beta) > 0 for a in model.dfi.attn)
+    state = torch.load(final, weights_only=False)["state_dict"]
+    assert all(torch.equal(v, model.state_dict()[k]) for k, v in state.items())
+
+
+def test_cost_from_config_counts_the_injector():
+    from gat_training.bench import model_cost
+
+    c = model_cost(config=CONFIGS / "gat_mobilenet.yaml")
+    assert c["input"] == [224, 224]
+    assert 2e6 < c["params_without_injector"] < c["params_with_injector"] < 10e6
+    assert 0 < c["flops_without_injector"] < c["flops_with_injector"]
+    with pytest.raises(ValueError):
+        model_cost()
