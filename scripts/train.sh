@@ -54,7 +54,10 @@ step_venv() {
     touch "$venv/.complete"
 }
 
-gat() { (cd "$repo/training" && MUJOCO_GL="${MUJOCO_GL:-osmesa}" "$py" -m gat_training "$@"); }
+# The venv is keyed by its pins and shared by checkouts (its editable installs point at the one that
+# built it): this checkout's packages come first on the path.
+pypath="$repo/training:$repo/nodes/sim_bridge${PYTHONPATH:+:$PYTHONPATH}"
+gat() { (cd "$repo/training" && PYTHONPATH="$pypath" MUJOCO_GL="${MUJOCO_GL:-osmesa}" "$py" -m gat_training "$@"); }
 
 # ONNX Runtime for the Rust side: the cell venv when set up, else the training venv's wheel
 ort_env() {
@@ -132,7 +135,8 @@ step_bench() {
 
 step_test() {
     step_venv
-    (cd "$repo/training" && MUJOCO_GL="${MUJOCO_GL:-osmesa}" "$py" -m pytest -q -p no:cacheprovider tests)
+    (cd "$repo/training" && PYTHONPATH="$pypath" MUJOCO_GL="${MUJOCO_GL:-osmesa}" "$py" -m pytest -q \
+        -p no:cacheprovider tests)
 }
 
 [ $# -ge 1 ] || { sed -n '2,17p' "$0"; exit 2; }
