@@ -10,6 +10,11 @@ set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
 source scripts/setup.sh
+# The GAT training package's tests (training/tests): its own PyTorch venv, built by train.sh when
+# missing and cached under $AFFGRASP_CACHE (outside the checkout); pip needs the network and the
+# tests need no DDS, so this runs before the private namespace. A few minutes once the venv exists.
+echo "== training tests"
+bash scripts/train.sh venv test
 exec scripts/netns.sh bash -c '
     set -euo pipefail
     echo "== cargo test"
