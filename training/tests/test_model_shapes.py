@@ -101,3 +101,29 @@ def test_frozen_encoder_folds_batchnorm_without_changing_the_function():
         assert fold_batchnorm(enc) > 0
         got = enc.run_stage(0, enc.stem(x))
     assert torch.allclose(ref, got, atol=1e-4)
+
+
+def test_locality_prior_distances():
+    m = GAT(ModelConfig(pretrained=False, dfi_locality=True)).eval()
+    d2 = m.dfi._dist2(4, 4, 4, 4, torch.zeros(1), 0)
+    assert d2.shape == (16, 16)
+    assert torch.count_nonzero(torch.diagonal(d2)) == 0 and torch.equal(d2, d2.T)
+    assert d2[0, 1] == 1.0 and d2[0, 5] == 2.0 and d2[0, 15] == 18.0  # (3, 3) cells away
+    # a query grid twice as fine as the key grid: distances in key cells, pixel centres aligned
+    d2 = m.dfi._dist2(8, 8, 4, 4, torch.zeros(1), 0)
+    assert d2.shape == (64, 16) and torch.isclose(d2[0, 0], torch.tensor(0.125))  # (0.25, 0.25) cells
+    assert torch.count_nonzero(m.dfi._dist2(4, 4, 4, 4, torch.zeros(1), 1)[0]) == 0  # cls: no prior
+
+
+def test_checkpoint_from_before_the_locality_prior_loads(tmp_path):
+    from gat_training.train import load_checkpoint, save_checkpoint
+
+    m = GAT(ModelConfig(pretrained=False, dfi_locality=False))
+    path = tmp_path / "old.pt"
+    save_checkpoint(path, m, {}, {"iter": 1})
+    ck = torch.load(path, weights_only=False)
+    del ck["model_config"]["dfi_locality"]  # as written before the option existed
+    torch.save(ck, path)
+    loaded, _ = load_checkpoint(path)
+    assert loaded.cfg.dfi_locality is False and loaded.dfi.locality_w is None
+    assert all(torch.equal(v, m.state_dict()[k]) for k, v in loaded.state_dict().items())
