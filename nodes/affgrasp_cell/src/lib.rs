@@ -10,6 +10,7 @@
 //! - [`camera`]: the pinhole camera model from sensor_msgs/CameraInfo.
 //! - [`launch_file`]: launch files (`launch_configs/*.yaml`).
 //! - [`logging`]: one `tracing` set-up for every node.
+//! - [`onnx_runtime`]: where the ONNX Runtime shared library is.
 
 pub mod camera;
 pub mod cell_node;
@@ -17,6 +18,7 @@ pub mod image;
 pub mod launch_file;
 pub mod logging;
 pub mod msgs;
+pub mod onnx_runtime;
 pub mod params;
 pub mod qos;
 pub mod robot;

@@ -33,7 +33,7 @@ use crate::crops::{crop_rgbd, Crop, CropError, CropParams};
 use crate::proposals::PixelBox;
 
 /// The ONNX Runtime release the `ort` binding targets (`api-31`), as the PyPI wheel names its library.
-pub const ONNX_RUNTIME_LIBRARY_NAME: &str = "libonnxruntime.so.1.31.1";
+pub use affgrasp_cell::onnx_runtime::ONNX_RUNTIME_LIBRARY_NAME;
 
 /// Why ONNX Runtime could not be found or started (cloneable: the outcome is cached per process).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -47,61 +47,11 @@ pub enum RuntimeError {
     Load { path: PathBuf, message: String },
 }
 
-/// The ONNX Runtime shared library to load: `$AFFGRASP_VENV/lib/python3.*/site-packages/
-/// onnxruntime/capi/libonnxruntime.so.1.31.1` (the onnxruntime wheel of the cell venv), else
-/// `$ORT_DYLIB_PATH`, else [`RuntimeError::NotFound`] saying what was tried.
+/// The ONNX Runtime shared library to load (see [`affgrasp_cell::onnx_runtime`]: the cell venv's
+/// onnxruntime wheel, else `$ORT_DYLIB_PATH`), else [`RuntimeError::NotFound`] saying what was tried.
 pub fn onnx_runtime_library() -> Result<PathBuf, RuntimeError> {
-    let mut tried = Vec::new();
-    match std::env::var_os("AFFGRASP_VENV") {
-        Some(venv) => {
-            let venv = PathBuf::from(venv);
-            if let Some(p) = library_in_venv(&venv) {
-                return Ok(p);
-            }
-            tried.push(format!(
-                "no {ONNX_RUNTIME_LIBRARY_NAME} under {}/lib/python3*/site-packages/onnxruntime/capi",
-                venv.display()
-            ));
-        }
-        None => tried.push("AFFGRASP_VENV is not set".to_string()),
-    }
-    match std::env::var_os("ORT_DYLIB_PATH") {
-        Some(p) => {
-            let p = PathBuf::from(p);
-            if p.is_file() {
-                return Ok(p);
-            }
-            tried.push(format!("ORT_DYLIB_PATH={} is not a file", p.display()));
-        }
-        None => tried.push("ORT_DYLIB_PATH is not set".to_string()),
-    }
-    Err(RuntimeError::NotFound {
-        tried: tried.join("; "),
-    })
-}
-
-fn library_in_venv(venv: &Path) -> Option<PathBuf> {
-    let capi = |py: &Path| {
-        py.join("site-packages")
-            .join("onnxruntime")
-            .join("capi")
-            .join(ONNX_RUNTIME_LIBRARY_NAME)
-    };
-    let first = capi(&venv.join("lib").join("python3.11"));
-    if first.is_file() {
-        return Some(first);
-    }
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(venv.join("lib"))
-        .ok()?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("python3"))
-        })
-        .collect();
-    dirs.sort();
-    dirs.iter().map(|d| capi(d)).find(|p| p.is_file())
+    affgrasp_cell::onnx_runtime::onnx_runtime_library()
+        .map_err(|e| RuntimeError::NotFound { tried: e.tried })
 }
 
 static ENVIRONMENT: OnceLock<Result<Environment, RuntimeError>> = OnceLock::new();
