@@ -1,0 +1,82 @@
+//! The vocabulary of the paper's release: objects, affordances, the object -> affordance
+//! relation, and the narration verbs that mean "take" and "use for affordance X".
+
+/// Affordance classes in label order: label k = `AFFORDANCES[k - 1]`, 0 = background.
+pub const AFFORDANCES: [&str; 8] = [
+    "grasp", "cut", "scoop", "pound", "support", "screw", "contain", "stick",
+];
+
+/// Object -> functional affordance (every object also has `grasp`).
+pub const OBJECT_AFFORDANCE: [(&str, &str); 12] = [
+    ("knife", "cut"),
+    ("scissors", "cut"),
+    ("spoon", "scoop"),
+    ("ladle", "scoop"),
+    ("fork", "stick"),
+    ("hammer", "pound"),
+    ("spatula", "support"),
+    ("shovel", "support"),
+    ("trowel", "support"),
+    ("screwdriver", "screw"),
+    ("pan", "contain"),
+    ("cup", "contain"),
+];
+
+/// Verbs of hand-object interaction clips (EPIC-KITCHENS-100 verb words).
+pub const TAKE_VERBS: [&str; 6] = ["take", "hold", "grab", "pick-up", "pick", "get"];
+
+/// Verbs of tool-object interaction clips, per functional affordance.
+pub const USE_VERBS: [(&str, &[&str]); 7] = [
+    ("cut", &["cut", "slice", "chop", "trim", "dice"]),
+    ("scoop", &["scoop", "spoon", "serve", "stir"]),
+    ("stick", &["stick", "pierce", "stab", "poke"]),
+    ("pound", &["hammer", "pound", "hit", "smash", "crush"]),
+    ("support", &["lift", "flip", "scrape", "spread", "turn"]),
+    ("screw", &["screw", "unscrew", "tighten", "loosen"]),
+    ("contain", &["pour", "fill"]),
+];
+
+/// The functional affordance of an object noun (EPIC nouns may carry a `:` qualifier, as in
+/// "knife:butter": the part before it is the object).
+pub fn object_affordance(noun: &str) -> Option<&'static str> {
+    let base = noun.split(':').next().unwrap_or(noun).trim();
+    OBJECT_AFFORDANCE
+        .iter()
+        .find(|(o, _)| *o == base)
+        .map(|(_, a)| *a)
+}
+
+pub fn is_take_verb(verb: &str) -> bool {
+    TAKE_VERBS.contains(&verb.trim())
+}
+
+pub fn is_use_verb(affordance: &str, verb: &str) -> bool {
+    USE_VERBS
+        .iter()
+        .find(|(a, _)| *a == affordance)
+        .is_some_and(|(_, vs)| vs.contains(&verb.trim()))
+}
+
+/// Label value of an affordance (1-based; 0 = background).
+pub fn label_of(affordance: &str) -> Option<u8> {
+    AFFORDANCES
+        .iter()
+        .position(|a| *a == affordance)
+        .map(|i| i as u8 + 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relations() {
+        assert_eq!(object_affordance("knife"), Some("cut"));
+        assert_eq!(object_affordance("knife:butter"), Some("cut"));
+        assert_eq!(object_affordance("plate"), None);
+        assert!(is_take_verb("take") && !is_take_verb("cut"));
+        assert!(is_use_verb("pound", "hammer") && !is_use_verb("cut", "hammer"));
+        assert_eq!(label_of("grasp"), Some(1));
+        assert_eq!(label_of("stick"), Some(8));
+    }
+}
