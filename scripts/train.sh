@@ -16,6 +16,8 @@
 #   AFFGRASP_CACHE  venv, data and runs live under it (default ~/.cache/affgrasp)
 #   GAT_DATA        data folder (default $AFFGRASP_CACHE/gat); GAT_RUNS runs (default $GAT_DATA/runs)
 #   GAT_THREADS     torch / ort threads (default 2)
+#   GAT_BENCH_PROFILE  cargo profile of the bench (default: cargo's bench profile; `dev` reuses the
+#                   debug build, whose dependencies are at opt-level 2: minutes instead of a release build)
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cache="${AFFGRASP_CACHE:-$HOME/.cache/affgrasp}"
@@ -130,7 +132,7 @@ step_bench() {
     gat cost --config configs/gat_mobilenet.yaml --set model.encoder=vit_b14 --set model.pretrained=false \
         --out "$results/cost_vit_b14_224.json"
     (cd "$repo" && GAT_MODEL_DIR="$model_dir" GAT_BENCH_JSON="$results/bench.json" \
-        cargo bench --quiet -p gat_segmenter --bench gat_infer)
+        cargo bench --quiet ${GAT_BENCH_PROFILE:+--profile "$GAT_BENCH_PROFILE"} -p gat_segmenter --bench gat_infer)
 }
 
 step_test() {
@@ -139,7 +141,7 @@ step_test() {
         -p no:cacheprovider tests)
 }
 
-[ $# -ge 1 ] || { sed -n '2,17p' "$0"; exit 2; }
+[ $# -ge 1 ] || { sed -n '2,19p' "$0"; exit 2; }
 for s in "$@"; do
     case "$s" in
         venv) step_venv ;;
@@ -151,6 +153,6 @@ for s in "$@"; do
         bench) step_bench ;;
         test) step_test ;;
         all) step_export; step_eval ;;
-        *) log "unknown step $s"; sed -n '2,17p' "$0"; exit 2 ;;
+        *) log "unknown step $s"; sed -n '2,19p' "$0"; exit 2 ;;
     esac
 done

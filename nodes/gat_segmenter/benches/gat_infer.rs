@@ -1,21 +1,49 @@
-//! GAT inference per 224x224 crop through ort, with and without the depth feature injector.
+//! GAT inference per 224x224 crop through ort, with and without the depth feature injector,
+//! 1 and 2 intra-op threads side by side in one run.
 //!
 //!     cargo bench -p gat_segmenter --bench gat_infer            # the shipped model
-//!     GAT_MODEL_DIR=<dir> GAT_BENCH_ITERS=50 cargo bench -p gat_segmenter --bench gat_infer
+//!     GAT_MODEL_DIR=<dir> GAT_BENCH_ITERS=50 GAT_BENCH_JSON=bench.json cargo bench -p gat_segmenter --bench gat_infer
 //!
-//! Needs ONNX Runtime (AFFGRASP_VENV or ORT_DYLIB_PATH). Prints mean / median / p90 ms per crop
-//! for batch 1 with 1 and 2 intra-op threads, and batch 8 with 2 threads; GAT_BENCH_JSON=<file>
-//! also writes them as JSON. The machine and its load go beside any number you report.
+//! Needs ONNX Runtime (AFFGRASP_VENV or ORT_DYLIB_PATH). Measures batch 1 with 1 and 2 threads and
+//! batch 8 with 2 threads, for each graph, in the same process one after another; prints a table of
+//! mean / median / p90 ms per crop with the ratios (1 thread / 2 threads; with / without the
+//! injector), and GAT_BENCH_JSON=<file> writes the same as JSON. Put the machine and its load beside
+//! any number you report: this is a wall-clock measurement, not a test.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use gat_segmenter::model::{Crop, DepthMode, GatModel, GatOptions};
 
+const CONFIGS: [(usize, usize); 3] = [(1, 1), (2, 1), (2, 8)]; // (threads, batch)
+
+struct Row {
+    mode: &'static str,
+    threads: usize,
+    batch: usize,
+    mean: f64,
+    median: f64,
+    p90: f64,
+}
+
 fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(|a, b| a.total_cmp(b));
     let mean = v.iter().sum::<f64>() / v.len() as f64;
     (mean, v[v.len() / 2], v[(v.len() * 9 / 10).min(v.len() - 1)])
+}
+
+fn find(rows: &[Row], mode: &str, threads: usize, batch: usize) -> Option<f64> {
+    rows.iter()
+        .find(|r| r.mode == mode && r.threads == threads && r.batch == batch)
+        .map(|r| r.median)
+}
+
+fn ratio(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    Some(a? / b?)
+}
+
+fn fmt(x: Option<f64>) -> String {
+    x.map_or_else(|| "-".to_string(), |v| format!("{v:.2}"))
 }
 
 fn main() {
@@ -29,17 +57,19 @@ fn main() {
     let iters: usize = std::env::var("GAT_BENCH_ITERS")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(30);
+        .unwrap_or(30)
+        .max(1);
     let (w, h) = (224usize, 224usize);
     // a synthetic crop: a gradient image and a tilted plane of depth
     let rgb: Vec<u8> = (0..w * h * 3).map(|i| ((i * 7) % 251) as u8).collect();
     let depth: Vec<f32> = (0..w * h).map(|i| 0.6 + 0.001 * ((i / w) as f32)).collect();
-    let mut rows = Vec::new();
-    for (mode, name) in [
+    let modes = [
         (DepthMode::WithDepth, "with injector"),
         (DepthMode::NoDepth, "without injector"),
-    ] {
-        for (threads, batch) in [(1usize, 1usize), (2, 1), (2, 8)] {
+    ];
+    let mut rows: Vec<Row> = Vec::new();
+    for (mode, name) in modes {
+        for (threads, batch) in CONFIGS {
             let opts = GatOptions {
                 threads,
                 depth: mode,
@@ -48,7 +78,7 @@ fn main() {
             let mut model = match GatModel::load(&dir, &opts) {
                 Ok(m) => m,
                 Err(e) => {
-                    eprintln!("gat_infer: skipped ({name}): {e}");
+                    eprintln!("gat_infer: skipped ({name}, {threads} threads): {e}");
                     continue;
                 }
             };
@@ -66,26 +96,104 @@ fn main() {
             for _ in 0..iters {
                 let t = Instant::now();
                 if let Err(e) = model.infer(&crops) {
-                    eprintln!("gat_infer: {e}");
+                    eprintln!("gat_infer: {name}: {e}");
                     return;
                 }
                 times.push(t.elapsed().as_secs_f64() * 1000.0 / batch as f64);
             }
             let (mean, median, p90) = stats(times);
-            println!("{name:<17} threads {threads} batch {batch}: mean {mean:7.2} ms/crop  median {median:7.2}  p90 {p90:7.2}");
-            rows.push(format!(
-                "{{\"mode\":\"{name}\",\"threads\":{threads},\"batch\":{batch},\"mean_ms\":{mean:.3},\"median_ms\":{median:.3},\"p90_ms\":{p90:.3},\"iters\":{iters}}}"
-            ));
+            rows.push(Row {
+                mode: name,
+                threads,
+                batch,
+                mean,
+                median,
+                p90,
+            });
         }
     }
+    if rows.is_empty() {
+        eprintln!("gat_infer: nothing measured");
+        return;
+    }
+
+    println!("GAT inference, ms per 224x224 crop ({iters} timed calls each, model {})", dir.display());
+    println!(
+        "{:<17} {:>5} {:>7} {:>9} {:>9} {:>9}",
+        "graph", "batch", "threads", "mean", "median", "p90"
+    );
+    for r in &rows {
+        println!(
+            "{:<17} {:>5} {:>7} {:>9.2} {:>9.2} {:>9.2}",
+            r.mode, r.batch, r.threads, r.mean, r.median, r.p90
+        );
+    }
+    println!();
+    println!("side by side, median ms per crop, batch 1:");
+    println!(
+        "{:<17} {:>9} {:>9} {:>13} {:>14}",
+        "graph", "1 thread", "2 threads", "1t/2t ratio", "batch 8 (2t)"
+    );
+    let mut json_modes = Vec::new();
+    for (_, name) in modes {
+        let t1 = find(&rows, name, 1, 1);
+        let t2 = find(&rows, name, 2, 1);
+        let b8 = find(&rows, name, 2, 8);
+        println!(
+            "{:<17} {:>9} {:>9} {:>13} {:>14}",
+            name,
+            fmt(t1),
+            fmt(t2),
+            fmt(ratio(t1, t2)),
+            fmt(b8)
+        );
+        json_modes.push(format!(
+            "{{\"mode\":\"{name}\",\"median_ms_1_thread\":{},\"median_ms_2_threads\":{},\"ratio_1_over_2_threads\":{},\"median_ms_batch8_2_threads\":{}}}",
+            json_num(t1),
+            json_num(t2),
+            json_num(ratio(t1, t2)),
+            json_num(b8)
+        ));
+    }
+    let mut json_ratios = Vec::new();
+    for (threads, batch) in CONFIGS {
+        let r = ratio(
+            find(&rows, "with injector", threads, batch),
+            find(&rows, "without injector", threads, batch),
+        );
+        println!(
+            "with / without injector, batch {batch}, {threads} thread(s): {}",
+            fmt(r)
+        );
+        json_ratios.push(format!(
+            "{{\"threads\":{threads},\"batch\":{batch},\"with_over_without\":{}}}",
+            json_num(r)
+        ));
+    }
+
     if let Some(path) = std::env::var_os("GAT_BENCH_JSON") {
+        let results: Vec<String> = rows
+            .iter()
+            .map(|r| {
+                format!(
+                    "{{\"mode\":\"{}\",\"threads\":{},\"batch\":{},\"mean_ms\":{:.3},\"median_ms\":{:.3},\"p90_ms\":{:.3},\"iters\":{iters}}}",
+                    r.mode, r.threads, r.batch, r.mean, r.median, r.p90
+                )
+            })
+            .collect();
         let body = format!(
-            "{{\"model_dir\":{:?},\"results\":[{}]}}\n",
+            "{{\"model_dir\":{:?},\"input\":[224,224],\"unit\":\"ms per crop\",\"results\":[{}],\"side_by_side\":[{}],\"injector_ratio\":[{}]}}\n",
             dir.display().to_string(),
-            rows.join(",")
+            results.join(","),
+            json_modes.join(","),
+            json_ratios.join(",")
         );
         if let Err(e) = std::fs::write(&path, body) {
             eprintln!("gat_infer: writing {path:?}: {e}");
         }
     }
+}
+
+fn json_num(x: Option<f64>) -> String {
+    x.map_or_else(|| "null".to_string(), |v| format!("{v:.3}"))
 }
