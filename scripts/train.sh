@@ -141,7 +141,7 @@ step_test() {
         -p no:cacheprovider tests)
 }
 
-[ $# -ge 1 ] || { sed -n '2,19p' "$0"; exit 2; }
+[ $# -ge 1 ] || { sed -n '2,20p' "$0"; exit 2; }
 for s in "$@"; do
     case "$s" in
         venv) step_venv ;;
@@ -153,6 +153,6 @@ for s in "$@"; do
         bench) step_bench ;;
         test) step_test ;;
         all) step_export; step_eval ;;
-        *) log "unknown step $s"; sed -n '2,19p' "$0"; exit 2 ;;
+        *) log "unknown step $s"; sed -n '2,20p' "$0"; exit 2 ;;
     esac
 done
