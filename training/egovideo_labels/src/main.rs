@@ -80,6 +80,9 @@ enum Cmd {
         gt: PathBuf,
         #[arg(long)]
         json: Option<PathBuf>,
+        /// also write the same crops with ground-truth labels here
+        #[arg(long)]
+        gt_crops_out: Option<PathBuf>,
     },
     /// run the pipeline and print clips per second by step (JSON with --json)
     Bench {
@@ -153,8 +156,13 @@ fn main() -> anyhow::Result<()> {
             let r = run(&a)?;
             print!("{}", r.table());
         }
-        Cmd::Score { crops, gt, json } => {
-            let s = score(&crops, &gt)?;
+        Cmd::Score {
+            crops,
+            gt,
+            json,
+            gt_crops_out,
+        } => {
+            let s = score(&crops, &gt, gt_crops_out.as_deref())?;
             print!("{}", s.table());
             if let Some(p) = json {
                 std::fs::write(&p, serde_json::to_string_pretty(&s)?)?;

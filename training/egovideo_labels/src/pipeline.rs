@@ -312,11 +312,13 @@ impl<'s> Pipeline<'s> {
         let mut source = "farthest point";
         let mut fpt = None;
         let mut use_id = None;
+        let mut tool_use_kept = false;
         if let Some(u) = use_clip {
             match self.tool_use_point(v, u) {
                 Ok(found) => {
                     report.time("functional point", t.elapsed());
                     report.keep("functional point");
+                    tool_use_kept = true;
                     report.enter("correspondence");
                     let t2 = Instant::now();
                     let r = self.correspond(v, &found, &pre_img, &grasp);
@@ -351,7 +353,7 @@ impl<'s> Pipeline<'s> {
                 report.time("functional point", t.elapsed());
                 match p {
                     Some(p) => {
-                        if use_clip.is_none() {
+                        if !tool_use_kept {
                             report.keep("functional point");
                         }
                         p

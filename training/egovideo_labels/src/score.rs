@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
+use opencv::core::Mat;
 use opencv::imgproc;
 use opencv::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -72,7 +73,10 @@ fn iou(conf: &[[u64; 3]; 3], k: usize) -> f64 {
     }
 }
 
-pub fn score(crops: &Path, gt: &Path) -> Result<Scores, ScoreError> {
+/// Scores `crops` against `gt`. With `gt_crops_out`, also writes the same crops with their
+/// ground-truth labels (a crops folder of the same layout: the GAT trained on it is the
+/// hand-labelled reference for the GAT trained on the pseudo-labels).
+pub fn score(crops: &Path, gt: &Path, gt_crops_out: Option<&Path>) -> Result<Scores, ScoreError> {
     let ip = crops.join("index.json");
     let text = std::fs::read_to_string(&ip).map_err(|e| ScoreError::Bad {
         path: ip.clone(),
@@ -97,6 +101,9 @@ pub fn score(crops: &Path, gt: &Path) -> Result<Scores, ScoreError> {
                 .join(format!("frame_{:010}.png", s.frame)),
         )?;
         let g = cut(&g, &s.crop_box, pred.cols(), imgproc::INTER_NEAREST)?;
+        if let Some(out) = gt_crops_out {
+            write_gt_crop(crops, out, &s.id, &g)?;
+        }
         let (pb, gb) = (pred.data_bytes()?, g.data_bytes()?);
         let src = by_source.entry(s.functional_source.clone()).or_default();
         for (p, t) in pb.iter().zip(gb) {
@@ -104,6 +111,21 @@ pub fn score(crops: &Path, gt: &Path) -> Result<Scores, ScoreError> {
             src[part(*t)][part(*p)] += 1;
             conf9[(*t as usize).min(8)][(*p as usize).min(8)] += 1;
         }
+    }
+    if let Some(out) = gt_crops_out {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| ScoreError::Bad {
+                path: ip.clone(),
+                reason: e.to_string(),
+            })?;
+        v["label"] = serde_json::json!("uint8 PNG, 0 = background, k = classes[k-1] (simulator ground truth of the same crops)");
+        let p = out.join("index.json");
+        std::fs::write(&p, serde_json::to_string_pretty(&v).unwrap_or_default()).map_err(|e| {
+            ScoreError::Bad {
+                path: p.clone(),
+                reason: e.to_string(),
+            }
+        })?;
     }
     let (ig, ifn) = (iou(&conf3, 1), iou(&conf3, 2));
     let mut per_class = Vec::new();
@@ -146,6 +168,31 @@ pub fn score(crops: &Path, gt: &Path) -> Result<Scores, ScoreError> {
             })
             .collect(),
     })
+}
+
+fn write_gt_crop(crops: &Path, out: &Path, id: &str, label: &Mat) -> Result<(), ScoreError> {
+    let io = |path: PathBuf, e: std::io::Error| ScoreError::Bad {
+        path,
+        reason: e.to_string(),
+    };
+    for sub in ["rgb", "depth", "label"] {
+        std::fs::create_dir_all(out.join(sub)).map_err(|e| io(out.join(sub), e))?;
+    }
+    for sub in ["rgb", "depth"] {
+        let (from, to) = (
+            crops.join(sub).join(format!("{id}.png")),
+            out.join(sub).join(format!("{id}.png")),
+        );
+        std::fs::copy(&from, &to).map_err(|e| io(from.clone(), e))?;
+    }
+    let p = out.join("label").join(format!("{id}.png"));
+    if !opencv::imgcodecs::imwrite(&p, label, &opencv::core::Vector::new())? {
+        return Err(ScoreError::Bad {
+            path: p,
+            reason: "could not write".into(),
+        });
+    }
+    Ok(())
 }
 
 impl Scores {
