@@ -4,6 +4,7 @@
 #   1. cargo test --workspace          Rust unit tests, message-definition and kinematics checks,
 #                                      launcher tests with real nodes
 #   2. pytest nodes/sim_bridge/tests   the sim bridge: model, objects, scenes, physics, its ROS node
+#      pytest training/egoclips/tests  simulated egocentric clips (egovideo_labels' test data)
 #   3. pytest tests/integration        the cell over DDS: launch files, pick and lift, bad input
 #   4. pytest tests/bags               rosbag2 bags against rosbags and Foxglove's MCAP reader
 set -euo pipefail
@@ -21,6 +22,8 @@ exec scripts/netns.sh bash -c '
     cargo test --workspace --quiet -- --test-threads=2
     echo "== sim bridge tests"
     "$AFFGRASP_PYTHON" -m pytest -q -p no:cacheprovider nodes/sim_bridge/tests
+    echo "== egoclips tests"
+    "$AFFGRASP_PYTHON" -m pytest -q -p no:cacheprovider training/egoclips/tests
     echo "== integration tests"
     "$AFFGRASP_PYTHON" -m pytest -q -p no:cacheprovider tests/integration
     echo "== bag interop tests"
