@@ -10,6 +10,8 @@ arguments:
   urdf: {default: "$(dirname)/../urdf/affgrasp_arm.urdf", description: "the robot description (camera pose, gripper geometry)"}
   target_model: {default: "$(dirname)/../nodes/detector/models/target_classifier", description: "the detector's target classifier (ONNX + metadata.json)"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v1", description: "the GAT model directory (ONNX + metadata.json)"}
+  gat_depth: {default: "true", description: "run GAT's depth feature injector (false: RGB only, the injector dropped)"}
+  gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
 nodes:
   - name: detector
     executable: detector
@@ -22,7 +24,8 @@ nodes:
     parameters:
       urdf_path: "$(arg urdf)"
       model_dir: "$(arg gat_model)"
-      use_depth: true                     # run the depth feature injector (the full GAT)
+      use_depth: "$(arg gat_depth)"       # run the depth feature injector (the full GAT)
+      threads: "$(arg gat_threads)"       # ONNX Runtime intra-op threads
       use_sim_time: "$(arg sim_time)"
   - name: grasp_proposer
     executable: grasp_proposer

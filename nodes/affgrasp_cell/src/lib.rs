@@ -11,6 +11,7 @@
 //! - [`launch_file`]: launch files (`launch_configs/*.yaml`).
 //! - [`logging`]: one `tracing` set-up for every node.
 //! - [`onnx_runtime`]: where the ONNX Runtime shared library is.
+//! - [`perception`]: the client side of the perception services, as the task runner calls them.
 
 pub mod camera;
 pub mod cell_node;
@@ -20,6 +21,7 @@ pub mod logging;
 pub mod msgs;
 pub mod onnx_runtime;
 pub mod params;
+pub mod perception;
 pub mod qos;
 pub mod robot;
 pub mod ros_args;

@@ -82,7 +82,10 @@ mod tests {
     fn lookup_names_what_it_tried() {
         if let Err(e) = onnx_runtime_library() {
             let msg = e.to_string();
-            assert!(msg.contains("AFFGRASP_VENV") && msg.contains("ORT_DYLIB_PATH"), "{msg}");
+            assert!(
+                msg.contains("AFFGRASP_VENV") && msg.contains("ORT_DYLIB_PATH"),
+                "{msg}"
+            );
         }
     }
 }

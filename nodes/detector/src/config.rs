@@ -11,6 +11,9 @@ fn d_base() -> String {
 fn d_age() -> f64 {
     1.0
 }
+fn d_first_frame() -> f64 {
+    10.0
+}
 fn d_height() -> f64 {
     0.25
 }
@@ -36,6 +39,10 @@ pub struct Config {
     /// A frame older than this (wall clock) counts as a silent camera, s.
     #[serde(default = "d_age")]
     pub max_frame_age_s: f64,
+    /// A request that arrives before the first camera frame waits this long for it (a task sent
+    /// right at start-up), s (wall).
+    #[serde(default = "d_first_frame")]
+    pub first_frame_wait_s: f64,
     /// Points higher than this above the table are not objects (the arm at home), m.
     #[serde(default = "d_height")]
     pub max_object_height: f64,
@@ -53,6 +60,9 @@ impl Validate for Config {
     fn validate(&self) -> Result<(), String> {
         if !(self.max_frame_age_s > 0.0 && self.max_object_height > 0.0) {
             return Err("`max_frame_age_s` and `max_object_height` must be positive".into());
+        }
+        if !(self.first_frame_wait_s >= 0.0) {
+            return Err("`first_frame_wait_s` must be zero or positive".into());
         }
         if (0..3).any(|i| self.workspace_min[i] >= self.workspace_max[i]) {
             return Err("`workspace_min` must be below `workspace_max` on every axis".into());

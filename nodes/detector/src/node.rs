@@ -9,7 +9,7 @@
 //! | service | `~/detect_objects` | affgrasp_msgs/DetectObjects | services |
 
 use std::collections::VecDeque;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::msgs::affgrasp::{DetectObjects, DetectObjectsResponse, ObjectDetectionArray};
@@ -99,52 +99,98 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     tokio::pin!(colors, depths, infos, requests);
     let stop = shutdown_signal();
     tokio::pin!(stop);
+    // Requests that came before the camera's first frames, answered when they are there (or when
+    // `first_frame_wait_s` after start-up is over).
+    let first_frame_deadline = Instant::now() + Duration::from_secs_f64(cfg.first_frame_wait_s);
+    let mut waiting = Vec::new();
+    let mut tick = tokio::time::interval(Duration::from_millis(100));
     loop {
-        tokio::select! {
+        let request = tokio::select! {
             _ = &mut stop => return Ok(()),
-            c = colors.next() => if let Some(Ok((img, _))) = c {
-                frames.color.push_back(img);
-                if frames.color.len() > 4 {
-                    frames.color.pop_front();
-                }
-            },
-            d = depths.next() => if let Some(Ok((img, _))) = d { frames.depth = Some((img, Instant::now())) },
-            i = infos.next() => if let Some(Ok((info, _))) = i { frames.info = Some(info) },
-            r = requests.next() => match r {
-                Some(Ok((id, req))) => {
-                    let started = Instant::now();
-                    let result = frames.pair(cfg.max_frame_age_s).and_then(|(color, depth, info)| {
-                        let camera_in_base = robot
-                            .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
-                            .map_err(|e| format!("camera frame `{}`: {e}", depth.header.frame_id))?;
-                        detect(color, depth, info, &camera_in_base, &params, &mut recognizer, &req.target)
-                    });
-                    let resp = match result {
-                        Ok(d) => {
-                            tracing::info!(
-                                target = %req.target,
-                                objects = d.detections.len(),
-                                target_id = %d.target_id,
-                                ms = started.elapsed().as_secs_f64() * 1e3,
-                                "detected"
-                            );
-                            if let Err(e) = detections_pub.publish(d.clone()) {
-                                tracing::warn!("detections not published: {e:?}");
-                            }
-                            DetectObjectsResponse { detections: d, success: true, message: String::new() }
-                        }
-                        Err(message) => {
-                            tracing::error!("detection for `{}` failed: {message}", req.target);
-                            DetectObjectsResponse { success: false, message, ..Default::default() }
-                        }
-                    };
-                    if let Err(e) = server.async_send_response(id, resp).await {
-                        tracing::warn!("response not sent: {e:?}");
+            c = colors.next() => {
+                if let Some(Ok((img, _))) = c {
+                    frames.color.push_back(img);
+                    if frames.color.len() > 4 {
+                        frames.color.pop_front();
                     }
                 }
-                Some(Err(e)) => tracing::warn!("request dropped: {e:?}"),
+                None
+            },
+            d = depths.next() => {
+                if let Some(Ok((img, _))) = d {
+                    frames.depth = Some((img, Instant::now()));
+                }
+                None
+            },
+            i = infos.next() => {
+                if let Some(Ok((info, _))) = i {
+                    frames.info = Some(info);
+                }
+                None
+            },
+            _ = tick.tick() => None,
+            r = requests.next() => match r {
+                Some(Ok(request)) => Some(request),
+                Some(Err(e)) => {
+                    tracing::warn!("request dropped: {e:?}");
+                    None
+                }
                 None => return Ok(()),
             },
+        };
+        waiting.extend(request);
+        let ready = frames.pair(cfg.max_frame_age_s).is_ok();
+        if waiting.is_empty() || (!ready && Instant::now() < first_frame_deadline) {
+            continue;
+        }
+        for (id, req) in waiting.drain(..) {
+            let started = Instant::now();
+            let result = frames
+                .pair(cfg.max_frame_age_s)
+                .and_then(|(color, depth, info)| {
+                    let camera_in_base = robot
+                        .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
+                        .map_err(|e| format!("camera frame `{}`: {e}", depth.header.frame_id))?;
+                    detect(
+                        color,
+                        depth,
+                        info,
+                        &camera_in_base,
+                        &params,
+                        &mut recognizer,
+                        &req.target,
+                    )
+                });
+            let resp = match result {
+                Ok(d) => {
+                    tracing::info!(
+                        target = %req.target,
+                        objects = d.detections.len(),
+                        target_id = %d.target_id,
+                        ms = started.elapsed().as_secs_f64() * 1e3,
+                        "detected"
+                    );
+                    if let Err(e) = detections_pub.publish(d.clone()) {
+                        tracing::warn!("detections not published: {e:?}");
+                    }
+                    DetectObjectsResponse {
+                        detections: d,
+                        success: true,
+                        message: String::new(),
+                    }
+                }
+                Err(message) => {
+                    tracing::error!("detection for `{}` failed: {message}", req.target);
+                    DetectObjectsResponse {
+                        success: false,
+                        message,
+                        ..Default::default()
+                    }
+                }
+            };
+            if let Err(e) = server.async_send_response(id, resp).await {
+                tracing::warn!("response not sent: {e:?}");
+            }
         }
     }
 }

@@ -15,19 +15,15 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
-use affgrasp_cell::msgs::affgrasp::{
-    DetectObjects, DetectObjectsRequest, ProposeGrasps, ProposeGraspsRequest, SegmentAffordances,
-    SegmentAffordancesRequest,
-};
 use affgrasp_cell::msgs::standard::{
     Bool, DiagnosticStatus, Duration as RosDuration, Header, JointState, JointTrajectory,
     JointTrajectoryPoint, KeyValue, PoseStamped,
 };
-use affgrasp_cell::msgs::RosService;
 use affgrasp_cell::params::load_config;
+use affgrasp_cell::perception::{Milestone, Perceived, PerceptionClients};
 use affgrasp_cell::qos;
 use affgrasp_cell::robot::RobotModel;
-use affgrasp_cell::ros2_client::{Client, MessageInfo, Publisher};
+use affgrasp_cell::ros2_client::{MessageInfo, Publisher};
 use affgrasp_cell::ros_args::RosArgs;
 use affgrasp_cell::task::{parse_task, Affordance, Task};
 use anyhow::Context as _;
@@ -59,16 +55,6 @@ impl Job {
             Job::Task(_) => "task",
         }
     }
-}
-
-type Srv<S> = Client<<S as RosService>::Request, <S as RosService>::Response>;
-
-/// The perception chain, called stage by stage for a task.
-struct Perception {
-    detect: Srv<DetectObjects>,
-    segment: Srv<SegmentAffordances>,
-    grasps: Srv<ProposeGrasps>,
-    timeout: Duration,
 }
 
 /// Publishes `/affgrasp/status`.
@@ -123,7 +109,7 @@ struct Executor {
     status: Status,
     joints: watch::Receiver<Option<JointState>>,
     holding: watch::Receiver<Option<bool>>,
-    perception: Option<Perception>,
+    perception: Option<PerceptionClients>,
     primitive: PrimitiveParams,
 }
 
@@ -427,93 +413,34 @@ impl Executor {
                 "no perception services configured",
             );
         };
-        let timeout = perception.timeout;
-
-        // detect
-        let req = DetectObjectsRequest {
-            target: target.clone(),
-        };
-        let detected = match call::<DetectObjects>(&perception.detect, req, timeout).await {
-            Ok(r) if r.success => r.detections,
-            Ok(r) => return self.status.say(word, "detect", "failed", &r.message),
-            Err(e) => {
-                return self
-                    .status
-                    .say(word, "detect", "failed", &format!("detector: {e}"))
-            }
-        };
-        let Some(target_det) = detected
-            .detections
-            .iter()
-            .find(|d| d.id == detected.target_id)
-            .cloned()
-        else {
-            let why = format!("no `{target}` in the scene");
-            return self.status.say(word, "detect", "failed", &why);
-        };
-        let mut candidates = detected.clone();
-        candidates.detections.retain(|d| d.id != detected.target_id);
-        candidates.target_id.clear();
-        if candidates.detections.is_empty() {
-            return self.status.say(
-                word,
-                "detect",
-                "failed",
-                "no object in view besides the target",
-            );
-        }
-        self.status.say(
-            word,
-            "detected",
-            "done",
-            &format!(
-                "target {} and {} other objects",
-                target_det.id,
-                candidates.detections.len()
-            ),
-        );
-
-        // segment
-        let req = SegmentAffordancesRequest {
-            detections: candidates,
-            affordance: affordance.name().to_string(),
-            handover: false,
-        };
-        let chosen = match call::<SegmentAffordances>(&perception.segment, req, timeout).await {
-            Ok(r) if r.success => r.chosen,
-            Ok(r) => return self.status.say(word, "segment", "failed", &r.message),
-            Err(e) => {
-                return self
-                    .status
-                    .say(word, "segment", "failed", &format!("segmenter: {e}"))
-            }
-        };
-        self.status.say(
-            word,
-            "segmented",
-            "done",
-            &format!(
-                "{} affords {affordance} (score {:.2})",
-                chosen.object_id, chosen.score
-            ),
-        );
-
-        // grasps
-        let req = ProposeGraspsRequest {
-            segmentation: chosen.clone(),
-            handover: false,
-        };
-        let grasps = match call::<ProposeGrasps>(&perception.grasps, req, timeout).await {
-            Ok(r) if r.success => r.grasps,
-            Ok(r) => return self.status.say(word, "choose grasp", "failed", &r.message),
-            Err(e) => {
-                return self.status.say(
+        let status = &self.status;
+        let perceived = perception
+            .perceive(&target, affordance, false, |m| match m {
+                Milestone::Detected { target, others } => status.say(
                     word,
-                    "choose grasp",
-                    "failed",
-                    &format!("grasp proposer: {e}"),
-                )
-            }
+                    "detected",
+                    "done",
+                    &format!("target {} and {others} other objects", target.id),
+                ),
+                Milestone::Segmented { chosen } => status.say(
+                    word,
+                    "segmented",
+                    "done",
+                    &format!(
+                        "{} affords {affordance} (score {:.2})",
+                        chosen.object_id, chosen.score
+                    ),
+                ),
+            })
+            .await;
+        let Perceived {
+            target: target_det,
+            chosen,
+            grasps,
+            ..
+        } = match perceived {
+            Ok(p) => p,
+            Err(e) => return self.status.say(word, e.stage, "failed", &e.reason),
         };
         let point = |p: &affgrasp_cell::msgs::standard::Point| Point3::new(p.x, p.y, p.z);
         let vector = |v: &affgrasp_cell::msgs::standard::Vector3| Vector3::new(v.x, v.y, v.z);
@@ -594,19 +521,6 @@ fn last_arm_positions(steps: &[Step]) -> Option<Vec<f64>> {
     })
 }
 
-/// A service call with a time limit.
-async fn call<S: RosService>(
-    client: &Srv<S>,
-    request: S::Request,
-    timeout: Duration,
-) -> Result<S::Response, String> {
-    match tokio::time::timeout(timeout, client.async_call_service(request)).await {
-        Ok(Ok(r)) => Ok(r),
-        Ok(Err(e)) => Err(format!("{e:?}")),
-        Err(_) => Err(format!("no answer within {:.0} s", timeout.as_secs_f64())),
-    }
-}
-
 /// Forwards every message of a subscription into a watch channel (newest wins).
 fn watch_topic<M, T>(
     sub: affgrasp_cell::ros2_client::Subscription<M>,
@@ -673,12 +587,10 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     // a message both deliver is taken once (same publisher and sequence number).
     let task_latched = node.subscription::<String>("/affgrasp/task", qos::transient_local(10))?;
     let task_volatile = node.subscription::<String>("/affgrasp/task", qos::reliable(10))?;
-    let perception = Perception {
-        detect: node.client::<DetectObjects>("/detector/detect_objects")?,
-        segment: node.client::<SegmentAffordances>("/gat_segmenter/segment_affordances")?,
-        grasps: node.client::<ProposeGrasps>("/grasp_proposer/propose_grasps")?,
-        timeout: Duration::from_secs_f64(planner.config.perception_timeout_s),
-    };
+    let perception = PerceptionClients::new(
+        &mut node,
+        Duration::from_secs_f64(planner.config.perception_timeout_s),
+    )?;
 
     let busy = Arc::new(AtomicBool::new(false));
     let (job_tx, mut job_rx) = mpsc::channel::<Job>(1);

@@ -60,6 +60,7 @@ PARAMETERS = {
     "scene": ("", "scene YAML (required); re-read by ~/reset_scene", False),
     "seed": (0, "object size/colour jitter seed (0 = the scene's own seed); read by ~/reset_scene", False),
     "camera_rate_hz": (15.0, "camera frame rate, Hz of sim time", False),
+    "camera_enabled": (True, "publish the camera streams; false makes them go silent (a camera fault)", False),
     "camera_width": (_D.camera_width, "image width, px", True),
     "camera_height": (_D.camera_height, "image height, px", True),
     "camera_fovy_deg": (_D.camera_fovy_deg, "vertical field of view, deg", True),
@@ -160,6 +161,8 @@ class SimBridgeNode(Node):
                 return SetParametersResult(successful=False, reason="real_time_factor must be a float >= 0")
             if prm.name == "save_frames_every_s" and not (isinstance(v, float) and v >= 0):
                 return SetParametersResult(successful=False, reason="save_frames_every_s must be a float >= 0")
+            if prm.name == "camera_enabled" and not isinstance(v, bool):
+                return SetParametersResult(successful=False, reason="camera_enabled must be a bool")
             if prm.name == "seed" and not isinstance(v, int):
                 return SetParametersResult(successful=False, reason="seed must be an integer")
         return SetParametersResult(successful=True)
@@ -323,7 +326,8 @@ class SimBridgeNode(Node):
                     next_hold = max(next_hold + HOLDING_PERIOD, t)
             if t >= next_cam - 1e-9:
                 rate = self.get_parameter("camera_rate_hz").value
-                self._publish_camera(t)
+                if self.get_parameter("camera_enabled").value:
+                    self._publish_camera(t)
                 next_cam = max(next_cam + 1.0 / rate, t)
             every = self.get_parameter("save_frames_every_s").value
             if every > 0 and t >= next_save - 1e-9:

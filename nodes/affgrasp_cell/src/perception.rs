@@ -1,0 +1,193 @@
+//! The client side of the perception chain, called the way the task runner calls it: detect the
+//! task's target and every other object, segment the other objects for the task's affordance and
+//! choose one, propose grasps on the chosen one. Each call's round trip is timed, so the executor
+//! and the benchmarks measure the same path.
+
+use std::time::{Duration, Instant};
+
+use crate::cell_node::{CellNode, StartError};
+use crate::msgs::affgrasp::{
+    AffordanceSegmentation, DetectObjects, DetectObjectsRequest, GraspCandidateArray,
+    ObjectDetection, ObjectDetectionArray, ProposeGrasps, ProposeGraspsRequest, SegmentAffordances,
+    SegmentAffordancesRequest,
+};
+use crate::msgs::RosService;
+use crate::ros2_client::Client;
+use crate::task::Affordance;
+
+type Srv<S> = Client<<S as RosService>::Request, <S as RosService>::Response>;
+
+pub const DETECT_SERVICE: &str = "/detector/detect_objects";
+pub const SEGMENT_SERVICE: &str = "/gat_segmenter/segment_affordances";
+pub const GRASPS_SERVICE: &str = "/grasp_proposer/propose_grasps";
+
+/// Clients of the three perception services.
+pub struct PerceptionClients {
+    detect: Srv<DetectObjects>,
+    segment: Srv<SegmentAffordances>,
+    grasps: Srv<ProposeGrasps>,
+    /// The longest wait for one service's answer.
+    pub timeout: Duration,
+}
+
+/// A stage that finished, reported while the chain goes on.
+#[derive(Debug, Clone)]
+pub enum Milestone<'a> {
+    Detected {
+        target: &'a ObjectDetection,
+        others: usize,
+    },
+    Segmented {
+        chosen: &'a AffordanceSegmentation,
+    },
+}
+
+/// Where the chain stopped and why.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{stage}: {reason}")]
+pub struct PerceptionError {
+    /// "detect", "segment" or "choose grasp": the stage names of `/affgrasp/status`.
+    pub stage: &'static str,
+    pub reason: String,
+}
+
+/// Round trip of each service call.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StageTimes {
+    pub detect: Duration,
+    pub segment: Duration,
+    pub grasps: Duration,
+}
+
+/// What the chain found for a task.
+#[derive(Debug, Clone)]
+pub struct Perceived {
+    pub detections: ObjectDetectionArray,
+    pub target: ObjectDetection,
+    pub chosen: AffordanceSegmentation,
+    pub grasps: GraspCandidateArray,
+    pub times: StageTimes,
+}
+
+impl PerceptionClients {
+    /// Clients of the services at their default names.
+    pub fn new(node: &mut CellNode, timeout: Duration) -> Result<Self, StartError> {
+        Ok(Self {
+            detect: node.client::<DetectObjects>(DETECT_SERVICE)?,
+            segment: node.client::<SegmentAffordances>(SEGMENT_SERVICE)?,
+            grasps: node.client::<ProposeGrasps>(GRASPS_SERVICE)?,
+            timeout,
+        })
+    }
+
+    /// Asks the detector for `target` once, waiting at most `timeout`: whether the detector is up
+    /// and has camera frames. (A request sent before the service is matched is lost, so callers
+    /// that start with the graph poll this with a short timeout rather than trusting discovery.)
+    pub async fn detector_ready(&self, target: &str, timeout: Duration) -> Result<(), String> {
+        let req = DetectObjectsRequest {
+            target: target.to_string(),
+        };
+        let r = call::<DetectObjects>(&self.detect, req, timeout).await?;
+        if r.success {
+            Ok(())
+        } else {
+            Err(r.message)
+        }
+    }
+
+    /// Detect `target` and the other objects, choose the object that best affords `affordance`,
+    /// and propose grasps on it (on its functional part for a handover).
+    pub async fn perceive(
+        &self,
+        target: &str,
+        affordance: Affordance,
+        handover: bool,
+        mut on_milestone: impl FnMut(Milestone<'_>),
+    ) -> Result<Perceived, PerceptionError> {
+        let fail = |stage, reason: String| PerceptionError { stage, reason };
+        let mut times = StageTimes::default();
+
+        let t = Instant::now();
+        let req = DetectObjectsRequest {
+            target: target.to_string(),
+        };
+        let r = call::<DetectObjects>(&self.detect, req, self.timeout)
+            .await
+            .map_err(|e| fail("detect", format!("detector: {e}")))?;
+        times.detect = t.elapsed();
+        if !r.success {
+            return Err(fail("detect", r.message));
+        }
+        let detections = r.detections;
+        let target_det = detections
+            .detections
+            .iter()
+            .find(|d| d.id == detections.target_id)
+            .cloned()
+            .ok_or_else(|| fail("detect", format!("no `{target}` in the scene")))?;
+        let mut candidates = detections.clone();
+        candidates
+            .detections
+            .retain(|d| d.id != detections.target_id);
+        candidates.target_id.clear();
+        if candidates.detections.is_empty() {
+            return Err(fail(
+                "detect",
+                "no object in view besides the target".into(),
+            ));
+        }
+        on_milestone(Milestone::Detected {
+            target: &target_det,
+            others: candidates.detections.len(),
+        });
+
+        let t = Instant::now();
+        let req = SegmentAffordancesRequest {
+            detections: candidates,
+            affordance: affordance.name().to_string(),
+            handover,
+        };
+        let r = call::<SegmentAffordances>(&self.segment, req, self.timeout)
+            .await
+            .map_err(|e| fail("segment", format!("segmenter: {e}")))?;
+        times.segment = t.elapsed();
+        if !r.success {
+            return Err(fail("segment", r.message));
+        }
+        let chosen = r.chosen;
+        on_milestone(Milestone::Segmented { chosen: &chosen });
+
+        let t = Instant::now();
+        let req = ProposeGraspsRequest {
+            segmentation: chosen.clone(),
+            handover,
+        };
+        let r = call::<ProposeGrasps>(&self.grasps, req, self.timeout)
+            .await
+            .map_err(|e| fail("choose grasp", format!("grasp proposer: {e}")))?;
+        times.grasps = t.elapsed();
+        if !r.success {
+            return Err(fail("choose grasp", r.message));
+        }
+        Ok(Perceived {
+            detections,
+            target: target_det,
+            chosen,
+            grasps: r.grasps,
+            times,
+        })
+    }
+}
+
+/// A service call with a time limit.
+pub async fn call<S: RosService>(
+    client: &Srv<S>,
+    request: S::Request,
+    timeout: Duration,
+) -> Result<S::Response, String> {
+    match tokio::time::timeout(timeout, client.async_call_service(request)).await {
+        Ok(Ok(r)) => Ok(r),
+        Ok(Err(e)) => Err(format!("{e:?}")),
+        Err(_) => Err(format!("no answer within {:.0} s", timeout.as_secs_f64())),
+    }
+}

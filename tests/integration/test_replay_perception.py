@@ -1,0 +1,79 @@
+"""Perception replayed from a recorded scene, with no sim running: the kept bag
+tests/data/scenes/knife_cake_clutter (camera, camera info, joint states and /clock of the
+knife_cake_clutter scene, 1 s at 5 Hz) plays in a loop into detector -> gat_segmenter ->
+grasp_proposer, and perception_probe runs the task runner's chain for "cut cake" several times in
+two launches. The same recorded frame gives the same detections, the same choice and the same
+grasps, bit for bit, in every run of either launch.
+
+The recorded frames themselves are not all identical: resting objects still move by a fraction
+of a millimetre in the physics, and a depth pixel on an object's edge flips between frames. So runs
+are compared frame by frame (the frame's stamp says which one they used; the loop repeats the
+same stamps), and across frames the grasps must agree within a millimetre."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+from collections import defaultdict
+from pathlib import Path
+
+from conftest import REPO
+
+BAG = REPO / "tests" / "data" / "scenes" / "knife_cake_clutter"
+FRAMES_IN_BAG = 6  # camera frames; 7 or more runs in all must use some frame twice
+
+
+def probe(domain: int, out: Path, repeat: int) -> dict:
+    cmd = [str(Path(os.environ["AFFGRASP_BIN_DIR"]) / "perception_probe"), "--ros-args",
+           "-p", "task:=cut cake", "-p", f"repeat:={repeat}", "-p", f"output:={out}",
+           "-p", "use_sim_time:=true"]
+    p = subprocess.run(cmd, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), capture_output=True,
+                       text=True, timeout=240)
+    assert p.returncode == 0, p.stdout + p.stderr
+    return json.loads(out.read_text())
+
+
+def replay(launch, tmp_path: Path, name: str, repeat: int) -> list[dict]:
+    l = launch("replay_perception.yaml", f"bag:={BAG}")
+    l.wait_up()
+    assert "sim_bridge" not in l.output(), "the replay must run without the sim"
+    runs = probe(l.domain, tmp_path / f"{name}.json", repeat)["runs"]
+    l.stop()
+    return runs
+
+
+def stamp(run) -> tuple[int, int]:
+    s = run["frame"]["stamp"]
+    return s["sec"], s["nanosec"]
+
+
+def test_replayed_scene_gives_the_same_grasps_for_the_same_frame(launch, tmp_path):
+    runs = replay(launch, tmp_path, "first", 4) + replay(launch, tmp_path, "second", 4)
+    assert all(r["ok"] for r in runs), runs
+    assert len(runs) > FRAMES_IN_BAG
+
+    first = runs[0]
+    labels = {d["id"]: d["label"] for d in first["detections"]}
+    assert len(first["detections"]) == 5, labels
+    assert labels[first["target"]] == "cake", labels
+    assert labels[first["chosen"]["object_id"]] == "knife", (labels, first["chosen"])
+    assert first["grasps"] and all(g["object_id"] == first["chosen"]["object_id"] for g in first["grasps"])
+
+    by_frame = defaultdict(list)
+    for r in runs:
+        by_frame[stamp(r)].append(r)
+    assert len(by_frame) <= FRAMES_IN_BAG, sorted(by_frame)
+    repeated = [rs for rs in by_frame.values() if len(rs) > 1]
+    assert repeated, "no frame was used twice"
+    for rs in by_frame.values():
+        for r in rs[1:]:
+            assert r["detections"] == rs[0]["detections"], stamp(r)
+            assert r["chosen"] == rs[0]["chosen"], stamp(r)
+            assert r["grasps"] == rs[0]["grasps"], f"frame {stamp(r)}: the grasps differ between runs"
+
+    # across frames: the same object, and the best grasps within a millimetre
+    for r in runs[1:]:
+        assert r["chosen"]["object_id"] == first["chosen"]["object_id"]
+        a, b = first["grasps"][0]["pose"]["position"], r["grasps"][0]["pose"]["position"]
+        assert math.dist((a["x"], a["y"], a["z"]), (b["x"], b["y"], b["z"])) < 1e-3, (a, b)
