@@ -1,4 +1,10 @@
 #!/usr/bin/env bash
+#   scripts/bench.sh [transport] [ARGS]   the image-transport benchmark (below)
+#   scripts/bench.sh task [ARGS]          task-to-grasp latency (tests/bench/task_latency.py: per-stage
+#                                         p50/p99, task to first arm motion, GAT with and without the
+#                                         depth injector, ort 1 and 2 threads, node peak memory; out/bench/
+#                                         task_latency.{json,md}; about 10 minutes; --trials N --runs N)
+#
 # The image-transport benchmark (nodes/affgrasp_cell/benches/image_transport): camera-sized image
 # pairs over rclpy -> Rust, Rust -> Rust, Rust -> rclpy, rclpy -> rclpy at 15 and 30 Hz, the sim
 # bridge's camera stream and real-time factor, and the peak memory of every node of a running cell.
@@ -14,6 +20,10 @@
 # AFFGRASP_SETUP=0 skips scripts/setup.sh where the environment is already there: then
 # AFFGRASP_PYTHON must name a python with rclpy and MuJoCo, and the cell is built here.
 set -euo pipefail
+mode=transport
+case "${1:-}" in
+    transport|task) mode="$1"; shift ;;
+esac
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
 if [ "${AFFGRASP_SETUP:-1}" = "0" ]; then
@@ -29,6 +39,9 @@ if [ "${AFFGRASP_SETUP:-1}" = "0" ]; then
     cargo build --quiet --workspace --bins
 else
     source scripts/setup.sh
+fi
+if [ "$mode" = task ]; then
+    exec scripts/netns.sh "$AFFGRASP_PYTHON" tests/bench/task_latency.py "$@"
 fi
 echo "[bench] building the bench (cargo bench --no-run, release profile)" >&2
 cargo bench --quiet -p affgrasp_cell --bench image_transport --no-run

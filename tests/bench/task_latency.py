@@ -1,0 +1,296 @@
+"""Task-to-grasp latency benchmark (not a test): where the time goes from a task string to the arm's
+first motion, with five objects in view (launch_configs/scenes/knife_cake_clutter.yaml).
+
+Part "sim": the whole cell (full_cell.yaml) in simulation, once per trial. A real rclpy client
+publishes "cut cake" on /affgrasp/task and times, on its own clock, the executor's statuses
+(detected, segmented, grasp chosen), the first JointTrajectory on /arm_controller/joint_trajectory
+and the first /joint_states whose arm joints moved by more than 1 mrad (the gripper opens first). The launch stops after the first motion.
+At the end of each trial it reads the peak resident memory (VmHWM) of every node process.
+
+Part "replay": no sim; the kept bag of the same scene plays in a loop into the perception nodes
+(replay_perception.yaml), and perception_probe runs the task runner's chain (detect, segment,
+propose grasps) `--runs` times per configuration: GAT with and without the depth injector, ONNX
+Runtime with 1 and 2 threads. The first run of each launch warms up and is left out.
+
+Writes out/bench/task_latency.{json,md} and prints the markdown table. Run it through
+`scripts/bench.sh task` (private network namespace, set-up included).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+LAUNCH = REPO / "launch_configs"
+SCENE = LAUNCH / "scenes" / "knife_cake_clutter.yaml"
+BIN = Path(os.environ.get("AFFGRASP_BIN_DIR", REPO / "target" / "debug"))
+TASK = "cut cake"
+
+
+def log(msg: str):
+    print(f"[bench] {msg}", file=sys.stderr, flush=True)
+
+
+class Launch:
+    """affgrasp_launch with its output collected."""
+
+    def __init__(self, launch_file: Path, args: list[str], domain: int):
+        self.domain = domain
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+        self.lines: list[str] = []
+        self.proc = subprocess.Popen([str(BIN / "affgrasp_launch"), str(launch_file), *args],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                                     start_new_session=True)
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def wait_up(self, timeout=120.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if any("all " in l and " nodes up" in l for l in self.lines):
+                return
+            if self.proc.poll() is not None:
+                break
+            time.sleep(0.2)
+        raise RuntimeError("the graph did not come up:\n" + "\n".join(self.lines[-40:]))
+
+    def node_pids(self) -> dict[str, int]:
+        """Node processes (children of the launcher), by the launch names in their log prefixes."""
+        pids = {}
+        for entry in Path("/proc").iterdir():
+            if not entry.name.isdigit():
+                continue
+            try:
+                stat = (entry / "stat").read_text()
+                ppid = int(stat.rsplit(")", 1)[1].split()[1])
+                if ppid != self.proc.pid:
+                    continue
+                argv = (entry / "cmdline").read_bytes().split(b"\0")
+            except (OSError, ValueError, IndexError):
+                continue
+            words = [a.decode(errors="replace") for a in argv if a]
+            name = next((w.split(":=", 1)[1] for w in words if w.startswith("__node:=")), None)
+            if name is None:
+                name = "sim_bridge" if any(w == "sim_bridge" for w in words) else Path(words[0]).name
+            pids[name] = int(entry.name)
+        return pids
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+
+
+def peak_rss_mib(pid: int) -> float | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        return None
+    return None
+
+
+def pct(values: list[float], q: float) -> float:
+    """Percentile by linear interpolation between closest ranks (numpy's default)."""
+    v = sorted(values)
+    if not v:
+        return float("nan")
+    k = (len(v) - 1) * q / 100
+    lo, hi = int(k), min(int(k) + 1, len(v) - 1)
+    return v[lo] + (v[hi] - v[lo]) * (k - lo)
+
+
+def sim_trial(domain: int, seed: int) -> dict:
+    """One launch of the whole cell; the task published once; times up to the first motion."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+    from trajectory_msgs.msg import JointTrajectory
+
+    l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={SCENE}", f"seed:={seed}"], domain)
+    ctx = rclpy.Context()
+    try:
+        l.wait_up()
+        rclpy.init(context=ctx, domain_id=domain)
+        node = rclpy.create_node("task_latency_bench", context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        events: dict[str, float] = {}
+        q: dict[str, list] = {}  # "last" joint positions seen; "sent": those when the task went out
+
+        def on_status(s):
+            kv = {k.key: k.value for k in s.values}
+            if kv.get("goal") == "task":
+                key = f"{kv.get('stage')}:{kv.get('state')}"
+                events.setdefault(key, time.monotonic())
+                if kv.get("state") in ("failed", "refused"):
+                    events.setdefault("failure", time.monotonic())
+                    events["failure_text"] = s.message
+
+        def on_traj(_m):
+            events.setdefault("trajectory", time.monotonic())
+
+        def on_joints(m):
+            # the arm's joints only: the pick opens the gripper first
+            q["last"] = [p for n, p in zip(m.name, m.position) if "finger" not in n]
+            if "sent" in q and "moved" not in events:
+                if max(abs(a - b) for a, b in zip(q["last"], q["sent"])) > 1e-3:
+                    events["moved"] = time.monotonic()
+
+        node.create_subscription(DiagnosticStatus, "/affgrasp/status", on_status, 50)
+        node.create_subscription(JointTrajectory, "/arm_controller/joint_trajectory", on_traj, 10)
+        node.create_subscription(JointState, "/joint_states", on_joints, 10)
+        pub = node.create_publisher(String, "/affgrasp/task", 10)
+
+        def spin_until(pred, timeout, what):
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.01)
+                if pred():
+                    return
+            raise RuntimeError(f"timed out waiting for {what}; statuses: {sorted(events)}")
+
+        spin_until(lambda: "last" in q and pub.get_subscription_count() > 0, 60, "joint states and the executor")
+        settle = time.monotonic() + 1.0  # the perception nodes take a few camera frames
+        spin_until(lambda: time.monotonic() > settle, 5, "")
+        q["sent"] = q["last"]
+        events["sent"] = time.monotonic()
+        pub.publish(String(data=TASK))
+        spin_until(lambda: ("moved" in events and "trajectory" in events) or "failure" in events, 60,
+                   "the first arm motion")
+        if "failure" in events:
+            raise RuntimeError(f"the task failed: {events['failure_text']}")
+        t0 = events["sent"]
+        ms = lambda key: (events[key] - t0) * 1e3
+        result = {
+            "detected": ms("detected:done"),
+            "segmented": ms("segmented:done"),
+            "grasp_chosen": ms("grasp chosen:done"),
+            "first_command": ms("trajectory"),
+            "first_motion": ms("moved"),
+        }
+        result["rss_mib"] = {name: peak_rss_mib(pid) for name, pid in l.node_pids().items()}
+        node.destroy_node()
+        return result
+    finally:
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)
+        l.stop()
+
+
+def replay_config(domain: int, depth: bool, threads: int, runs: int, out_dir: Path) -> dict:
+    l = Launch(LAUNCH / "replay_perception.yaml", [f"gat_depth:={str(depth).lower()}", f"gat_threads:={threads}"],
+               domain)
+    try:
+        l.wait_up()
+        out = out_dir / f"probe_depth{int(depth)}_t{threads}.json"
+        p = subprocess.run([str(BIN / "perception_probe"), "--ros-args", "-p", f"task:={TASK}",
+                            "-p", f"repeat:={runs + 1}", "-p", f"output:={out}", "-p", "use_sim_time:=true"],
+                           env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), capture_output=True, text=True,
+                           timeout=600)
+        if p.returncode != 0:
+            raise RuntimeError(f"perception_probe failed:\n{p.stdout}\n{p.stderr}")
+        doc = json.loads(out.read_text())
+        rss = {name: peak_rss_mib(pid) for name, pid in l.node_pids().items()}
+    finally:
+        l.stop()
+    measured = doc["runs"][1:]
+    crops = len(measured[0]["detections"]) - 1  # every object but the target is segmented
+    stages = {k: [r["ms"][k] for r in measured] for k in ("detect", "segment", "grasps", "total")}
+    stages["segment_per_crop"] = [v / crops for v in stages["segment"]]
+    return {"depth": depth, "threads": threads, "runs": len(measured), "crops": crops,
+            "chosen": measured[0]["chosen"], "ms": stages, "rss_mib": rss}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--trials", type=int, default=8, help="whole-cell launches (part sim)")
+    ap.add_argument("--runs", type=int, default=30, help="perception runs per configuration (part replay)")
+    ap.add_argument("--parts", default="sim,replay")
+    ap.add_argument("--out", type=Path, default=REPO / "out" / "bench")
+    a = ap.parse_args()
+    parts = a.parts.split(",")
+    a.out.mkdir(parents=True, exist_ok=True)
+    domain = 40 + os.getpid() % 50
+    results: dict = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+                                 "processor": platform.processor() or platform.machine()},
+                     "task": TASK, "scene": str(SCENE.relative_to(REPO))}
+    if "sim" in parts:
+        trials = []
+        for i in range(a.trials):
+            log(f"sim trial {i + 1}/{a.trials}")
+            trials.append(sim_trial(domain, seed=i + 1))
+        results["sim"] = trials
+    if "replay" in parts:
+        configs = []
+        with tempfile.TemporaryDirectory() as tmp:
+            for depth in (True, False):
+                for threads in (1, 2):
+                    log(f"replay: GAT depth={depth}, {threads} ort thread(s), {a.runs} runs")
+                    configs.append(replay_config(domain, depth, threads, a.runs, Path(tmp)))
+        results["replay"] = configs
+    (a.out / "task_latency.json").write_text(json.dumps(results, indent=2))
+    md = report(results)
+    (a.out / "task_latency.md").write_text(md)
+    print(md)
+    return 0
+
+
+def report(r: dict) -> str:
+    lines = [f"# Task latency: \"{r['task']}\", {r['scene']} (5 objects in view)", "",
+             f"Machine: {r['machine']['cpus']} CPUs, {r['machine']['platform']}.", ""]
+    if "sim" in r:
+        t = r["sim"]
+        lines += [f"## Whole cell in simulation ({len(t)} launches), ms from the task's publication", "",
+                  "| milestone | p50 | p99 | min | max |", "|---|---|---|---|---|"]
+        for key, label in [("detected", "detected"), ("segmented", "segmented"),
+                           ("grasp_chosen", "grasp chosen"), ("first_command", "first arm trajectory"),
+                           ("first_motion", "first arm motion (joint states)")]:
+            v = [x[key] for x in t]
+            lines.append(f"| {label} | {pct(v, 50):.1f} | {pct(v, 99):.1f} | {min(v):.1f} | {max(v):.1f} |")
+        names = sorted({n for x in t for n in x["rss_mib"]})
+        lines += ["", "Peak resident memory per node (VmHWM, MiB, max over launches):", "",
+                  "| node | MiB |", "|---|---|"]
+        for n in names:
+            v = [x["rss_mib"].get(n) for x in t if x["rss_mib"].get(n) is not None]
+            lines.append(f"| {n} | {max(v):.0f} |")
+    if "replay" in r:
+        c = r["replay"]
+        base = next((x for x in c if x["depth"] and x["threads"] == 2), c[0])
+        lines += ["", f"## Perception replayed from the kept bag, {c[0]['runs']} runs per row, service round trips (ms)",
+                  "", "| GAT injector | ort threads | detect p50/p99 | segment p50/p99 | per crop p50 | grasps p50/p99 "
+                  "| task to grasps p50/p99 | total vs depth+2 threads |", "|---|---|---|---|---|---|---|---|"]
+        for x in c:
+            m = x["ms"]
+            ratio = pct(m["total"], 50) / pct(base["ms"]["total"], 50)
+            lines.append(
+                f"| {'on' if x['depth'] else 'off'} | {x['threads']} | {pct(m['detect'], 50):.1f} / {pct(m['detect'], 99):.1f} "
+                f"| {pct(m['segment'], 50):.1f} / {pct(m['segment'], 99):.1f} | {pct(m['segment_per_crop'], 50):.1f} "
+                f"| {pct(m['grasps'], 50):.1f} / {pct(m['grasps'], 99):.1f} | {pct(m['total'], 50):.1f} / "
+                f"{pct(m['total'], 99):.1f} | {ratio:.2f} |")
+        lines += ["", f"Crops per scene: {c[0]['crops']} (every detection but the target). Chosen: "
+                  f"{c[0]['chosen']['object_id']}."]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
