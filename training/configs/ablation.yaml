@@ -1,8 +1,11 @@
 # The ablation on AED-sim, in the issue's order. Each step trains the base config with the listed
-# overrides on a short wall-clock schedule (time_budget_min per step, 2 CPU cores) and is evaluated
-# on AED-sim with and/or without the depth injector. Steps with the same `run` share one training.
+# overrides on a short schedule (`iters` iterations of batch 16, the same for every step so that a
+# shared, loaded machine does not favour one step; time_budget_min caps each run's wall clock) and
+# is evaluated on AED-sim with or without the depth injector. Steps with the same `run` share one
+# training. The shipped model had 1906 iterations (50 min).
 base: gat_mobilenet.yaml
-time_budget_min: 7
+iters: 150            # ~4 min per run on 2 idle cores; 10 runs + evaluations ~60 min
+time_budget_min: 12   # a cap per run
 paper:  # the paper's ablation (DINOv2 ViT-B/14, AED), mIoU, for the steps that correspond
   baseline: 45.45
   embedder: 48.83
@@ -72,4 +75,14 @@ steps:
     run: scratch_vit
     group: pretraining
     set: {model.encoder: vit_scratch, model.pretrained: false, model.freeze_encoder: false, model.lora: false}
+    eval_depth: true
+  - name: tuned
+    label: "GAT + the tuned config (strong colour aug, ...)"
+    run: tuned
+    group: tuning
+    # configs/gat_mobilenet_tuned.yaml as overrides of the base: is it worth a full retraining?
+    set: {model.lora_alpha: 8.0, model.lora_dropout: 0.0, model.dfi_locality: true, train.lr: 0.0015,
+          train.focal_alpha: 0.75, train.sizes: [[160, 0.65], [224, 0.35]], aug.brightness: 0.4,
+          aug.contrast: 0.4, aug.saturation: 0.5, aug.hue: 0.5, aug.p_hue: 0.5, aug.p_grey: 0.1,
+          aug.p_channel_shuffle: 0.2}
     eval_depth: true

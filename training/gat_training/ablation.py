@@ -53,11 +53,16 @@ def run_ablation(plan_path: str | Path, out_dir: str | Path, train_dir: str, val
             results.append(json.loads(res_file.read_text()))
             continue
         cfg = _apply(base, step.get("set", {}))
+        # the same number of iterations for every step (a fair comparison on a shared machine),
+        # with a wall-clock cap; without `iters` the time budget alone sets the schedule
         cfg.setdefault("train", {})["time_budget_min"] = plan["time_budget_min"]
+        if plan.get("iters"):
+            cfg["train"]["iters"] = int(plan["iters"])
         if not (rdir / "final.pt").exists():
             if train_data is None:
                 train_data, val_data = load_cropset(train_dir, progress), load_cropset(val_dir, progress)
-            log.info("ablation step %s: training run %s (%s min)", name, run, plan["time_budget_min"])
+            log.info("ablation step %s: training run %s (%s iterations, at most %s min)", name, run,
+                     plan.get("iters", "-"), plan["time_budget_min"])
             train(cfg, rdir, train_data, val_data, threads, progress)
         if eval_data is None:
             eval_data = load_cropset(eval_dir, progress)
@@ -65,7 +70,8 @@ def run_ablation(plan_path: str | Path, out_dir: str | Path, train_dir: str, val
         use_dfi = bool(step.get("eval_depth")) and model.dfi is not None
         r = evaluate_model(model, eval_data, use_dfi=use_dfi, progress=progress, desc=f"AED-sim {name}")
         rec = {"name": name, "label": step["label"], "run": run, "group": step.get("group", "main"),
-               "eval_depth": use_dfi, "train_images": ck.get("train_images"), "train_seconds": ck.get("train_seconds"),
+               "eval_depth": use_dfi, "train_iters": ck.get("iter"), "train_images": ck.get("train_images"),
+               "train_seconds": ck.get("train_seconds"),
                "paper_miou": plan.get("paper", {}).get(name), **_metrics(r)}
         res_file.write_text(json.dumps(rec, indent=1) + "\n")
         log.info("ablation step %s: AED-sim mIoU %.2f F1 %.2f Acc %.2f", name, 100 * r["miou"], 100 * r["f1"],
@@ -73,6 +79,7 @@ def run_ablation(plan_path: str | Path, out_dir: str | Path, train_dir: str, val
         results.append(rec)
     summary = out / "results.json"
     summary.write_text(json.dumps({"plan": str(plan_path), "time_budget_min": plan["time_budget_min"],
+                                   "iters": plan.get("iters"),
                                    "eval": str(eval_dir), "steps": results}, indent=1) + "\n")
     log.info("wrote %s", summary)
     return summary
@@ -89,7 +96,7 @@ def plot_ablation(results_path: str | Path, out_png: str | Path) -> Path:
     labels = [s["label"] for s in steps]
     x = list(range(len(steps)))
     fig, ax = plt.subplots(figsize=(11, 4.8))
-    colours = ["#4c72b0" if s["group"] == "main" else "#c44e52" for s in steps]
+    colours = [{"main": "#4c72b0", "pretraining": "#c44e52"}.get(s["group"], "#dd8452") for s in steps]
     ax.bar(x, [100 * s["miou"] for s in steps], color=colours, label="mIoU (AED-sim, ours)")
     ax.plot(x, [100 * s["f1"] for s in steps], "o", color="#55a868", label="F1 (ours)")
     ax.plot(x, [100 * s["acc"] for s in steps], "s", color="#8172b2", label="Acc (ours)")
@@ -101,7 +108,9 @@ def plot_ablation(results_path: str | Path, out_png: str | Path) -> Path:
     ax.set_xticklabels(labels, rotation=30, ha="right", fontsize=8)
     ax.set_ylabel("%")
     ax.set_ylim(0, 100)
-    ax.set_title(f"GAT ablation on AED-sim ({res['time_budget_min']} min of training per step, 2 CPU cores)")
+    budget = (f"{res['iters']} iterations of batch 16 per step" if res.get("iters")
+              else f"{res['time_budget_min']} min of training per step")
+    ax.set_title(f"GAT ablation on AED-sim ({budget}, 2 CPU cores)")
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     out_png = Path(out_png)
