@@ -10,13 +10,14 @@
 //! the scores resized back to the crop (bilinear); pass square crops: the model was trained on
 //! square crops around each object.
 //!
-//! ONNX Runtime is loaded at run time (ort `load-dynamic`): from the onnxruntime wheel in
-//! `$AFFGRASP_VENV` (`lib/python3.*/site-packages/onnxruntime/capi/libonnxruntime.so.*`), else
-//! from `$ORT_DYLIB_PATH`, else [`ModelError::RuntimeNotFound`].
+//! ONNX Runtime is loaded at run time (ort `load-dynamic`) from where
+//! [`affgrasp_cell::onnx_runtime`] finds it (the cell venv's onnxruntime wheel, else
+//! `$ORT_DYLIB_PATH`), else [`ModelError::RuntimeNotFound`].
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use affgrasp_cell::onnx_runtime::onnx_runtime_library;
 use ndarray::Array4;
 use ort::session::Session;
 use ort::value::TensorRef;
@@ -232,59 +233,13 @@ struct OrtRuntime {
 
 static RUNTIME: OnceLock<Result<OrtRuntime, String>> = OnceLock::new();
 
-/// Where the ONNX Runtime library is looked for, in order.
-pub fn runtime_candidates() -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    if let Some(venv) = std::env::var_os("AFFGRASP_VENV") {
-        let lib = PathBuf::from(venv).join("lib");
-        let mut found = Vec::new();
-        if let Ok(entries) = std::fs::read_dir(&lib) {
-            for e in entries.flatten() {
-                let name = e.file_name().to_string_lossy().to_string();
-                if !name.starts_with("python3") {
-                    continue;
-                }
-                let capi = e.path().join("site-packages/onnxruntime/capi");
-                if let Ok(files) = std::fs::read_dir(&capi) {
-                    for f in files.flatten() {
-                        let n = f.file_name().to_string_lossy().to_string();
-                        if n.starts_with("libonnxruntime.so.") {
-                            found.push(f.path());
-                        }
-                    }
-                }
-            }
-        }
-        found.sort();
-        if found.is_empty() {
-            out.push(lib.join("python3.*/site-packages/onnxruntime/capi/libonnxruntime.so.*"));
-        }
-        out.extend(found.into_iter().rev());
-    }
-    if let Some(p) = std::env::var_os("ORT_DYLIB_PATH") {
-        out.push(PathBuf::from(p));
-    }
-    out
-}
-
 /// Load ONNX Runtime once per process (later calls return the first result).
 pub fn init_runtime(explicit: Option<&Path>) -> Result<&'static Path, ModelError> {
     let r = RUNTIME.get_or_init(|| {
-        let candidates: Vec<PathBuf> = match explicit {
-            Some(p) => vec![p.to_path_buf()],
-            None => runtime_candidates(),
-        };
-        let Some(path) = candidates.iter().find(|p| p.is_file()).cloned() else {
-            let tried = if candidates.is_empty() {
-                "nothing (neither AFFGRASP_VENV nor ORT_DYLIB_PATH is set)".to_string()
-            } else {
-                candidates
-                    .iter()
-                    .map(|p| p.display().to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            };
-            return Err(format!("notfound:{tried}"));
+        let path = match explicit {
+            Some(p) if p.is_file() => p.to_path_buf(),
+            Some(p) => return Err(format!("notfound:{} is not a file", p.display())),
+            None => onnx_runtime_library().map_err(|e| format!("notfound:{}", e.tried))?,
         };
         let env = ort::init_from(&path)
             .map_err(|e| format!("load:{}:{e}", path.display()))?
