@@ -7,18 +7,34 @@ from __future__ import annotations
 import os
 
 import pytest
+import yaml
 from std_msgs.msg import String
 
 from conftest import LAUNCH_DIR
 from test_pick import StatusLog, wait_for_robot
 
 SEEDS = [int(s) for s in os.environ.get("AFFGRASP_TOOL_SEEDS", "1,2").split(",")]
+# Object variants of the tool (sim_bridge/objects.py: other lengths, widths, masses), each with
+# one seed; variant 0 runs with every seed of SEEDS.
+VARIANTS = [int(v) for v in os.environ.get("AFFGRASP_TOOL_VARIANTS", "1,2").split(",") if v]
+TRIALS = [(0, s) for s in SEEDS] + [(v, SEEDS[0]) for v in VARIANTS]
 # AFFGRASP_GAT_MODEL: another GAT model directory than the shipped one (launch argument gat_model).
 
 
-def run_task(launch, client_for, scene: str, seed: int, task: str, contact_stage: str):
+def scene_with_variant(tmp_path, scene: str, tool: str, variant: int):
+    """The scene file with the tool's variant replaced."""
+    doc = yaml.safe_load((LAUNCH_DIR / "scenes" / scene).read_text())
+    for o in doc["objects"]:
+        if o["id"] == tool:
+            o["variant"] = variant
+    out = tmp_path / f"{scene.removesuffix('.yaml')}_v{variant}.yaml"
+    out.write_text(yaml.safe_dump(doc))
+    return out
+
+
+def run_task(launch, client_for, scene, seed: int, task: str, contact_stage: str):
     extra = [f"gat_model:={os.environ['AFFGRASP_GAT_MODEL']}"] if os.environ.get("AFFGRASP_GAT_MODEL") else []
-    l = launch("full_cell.yaml", f"scene:={LAUNCH_DIR / 'scenes' / scene}", f"seed:={seed}", *extra)
+    l = launch("full_cell.yaml", f"scene:={scene}", f"seed:={seed}", *extra)
     l.wait_up()
     c = client_for(l)
     wait_for_robot(c)
@@ -48,21 +64,20 @@ def tool_touches_target(touches, tool_part: str, target: str) -> bool:
                for contacts in touches for k in contacts)
 
 
-@pytest.mark.parametrize("seed", SEEDS)
-def test_cut_cake_uses_the_knife_by_its_handle_on_the_cake(launch, client_for, seed):
-    status, at_grasp, touches = run_task(launch, client_for, "knife_cake.yaml", seed, "cut cake", "saw")
+@pytest.mark.parametrize("variant,seed", TRIALS)
+def test_cut_cake_uses_the_knife_by_its_handle_on_the_cake(launch, client_for, tmp_path, variant, seed):
+    scene = scene_with_variant(tmp_path, "knife_cake.yaml", "knife_1", variant)
+    status, at_grasp, touches = run_task(launch, client_for, scene, seed, "cut cake", "saw")
     assert at_grasp["holding"] == "knife_1", at_grasp["holding"]
     for finger, geoms in at_grasp["finger_contacts"].items():
         assert geoms and all(g.startswith("knife_1/grasp/") for g in geoms), (finger, geoms)
     assert tool_touches_target(touches, "knife_1/cut/", "cake_1/"), "the blade never touched the cake"
 
 
-@pytest.mark.xfail(strict=False, reason="known failure: the hammer is chosen and grasped by its handle, "
-                   "but its head ends on the table during the strikes (it turns in the grasp or drops); "
-                   "see the README's status of the tool-use tests")
-@pytest.mark.parametrize("seed", SEEDS)
-def test_pound_the_nail_uses_the_hammer(launch, client_for, seed):
-    status, at_grasp, touches = run_task(launch, client_for, "hammer_nail.yaml", seed, "pound the nail", "strike")
+@pytest.mark.parametrize("variant,seed", TRIALS)
+def test_pound_the_nail_uses_the_hammer(launch, client_for, tmp_path, variant, seed):
+    scene = scene_with_variant(tmp_path, "hammer_nail.yaml", "hammer_1", variant)
+    status, at_grasp, touches = run_task(launch, client_for, scene, seed, "pound the nail", "strike")
     assert at_grasp["holding"] == "hammer_1", at_grasp["holding"]
     for finger, geoms in at_grasp["finger_contacts"].items():
         assert geoms and all(g.startswith("hammer_1/grasp/") for g in geoms), (finger, geoms)
