@@ -1,15 +1,21 @@
 //! Affordance primitives: after the grasp and lift, apply the tool's functional part to the
 //! target. The grasp is taken as rigid, so the functional point keeps the offset from the tcp that
-//! it had at the grasp.
+//! it had at the grasp. The grasp is the one the pick carried out: the pick may have taken the
+//! given grasp turned half a turn about its approach axis (see [`Planner::plan_pick`]), and the
+//! lifted arm's tcp orientation says which ([`ToolUse::as_held`]).
 //!
 //! - cut: the blade centre above the target's top, down onto it, sawing strokes along the blade,
 //!   up again;
-//! - pound: the head above the target, strikes down onto its top and back up.
+//! - pound: the head above the target, strikes that bring its striking face (the side that lay
+//!   on the table, facing down in a top grasp) onto the target's top, rest there a moment, and
+//!   back up.
 //!
 //! The other affordances are refused until their primitives exist.
 
 use affgrasp_cell::task::Affordance;
-use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use std::f64::consts::PI;
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::stages::{Planner, RefusedGoal, Step};
 
@@ -32,12 +38,19 @@ pub struct ToolUse {
 pub struct PrimitiveParams {
     /// height of the functional point above the target's top before going down
     pub hover: f64,
-    /// how far below the target's top the functional point goes (pressing into it)
+    /// cut: how far below the target's top the functional point goes (pressing into it)
     pub press: f64,
     /// half length of a sawing stroke
     pub stroke: f64,
     pub strokes: usize,
     pub strikes: usize,
+    /// how far below the target's top a strike drives the head's striking face. The tool is
+    /// rigid and the arm stiff: whatever goes past the contact turns the tool in the fingers.
+    pub strike_press: f64,
+    /// s the head rests on the target at the end of a strike (part of the strike's trajectory).
+    /// A move counts as done once the joints are within the goal tolerance (0.02 rad, up to
+    /// ~1 cm at the head), so a raise sent at once can start before the head reached the target.
+    pub strike_settle: f64,
 }
 
 impl Default for PrimitiveParams {
@@ -48,6 +61,8 @@ impl Default for PrimitiveParams {
             stroke: 0.025,
             strokes: 3,
             strikes: 3,
+            strike_press: 0.003,
+            strike_settle: 0.3,
         }
     }
 }
@@ -66,6 +81,34 @@ impl ToolUse {
 
     fn target_top(&self) -> f64 {
         self.target_centre.z + self.target_size.z / 2.0
+    }
+
+    /// The surface the target rests on (its bottom); the tool lay on the same surface.
+    fn support_height(&self) -> f64 {
+        self.target_centre.z - self.target_size.z / 2.0
+    }
+
+    /// How far the functional part reached below the functional point at the grasp: the tool lay
+    /// on the support, so its lowest point was there. Perception's functional point is the
+    /// centroid of the part's visible (top) surface, so this is about the part's height. A
+    /// top grasp keeps that side facing down: it is the striking face of a hammer's head.
+    fn functional_depth(&self) -> f64 {
+        (self.functional_point.z - self.support_height()).max(0.0)
+    }
+
+    /// This tool use with the grasp the pick carried out, given the tcp pose of the arm holding
+    /// the tool: `grasp` or `grasp` turned half a turn about its approach (tcp z) axis, whichever
+    /// has the orientation of `tcp_now` (a lift keeps the orientation of the grasp).
+    pub fn as_held(&self, tcp_now: &Isometry3<f64>) -> ToolUse {
+        let flipped = self.grasp * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), PI);
+        let grasp = if tcp_now.rotation.angle_to(&flipped.rotation)
+            < tcp_now.rotation.angle_to(&self.grasp.rotation)
+        {
+            flipped
+        } else {
+            self.grasp
+        };
+        ToolUse { grasp, ..*self }
     }
 
     /// Horizontal unit vector from the handle to the functional part (the blade's axis).
@@ -88,6 +131,7 @@ pub fn plan_primitive(
     tool: &ToolUse,
     params: &PrimitiveParams,
 ) -> Result<Vec<Step>, RefusedGoal> {
+    let tool = &tool.as_held(&planner.ik.chain.forward(q_now));
     let top = tool.target_top();
     let at = |dz: f64, along: f64| {
         let c = tool.target_centre;
@@ -113,12 +157,131 @@ pub fn plan_primitive(
             line("raise", &q, at(params.hover, 0.0), &mut steps)?;
         }
         Affordance::Pound => {
+            let strike = tool.functional_depth() - params.strike_press;
             for _ in 0..params.strikes {
-                q = line("strike", &q, at(-params.press, 0.0), &mut steps)?;
+                let (s, q1) = planner.line_to_settled(
+                    "strike",
+                    &q,
+                    &at(strike, 0.0),
+                    params.strike_settle,
+                )?;
+                steps.push(s);
+                q = q1;
                 q = line("raise", &q, at(params.hover, 0.0), &mut steps)?;
             }
         }
         other => return Err(RefusedGoal::NoPrimitive(other)),
     }
     Ok(steps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use affgrasp_cell::robot::RobotModel;
+
+    use crate::config::Config;
+
+    const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/affgrasp_arm.urdf");
+    const HOME: [f64; 6] = [0.0, 0.2, 1.6, 0.0, 1.34, 0.0];
+
+    fn planner() -> Planner {
+        let args = affgrasp_cell::ros_args::RosArgs {
+            params: vec![("urdf_path".into(), URDF.into())],
+            ..Default::default()
+        };
+        let cfg: Config = affgrasp_cell::params::load_config(&args, "/primitive_executor")
+            .unwrap()
+            .0;
+        Planner::new(RobotModel::from_file(URDF).unwrap(), cfg).unwrap()
+    }
+
+    fn top_grasp(x: f64, y: f64, z: f64, yaw: f64) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::new(x, y, z),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+                * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+        )
+    }
+
+    /// A hammer lying along +x on the table: handle grasped at x = 0.42, the head's visible top
+    /// 11 cm further at 27 mm high; a board with a nail whose top is at 47 mm.
+    fn hammer(grasp: Isometry3<f64>) -> ToolUse {
+        ToolUse {
+            grasp,
+            functional_point: Point3::new(0.53, 0.14, 0.027),
+            graspable_point: Point3::new(0.37, 0.14, 0.026),
+            target_centre: Point3::new(0.55, -0.08, 0.0235),
+            target_size: Vector3::new(0.18, 0.13, 0.047),
+        }
+    }
+
+    fn last_q(steps: &[Step]) -> Vec<f64> {
+        steps
+            .iter()
+            .rev()
+            .find_map(|s| match s {
+                Step::Move { trajectory, .. } => trajectory.last_positions().map(<[f64]>::to_vec),
+                _ => None,
+            })
+            .unwrap()
+    }
+
+    #[test]
+    fn the_held_grasp_is_the_one_the_arm_has() {
+        let g = top_grasp(0.42, 0.13, 0.019, 0.0);
+        let flipped = g * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), PI);
+        let lifted = |p: &Isometry3<f64>| Translation3::new(0.0, 0.0, 0.1) * p;
+        let tool = hammer(g);
+        assert_eq!(tool.as_held(&lifted(&g)).grasp, g);
+        let held = tool.as_held(&lifted(&flipped));
+        assert!(held.grasp.rotation.angle_to(&flipped.rotation) < 1e-9);
+        // The functional point is where it was at the grasp, in either description.
+        assert!(
+            (held.grasp.inverse() * tool.functional_point
+                - flipped.inverse() * tool.functional_point)
+                .norm()
+                < 1e-12
+        );
+    }
+
+    /// Whichever of the two grasp variants the pick carried out, the strikes bring the head over
+    /// the target and its striking face (the side that lay on the table) just below the top.
+    #[test]
+    fn strikes_put_the_striking_face_on_the_target_whichever_variant_was_picked() {
+        let p = planner();
+        let g = top_grasp(0.42, 0.13, 0.019, 0.0);
+        let tool = hammer(g);
+        let params = PrimitiveParams::default();
+        for variant in [
+            g,
+            g * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), PI),
+        ] {
+            // the pick of exactly this variant (plan_pick chooses between the two itself)
+            let lifted = Translation3::new(0.0, 0.0, p.config.lift_height) * variant;
+            let q_lifted = p.ik.solve(&lifted, &HOME).unwrap();
+            let steps = plan_primitive(&p, &q_lifted, Affordance::Pound, &tool, &params).unwrap();
+            let strike = steps.iter().find(|s| s.stage() == "strike").unwrap();
+            let Step::Move { trajectory, .. } = strike else {
+                panic!("{strike:?}")
+            };
+            // it ends resting at its goal
+            let n = trajectory.points.len();
+            let (a, b) = (&trajectory.points[n - 2], &trajectory.points[n - 1]);
+            assert_eq!(a.positions, b.positions);
+            assert!((b.time - a.time - params.strike_settle).abs() < 1e-9);
+            let tcp = p.ik.chain.forward(&last_q(std::slice::from_ref(strike)));
+            let head = tcp * (variant.inverse() * tool.functional_point);
+            assert!(
+                (head.x - 0.55).abs() < 2e-3 && (head.y + 0.08).abs() < 2e-3,
+                "{head:?}"
+            );
+            // the head's top 27 mm above its face, the face 3 mm below the nail's top
+            let face = head.z - 0.027;
+            assert!(
+                (face - (0.047 - params.strike_press)).abs() < 1e-3,
+                "face at {face}"
+            );
+        }
+    }
 }

@@ -9,7 +9,8 @@ use thiserror::Error;
 use crate::config::Config;
 use crate::kinematics::IkSolver;
 use crate::trajectory::{
-    cartesian_move, check, joint_move, MotionLimits, PlanError, Trajectory, Workspace,
+    cartesian_move, check, joint_move, MotionLimits, PlanError, Trajectory, TrajectoryPoint,
+    Workspace,
 };
 
 #[derive(Debug, Clone, PartialEq)]
@@ -155,7 +156,20 @@ impl Planner {
         q0: &[f64],
         target: &Isometry3<f64>,
     ) -> Result<(Step, Vec<f64>), RefusedGoal> {
-        let t = cartesian_move(
+        self.line_to_settled(stage, q0, target, 0.0)
+    }
+
+    /// [`Planner::line_to`] that ends with the arm kept at the goal for `settle` s (0: not at
+    /// all), as one trajectory: its move is done only after the settle, so the arm has arrived
+    /// before the next step starts.
+    pub fn line_to_settled(
+        &self,
+        stage: &'static str,
+        q0: &[f64],
+        target: &Isometry3<f64>,
+        settle: f64,
+    ) -> Result<(Step, Vec<f64>), RefusedGoal> {
+        let mut t = cartesian_move(
             &self.ik,
             q0,
             target,
@@ -164,6 +178,13 @@ impl Planner {
             &self.limits,
         )
         .map_err(|source| RefusedGoal::Plan { stage, source })?;
+        if let Some(last) = t.points.last().cloned().filter(|_| settle > 0.0) {
+            t.points.push(TrajectoryPoint {
+                time: last.time + settle,
+                velocities: vec![0.0; last.positions.len()],
+                positions: last.positions,
+            });
+        }
         let q1 = t.last_positions().unwrap_or(q0).to_vec();
         Ok((self.checked(stage, q0, t)?, q1))
     }
