@@ -8,7 +8,9 @@ use clap::{Parser, Subcommand};
 
 use egovideo_labels::narrations::read_narrations;
 use egovideo_labels::output::CropWriter;
-use egovideo_labels::pipeline::{log_summary, Config, FunctionalMode, Inputs, Pipeline};
+use egovideo_labels::pipeline::{
+    log_summary, Config, FunctionalMode, HandDetection, HandSource, Inputs, Pipeline,
+};
 use egovideo_labels::report::STEPS;
 use egovideo_labels::score::score;
 use egovideo_labels::segment::geodesic::GeodesicSegmenter;
@@ -36,6 +38,15 @@ struct RunArgs {
     /// detections folder: <detections>/<video_id>.jsonl
     #[arg(long)]
     detections: Option<PathBuf>,
+    /// hand boxes: auto = the file's, or the hand detector for a video whose file is missing or has
+    /// no hands; file = the file's only; detect = the detector always (object boxes still come
+    /// from the file: there is no object detector)
+    #[arg(long, value_enum, default_value = "auto")]
+    hands: HandSource,
+    /// folder with the converted MediaPipe palm model (default: $AFFGRASP_HAND_MODELS, else
+    /// $AFFGRASP_CACHE/hand_models, else ~/.cache/affgrasp/hand_models; scripts/hand_models.sh)
+    #[arg(long)]
+    hand_models: Option<PathBuf>,
     /// output crops folder (GAT training layout)
     #[arg(long)]
     out: PathBuf,
@@ -128,7 +139,7 @@ fn run(a: &RunArgs) -> anyhow::Result<egovideo_labels::report::Report> {
     };
     let generator = serde_json::json!({
         "package": "egovideo_labels", "narrations": a.narrations, "frames": a.frames,
-        "detections": a.detections, "segmenter": seg.name(), "config": config,
+        "detections": a.detections, "hands": a.hands, "segmenter": seg.name(), "config": config,
     });
     let mut writer = CropWriter::create(&a.out, config.crop_size, generator)?;
     let inputs = Inputs {
@@ -136,7 +147,13 @@ fn run(a: &RunArgs) -> anyhow::Result<egovideo_labels::report::Report> {
         detections: a.detections.as_deref(),
         narrations: &narrations,
     };
-    let report = Pipeline::new(config, seg.as_mut()).run(&inputs, &mut writer, !a.no_progress);
+    let model_dir = a
+        .hand_models
+        .clone()
+        .unwrap_or_else(egovideo_labels::hands::default_model_dir);
+    let report = Pipeline::new(config, seg.as_mut())
+        .with_hands(HandDetection::new(a.hands, model_dir))
+        .run(&inputs, &mut writer, !a.no_progress);
     writer.finish()?;
     let rp = a
         .report

@@ -17,6 +17,7 @@ use crate::geometry::{
     farthest_point, map_along_axis, mean_point, nearest_point_to, principal_axis, sample_points,
     snap_to_mask, BoxPx, Mask, Pt,
 };
+use crate::hands::{contact_state, HandDetector, PalmOnnxDetector};
 use crate::narrations::Narration;
 use crate::output::{CropWriter, SampleMeta};
 use crate::report::Report;
@@ -65,6 +66,11 @@ pub struct Config {
     pub functional: FunctionalMode,
     pub crop_margin: f32,
     pub crop_size: i32,
+    /// hand detection (no detections file, or `--hands detect`): the contact heuristic's overlap,
+    /// of the smaller of hand and object box (see [`crate::hands::contact_object`])
+    pub hand_contact_min_overlap: f32,
+    /// hand detection: palm score threshold
+    pub hand_min_score: f32,
 }
 
 impl Default for Config {
@@ -87,6 +93,8 @@ impl Default for Config {
             functional: FunctionalMode::Auto,
             crop_margin: 0.1,
             crop_size: 224,
+            hand_contact_min_overlap: 0.1,
+            hand_min_score: 0.5,
         }
     }
 }
@@ -95,6 +103,62 @@ pub struct Inputs<'a> {
     pub frames: &'a Path,
     pub detections: Option<&'a Path>,
     pub narrations: &'a [Narration],
+}
+
+/// Where the hand boxes and contact states come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum HandSource {
+    /// the detections file's hands; the hand detector for a video whose file is missing or holds
+    /// no hand at all
+    Auto,
+    /// the detections file's hands only
+    File,
+    /// the hand detector for every frame (the file's hands are ignored, its objects kept)
+    Detect,
+}
+
+/// The hand detector, loaded on first use.
+pub struct HandDetection {
+    pub source: HandSource,
+    pub model_dir: PathBuf,
+    loaded: Option<Result<Box<dyn HandDetector>, String>>,
+}
+
+impl HandDetection {
+    pub fn new(source: HandSource, model_dir: PathBuf) -> Self {
+        Self {
+            source,
+            model_dir,
+            loaded: None,
+        }
+    }
+    /// With a detector already made (tests, other models).
+    pub fn with_detector(source: HandSource, detector: Box<dyn HandDetector>) -> Self {
+        Self {
+            source,
+            model_dir: PathBuf::new(),
+            loaded: Some(Ok(detector)),
+        }
+    }
+    fn detector(&mut self, min_score: f32) -> Result<&mut Box<dyn HandDetector>, String> {
+        if self.loaded.is_none() {
+            let r = PalmOnnxDetector::from_dir(&self.model_dir)
+                .map(|mut d| {
+                    d.params.min_score = min_score;
+                    Box::new(d) as Box<dyn HandDetector>
+                })
+                .map_err(|e| e.to_string());
+            if let Err(e) = &r {
+                warn!("{e}");
+            }
+            self.loaded = Some(r);
+        }
+        match self.loaded.as_mut().expect("set above") {
+            Ok(d) => Ok(d),
+            Err(e) => Err(e.clone()),
+        }
+    }
 }
 
 /// A dropped clip: the step and the reason (a short, countable phrase).
@@ -150,6 +214,8 @@ struct Grasp {
 pub struct Pipeline<'s> {
     pub config: Config,
     pub segmenter: &'s mut dyn PromptSegmenter,
+    /// `None`: hands come from the detections files only
+    pub hands: Option<HandDetection>,
 }
 
 fn size(img: &Mat) -> (usize, usize) {
@@ -162,7 +228,16 @@ fn key(video: &str, f: u32) -> String {
 
 impl<'s> Pipeline<'s> {
     pub fn new(config: Config, segmenter: &'s mut dyn PromptSegmenter) -> Self {
-        Self { config, segmenter }
+        Self {
+            config,
+            segmenter,
+            hands: None,
+        }
+    }
+
+    pub fn with_hands(mut self, hands: HandDetection) -> Self {
+        self.hands = Some(hands);
+        self
     }
 
     /// Runs every take clip; writes crops through `writer`; returns the report.
@@ -252,31 +327,102 @@ impl<'s> Pipeline<'s> {
         report
     }
 
-    fn open_video(&self, inputs: &Inputs<'_>, video_id: &str) -> Result<Video, String> {
+    fn open_video(&mut self, inputs: &Inputs<'_>, video_id: &str) -> Result<Video, String> {
         let frames = VideoFrames::open(inputs.frames, video_id)
             .map_err(|_| "no frames folder for the video".to_string())?;
         if frames.last_frame().is_none() {
             return Err("video has no frames".into());
         }
-        let Some(dir) = inputs.detections else {
-            return Err(
-                "no detections (hand detection without a detections file is not available)".into(),
-            );
-        };
-        let path: PathBuf = dir.join(format!("{video_id}.jsonl"));
-        let dets = match read_video_detections(&path, video_id) {
-            Ok(d) => d,
-            Err(crate::detections::DetectionsError::Io { .. }) => {
-                return Err("no detections file for the video".into())
+        let source = self
+            .hands
+            .as_ref()
+            .map(|h| h.source)
+            .unwrap_or(HandSource::File);
+        let file = match inputs.detections {
+            None => None,
+            Some(dir) => {
+                let path: PathBuf = dir.join(format!("{video_id}.jsonl"));
+                match read_video_detections(&path, video_id) {
+                    Ok(d) => Some(d),
+                    Err(crate::detections::DetectionsError::Io { .. }) => None,
+                    Err(e) => {
+                        warn!("{e}");
+                        return Err("malformed detections file".into());
+                    }
+                }
             }
-            Err(e) => {
-                warn!("{e}");
-                return Err("malformed detections file".into());
-            }
         };
-        if dets.is_empty() {
+        let has_hands = file
+            .as_ref()
+            .is_some_and(|d| d.frames.values().any(|f| !f.hands.is_empty()));
+        let detect = match source {
+            HandSource::File => false,
+            HandSource::Detect => true,
+            HandSource::Auto => !has_hands,
+        };
+        if source == HandSource::Auto && file.as_ref().is_some_and(|d| d.is_empty()) {
             return Err("empty detections".into());
         }
+        if !detect {
+            return match file {
+                None if inputs.detections.is_none() => {
+                    Err("no detections (and hand detection is off: --hands file)".into())
+                }
+                None => Err("no detections file for the video".into()),
+                Some(d) if d.is_empty() => Err("empty detections".into()),
+                Some(dets) => Ok(Video {
+                    frames,
+                    dets,
+                    cache: HashMap::new(),
+                }),
+            };
+        }
+        // hands from the detector; objects only from the file (no object detector here)
+        let mut dets = file.unwrap_or_default();
+        if !dets.frames.values().any(|f| !f.objects.is_empty()) {
+            return Err(
+                "no object boxes (no object detector here: object boxes must come from the detections file)"
+                    .into(),
+            );
+        }
+        let min_score = self.config.hand_min_score;
+        let min_overlap = self.config.hand_contact_min_overlap;
+        let hd = self.hands.as_mut().expect("detect implies a hand detector");
+        let det = hd.detector(min_score).map_err(|_| {
+            "no hand detector (models not found: scripts/hand_models.sh)".to_string()
+        })?;
+        let numbers: Vec<u32> = (1..=frames.last_frame().unwrap_or(0))
+            .filter(|f| frames.contains(*f))
+            .collect();
+        let mut found = 0usize;
+        for f in numbers {
+            let Ok(img) = frames.read(f) else { continue };
+            let (w, h) = size(&img);
+            let boxes = match det.detect(&img) {
+                Ok(b) => b,
+                Err(e) => {
+                    warn!(video = video_id, frame = f, "hand detector: {e}");
+                    return Err("hand detector failed".into());
+                }
+            };
+            let entry = dets.frames.entry(f).or_insert_with(|| FrameDetections {
+                video_id: video_id.to_string(),
+                frame_number: f,
+                hands: Vec::new(),
+                objects: Vec::new(),
+            });
+            entry.hands = boxes
+                .iter()
+                .map(|b| contact_state(b, &entry.objects, w, h, min_overlap))
+                .collect();
+            found += entry.hands.len();
+        }
+        info!(
+            video = video_id,
+            hands = found,
+            detector = det.name(),
+            "hands detected"
+        );
         Ok(Video {
             frames,
             dets,
