@@ -11,7 +11,7 @@ arguments:
   target_model: {default: "$(dirname)/../nodes/detector/models/target_classifier", description: "the detector's target classifier (ONNX + metadata.json)"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v1", description: "the GAT model directory (ONNX + metadata.json)"}
   gat_depth: {default: "true", description: "run GAT's depth feature injector (false: RGB only, the injector dropped)"}
-  gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
+  gat_threads: {default: "1", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
 nodes:
   - name: detector
     executable: detector

@@ -8,7 +8,7 @@ arguments:
   rate: {default: "1.0", description: "playback rate factor"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v1", description: "the GAT model directory"}
   gat_depth: {default: "true", description: "run GAT's depth feature injector"}
-  gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
+  gat_threads: {default: "1", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
 nodes:
   - name: affgrasp_bag_player
     executable: affgrasp_bag

@@ -11,8 +11,10 @@ fn d_base() -> String {
 fn d_true() -> bool {
     true
 }
+/// One intra-op thread: on the 2-core machine, with the camera and the other nodes running,
+/// GAT answered faster with 1 than with 2 (`scripts/bench.sh task`, README "Measured here").
 fn d_threads() -> usize {
-    2
+    1
 }
 fn d_area() -> usize {
     20
