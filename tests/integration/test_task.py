@@ -20,6 +20,24 @@ def task_refusal(client, status, pub, text, timeout=30):
         timeout, f"a refusal of {text!r}")
 
 
+class TaskSession:
+    """A launch with a client that publishes tasks (volatile, as `ros2 topic pub`) and records the
+    executor's statuses and every arm command."""
+
+    def __init__(self, launch, client_for, launch_file: str, *arguments: str):
+        l = launch(launch_file, *arguments)
+        l.wait_up()
+        self.client = c = client_for(l)
+        self.states = wait_for_robot(c)
+        self.status = StatusLog(c)
+        self.commands = _arm_commands(c)
+        self.pub = c.node.create_publisher(String, "/affgrasp/task", 10)
+        c.spin_until(lambda: self.pub.get_subscription_count() > 0, 30, "the executor's task reader")
+
+    def refusal(self, text: str, timeout: float = 30):
+        return task_refusal(self.client, self.status, self.pub, text, timeout)
+
+
 def test_a_task_published_once_at_start_up_is_not_lost(launch, client_for):
     l = launch("cell_sim.yaml")
     c = client_for(l)
@@ -37,14 +55,8 @@ def test_a_task_published_once_at_start_up_is_not_lost(launch, client_for):
 
 
 def test_malformed_unknown_and_unsupported_tasks_are_refused_without_motion(launch, client_for):
-    l = launch("cell_sim.yaml")
-    l.wait_up()
-    c = client_for(l)
-    states = wait_for_robot(c)
-    status = StatusLog(c)
-    commands = _arm_commands(c)
-    pub = c.node.create_publisher(String, "/affgrasp/task", 10)  # volatile, as `ros2 topic pub`
-    c.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the executor's task reader")
+    t = TaskSession(launch, client_for, "cell_sim.yaml")
+    c, states, status, commands, pub = t.client, t.states, t.status, t.commands, t.pub
     cases = {
         "": "empty",
         "   ": "empty",
@@ -66,14 +78,7 @@ def test_malformed_unknown_and_unsupported_tasks_are_refused_without_motion(laun
 
 def test_a_task_without_perception_fails_at_detect_without_motion(launch, client_for):
     # cell_sim has no detector: the task is parsed, then the detect stage fails with a reason.
-    l = launch("cell_sim.yaml")
-    l.wait_up()
-    c = client_for(l)
-    wait_for_robot(c)
-    status = StatusLog(c)
-    commands = _arm_commands(c)
-    pub = c.node.create_publisher(String, "/affgrasp/task", 10)
-    c.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the executor's task reader")
-    s = task_refusal(c, status, pub, "cut the cake", timeout=40)
+    t = TaskSession(launch, client_for, "cell_sim.yaml")
+    s = t.refusal("cut the cake", timeout=40)
     assert StatusLog.value(s, "stage") == "detect" and "no answer" in s.message, s.message
-    assert commands == []
+    assert t.commands == []

@@ -9,9 +9,8 @@ from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import String
 
 from conftest import LAUNCH_DIR
-from test_bad_input import _arm_commands
-from test_pick import StatusLog, wait_for_robot
-from test_task import task_refusal
+from test_pick import StatusLog
+from test_task import TaskSession
 
 
 def set_camera(client, enabled: bool):
@@ -23,27 +22,21 @@ def set_camera(client, enabled: bool):
 
 
 def test_perception_refusals_say_why_and_do_not_move_the_arm(launch, client_for):
-    l = launch("full_cell.yaml", f"scene:={LAUNCH_DIR / 'scenes' / 'hammer_nail.yaml'}")
-    l.wait_up()
-    c = client_for(l)
-    wait_for_robot(c)
-    status = StatusLog(c)
-    commands = _arm_commands(c)
-    pub = c.node.create_publisher(String, "/affgrasp/task", 10)
-    c.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the executor's task reader")
+    t = TaskSession(launch, client_for, "full_cell.yaml", f"scene:={LAUNCH_DIR / 'scenes' / 'hammer_nail.yaml'}")
+    c, status, commands, pub = t.client, t.status, t.commands, t.pub
 
     # the target is not in the scene
-    s = task_refusal(c, status, pub, "cut the cake", timeout=60)
+    s = t.refusal("cut the cake", timeout=60)
     assert StatusLog.value(s, "stage") == "detect" and "no `cake` in the scene" in s.message, s.message
 
     # the target is there, but neither the hammer nor the spoon affords cutting
-    s = task_refusal(c, status, pub, "cut the board", timeout=60)
+    s = t.refusal("cut the board", timeout=60)
     assert StatusLog.value(s, "stage") == "segment" and "cut" in s.message, s.message
 
     # the camera goes silent: the detector says so instead of using an old frame
     set_camera(c, False)
     c.spin_for(3.0)  # longer than the perception nodes' max_frame_age_s (1 s)
-    s = task_refusal(c, status, pub, "pound the nail", timeout=60)
+    s = t.refusal("pound the nail", timeout=60)
     assert StatusLog.value(s, "stage") == "detect" and "silent" in s.message, s.message
     c.spin_for(0.5)
     assert commands == [], "a refused task moved the arm"
@@ -55,7 +48,7 @@ def test_perception_refusals_say_why_and_do_not_move_the_arm(launch, client_for)
     pub.publish(String(data="pound the nail"))
     c.spin_until(lambda: any(StatusLog.value(x, "stage") == "accept" and StatusLog.value(x, "state") == "done"
                              for x in status.items[n:]), 30, "the task to be accepted")
-    s = task_refusal(c, status, pub, "cut the board", timeout=30)
+    s = t.refusal("cut the board", timeout=30)
     assert StatusLog.value(s, "stage") == "accept" and "busy" in s.message, s.message
     def chosen_or_failed():
         return next((x for x in status.items[n:] if StatusLog.value(x, "stage") == "grasp chosen"
