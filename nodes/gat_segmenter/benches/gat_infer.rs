@@ -117,7 +117,10 @@ fn main() {
         return;
     }
 
-    println!("GAT inference, ms per 224x224 crop ({iters} timed calls each, model {})", dir.display());
+    println!(
+        "GAT inference, ms per 224x224 crop ({iters} timed calls each, model {})",
+        dir.display()
+    );
     println!(
         "{:<17} {:>5} {:>7} {:>9} {:>9} {:>9}",
         "graph", "batch", "threads", "mean", "median", "p90"
