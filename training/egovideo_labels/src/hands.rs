@@ -26,18 +26,17 @@
 //! the frame the hand is in: the palm model does not say.
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use ndarray::Array4;
 use opencv::core::{Mat, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
-use ort::environment::Environment;
 use ort::session::Session;
 use ort::value::TensorRef;
 
 use crate::detections::{Hand, HandState, NormBox, Object, Offset, Side};
 use crate::geometry::{BoxPx, Pt};
+use crate::ort_env::ort_environment;
 
 /// The palm model file names `scripts/hand_models.sh` writes.
 pub const PALM_FULL: &str = "palm_detection_full.onnx";
@@ -442,24 +441,6 @@ pub fn contact_state(
 }
 
 // --- the palm model through ONNX Runtime --------------------------------------------------------
-
-static ENV: OnceLock<Result<Environment, String>> = OnceLock::new();
-
-/// The process's ONNX Runtime environment, the library found by `affgrasp_cell::onnx_runtime`.
-pub fn ort_environment() -> Result<&'static Environment, String> {
-    ENV.get_or_init(|| {
-        let path =
-            affgrasp_cell::onnx_runtime::onnx_runtime_library().map_err(|e| e.to_string())?;
-        ort::init_from(&path)
-            .map_err(|e| format!("{}: {e}", path.display()))?
-            .with_name("egovideo_labels")
-            .with_telemetry(false)
-            .build()
-            .map_err(|e| format!("{}: {e}", path.display()))
-    })
-    .as_ref()
-    .map_err(|e| e.clone())
-}
 
 /// MediaPipe's palm detector as ONNX: input `[1, S, S, 3]` float RGB in [0, 1] (S = 192), outputs
 /// the regressors `[1, N, 4 + 2K]` and the score logits `[1, N, 1]` (told apart by their last

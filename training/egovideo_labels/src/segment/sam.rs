@@ -15,13 +15,11 @@
 //!   A pixel is in the mask when its logit is > 0.
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use ndarray::{Array2, Array3, Array4, ArrayD, IxDyn};
 use opencv::core::{Mat, Size, CV_32FC1};
 use opencv::imgproc;
 use opencv::prelude::*;
-use ort::environment::Environment;
 use ort::session::Session;
 use ort::value::TensorRef;
 
@@ -31,21 +29,8 @@ use crate::geometry::Mask;
 const MEAN: [f32; 3] = [123.675, 116.28, 103.53];
 const STD: [f32; 3] = [58.395, 57.12, 57.375];
 
-static ENV: OnceLock<Result<Environment, String>> = OnceLock::new();
-
-fn environment() -> Result<&'static Environment, SegmentError> {
-    ENV.get_or_init(|| {
-        let path =
-            affgrasp_cell::onnx_runtime::onnx_runtime_library().map_err(|e| e.to_string())?;
-        ort::init_from(&path)
-            .map_err(|e| format!("{}: {e}", path.display()))?
-            .with_name("egovideo_labels")
-            .with_telemetry(false)
-            .build()
-            .map_err(|e| format!("{}: {e}", path.display()))
-    })
-    .as_ref()
-    .map_err(|e| SegmentError::Runtime(e.clone()))
+fn environment() -> Result<&'static ort::environment::Environment, SegmentError> {
+    crate::ort_env::ort_environment().map_err(SegmentError::Runtime)
 }
 
 pub struct SamSegmenter {
