@@ -4,8 +4,8 @@
 #
 #   scripts/train.sh venv       build the training venv (PyTorch from PyPI, pinned: training/requirements*.txt)
 #   scripts/train.sh data       render the training, validation and AED-sim crops
-#   scripts/train.sh train      train the shipped model (configs/gat_mobilenet.yaml, ~50 min on 2 cores)
-#   scripts/train.sh export     export it to nodes/gat_segmenter/models/gat_mobilenetv2_sim_v1
+#   scripts/train.sh train      train the shipped model (configs/$GAT_CONFIG.yaml, ~52 min on 2 cores)
+#   scripts/train.sh export     choose tau on the validation split, export to nodes/gat_segmenter/models/$GAT_MODEL
 #   scripts/train.sh eval       evaluate the exported model on AED-sim in Rust (gat_eval, through ort)
 #   scripts/train.sh ablate     the ablation study (configs/ablation.yaml) and its plot
 #   scripts/train.sh bench      params/FLOPs (Python) and ms per crop (Rust, ort)
@@ -16,6 +16,8 @@
 #   AFFGRASP_CACHE  venv, data and runs live under it (default ~/.cache/affgrasp)
 #   GAT_DATA        data folder (default $AFFGRASP_CACHE/gat); GAT_RUNS runs (default $GAT_DATA/runs)
 #   GAT_THREADS     torch / ort threads (default 2)
+#   GAT_CONFIG      training config under training/configs (default gat_mobilenet_v2, the shipped model's)
+#   GAT_MODEL       model folder name (default gat_mobilenetv2_sim_v2)
 #   GAT_BENCH_PROFILE  cargo profile of the bench (default: cargo's bench profile; `dev` reuses the
 #                   debug build, whose dependencies are at opt-level 2: minutes instead of a release build)
 set -euo pipefail
@@ -24,7 +26,9 @@ cache="${AFFGRASP_CACHE:-$HOME/.cache/affgrasp}"
 data="${GAT_DATA:-$cache/gat}"
 runs="${GAT_RUNS:-$data/runs}"
 threads="${GAT_THREADS:-2}"
-model_name="gat_mobilenetv2_sim_v1"
+config="${GAT_CONFIG:-gat_mobilenet_v2}"
+model_name="${GAT_MODEL:-gat_mobilenetv2_sim_v2}"
+run="$runs/$config"
 model_dir="$repo/nodes/gat_segmenter/models/$model_name"
 results="$repo/training/results"
 log() { printf '[train] %s\n' "$*" >&2; }
@@ -86,18 +90,20 @@ step_data() {
 
 step_train() {
     step_data
-    if [ -f "$runs/gat_mobilenet/final.pt" ]; then
-        log "$runs/gat_mobilenet/final.pt: present"
+    if [ -f "$run/final.pt" ]; then
+        log "$run/final.pt: present"
         return
     fi
-    gat train --config configs/gat_mobilenet.yaml --train "$data/train" --val "$data/val" \
-        --out "$runs/gat_mobilenet" --threads "$threads"
+    gat train --config "configs/$config.yaml" --train "$data/train" --val "$data/val" \
+        --out "$run" --threads "$threads"
 }
 
 step_export() {
     step_train
-    gat export --checkpoint "$runs/gat_mobilenet/final.pt" --out "$model_dir" --golden "$data/aed_sim" \
-        --name "$model_name"
+    # tau (background threshold) chosen on the training-domain validation split, never on AED-sim
+    gat tau --checkpoint "$run/final.pt" --data "$data/val" --json "$run/tau.json" --threads "$threads"
+    gat export --checkpoint "$run/final.pt" --out "$model_dir" --golden "$data/aed_sim" \
+        --name "$model_name" --tau-from "$run/tau.json"
 }
 
 step_eval() {
@@ -126,10 +132,10 @@ step_bench() {
     mkdir -p "$results"
     # parameters and FLOPs depend on the architecture only: the shipped model's config (its
     # checkpoint is not kept), and the paper's architecture (DINOv2 ViT-B/14, 448 and 224 input)
-    gat cost --config configs/gat_mobilenet.yaml --out "$results/cost.json"
-    gat cost --config configs/gat_mobilenet.yaml --set model.encoder=vit_b14 --set model.pretrained=false \
+    gat cost --config "configs/$config.yaml" --out "$results/cost.json"
+    gat cost --config "configs/$config.yaml" --set model.encoder=vit_b14 --set model.pretrained=false \
         --set model.input_size=448 --out "$results/cost_vit_b14_448.json"
-    gat cost --config configs/gat_mobilenet.yaml --set model.encoder=vit_b14 --set model.pretrained=false \
+    gat cost --config "configs/$config.yaml" --set model.encoder=vit_b14 --set model.pretrained=false \
         --out "$results/cost_vit_b14_224.json"
     (cd "$repo" && GAT_MODEL_DIR="$model_dir" GAT_BENCH_JSON="$results/bench.json" \
         cargo bench --quiet ${GAT_BENCH_PROFILE:+--profile "$GAT_BENCH_PROFILE"} -p gat_segmenter --bench gat_infer)

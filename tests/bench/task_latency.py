@@ -10,7 +10,7 @@ At the end of each trial it reads the peak resident memory (VmHWM) of every node
 Part "replay": no sim; the kept bag of the same scene plays in a loop into the perception nodes
 (replay_perception.yaml), and perception_probe runs the task runner's chain (detect, segment,
 propose grasps) `--runs` times per configuration: GAT with and without the depth injector, ONNX
-Runtime with 1 and 2 threads. The first run of each launch warms up and is left out.
+Runtime with 1 and 2 threads, and the detector's classifier in int8 (default) and fp32. The first run of each launch warms up and is left out.
 
 Writes out/bench/task_latency.{json,md} and prints the markdown table. Run it through
 `scripts/bench.sh task` (private network namespace, set-up included).
@@ -197,12 +197,17 @@ def sim_trial(domain: int, seed: int) -> dict:
         l.stop()
 
 
-def replay_config(domain: int, depth: bool, threads: int, runs: int, out_dir: Path) -> dict:
-    l = Launch(LAUNCH / "replay_perception.yaml", [f"gat_depth:={str(depth).lower()}", f"gat_threads:={threads}"],
-               domain)
+# (GAT depth injector, ort threads of the segmenter, detector classifier precision); the first is the
+# cell's default and the base of the ratios
+REPLAY_CONFIGS = [(True, 1, "int8"), (True, 2, "int8"), (False, 1, "int8"), (False, 2, "int8"), (True, 1, "fp32")]
+
+
+def replay_config(domain: int, depth: bool, threads: int, precision: str, runs: int, out_dir: Path) -> dict:
+    l = Launch(LAUNCH / "replay_perception.yaml", [f"gat_depth:={str(depth).lower()}", f"gat_threads:={threads}",
+                                                   f"detector_precision:={precision}"], domain)
     try:
         l.wait_up()
-        out = out_dir / f"probe_depth{int(depth)}_t{threads}.json"
+        out = out_dir / f"probe_depth{int(depth)}_t{threads}_{precision}.json"
         p = subprocess.run([str(BIN / "perception_probe"), "--ros-args", "-p", f"task:={TASK}",
                             "-p", f"repeat:={runs + 1}", "-p", f"output:={out}", "-p", "use_sim_time:=true"],
                            env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), capture_output=True, text=True,
@@ -217,7 +222,7 @@ def replay_config(domain: int, depth: bool, threads: int, runs: int, out_dir: Pa
     crops = len(measured[0]["detections"]) - 1  # every object but the target is segmented
     stages = {k: [r["ms"][k] for r in measured] for k in ("detect", "segment", "grasps", "total")}
     stages["segment_per_crop"] = [v / crops for v in stages["segment"]]
-    return {"depth": depth, "threads": threads, "runs": len(measured), "crops": crops,
+    return {"depth": depth, "threads": threads, "precision": precision, "runs": len(measured), "crops": crops,
             "chosen": measured[0]["chosen"], "ms": stages, "rss_mib": rss}
 
 
@@ -243,10 +248,9 @@ def main() -> int:
     if "replay" in parts:
         configs = []
         with tempfile.TemporaryDirectory() as tmp:
-            for depth in (True, False):
-                for threads in (1, 2):
-                    log(f"replay: GAT depth={depth}, {threads} ort thread(s), {a.runs} runs")
-                    configs.append(replay_config(domain, depth, threads, a.runs, Path(tmp)))
+            for depth, threads, precision in REPLAY_CONFIGS:
+                log(f"replay: GAT depth={depth}, {threads} ort thread(s), classifier {precision}, {a.runs} runs")
+                configs.append(replay_config(domain, depth, threads, precision, a.runs, Path(tmp)))
         results["replay"] = configs
     (a.out / "task_latency.json").write_text(json.dumps(results, indent=2))
     md = report(results)
@@ -275,15 +279,16 @@ def report(r: dict) -> str:
             lines.append(f"| {n} | {max(v):.0f} |")
     if "replay" in r:
         c = r["replay"]
-        base = next((x for x in c if x["depth"] and x["threads"] == 2), c[0])
+        base = c[0]  # the cell's defaults
         lines += ["", f"## Perception replayed from the kept bag, {c[0]['runs']} runs per row, service round trips (ms)",
-                  "", "| GAT injector | ort threads | detect p50/p99 | segment p50/p99 | per crop p50 | grasps p50/p99 "
-                  "| task to grasps p50/p99 | total vs depth+2 threads |", "|---|---|---|---|---|---|---|---|"]
+                  "", "| GAT injector | ort threads | classifier | detect p50/p99 | segment p50/p99 | per crop p50 "
+                  "| grasps p50/p99 | task to grasps p50/p99 | p50 vs the defaults (first row) |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for x in c:
             m = x["ms"]
             ratio = pct(m["total"], 50) / pct(base["ms"]["total"], 50)
             lines.append(
-                f"| {'on' if x['depth'] else 'off'} | {x['threads']} | {pct(m['detect'], 50):.1f} / {pct(m['detect'], 99):.1f} "
+                f"| {'on' if x['depth'] else 'off'} | {x['threads']} | {x.get('precision', 'fp32')} | {pct(m['detect'], 50):.1f} / {pct(m['detect'], 99):.1f} "
                 f"| {pct(m['segment'], 50):.1f} / {pct(m['segment'], 99):.1f} | {pct(m['segment_per_crop'], 50):.1f} "
                 f"| {pct(m['grasps'], 50):.1f} / {pct(m['grasps'], 99):.1f} | {pct(m['total'], 50):.1f} / "
                 f"{pct(m['total'], 99):.1f} | {ratio:.2f} |")

@@ -76,13 +76,3 @@ steps:
     group: pretraining
     set: {model.encoder: vit_scratch, model.pretrained: false, model.freeze_encoder: false, model.lora: false}
     eval_depth: true
-  - name: tuned
-    label: "GAT + the tuned config (strong colour aug, ...)"
-    run: tuned
-    group: tuning
-    # configs/gat_mobilenet_tuned.yaml as overrides of the base: is it worth a full retraining?
-    set: {model.lora_alpha: 8.0, model.lora_dropout: 0.0, model.dfi_locality: true, train.lr: 0.0015,
-          train.focal_alpha: 0.75, train.sizes: [[160, 0.65], [224, 0.35]], aug.brightness: 0.4,
-          aug.contrast: 0.4, aug.saturation: 0.5, aug.hue: 0.5, aug.p_hue: 0.5, aug.p_grey: 0.1,
-          aug.p_channel_shuffle: 0.2}
-    eval_depth: true

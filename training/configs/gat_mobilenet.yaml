@@ -1,9 +1,9 @@
 # The shipped model: GAT on a frozen ImageNet MobileNetV2 (LoRA on its pointwise convolutions),
 # depth feature injector at the 4 stages, embedder MLP, x4 upsampling, cosine similarity against
 # 8 learnable affordance embeddings, no background class (tau), focal + dice loss.
-# This file is the config nodes/gat_segmenter/models/gat_mobilenetv2_sim_v1 was trained with (this
-# file at commit 88b99ca, which shipped it; its metadata.json has the same model block). Keep it so: changes for a
-# new model go in a new config (e.g. gat_mobilenet_tuned.yaml) and a new model folder.
+# This file is the config the first model, gat_mobilenetv2_sim_v1 (in git history: commit 88b99ca
+# shipped it; removed when v2 replaced it), was trained with. Keep it so: the shipped model's config
+# is gat_mobilenet_v2.yaml; changes for a new model go in a new config and a new model folder.
 model:
   encoder: mobilenet_v2
   pretrained: true

@@ -29,7 +29,15 @@ def _train(a) -> int:
 def _export(a) -> int:
     from .export import export_model_dir
 
-    export_model_dir(a.checkpoint, a.out, golden_dir=a.golden, name=a.name)
+    import json
+    from pathlib import Path
+
+    tau, extra = a.tau, None
+    if a.tau_from:  # the output of `gat_training tau`: its choice, and the sweep in the metadata
+        sel = json.loads(Path(a.tau_from).read_text())
+        tau, extra = sel["tau"], {"tau_selection": sel}
+    export_model_dir(a.checkpoint, a.out, golden_dir=a.golden, name=a.name, input_size=a.input_size, tau=tau,
+                     extra_metadata=extra)
     return 0
 
 
@@ -37,6 +45,13 @@ def _evaluate(a) -> int:
     from .evaluate import evaluate_checkpoint
 
     evaluate_checkpoint(a.checkpoint, a.data, out_json=a.json, use_depth=not a.no_depth, threads=a.threads)
+    return 0
+
+
+def _tau(a) -> int:
+    from .evaluate import select_tau
+
+    select_tau(a.checkpoint, a.data, out_json=a.json, limit=a.limit, threads=a.threads)
     return 0
 
 
@@ -92,7 +107,20 @@ def main(argv=None) -> int:
     e.add_argument("--out", required=True, help="model folder")
     e.add_argument("--golden", help="crops folder to take the golden inputs from")
     e.add_argument("--name", default=None)
+    e.add_argument("--input-size", type=int, default=None,
+                   help="crop size of the exported graph (default: the training config's, 224)")
+    e.add_argument("--tau", type=float, default=None,
+                   help="background threshold (default: the training config's; choose it on the validation split)")
+    e.add_argument("--tau-from", help="a `tau` command's JSON: its selected threshold (overrides --tau)")
     e.set_defaults(fn=_export)
+
+    u = sub.add_parser("tau", help="choose the background threshold on the validation split (best mIoU)")
+    u.add_argument("--checkpoint", required=True)
+    u.add_argument("--data", required=True, help="the training-domain validation crops (never AED-sim)")
+    u.add_argument("--json")
+    u.add_argument("--limit", type=int, default=None)
+    u.add_argument("--threads", type=int, default=2)
+    u.set_defaults(fn=_tau)
 
     v = sub.add_parser("evaluate", help="evaluate a checkpoint in PyTorch (the Rust gat_eval is the reference)")
     v.add_argument("--checkpoint", required=True)

@@ -34,6 +34,12 @@ class AugConfig:
     p_hue: float = 1.0  # probability of a hue rotation of up to +-hue turns
     p_grey: float = 0.0  # probability of a grey image
     p_channel_shuffle: float = 0.0  # probability of permuting the RGB channels
+    # opt-in (configs/gat_mobilenet_v3.yaml): the kinds of shift AED-sim has, none of its own
+    # textures or palettes: a per-channel light tint, a soft cast shadow, a periodic pattern
+    p_tint: float = 0.0  # probability of per-channel gains in [1 - tint, 1 + tint]
+    tint: float = 0.25
+    p_shadow: float = 0.0  # probability of a soft-edged half-plane darkened by 30-60 %
+    p_pattern: float = 0.0  # probability of multiplying by a stripe or cross pattern (5-25 % deep)
     depth_noise_m: float = 0.002
     p_depth_holes: float = 0.3
 
@@ -141,6 +147,32 @@ def augment(rgb, depth, label, a: AugConfig, gen=None, size: int | None = None):
     if a.p_grey > 0:
         grey = rgb.mean(dim=1, keepdim=True).expand(-1, 3, -1, -1)
         rgb = torch.where((torch.rand(b, generator=gen) < a.p_grey).view(b, 1, 1, 1), grey, rgb)
+    if a.p_tint > 0:
+        gains = _u(gen, 1 - a.tint, 1 + a.tint, b * 3).view(b, 3, 1, 1)
+        on = (torch.rand(b, generator=gen) < a.p_tint).view(b, 1, 1, 1)
+        rgb = torch.where(on, rgb * gains, rgb)
+    if a.p_shadow > 0 or a.p_pattern > 0:
+        ys = torch.linspace(-1, 1, h).view(1, h, 1)
+        xs = torch.linspace(-1, 1, w).view(1, 1, w)
+    if a.p_shadow > 0:  # a half-plane n . p > c with a soft edge
+        th = _u(gen, 0, 2 * np.pi, b).view(b, 1, 1)
+        c = _u(gen, -0.6, 0.6, b).view(b, 1, 1)
+        soft = _u(gen, 0.02, 0.25, b).view(b, 1, 1)
+        m = torch.sigmoid((xs * torch.cos(th) + ys * torch.sin(th) - c) / soft)
+        dark = _u(gen, 0.3, 0.6, b).view(b, 1, 1)
+        on = (torch.rand(b, generator=gen) < a.p_shadow).view(b, 1, 1)
+        rgb = rgb * torch.where(on, 1 - dark * m, torch.ones_like(m))[:, None]
+    if a.p_pattern > 0:  # stripes, or crossed stripes, at a random angle and period
+        th = _u(gen, 0, np.pi, b).view(b, 1, 1)
+        freq = _u(gen, 4, 24, b).view(b, 1, 1)
+        u = xs * torch.cos(th) + ys * torch.sin(th)
+        v = -xs * torch.sin(th) + ys * torch.cos(th)
+        pat = 0.5 + 0.5 * torch.sin(np.pi * freq * u)
+        cross = (torch.rand(b, generator=gen) < 0.5).view(b, 1, 1)
+        pat = torch.where(cross, torch.maximum(pat, 0.5 + 0.5 * torch.sin(np.pi * freq * v)), pat)
+        depth_of = _u(gen, 0.05, 0.25, b).view(b, 1, 1)
+        on = (torch.rand(b, generator=gen) < a.p_pattern).view(b, 1, 1)
+        rgb = rgb * torch.where(on, 1 - depth_of * pat, torch.ones_like(pat))[:, None]
     rgb = rgb + torch.randn(rgb.shape, generator=gen) * a.noise
     rgb = rgb.clamp(0, 1)
     valid = depth > 0

@@ -82,7 +82,12 @@ def _sha(path: Path) -> str:
 
 
 def export_model_dir(checkpoint: str | Path, out_dir: str | Path, golden_dir: str | Path | None = None,
-                     name: str | None = None, golden_count: int = 2, extra_metadata: dict | None = None) -> Path:
+                     name: str | None = None, golden_count: int = 2, extra_metadata: dict | None = None,
+                     input_size: int | None = None, tau: float | None = None) -> Path:
+    """``input_size``: the exported graph's crop size when not the training config's (the model is
+    fully convolutional; the injector's position code follows the grid): smaller is faster.
+    ``tau``: the background threshold when not the training config's (it only decodes: choose it
+    on the training-domain validation split, never on AED-sim)."""
     import onnxruntime as ort
 
     logging.getLogger("onnx_ir").setLevel(logging.WARNING)
@@ -93,6 +98,11 @@ def export_model_dir(checkpoint: str | Path, out_dir: str | Path, golden_dir: st
     model = copy.deepcopy(model).eval()
     n_lora = merge_lora(model)
     cfg = model.cfg
+    if input_size is not None:
+        cfg.input_size = int(input_size)
+    if tau is not None:
+        cfg.tau = float(tau)
+        cfg.validate()
     size = cfg.input_size
     rgb = torch.randn(2, 3, size, size)
     depth = torch.rand(2, 1, size, size) * 0.3 + 0.6
@@ -138,17 +148,20 @@ def export_model_dir(checkpoint: str | Path, out_dir: str | Path, golden_dir: st
         **(extra_metadata or {}),
     }
     if golden_dir is not None:
-        meta["golden"] = write_golden(out, golden_dir, files, cfg.tau, bg, golden_count)
+        meta["golden"] = write_golden(out, golden_dir, files, cfg.tau, bg, golden_count, size)
     (out / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n")
     log.info("wrote %s", out / "metadata.json")
     return out
 
 
-def write_golden(out: Path, crops_dir: str | Path, files: dict, tau: float, bg: bool, count: int) -> dict:
+def write_golden(out: Path, crops_dir: str | Path, files: dict, tau: float, bg: bool, count: int,
+                 size: int | None = None) -> dict:
     """Golden pairs: the first ``count`` crops of a dataset folder, copied as a small crop dataset
     (``golden/index.json``, ``rgb/``, ``depth/``, ``label/``: ``gat_eval`` runs on it), and each ONNX
     file's output on them in ``golden/expected/`` (scores every GOLDEN_STRIDE-th pixel, float32 LE,
-    shape N x L x H/stride x W/stride; decoded label PNGs)."""
+    shape N x L x H/stride x W/stride; decoded label PNGs). Crops of another size than the model's
+    input ``size`` are resized first (RGB bilinear, depth and labels nearest), so the goldens are
+    model inputs as they are."""
     import shutil
 
     import onnxruntime as ort
@@ -164,13 +177,20 @@ def write_golden(out: Path, crops_dir: str | Path, files: dict, tau: float, bg: 
     ids = [s["id"] for s in samples]
     for i in ids:
         for sub in ("rgb", "depth", "label"):
-            shutil.copyfile(crops_dir / sub / f"{i}.png", gdir / sub / f"{i}.png")
+            src = crops_dir / sub / f"{i}.png"
+            im = Image.open(src)
+            if size is not None and im.size != (size, size):
+                im.resize((size, size), Image.BILINEAR if sub == "rgb" else Image.NEAREST).save(gdir / sub / f"{i}.png")
+            else:
+                shutil.copyfile(src, gdir / sub / f"{i}.png")
     sub_index = dict(index)
     sub_index["samples"] = samples
+    if size is not None:
+        sub_index["image_size"] = [size, size]
     sub_index["generator"] = {**index["generator"], "subset": f"first {count} samples"}
     (gdir / "index.json").write_text(json.dumps(sub_index, indent=1) + "\n")
-    rgb = np.stack([np.asarray(Image.open(crops_dir / "rgb" / f"{i}.png").convert("RGB")) for i in ids])
-    depth_mm = np.stack([np.asarray(Image.open(crops_dir / "depth" / f"{i}.png")).astype(np.uint16) for i in ids])
+    rgb = np.stack([np.asarray(Image.open(gdir / "rgb" / f"{i}.png").convert("RGB")) for i in ids])
+    depth_mm = np.stack([np.asarray(Image.open(gdir / "depth" / f"{i}.png")).astype(np.uint16) for i in ids])
     x = preprocess_rgb(rgb)
     d = (depth_mm.astype(np.float32) / np.float32(1000.0))[:, None]
     entry = {"dataset": "golden", "ids": ids, "stride": GOLDEN_STRIDE, "outputs": {}}

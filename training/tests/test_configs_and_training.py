@@ -9,25 +9,29 @@ import torch
 import yaml
 
 from gat_training.data import AugConfig, CropSet, augment
-from gat_training.model.gat import ModelConfig
-from gat_training.train import TrainConfig, load_checkpoint, load_config, train
+from gat_training.model.gat import GAT, ModelConfig
+from gat_training.train import TrainConfig, load_checkpoint, load_config, save_checkpoint, train
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "training" / "configs"
-SHIPPED = ROOT / "nodes" / "gat_segmenter" / "models" / "gat_mobilenetv2_sim_v1"
+SHIPPED = ROOT / "nodes" / "gat_segmenter" / "models" / "gat_mobilenetv2_sim_v2"
 
 
 def test_shipped_config_is_the_shipped_models_config():
-    cfg = load_config(CONFIGS / "gat_mobilenet.yaml")
+    cfg = load_config(CONFIGS / "gat_mobilenet_v2.yaml")
     meta = json.loads((SHIPPED / "metadata.json").read_text())
     want = dict(meta["model"])
     want.pop("lora_merged_layers")
-    want.setdefault("dfi_locality", False)  # exported before the option existed
-    assert ModelConfig.from_dict(cfg["model"]).to_dict() == want
+    got = ModelConfig.from_dict(cfg["model"]).to_dict()
+    # tau only decodes: it was chosen after training on the validation split (`gat_training tau`)
+    assert meta["tau_selection"]["tau"] == want["tau"] == meta["tau"]
+    assert "aed_sim" not in meta["tau_selection"]["data"]
+    got["tau"] = want["tau"]
+    assert got == want
     assert meta["train"]["config"] == cfg
 
 
-@pytest.mark.parametrize("name", ["gat_mobilenet.yaml", "gat_mobilenet_tuned.yaml"])
+@pytest.mark.parametrize("name", ["gat_mobilenet.yaml", "gat_mobilenet_v2.yaml", "gat_mobilenet_v3.yaml"])
 def test_configs_parse(name):
     cfg = load_config(CONFIGS / name)
     ModelConfig.from_dict(cfg["model"])
@@ -134,3 +138,58 @@ def test_cost_from_config_counts_the_injector():
     assert 0 < c["flops_without_injector"] < c["flops_with_injector"]
     with pytest.raises(ValueError):
         model_cost()
+
+
+def test_tint_shadow_and_pattern_are_opt_in_and_keep_labels():
+    rgb, d, lab = _stripes(b=4, s=64)
+    lab[:, :, 10:20, 10:20] = 3
+    out, _, lab0 = augment(rgb, d, lab, _plain(), torch.Generator().manual_seed(0))
+    assert torch.allclose(out, rgb, atol=1e-5)
+    # tint: per-channel gains within +-tint, the same over the image
+    out, _, _ = augment(rgb, d, lab, _plain(p_tint=1.0, tint=0.25), torch.Generator().manual_seed(1))
+    gains = out / rgb
+    assert torch.allclose(gains, gains[:, :, :1, :1].expand_as(gains), atol=1e-4)
+    assert (gains - 1).abs().max() <= 0.25 + 1e-4 and (gains - 1).abs().max() > 1e-3
+    # shadow: only darker, 30-60 % at most, and somewhere darker than elsewhere
+    out, _, lab2 = augment(rgb, d, lab, _plain(p_shadow=1.0), torch.Generator().manual_seed(2))
+    ratio = out / rgb
+    assert ratio.max() <= 1 + 1e-5 and ratio.min() >= 0.4 - 1e-4
+    assert (ratio.amax(dim=(1, 2, 3)) - ratio.amin(dim=(1, 2, 3))).min() > 0.1
+    # pattern: a multiplicative pattern 5-25 % deep that varies over the image
+    out, _, lab3 = augment(rgb, d, lab, _plain(p_pattern=1.0), torch.Generator().manual_seed(3))
+    ratio = out / rgb
+    assert ratio.max() <= 1 + 1e-5 and ratio.min() >= 0.75 - 1e-4
+    assert ratio.std(dim=(2, 3)).min() > 1e-3
+    for lb in (lab0, lab2, lab3):  # photometric only: labels stay where they were
+        assert torch.equal(lb, lab)
+
+
+def test_tau_selection_picks_the_best_validation_miou(tmp_path):
+    from gat_training.datagen.dataset import SCHEMA
+    from gat_training.evaluate import select_tau
+    from gat_training import AFFORDANCES
+    from PIL import Image
+
+    folder = tmp_path / "val"
+    for sub in ("rgb", "depth", "label"):
+        (folder / sub).mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    samples = []
+    for i in range(3):
+        sid = f"{i:06d}"
+        Image.fromarray(rng.integers(0, 255, (224, 224, 3), dtype=np.uint8)).save(folder / "rgb" / f"{sid}.png")
+        Image.fromarray(np.full((224, 224), 700, np.uint16)).save(folder / "depth" / f"{sid}.png")
+        lab = np.zeros((224, 224), np.uint8)
+        lab[50:150, 50:150] = 1 + i
+        Image.fromarray(lab).save(folder / "label" / f"{sid}.png")
+        samples.append({"id": sid, "tool": "knife"})
+    (folder / "index.json").write_text(json.dumps({"schema": SCHEMA, "classes": list(AFFORDANCES),
+                                                   "image_size": [224, 224], "generator": {"domain": "test"},
+                                                   "samples": samples}))
+    m = GAT(ModelConfig(pretrained=False))
+    ck = tmp_path / "m.pt"
+    save_checkpoint(ck, m, {}, {"iter": 0})
+    r = select_tau(ck, folder, out_json=tmp_path / "tau.json", threads=1)
+    best = max(r["sweep"], key=lambda x: x["miou"])
+    assert r["tau"] == best["tau"] and len(r["sweep"]) == 5
+    assert json.loads((tmp_path / "tau.json").read_text())["tau"] == r["tau"]

@@ -69,3 +69,28 @@ def test_export_parity_metadata_and_golden(tmp_path):
     lab = np.asarray(Image.open(out / "golden" / g["labels"][0]))
     assert np.array_equal(lab, decode_np(got, 0.7, False)[0])
     assert (out / "golden" / "index.json").exists() and (out / "golden" / "label" / "000000.png").exists()
+
+
+def test_export_at_another_input_size_with_a_chosen_tau_and_skip(tmp_path):
+    """The stem skip exports; --input-size resizes the goldens to the graph's size; --tau decodes."""
+    m = GAT(ModelConfig(pretrained=False, skip=True))
+    with torch.no_grad():
+        m.skip.out.weight.normal_(std=0.05)
+    ck = tmp_path / "model.pt"
+    save_checkpoint(ck, m, {}, {"iter": 0})
+    crops = tmp_path / "crops"
+    _fake_crops(crops)
+    out = export_model_dir(ck, tmp_path / "model", golden_dir=crops, input_size=160, tau=0.55,
+                           extra_metadata={"tau_selection": {"tau": 0.55, "data": "val"}})
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["input_size"] == [160, 160] and meta["tau"] == 0.55 and meta["model"]["skip"] is True
+    assert meta["tau_selection"]["tau"] == 0.55
+    assert json.loads((out / "golden" / "index.json").read_text())["image_size"] == [160, 160]
+    rgb = np.asarray(Image.open(out / "golden" / "rgb" / "000000.png"))
+    assert rgb.shape == (160, 160, 3)
+    s = ort.InferenceSession(str(out / "model.onnx"))
+    assert s.get_inputs()[0].shape[2:] == [160, 160]
+    d = np.asarray(Image.open(out / "golden" / "depth" / "000000.png")).astype(np.float32)[None, None] / 1000.0
+    got = s.run(["scores"], {"rgb": preprocess_rgb(rgb[None]), "depth": d})[0]
+    lab = np.asarray(Image.open(out / "golden" / meta["golden"]["outputs"]["with_depth"]["labels"][0]))
+    assert np.array_equal(lab, decode_np(got, 0.55, False)[0])

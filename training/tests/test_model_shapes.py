@@ -127,3 +127,31 @@ def test_checkpoint_from_before_the_locality_prior_loads(tmp_path):
     loaded, _ = load_checkpoint(path)
     assert loaded.cfg.dfi_locality is False and loaded.dfi.locality_w is None
     assert all(torch.equal(v, m.state_dict()[k]) for k, v in loaded.state_dict().items())
+
+
+def test_stem_skip_starts_as_the_model_without_it_and_then_adds_detail():
+    torch.manual_seed(0)
+    with_skip = GAT(ModelConfig(pretrained=False, skip=True)).eval()
+    without = GAT(ModelConfig(pretrained=False, skip=False)).eval()
+    missing, unexpected = without.load_state_dict(with_skip.state_dict(), strict=False)
+    assert not missing and unexpected and all(k.startswith("skip.") for k in unexpected)
+    rgb, d = _inputs(s=224)
+    with torch.no_grad():
+        assert torch.equal(with_skip(rgb, d), without(rgb, d))
+    # one step on the skip's zero output conv: the stem features now change the scores
+    with_skip.train()
+    out = with_skip(rgb, d)
+    out.mean().backward()
+    assert with_skip.skip.out.weight.grad.abs().sum() > 0
+    with torch.no_grad():
+        with_skip.skip.out.weight.add_(torch.randn_like(with_skip.skip.out.weight) * 0.05)
+    with_skip.eval()
+    with torch.no_grad():
+        assert not torch.allclose(with_skip(rgb, d), without(rgb, d))
+
+
+def test_stem_skip_needs_the_mobilenet_stem_and_upsampling():
+    with pytest.raises(ValueError, match="model.skip"):
+        ModelConfig(encoder="vit_scratch", pretrained=False, freeze_encoder=False, lora=False, skip=True).validate()
+    with pytest.raises(ValueError, match="model.skip"):
+        ModelConfig(pretrained=False, skip=True, upsample=1).validate()

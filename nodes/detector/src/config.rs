@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use affgrasp_cell::params::Validate;
 use serde::Deserialize;
 
+use crate::recognition::Precision;
+
 fn d_base() -> String {
     "base_link".into()
 }
@@ -25,6 +27,9 @@ fn d_ws_max() -> [f64; 3] {
 }
 fn d_threads() -> usize {
     1
+}
+fn d_precision() -> Precision {
+    Precision::Int8
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -54,6 +59,9 @@ pub struct Config {
     /// ONNX Runtime intra-op threads.
     #[serde(default = "d_threads")]
     pub threads: usize,
+    /// The classifier file to run: `int8` (the quantised one, default) or `fp32`.
+    #[serde(default = "d_precision")]
+    pub precision: Precision,
 }
 
 impl Validate for Config {

@@ -63,6 +63,7 @@ pub fn detect(
     let camera = PinholeCamera::from_camera_info(info).map_err(|e| format!("camera info: {e}"))?;
     let depth_m = depth_metres(depth).map_err(|e| format!("depth image: {e}"))?;
     let rgb = rgb_bytes(color).map_err(|e| format!("colour image: {e}"))?;
+    let t0 = std::time::Instant::now();
     let proposals = propose(&depth_m, &camera, camera_in_base, None, params)
         .map_err(|e| format!("proposals: {e}"))?;
     if proposals.is_empty() {
@@ -73,13 +74,23 @@ pub fn detect(
         width: color.width,
         height: color.height,
     };
+    let t_proposals = t0.elapsed();
     let boxes: Vec<_> = proposals.iter().map(|p| p.bbox).collect();
     let crops = recognizer
         .crops(&image, &boxes)
         .map_err(|e| format!("crops: {e}"))?;
+    let t_crops = t0.elapsed();
     let scores = recognizer
         .classify(&crops)
         .map_err(|e| format!("classifier: {e}"))?;
+    let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+    tracing::debug!(
+        proposals_ms = ms(t_proposals),
+        crops_ms = ms(t_crops - t_proposals),
+        classify_ms = ms(t0.elapsed() - t_crops),
+        objects = proposals.len(),
+        "detect stages"
+    );
     let detections: Vec<ObjectDetection> = proposals
         .iter()
         .zip(&scores)

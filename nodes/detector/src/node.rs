@@ -59,7 +59,7 @@ impl Frames {
 pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let (cfg, sim_time) = load_config::<Config>(&args, &args.node_fqn(NODE_NAME))?;
     let robot = RobotModel::from_file(&cfg.urdf_path).context("loading the robot description")?;
-    let mut recognizer = TargetRecognizer::load_with_threads(&cfg.model_dir, cfg.threads)
+    let mut recognizer = TargetRecognizer::load_with(&cfg.model_dir, cfg.threads, cfg.precision)
         .with_context(|| {
             format!(
                 "loading the target classifier from {}",
@@ -86,9 +86,10 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         node.publisher::<ObjectDetectionArray>("~/detections", qos::reliable(5))?;
     let server = node.server::<DetectObjects>("~/detect_objects")?;
     tracing::info!(
-        "ready: {} with {} classes",
+        "ready: {} with {} classes ({} classifier)",
         node.resolve("~/detect_objects"),
-        recognizer.classes().len()
+        recognizer.classes().len(),
+        cfg.precision
     );
 
     let mut frames = Frames::default();

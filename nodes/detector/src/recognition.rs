@@ -409,10 +409,38 @@ struct CropSpec {
 struct ClassifierMetadata {
     schema: String,
     model: String,
+    /// The int8 file (`python -m target_classifier quantize`), same inputs and outputs.
+    #[serde(default)]
+    int8: Option<Int8Spec>,
     classes: Vec<String>,
     input: TensorSpec,
     output: TensorSpec,
     crop: CropSpec,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+struct Int8Spec {
+    model: String,
+}
+
+/// Which of a classifier directory's ONNX files to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// `model`: the float32 export.
+    Fp32,
+    /// `int8.model`: the statically quantised file (about 3x faster on CPUs with VNNI; its
+    /// accuracy beside the fp32 one is in `metadata.json`). An error when the directory has none.
+    Int8,
+}
+
+impl std::fmt::Display for Precision {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Precision::Fp32 => "fp32",
+            Precision::Int8 => "int8",
+        })
+    }
 }
 
 pub const CLASSIFIER_SCHEMA: &str = "affgrasp-target-classifier/1";
@@ -448,14 +476,15 @@ impl std::fmt::Debug for TargetRecognizer {
 impl TargetRecognizer {
     pub const DEFAULT_THRESHOLD: f32 = 0.5;
 
-    /// Loads `model_dir/metadata.json` and the ONNX model it names (2 intra-op threads).
+    /// Loads `model_dir/metadata.json` and the fp32 ONNX model it names (2 intra-op threads).
     pub fn load(model_dir: impl AsRef<Path>) -> Result<Self, RecognitionError> {
-        Self::load_with_threads(model_dir, 2)
+        Self::load_with(model_dir, 2, Precision::Fp32)
     }
 
-    pub fn load_with_threads(
+    pub fn load_with(
         model_dir: impl AsRef<Path>,
         threads: usize,
+        precision: Precision,
     ) -> Result<Self, RecognitionError> {
         let dir = model_dir.as_ref();
         let meta: ClassifierMetadata = read_json(dir, CLASSIFIER_METADATA)?;
@@ -520,7 +549,18 @@ impl TargetRecognizer {
                 "crop size must be positive and margin non-negative".into()
             ));
         }
-        let (session, path) = open_session(dir, &meta.model, threads)?;
+        let file = match (precision, &meta.int8) {
+            (Precision::Fp32, _) => &meta.model,
+            (Precision::Int8, Some(q)) => &q.model,
+            (Precision::Int8, None) => {
+                return Err(bad(
+                    "no `int8` model (make one with `python -m target_classifier quantize`, \
+                     or run at precision fp32)"
+                        .into(),
+                ))
+            }
+        };
+        let (session, path) = open_session(dir, file, threads)?;
         require_names(&session, &path, &[&meta.input.name], &[&meta.output.name])?;
         if let Some(out) = session
             .outputs()

@@ -11,7 +11,7 @@ use common::{iou, Fixture};
 use detector::crops::crop_rgbd;
 use detector::proposals::{propose, PixelBox, ProposalParams};
 use detector::recognition::{
-    onnx_runtime_library, OpenVocabDetector, RecognitionError, RgbImage, TargetDetector,
+    onnx_runtime_library, OpenVocabDetector, Precision, RecognitionError, RgbImage, TargetDetector,
     TargetRecognizer,
 };
 
@@ -48,13 +48,52 @@ fn read_rgb_png(path: &Path) -> (u32, u32, Vec<u8>) {
     (info.width, info.height, buf)
 }
 
+fn metadata() -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(model_dir().join("metadata.json")).unwrap())
+        .unwrap()
+}
+
 #[test]
 fn golden_outputs_match_python() {
-    let mut rec = recognizer();
-    let meta: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(model_dir().join("metadata.json")).unwrap())
-            .unwrap();
-    let golden = meta["golden"].as_array().unwrap();
+    check_golden(&mut recognizer(), &metadata()["golden"]);
+}
+
+/// The int8 file (what the node runs by default) against its own golden logits from Python's
+/// onnxruntime, and its accuracy beside the fp32 file's as the quantiser measured it.
+#[test]
+fn int8_golden_outputs_match_python() {
+    require_runtime();
+    let meta = metadata();
+    let mut rec = TargetRecognizer::load_with(model_dir(), 1, Precision::Int8).unwrap();
+    check_golden(&mut rec, &meta["int8"]["golden"]);
+    let acc = &meta["int8"]["accuracy"];
+    let (fp32, int8) = (acc["fp32"].as_f64().unwrap(), acc["int8"].as_f64().unwrap());
+    println!(
+        "held-out accuracy fp32 {fp32}, int8 {int8} on {} crops",
+        acc["n"]
+    );
+    assert!(
+        int8 >= fp32 - 0.02,
+        "int8 accuracy {int8} is more than 2 points below fp32 {fp32}"
+    );
+    // a directory without an int8 file: a clear error, not the fp32 file instead
+    let tmp = tempfile::tempdir().unwrap();
+    let mut m = meta.clone();
+    m.as_object_mut().unwrap().remove("int8");
+    std::fs::write(tmp.path().join("metadata.json"), m.to_string()).unwrap();
+    std::fs::copy(
+        model_dir().join("target_classifier.onnx"),
+        tmp.path().join("target_classifier.onnx"),
+    )
+    .unwrap();
+    let err = TargetRecognizer::load_with(tmp.path(), 1, Precision::Int8).unwrap_err();
+    assert!(matches!(err, RecognitionError::Metadata { .. }), "{err}");
+    assert!(err.to_string().contains("no `int8` model"), "{err}");
+    assert!(TargetRecognizer::load_with(tmp.path(), 1, Precision::Fp32).is_ok());
+}
+
+fn check_golden(rec: &mut TargetRecognizer, golden: &serde_json::Value) {
+    let golden = golden.as_array().unwrap();
     assert!(!golden.is_empty());
     let crops: Vec<Vec<u8>> = golden
         .iter()

@@ -1,5 +1,6 @@
 //! GAT inference per 224x224 crop through ort, with and without the depth feature injector,
-//! 1 and 2 intra-op threads side by side in one run.
+//! 1 and 2 intra-op threads (and 2 with ONNX Runtime's spin-waiting on, its default; the node
+//! turns it off) side by side in one run.
 //!
 //!     cargo bench -p gat_segmenter --bench gat_infer            # the shipped model
 //!     GAT_MODEL_DIR=<dir> GAT_BENCH_ITERS=50 GAT_BENCH_JSON=bench.json cargo bench -p gat_segmenter --bench gat_infer
@@ -15,12 +16,15 @@ use std::time::Instant;
 
 use gat_segmenter::model::{Crop, DepthMode, GatModel, GatOptions};
 
-const CONFIGS: [(usize, usize); 3] = [(1, 1), (2, 1), (2, 8)]; // (threads, batch)
+/// (threads, batch, spin-waiting)
+const CONFIGS: [(usize, usize, bool); 4] =
+    [(1, 1, false), (2, 1, false), (2, 1, true), (2, 8, false)];
 
 struct Row {
     mode: &'static str,
     threads: usize,
     batch: usize,
+    spinning: bool,
     mean: f64,
     median: f64,
     p90: f64,
@@ -32,9 +36,11 @@ fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
     (mean, v[v.len() / 2], v[(v.len() * 9 / 10).min(v.len() - 1)])
 }
 
-fn find(rows: &[Row], mode: &str, threads: usize, batch: usize) -> Option<f64> {
+fn find(rows: &[Row], mode: &str, threads: usize, batch: usize, spinning: bool) -> Option<f64> {
     rows.iter()
-        .find(|r| r.mode == mode && r.threads == threads && r.batch == batch)
+        .find(|r| {
+            r.mode == mode && r.threads == threads && r.batch == batch && r.spinning == spinning
+        })
         .map(|r| r.median)
 }
 
@@ -52,7 +58,7 @@ fn main() {
         .unwrap_or_else(|| {
             PathBuf::from(env!("CARGO_MANIFEST_DIR"))
                 .join("models")
-                .join("gat_mobilenetv2_sim_v1")
+                .join("gat_mobilenetv2_sim_v2")
         });
     let iters: usize = std::env::var("GAT_BENCH_ITERS")
         .ok()
@@ -69,9 +75,10 @@ fn main() {
     ];
     let mut rows: Vec<Row> = Vec::new();
     for (mode, name) in modes {
-        for (threads, batch) in CONFIGS {
+        for (threads, batch, spinning) in CONFIGS {
             let opts = GatOptions {
                 threads,
+                spinning,
                 depth: mode,
                 runtime_library: None,
             };
@@ -106,6 +113,7 @@ fn main() {
                 mode: name,
                 threads,
                 batch,
+                spinning,
                 mean,
                 median,
                 p90,
@@ -122,54 +130,57 @@ fn main() {
         dir.display()
     );
     println!(
-        "{:<17} {:>5} {:>7} {:>9} {:>9} {:>9}",
-        "graph", "batch", "threads", "mean", "median", "p90"
+        "{:<17} {:>5} {:>7} {:>5} {:>9} {:>9} {:>9}",
+        "graph", "batch", "threads", "spin", "mean", "median", "p90"
     );
     for r in &rows {
         println!(
-            "{:<17} {:>5} {:>7} {:>9.2} {:>9.2} {:>9.2}",
-            r.mode, r.batch, r.threads, r.mean, r.median, r.p90
+            "{:<17} {:>5} {:>7} {:>5} {:>9.2} {:>9.2} {:>9.2}",
+            r.mode, r.batch, r.threads, r.spinning, r.mean, r.median, r.p90
         );
     }
     println!();
     println!("side by side, median ms per crop, batch 1:");
     println!(
-        "{:<17} {:>9} {:>9} {:>13} {:>14}",
-        "graph", "1 thread", "2 threads", "1t/2t ratio", "batch 8 (2t)"
+        "{:<17} {:>9} {:>9} {:>13} {:>14} {:>14}",
+        "graph", "1 thread", "2 threads", "1t/2t ratio", "2t spinning", "batch 8 (2t)"
     );
     let mut json_modes = Vec::new();
     for (_, name) in modes {
-        let t1 = find(&rows, name, 1, 1);
-        let t2 = find(&rows, name, 2, 1);
-        let b8 = find(&rows, name, 2, 8);
+        let t1 = find(&rows, name, 1, 1, false);
+        let t2 = find(&rows, name, 2, 1, false);
+        let t2s = find(&rows, name, 2, 1, true);
+        let b8 = find(&rows, name, 2, 8, false);
         println!(
-            "{:<17} {:>9} {:>9} {:>13} {:>14}",
+            "{:<17} {:>9} {:>9} {:>13} {:>14} {:>14}",
             name,
             fmt(t1),
             fmt(t2),
             fmt(ratio(t1, t2)),
+            fmt(t2s),
             fmt(b8)
         );
         json_modes.push(format!(
-            "{{\"mode\":\"{name}\",\"median_ms_1_thread\":{},\"median_ms_2_threads\":{},\"ratio_1_over_2_threads\":{},\"median_ms_batch8_2_threads\":{}}}",
+            "{{\"mode\":\"{name}\",\"median_ms_1_thread\":{},\"median_ms_2_threads\":{},\"ratio_1_over_2_threads\":{},\"median_ms_2_threads_spinning\":{},\"median_ms_batch8_2_threads\":{}}}",
             json_num(t1),
             json_num(t2),
             json_num(ratio(t1, t2)),
+            json_num(t2s),
             json_num(b8)
         ));
     }
     let mut json_ratios = Vec::new();
-    for (threads, batch) in CONFIGS {
+    for (threads, batch, spinning) in CONFIGS {
         let r = ratio(
-            find(&rows, "with injector", threads, batch),
-            find(&rows, "without injector", threads, batch),
+            find(&rows, "with injector", threads, batch, spinning),
+            find(&rows, "without injector", threads, batch, spinning),
         );
         println!(
-            "with / without injector, batch {batch}, {threads} thread(s): {}",
+            "with / without injector, batch {batch}, {threads} thread(s), spinning {spinning}: {}",
             fmt(r)
         );
         json_ratios.push(format!(
-            "{{\"threads\":{threads},\"batch\":{batch},\"with_over_without\":{}}}",
+            "{{\"threads\":{threads},\"batch\":{batch},\"spinning\":{spinning},\"with_over_without\":{}}}",
             json_num(r)
         ));
     }
@@ -179,8 +190,8 @@ fn main() {
             .iter()
             .map(|r| {
                 format!(
-                    "{{\"mode\":\"{}\",\"threads\":{},\"batch\":{},\"mean_ms\":{:.3},\"median_ms\":{:.3},\"p90_ms\":{:.3},\"iters\":{iters}}}",
-                    r.mode, r.threads, r.batch, r.mean, r.median, r.p90
+                    "{{\"mode\":\"{}\",\"threads\":{},\"batch\":{},\"spinning\":{},\"mean_ms\":{:.3},\"median_ms\":{:.3},\"p90_ms\":{:.3},\"iters\":{iters}}}",
+                    r.mode, r.threads, r.batch, r.spinning, r.mean, r.median, r.p90
                 )
             })
             .collect();

@@ -42,6 +42,10 @@ pub struct Config {
     /// ONNX Runtime intra-op threads.
     #[serde(default = "d_threads")]
     pub threads: usize,
+    /// Let idle ONNX Runtime threads spin-wait (off: they yield the cores to the sim and the
+    /// other nodes).
+    #[serde(default)]
+    pub spin_wait: bool,
     /// An object needs at least this many of its pixels decoded as the affordance to score.
     #[serde(default = "d_area")]
     pub min_area_px: usize,

@@ -72,6 +72,10 @@ pub enum DepthMode {
 pub struct GatOptions {
     /// ONNX Runtime intra-op threads (1 or 2 on the cell's machine).
     pub threads: usize,
+    /// Let idle intra-op threads spin-wait for work (ONNX Runtime's default). Off by default here:
+    /// on the cell's two shared cores a spinning thread takes the time the sim and the other nodes
+    /// need, and two threads without spinning beat one (`cargo bench -p gat_segmenter`).
+    pub spinning: bool,
     pub depth: DepthMode,
     /// An explicit path to libonnxruntime.so.* (else AFFGRASP_VENV, then ORT_DYLIB_PATH).
     pub runtime_library: Option<PathBuf>,
@@ -81,6 +85,7 @@ impl Default for GatOptions {
     fn default() -> Self {
         Self {
             threads: 2,
+            spinning: false,
             depth: DepthMode::WithDepth,
             runtime_library: None,
         }
@@ -331,6 +336,8 @@ impl GatModel {
             .with_intra_threads(threads)
             .map_err(|e| sess_err(e.to_string()))?
             .with_inter_threads(1)
+            .map_err(|e| sess_err(e.to_string()))?
+            .with_intra_op_spinning(opts.spinning)
             .map_err(|e| sess_err(e.to_string()))?
             .commit_from_file(&model_path)
             .map_err(|e| sess_err(e.to_string()))?;

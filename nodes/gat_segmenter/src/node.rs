@@ -84,6 +84,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let robot = RobotModel::from_file(&cfg.urdf_path).context("loading the robot description")?;
     let opts = GatOptions {
         threads: cfg.threads,
+        spinning: cfg.spin_wait,
         depth: if cfg.use_depth {
             DepthMode::WithDepth
         } else {

@@ -113,6 +113,7 @@ pub fn segment(
         min_side: 32,
         pad_rgb: [0, 0, 0],
     };
+    let t0 = std::time::Instant::now();
     let masks: Vec<Vec<bool>> = dets.iter().map(|d| full_mask(d, w, h)).collect();
     let mut crops = Vec::with_capacity(dets.len());
     for d in dets {
@@ -136,7 +137,9 @@ pub fn segment(
             depth: c.depth.as_deref(),
         })
         .collect();
+    let t_crops = t0.elapsed();
     let maps = model.infer(&inputs).map_err(|e| format!("GAT: {e}"))?;
+    let t_infer = t0.elapsed();
     let labels: Vec<_> = maps.iter().map(|m| model.decode(m)).collect();
     let parts: Vec<_> = dets
         .iter()
@@ -159,6 +162,14 @@ pub fn segment(
         })
         .collect();
     let scores: Vec<f32> = parts.iter().map(|p| p.score).collect();
+    let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+    tracing::debug!(
+        crops_ms = ms(t_crops),
+        infer_ms = ms(t_infer - t_crops),
+        parts_ms = ms(t0.elapsed() - t_infer),
+        crops = dets.len(),
+        "segment stages"
+    );
     let best = choose(&parts, min_score).ok_or_else(|| {
         let seen: Vec<String> = dets
             .iter()

@@ -10,7 +10,7 @@ use gat_segmenter::model::{
     decode, Crop, DepthMode, GatModel, GatOptions, ModelError, ModelMetadata, AFFORDANCES,
 };
 
-pub const SHIPPED: &str = "gat_mobilenetv2_sim_v1";
+pub const SHIPPED: &str = "gat_mobilenetv2_sim_v2";
 
 fn shipped_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -63,6 +63,7 @@ fn check_golden(mode: DepthMode, key: &str) {
         .collect();
     let opts = GatOptions {
         threads: 2,
+        spinning: false,
         depth: mode,
         runtime_library: None,
     };
@@ -122,6 +123,7 @@ fn golden_outputs_without_depth_injector() {
 fn crops_of_another_size_are_resized_both_ways() {
     let opts = GatOptions {
         threads: 1,
+        spinning: false,
         depth: DepthMode::NoDepth,
         runtime_library: None,
     };
@@ -149,6 +151,7 @@ fn crops_of_another_size_are_resized_both_ways() {
 fn bad_crops_are_errors_not_panics() {
     let opts = GatOptions {
         threads: 1,
+        spinning: false,
         depth: DepthMode::WithDepth,
         runtime_library: None,
     };
@@ -254,6 +257,6 @@ fn metadata_of_the_shipped_model_reads() {
     let m = ModelMetadata::read(&shipped_dir().join("metadata.json")).expect("metadata");
     assert_eq!(m.input_size, [224, 224]);
     assert!(!m.background_channel);
-    assert!((m.tau - 0.7).abs() < 1e-6);
+    assert!((m.tau - 0.6).abs() < 1e-6); // chosen on the validation split (`gat_training tau`)
     assert!(m.files.with_depth.is_some() && m.files.no_depth.is_some());
 }

@@ -36,6 +36,8 @@ class ModelConfig:
     embedder: bool = True
     embedder_ratio: int = 4
     upsample: int = 4
+    # fine detail for thin parts: the stride-4 stem features fused into the upsampled embedding (StemSkip)
+    skip: bool = False
     head: str = "cosine"  # cosine (no background) | linear_bg (background channel first)
     tau: float = 0.7
     input_size: int = 224
@@ -58,6 +60,8 @@ class ModelConfig:
             raise ValueError(f"model.upsample must be 1, 2 or 4, got {self.upsample}")
         if not 0.0 < self.tau < 1.0:
             raise ValueError(f"model.tau must be in (0, 1), got {self.tau}")
+        if self.skip and (self.encoder != "mobilenet_v2" or self.upsample == 1):
+            raise ValueError("model.skip needs the mobilenet_v2 encoder (its stride-4 stem) and model.upsample > 1")
         if self.lora and not self.freeze_encoder:
             raise ValueError("model.lora needs model.freeze_encoder (LoRA adapts a frozen encoder)")
 
@@ -78,6 +82,30 @@ class Embedder(nn.Module):
         x = f.permute(0, 2, 3, 1)
         x = self.fc2(F.gelu(self.fc1(self.norm(x))))
         return x.permute(0, 3, 1, 2)
+
+
+class StemSkip(nn.Module):
+    """Edges of thin parts: the encoder's stride-4 stem features (before any injection, RGB only)
+    fused into the x4-upsampled embedding, in the way of DeepLabV3+'s decoder but depthwise-separable
+    to stay cheap (~0.3 GFLOPs at 224). The stride-16 features are 1-2 cells wide on a handle or a
+    blade; the stem sees its edges. A residual whose last conv starts at zero, so a new model starts
+    as the one without it (like the injector's zero scale and LoRA's zero B)."""
+
+    def __init__(self, low_dim: int, dim: int, low_out: int = 32, ctx: int = 64, hidden: int = 64):
+        super().__init__()
+        self.low = nn.Conv2d(low_dim, low_out, 3, padding=1)
+        self.ctx = nn.Conv2d(dim, ctx, 1)
+        self.dw = nn.Conv2d(low_out + ctx, low_out + ctx, 3, padding=1, groups=low_out + ctx)
+        self.pw = nn.Conv2d(low_out + ctx, hidden, 1)
+        self.out = nn.Conv2d(hidden, dim, 1)
+        nn.init.zeros_(self.out.weight)
+        nn.init.zeros_(self.out.bias)
+
+    def forward(self, f: torch.Tensor, low: torch.Tensor) -> torch.Tensor:
+        if low.shape[-2:] != f.shape[-2:]:
+            low = F.interpolate(low, size=f.shape[-2:], mode="bilinear", align_corners=False)
+        x = torch.cat([F.gelu(self.low(low)), self.ctx(f)], dim=1)
+        return f + self.out(F.gelu(self.pw(self.dw(x))))
 
 
 class GAT(nn.Module):
@@ -104,6 +132,7 @@ class GAT(nn.Module):
                                             positional=cfg.dfi_positional, locality=cfg.dfi_locality,
                                             cls_tokens=1 if self.encoder.kind == "vit" else 0)
         self.embedder = Embedder(dim, cfg.embedder_ratio) if cfg.embedder else None
+        self.skip = StemSkip(self.encoder.STAGE_IN[0], dim) if cfg.skip else None
         if cfg.head == "cosine":
             self.embeddings = nn.Parameter(torch.randn(cfg.num_classes, dim) * 0.02)
             self.classifier = None
@@ -123,6 +152,10 @@ class GAT(nn.Module):
         return self
 
     def features(self, rgb: torch.Tensor, depth_m: torch.Tensor | None = None, use_dfi: bool = True) -> torch.Tensor:
+        return self._features(rgb, depth_m, use_dfi)[0]
+
+    def _features(self, rgb, depth_m, use_dfi) -> tuple[torch.Tensor, torch.Tensor]:
+        """(features at the output stride, the stem's stride-4 features)."""
         enc = self.encoder
         frozen_stem = self.cfg.freeze_encoder and enc.kind == "cnn"
         if frozen_stem:
@@ -130,6 +163,7 @@ class GAT(nn.Module):
                 h = enc.stem(rgb)
         else:
             h = enc.stem(rgb)
+        stem = h
         dmap = None
         if self.dfi is not None and use_dfi:
             if depth_m is None:
@@ -141,17 +175,19 @@ class GAT(nn.Module):
                 t = self.dfi.inject(k, enc.to_tokens(h), grid, dmap)
                 h = enc.from_tokens(t, h)
             h = enc.run_stage(k, h)
-        return enc.post(h, (rgb.shape[-2], rgb.shape[-1]))
+        return enc.post(h, (rgb.shape[-2], rgb.shape[-1])), stem
 
     def forward(self, rgb: torch.Tensor, depth_m: torch.Tensor | None = None, use_dfi: bool = True) -> torch.Tensor:
         """rgb: (B, 3, H, W) ImageNet-normalised; depth_m: (B, 1, H, W) metres (0 = none).
         Returns, at the input size, cosine head: scores in [1e-4, 1 - 1e-4] (B, L, H, W);
         linear_bg head: logits (B, L + 1, H, W), background first."""
-        f = self.features(rgb, depth_m, use_dfi)
+        f, stem = self._features(rgb, depth_m, use_dfi)
         if self.embedder is not None:
             f = self.embedder(f)
         if self.cfg.upsample > 1:
             f = F.interpolate(f, scale_factor=self.cfg.upsample, mode="bilinear", align_corners=False)
+        if self.skip is not None:
+            f = self.skip(f, stem)
         size = (rgb.shape[-2], rgb.shape[-1])
         if self.classifier is not None:
             return F.interpolate(self.classifier(f), size=size, mode="bilinear", align_corners=False)

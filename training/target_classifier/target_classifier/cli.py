@@ -1,4 +1,4 @@
-"""python -m target_classifier generate|train|export|all --out DIR"""
+"""python -m target_classifier generate|train|export|all|quantize --out DIR"""
 from __future__ import annotations
 
 import argparse
@@ -14,7 +14,7 @@ DEFAULT_DEST = REPO / "nodes" / "detector" / "models" / "target_classifier"
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m target_classifier", description=__doc__)
-    ap.add_argument("command", choices=["generate", "train", "export", "all"])
+    ap.add_argument("command", choices=["generate", "train", "export", "all", "quantize"])
     ap.add_argument("--out", type=Path, required=True, help="work directory (crops, features, model)")
     ap.add_argument("--train-per-class", type=int, default=150)
     ap.add_argument("--test-per-class", type=int, default=40)
@@ -49,6 +49,10 @@ def main(argv=None) -> int:
         from .export import export
 
         print(export(a.out, a.dest))
+    if a.command == "quantize":  # the int8 file beside the exported model (--dest, else the shipped one)
+        from .quantize import quantize
+
+        print(json.dumps(quantize(a.out, a.dest or DEFAULT_DEST, progress=progress), indent=1))
     return 0
 
 

@@ -115,9 +115,12 @@ def render_scene(scene: Scene, rng: np.random.Generator, config: ModelConfig | N
     return out, rgb
 
 
-def generate_split(out: Path, split: str, per_class: int, seed: int, progress: bool = True) -> Path:
+def generate_split(out: Path, split: str, per_class: int, seed: int, progress: bool = True,
+                   name: str | None = None) -> Path:
+    """Renders ``per_class`` crops of every type in the variants of ``split`` (train | test) to
+    ``out/<name or split>``."""
     variants = SPLITS[split]
-    d = out / split
+    d = out / (name or split)
     d.mkdir(parents=True, exist_ok=True)
     total = per_class * len(CLASSES)
     crops = np.lib.format.open_memmap(d / "crops.npy", mode="w+", dtype=np.uint8, shape=(total, 224, 224, 3))

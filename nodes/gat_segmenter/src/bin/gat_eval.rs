@@ -98,6 +98,7 @@ fn run(a: Args) -> anyhow::Result<()> {
     };
     let opts = GatOptions {
         threads: a.threads,
+        spinning: false,
         depth,
         runtime_library: None,
     };

@@ -1,0 +1,120 @@
+"""INT8 version of the exported classifier, for the detector's latency (the classifier was ~80 % of a
+detection: 5 crops through MobileNetV2 at 224).
+
+ONNX Runtime static quantisation (QDQ; weights int8 per output channel, activations uint8) of every
+convolution but the first and the depthwise ones (cheap, and where MobileNetV2 loses most in int8:
+on 400 held-out crops all-int8 kept 94.5 % accuracy, this 96.0 %, fp32 97.25 %), calibrated on
+freshly rendered crops of the training variants; then fp32 and int8 are both scored on another
+fresh set of the held-out variants, and the int8 file is added to the model directory with its own
+golden logits (the fp32 goldens stay: `model` is still the fp32 file):
+
+    metadata.json  "int8": {"model": "target_classifier_int8.onnx", "golden": [...],
+                            "golden_tolerance": ..., "accuracy": {...}, "calibration": {...}}
+
+    python -m target_classifier quantize --out WORK [--dest nodes/detector/models/target_classifier]
+"""
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from . import CLASSES
+from .model import preprocess
+
+log = logging.getLogger(__name__)
+INT8_FILE = "target_classifier_int8.onnx"
+
+
+def _session(path: Path, threads: int = 1):
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = threads
+    return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+
+
+def _logits(sess, crops: np.ndarray, batch: int = 16) -> np.ndarray:
+    out = [sess.run(["logits"], {"image": preprocess(crops[s:s + batch])})[0] for s in range(0, len(crops), batch)]
+    return np.concatenate(out)
+
+
+def quantize_model(fp32: Path, int8: Path, calib_crops: np.ndarray) -> None:
+    from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    class Reader(CalibrationDataReader):
+        def __init__(self):
+            self.i = 0
+
+        def get_next(self):
+            if self.i >= len(calib_crops):
+                return None
+            x = preprocess(calib_crops[self.i:self.i + 8])
+            self.i += 8
+            return {"image": x}
+
+    import onnx
+
+    pre = int8.with_suffix(".pre.onnx")
+    quant_pre_process(str(fp32), str(pre))
+    convs = [n for n in onnx.load(str(pre)).graph.node if n.op_type == "Conv"]
+    group = {n.name: next((a.i for a in n.attribute if a.name == "group"), 1) for n in convs}
+    keep_fp32 = [convs[0].name] + [n.name for n in convs[1:] if group[n.name] > 1]
+    try:
+        quantize_static(str(pre), str(int8), Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
+                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                        nodes_to_exclude=keep_fp32)
+    finally:
+        pre.unlink(missing_ok=True)
+
+
+def quantize(work: Path, model_dir: Path, calib_per_class: int = 6, test_per_class: int = 20, seed: int = 11,
+             progress: bool = True) -> dict:
+    from .datagen import generate_split
+    from .dataset import load_split
+
+    calib_dir = generate_split(work, "train", calib_per_class, seed, progress, name="quant_calib")
+    test_dir = generate_split(work, "test", test_per_class, seed + 1, progress, name="quant_test")
+    calib, _ = load_split(work, calib_dir.name)
+    test, y = load_split(work, test_dir.name)
+    meta_path = model_dir / "metadata.json"
+    meta = json.loads(meta_path.read_text())
+    fp32 = model_dir / meta["model"]
+    int8 = model_dir / INT8_FILE
+    quantize_model(fp32, int8, np.asarray(calib))
+    s32, s8 = _session(fp32), _session(int8)
+    l32, l8 = _logits(s32, np.asarray(test)), _logits(s8, np.asarray(test))
+    p32, p8 = l32.argmax(1), l8.argmax(1)
+    acc = {
+        "n": int(len(y)),
+        "variants": "held-out variants (2), rendered with seed %d" % (seed + 1),
+        "fp32": float((p32 == y).mean()),
+        "int8": float((p8 == y).mean()),
+        "argmax_agreement": float((p32 == p8).mean()),
+        "max_abs_logit_diff": float(np.abs(l32 - l8).max()),
+    }
+    golden = []
+    from PIL import Image
+
+    for g in meta.get("golden", []):
+        crop = np.asarray(Image.open(model_dir / g["crop"]).convert("RGB"))[None]
+        golden.append({"crop": g["crop"], "class": g["class"], "logits": [float(v) for v in _logits(s8, crop)[0]]})
+    meta["int8"] = {
+        "model": INT8_FILE,
+        "quantisation": "onnxruntime quantize_static, QDQ, int8 weights per channel, uint8 activations; "
+                        "the first and the depthwise convolutions stay fp32",
+        "calibration": {"crops": int(len(calib)), "variants": "training variants (0, 1)", "seed": seed},
+        "accuracy": acc,
+        "golden": golden,
+        "golden_tolerance": 1e-4,
+    }
+    meta_path.write_text(json.dumps(meta, indent=1) + "\n")
+    log.info("wrote %s (%.1f MB): accuracy fp32 %.4f, int8 %.4f, agreement %.4f on %d crops", int8,
+             int8.stat().st_size / 1e6, acc["fp32"], acc["int8"], acc["argmax_agreement"], acc["n"])
+    per_class = {c: {"n": int((y == k).sum()), "fp32": float((p32[y == k] == k).mean()) if (y == k).any() else None,
+                     "int8": float((p8[y == k] == k).mean()) if (y == k).any() else None}
+                 for k, c in enumerate(CLASSES)}
+    return {**acc, "per_class": per_class}
