@@ -9,7 +9,7 @@
 #   scripts/train.sh eval       evaluate the exported model on AED-sim in Rust (gat_eval, through ort)
 #   scripts/train.sh ablate     the ablation study (configs/ablation.yaml) and its plot
 #   scripts/train.sh bench      params/FLOPs (Python) and ms per crop (Rust, ort)
-#   scripts/train.sh test       the training package's tests (pytest training/tests)
+#   scripts/train.sh test       the training packages' tests (training/tests, training/target_classifier/tests)
 #   scripts/train.sh all        venv data train export eval
 #
 # Environment:
@@ -145,6 +145,9 @@ step_test() {
     step_venv
     (cd "$repo/training" && PYTHONPATH="$pypath" MUJOCO_GL="${MUJOCO_GL:-osmesa}" "$py" -m pytest -q \
         -p no:cacheprovider tests)
+    # the detector's target classifier (rendering, crops, the int8 recipe)
+    (cd "$repo/training/target_classifier" && PYTHONPATH="$repo/training/target_classifier:$pypath" \
+        MUJOCO_GL="${MUJOCO_GL:-osmesa}" "$py" -m pytest -q -p no:cacheprovider tests)
 }
 
 [ $# -ge 1 ] || { sed -n '2,20p' "$0"; exit 2; }

@@ -1,0 +1,33 @@
+"""The int8 recipe on the shipped classifier: it keeps its classes on the golden crops and the
+first and depthwise convolutions stay float (run on two rendered-free inputs: the golden PNGs)."""
+import json
+from pathlib import Path
+
+import numpy as np
+import onnx
+from PIL import Image
+
+from target_classifier.model import preprocess
+from target_classifier.quantize import _logits, _session, quantize_model
+
+MODEL_DIR = Path(__file__).resolve().parents[3] / "nodes" / "detector" / "models" / "target_classifier"
+
+
+def test_quantised_model_keeps_the_golden_classes_and_float_depthwise(tmp_path):
+    meta = json.loads((MODEL_DIR / "metadata.json").read_text())
+    crops = np.stack([np.asarray(Image.open(MODEL_DIR / g["crop"]).convert("RGB")) for g in meta["golden"]])
+    out = tmp_path / "q.onnx"
+    quantize_model(MODEL_DIR / meta["model"], out, np.repeat(crops, 4, axis=0))
+    g = onnx.load(str(out)).graph
+    convs = [n for n in g.node if n.op_type == "Conv"]
+    # QDQ: a quantised conv reads a DequantizeLinear output as its weight; float ones read the initializer
+    producers = {o: n.op_type for n in g.node for o in n.output}
+    quantised = [producers.get(n.input[1]) == "DequantizeLinear" for n in convs]
+    groups = [next((a.i for a in n.attribute if a.name == "group"), 1) for n in convs]
+    assert not quantised[0]
+    assert not any(q for q, gr in zip(quantised, groups) if gr > 1)
+    assert sum(quantised) >= 30  # the pointwise and full convolutions are int8
+    l8 = _logits(_session(out), crops)
+    l32 = _logits(_session(MODEL_DIR / meta["model"]), crops)
+    assert list(l8.argmax(1)) == list(l32.argmax(1)) == [meta["classes"].index(x["class"]) for x in meta["golden"]]
+    assert preprocess(crops).shape == (len(crops), 3, 224, 224)
