@@ -2,6 +2,8 @@
 # has (tinted light, cast shadows, unseen surface patterns; data.AugConfig p_tint, p_shadow,
 # p_pattern), none of AED-sim's own textures, palettes or lights. v2 on AED-sim: 63.2 mIoU at
 # tau 0.7 (train-domain val 76.2): the gap is the domain shift.
+# Result (2347 iterations in 52 min, beside the cell's tests; tau 0.6 from val): AED-sim 65.02 mIoU
+# against v2's 64.25, within a seed's spread: not shipped (training/README.md).
 model:
   encoder: mobilenet_v2
   pretrained: true

@@ -1,5 +1,6 @@
-"""The int8 recipe on the shipped classifier: it keeps its classes on the golden crops and the
-first and depthwise convolutions stay float (run on two rendered-free inputs: the golden PNGs)."""
+"""The int8 recipe on the shipped classifier: the first and the depthwise convolutions stay float,
+the others are quantised, and the golden crops keep their classes (no rendering: calibrated and
+checked on the golden PNGs)."""
 import json
 from pathlib import Path
 
