@@ -55,7 +55,7 @@ fn metadata() -> serde_json::Value {
 
 #[test]
 fn golden_outputs_match_python() {
-    check_golden(&mut recognizer(), &metadata()["golden"]);
+    check_golden(&mut recognizer(), &metadata()["golden"], 1e-4);
 }
 
 /// The int8 file (what the node runs by default) against its own golden logits from Python's
@@ -65,7 +65,10 @@ fn int8_golden_outputs_match_python() {
     require_runtime();
     let meta = metadata();
     let mut rec = TargetRecognizer::load_with(model_dir(), 1, Precision::Int8).unwrap();
-    check_golden(&mut rec, &meta["int8"]["golden"]);
+    // int8 kernels differ between CPUs (VNNI or not): the file's own tolerance
+    let tol = meta["int8"]["golden_tolerance"].as_f64().unwrap() as f32;
+    assert!(tol <= 0.05, "int8 golden tolerance {tol}");
+    check_golden(&mut rec, &meta["int8"]["golden"], tol);
     let acc = &meta["int8"]["accuracy"];
     let (fp32, int8) = (acc["fp32"].as_f64().unwrap(), acc["int8"].as_f64().unwrap());
     println!(
@@ -92,7 +95,7 @@ fn int8_golden_outputs_match_python() {
     assert!(TargetRecognizer::load_with(tmp.path(), 1, Precision::Fp32).is_ok());
 }
 
-fn check_golden(rec: &mut TargetRecognizer, golden: &serde_json::Value) {
+fn check_golden(rec: &mut TargetRecognizer, golden: &serde_json::Value, tolerance: f32) {
     let golden = golden.as_array().unwrap();
     assert!(!golden.is_empty());
     let crops: Vec<Vec<u8>> = golden
@@ -114,7 +117,7 @@ fn check_golden(rec: &mut TargetRecognizer, golden: &serde_json::Value) {
         }
     }
     println!("golden max |diff| = {worst:e}");
-    assert!(worst < 1e-4, "golden logits differ by {worst}");
+    assert!(worst < tolerance, "golden logits differ by {worst}");
     // scores: softmax of the logits, the golden class on top, batched = one by one
     let scores = rec.classify_rgb(&refs).unwrap();
     for (k, g) in golden.iter().enumerate() {

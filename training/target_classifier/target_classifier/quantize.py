@@ -109,7 +109,9 @@ def quantize(work: Path, model_dir: Path, calib_per_class: int = 6, test_per_cla
         "calibration": {"crops": int(len(calib)), "variants": "training variants (0, 1)", "seed": seed},
         "accuracy": acc,
         "golden": golden,
-        "golden_tolerance": 1e-4,
+        "golden_tolerance": 0.05,
+        "golden_tolerance_note": "int8 kernels differ between CPUs (VNNI or not): the logits match to 1e-4 on "
+                                 "the machine that wrote them, the tolerance allows for another",
     }
     meta_path.write_text(json.dumps(meta, indent=1) + "\n")
     log.info("wrote %s (%.1f MB): accuracy fp32 %.4f, int8 %.4f, agreement %.4f on %d crops", int8,
