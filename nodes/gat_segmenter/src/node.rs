@@ -49,21 +49,30 @@ impl Frames {
         if age > max_age {
             return Err(format!("the camera has been silent for {age:.1} s"));
         }
+        // the frame the detections came from; else (its depth or colour image was lost: they are
+        // best-effort samples) the newest frame whose depth and colour images both arrived
         let stamp = req.detections.header.stamp;
-        let depth = self
+        let (color, depth) = self
             .depth
             .iter()
             .rev()
             .find(|(d, _)| d.header.stamp == stamp)
-            .or(self.depth.back())
-            .map(|(d, _)| d)
-            .ok_or("no depth image")?;
-        let color = self
-            .color
-            .iter()
-            .rev()
-            .find(|c| c.header.stamp == depth.header.stamp)
-            .ok_or("no colour image with the depth image's stamp")?;
+            .and_then(|(d, _)| complete_pair(&self.color, d))
+            .or_else(|| {
+                let newest = (self.depth.iter().rev())
+                    .find_map(|(d, _)| complete_pair(&self.color, d));
+                if let Some((_, d)) = newest {
+                    tracing::warn!(
+                        "no complete frame at the detections' stamp {}.{:09}; using the one at {}.{:09}",
+                        stamp.sec,
+                        stamp.nanosec,
+                        d.header.stamp.sec,
+                        d.header.stamp.nanosec
+                    );
+                }
+                newest
+            })
+            .ok_or("no colour and depth images with the same stamp")?;
         Ok((
             color,
             depth,
@@ -72,10 +81,69 @@ impl Frames {
     }
 }
 
+/// `depth` with the colour image of the same stamp, if it arrived.
+fn complete_pair<'a>(
+    color: &'a VecDeque<Image>,
+    depth: &'a Image,
+) -> Option<(&'a Image, &'a Image)> {
+    color
+        .iter()
+        .rev()
+        .find(|c| c.header.stamp == depth.header.stamp)
+        .map(|c| (c, depth))
+}
+
 fn keep<T>(q: &mut VecDeque<T>, item: T) {
     q.push_back(item);
     if q.len() > 8 {
         q.pop_front();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use affgrasp_cell::msgs::standard::Time;
+
+    fn image(sec: i32) -> Image {
+        let mut im = Image::default();
+        im.header.stamp = Time { sec, nanosec: 0 };
+        im
+    }
+
+    fn frames(depth: &[i32], color: &[i32]) -> Frames {
+        Frames {
+            color: color.iter().map(|s| image(*s)).collect(),
+            depth: depth.iter().map(|s| (image(*s), Instant::now())).collect(),
+            info: Some(CameraInfo::default()),
+        }
+    }
+
+    fn request(sec: i32) -> SegmentAffordancesRequest {
+        let mut r = SegmentAffordancesRequest::default();
+        r.detections.header.stamp = Time { sec, nanosec: 0 };
+        r
+    }
+
+    #[test]
+    fn the_detections_frame_else_the_newest_complete_pair() {
+        // the newest depth image (3) has no colour image yet, and frame 4 lost its depth image
+        let f = frames(&[1, 2, 3], &[1, 2, 4]);
+        let stamp = |r: &SegmentAffordancesRequest| {
+            let (c, d, _) = f.for_request(r, 10.0).unwrap();
+            assert_eq!(c.header.stamp, d.header.stamp);
+            d.header.stamp.sec
+        };
+        assert_eq!(stamp(&request(1)), 1);
+        assert_eq!(stamp(&request(3)), 2);
+        assert_eq!(stamp(&request(4)), 2);
+        assert_eq!(stamp(&request(9)), 2);
+        let e = frames(&[3], &[4])
+            .for_request(&request(3), 10.0)
+            .unwrap_err();
+        assert!(e.contains("same stamp"), "{e}");
+        let e = frames(&[], &[]).for_request(&request(3), 10.0).unwrap_err();
+        assert!(e.contains("no depth image received"), "{e}");
     }
 }
 
