@@ -80,10 +80,7 @@ fn sigmoid(x: f32) -> f32 {
 
 #[test]
 fn palm_model_through_ort_gives_the_known_hand_box() {
-    if let Err(e) = affgrasp_cell::onnx_runtime::onnx_runtime_library() {
-        eprintln!("skipped: {e}");
-        return;
-    }
+    require_runtime();
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("palm.onnx");
     write_palm_model(&p);
@@ -214,10 +211,7 @@ fn real_mediapipe_palm_model_when_converted() {
         );
         return;
     }
-    if let Err(e) = affgrasp_cell::onnx_runtime::onnx_runtime_library() {
-        eprintln!("skipped: {e}");
-        return;
-    }
+    require_runtime();
     for name in [PALM_FULL, PALM_LITE] {
         let p = dir.join(name);
         if !p.is_file() {

@@ -103,10 +103,7 @@ fn write_models(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
 
 #[test]
 fn sam_loader_maps_prompts_and_masks_back_to_the_frame() {
-    if let Err(e) = affgrasp_cell::onnx_runtime::onnx_runtime_library() {
-        eprintln!("skipped: {e}");
-        return;
-    }
+    require_runtime();
     let dir = tempfile::tempdir().unwrap();
     let (e, d) = write_models(dir.path());
     let mut sam = SamSegmenter::load(&e, &d).unwrap();

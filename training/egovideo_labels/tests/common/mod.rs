@@ -2,6 +2,14 @@
 //! write their tiny models by hand.
 #![allow(dead_code)]
 
+/// ONNX Runtime must be there (scripts/test.sh sets AFFGRASP_VENV): a test that needs it fails
+/// rather than passing without having run.
+pub fn require_runtime() {
+    if let Err(e) = affgrasp_cell::onnx_runtime::onnx_runtime_library() {
+        panic!("{e} (run the tests through scripts/test.sh, which sets AFFGRASP_VENV)");
+    }
+}
+
 pub fn varint(mut v: u64, out: &mut Vec<u8>) {
     loop {
         let b = (v & 0x7f) as u8;
