@@ -20,7 +20,7 @@ import torch
 from . import CLASSES, IMAGENET_MEAN, IMAGENET_STD, INPUT_SIZE
 from .crops import CropParams
 from .dataset import load_split
-from .model import preprocess
+from .model import ort_session, preprocess
 from .train import load_trained
 
 log = logging.getLogger(__name__)
@@ -38,12 +38,7 @@ def export_onnx(model: torch.nn.Module, path: Path) -> None:
 
 
 def ort_logits(path: Path, x: np.ndarray) -> np.ndarray:
-    import onnxruntime as ort
-
-    so = ort.SessionOptions()
-    so.intra_op_num_threads = 2
-    s = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
-    return s.run(["logits"], {"image": x})[0]
+    return ort_session(path).run(["logits"], {"image": x})[0]
 
 
 def export(out: Path, dest: Path | None = None, golden_count: int = 2) -> Path:

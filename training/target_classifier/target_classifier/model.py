@@ -53,6 +53,15 @@ class TargetClassifier(nn.Module):
         return self.head(self.embed(x))
 
 
+def ort_session(path: Path, threads: int = 2):
+    """An onnxruntime CPU session on ``path`` with ``threads`` intra-op threads."""
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = threads
+    return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+
+
 def preprocess(crops: np.ndarray) -> np.ndarray:
     """N x H x W x 3 uint8 RGB -> N x 3 x H x W float32, (x / 255 - mean) / std, in float32
     (the Rust side does the same arithmetic)."""

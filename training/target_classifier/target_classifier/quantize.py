@@ -22,18 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from . import CLASSES
-from .model import preprocess
+from .model import ort_session, preprocess
 
 log = logging.getLogger(__name__)
 INT8_FILE = "target_classifier_int8.onnx"
-
-
-def _session(path: Path, threads: int = 1):
-    import onnxruntime as ort
-
-    so = ort.SessionOptions()
-    so.intra_op_num_threads = threads
-    return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
 
 
 def _logits(sess, crops: np.ndarray, batch: int = 16) -> np.ndarray:
@@ -85,7 +77,7 @@ def quantize(work: Path, model_dir: Path, calib_per_class: int = 6, test_per_cla
     fp32 = model_dir / meta["model"]
     int8 = model_dir / INT8_FILE
     quantize_model(fp32, int8, np.asarray(calib))
-    s32, s8 = _session(fp32), _session(int8)
+    s32, s8 = ort_session(fp32, 1), ort_session(int8, 1)
     l32, l8 = _logits(s32, np.asarray(test)), _logits(s8, np.asarray(test))
     p32, p8 = l32.argmax(1), l8.argmax(1)
     acc = {

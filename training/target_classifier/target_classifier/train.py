@@ -19,7 +19,7 @@ from torch import nn
 
 from . import CLASSES, TEST_VARIANTS, TRAIN_VARIANTS
 from .dataset import load_split
-from .model import FEATURE_DIM, TargetClassifier, preprocess
+from .model import FEATURE_DIM, TargetClassifier, ort_session, preprocess
 
 log = logging.getLogger(__name__)
 
@@ -44,12 +44,9 @@ def export_embedder(model: TargetClassifier, path: Path) -> Path:
 
 def ort_features(onnx_path: Path, crops: np.ndarray, flip: bool = False, batch: int = 32,
                  threads: int = 2, progress: bool = True) -> np.ndarray:
-    import onnxruntime as ort
     from tqdm import tqdm
 
-    so = ort.SessionOptions()
-    so.intra_op_num_threads = threads
-    sess = ort.InferenceSession(str(onnx_path), so, providers=["CPUExecutionProvider"])
+    sess = ort_session(onnx_path, threads)
     out = np.zeros((len(crops), FEATURE_DIM), dtype=np.float32)
     for s in tqdm(range(0, len(crops), batch), desc="features" + (" (mirrored)" if flip else ""),
                   unit="batch", disable=not progress):

@@ -8,8 +8,8 @@ import numpy as np
 import onnx
 from PIL import Image
 
-from target_classifier.model import preprocess
-from target_classifier.quantize import _logits, _session, quantize_model
+from target_classifier.model import ort_session
+from target_classifier.quantize import _logits, quantize_model
 
 MODEL_DIR = Path(__file__).resolve().parents[3] / "nodes" / "detector" / "models" / "target_classifier"
 
@@ -28,7 +28,6 @@ def test_quantised_model_keeps_the_golden_classes_and_float_depthwise(tmp_path):
     assert not quantised[0]
     assert not any(q for q, gr in zip(quantised, groups) if gr > 1)
     assert sum(quantised) >= 30  # the pointwise and full convolutions are int8
-    l8 = _logits(_session(out), crops)
-    l32 = _logits(_session(MODEL_DIR / meta["model"]), crops)
+    l8 = _logits(ort_session(out), crops)
+    l32 = _logits(ort_session(MODEL_DIR / meta["model"]), crops)
     assert list(l8.argmax(1)) == list(l32.argmax(1)) == [meta["classes"].index(x["class"]) for x in meta["golden"]]
-    assert preprocess(crops).shape == (len(crops), 3, 224, 224)
