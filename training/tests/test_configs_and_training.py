@@ -164,7 +164,32 @@ def test_tint_shadow_and_pattern_are_opt_in_and_keep_labels():
         assert torch.equal(lb, lab)
 
 
-def test_tau_selection_picks_the_best_validation_miou(tmp_path):
+def test_tau_sweep_matches_decoding_at_each_tau():
+    """One pass of scores gives, at every tau, the metrics of decoding at that tau."""
+    from gat_training.evaluate import TauSweep
+    from gat_training.metrics import confusion, scores
+    from gat_training.model.gat import decode_scores
+
+    g = torch.Generator().manual_seed(0)
+    label = torch.zeros(2, 32, 32, dtype=torch.long)
+    label[:, 8:24, 8:24] = 2
+    label[1, 0:6, :] = 5
+    s = torch.rand(2, 8, 32, 32, generator=g) * 0.5
+    s[:, 1] += 0.45 * (label == 2).float() + 0.1 * torch.rand(2, 32, 32, generator=g)  # 0.45-1.05 inside
+    s[:, 4] += 0.3 * (label == 5).float()
+    s = s.clamp(1e-4, 1 - 1e-4)
+    sweep = TauSweep(8)
+    sweep.add(s[:1], label[:1])
+    sweep.add(s[1:], label[1:])
+    rows = sweep.rows()
+    assert [r["tau"] for r in rows] == [0.4, 0.5, 0.6, 0.7, 0.8]
+    for r in rows:
+        ref = scores(confusion(label.numpy(), decode_scores(s, r["tau"], False).numpy(), 9))
+        assert all(abs(ref[m] - r[m]) < 1e-12 for m in ("miou", "f1", "acc")), r
+    assert len({round(r["miou"], 6) for r in rows}) == 5  # the taus give different answers here
+
+
+def test_tau_selection_writes_the_best_validation_tau(tmp_path):
     from gat_training.datagen.dataset import SCHEMA
     from gat_training.evaluate import select_tau
     from gat_training import AFFORDANCES
@@ -190,6 +215,6 @@ def test_tau_selection_picks_the_best_validation_miou(tmp_path):
     ck = tmp_path / "m.pt"
     save_checkpoint(ck, m, {}, {"iter": 0})
     r = select_tau(ck, folder, out_json=tmp_path / "tau.json", threads=1)
-    best = max(r["sweep"], key=lambda x: x["miou"])
-    assert r["tau"] == best["tau"] and len(r["sweep"]) == 5
-    assert json.loads((tmp_path / "tau.json").read_text())["tau"] == r["tau"]
+    assert [x["tau"] for x in r["sweep"]] == [0.4, 0.5, 0.6, 0.7, 0.8] and r["crops"] == 3
+    best = max(r["sweep"], key=lambda x: x["miou"])["tau"]
+    assert r["tau"] == best == json.loads((tmp_path / "tau.json").read_text())["tau"]
