@@ -11,8 +11,9 @@ fn d_base() -> String {
 fn d_true() -> bool {
     true
 }
-/// One intra-op thread: on the 2-core machine, with the camera and the other nodes running,
-/// GAT answered faster with 1 than with 2 (`scripts/bench.sh task`, README "Measured here").
+/// One intra-op thread: in the simulated cell on the 2-core machine, task to chosen grasp p50 was
+/// 506 ms with 1 and 620 ms with 2 (on the replayed bag, without the sim, 2 were faster: 254 vs
+/// 287 ms; `scripts/bench.sh task`, README "Task latency").
 fn d_threads() -> usize {
     1
 }

@@ -73,8 +73,9 @@ pub struct GatOptions {
     /// ONNX Runtime intra-op threads (1 or 2 on the cell's machine).
     pub threads: usize,
     /// Let idle intra-op threads spin-wait for work (ONNX Runtime's default). Off by default here:
-    /// on the cell's two shared cores a spinning thread takes the time the sim and the other nodes
-    /// need, and two threads without spinning beat one (`cargo bench -p gat_segmenter`).
+    /// spinning is fastest on idle cores (`cargo bench -p gat_segmenter`: 21 against 28 ms per crop
+    /// at 2 threads), but on the cell's two shared cores a spinning thread takes the time the sim
+    /// and the other nodes need.
     pub spinning: bool,
     pub depth: DepthMode,
     /// An explicit path to libonnxruntime.so.* (else AFFGRASP_VENV, then ORT_DYLIB_PATH).
