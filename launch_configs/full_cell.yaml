@@ -5,7 +5,7 @@ description: The whole cell in simulation, sim bridge to executor.
 arguments:
   scene: {default: "$(dirname)/scenes/knife_cake.yaml", description: "scene YAML for the sim bridge"}
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
-  gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v2", description: "the GAT model directory"}
+  gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory"}
 include:
   - file: "$(dirname)/cell_sim.yaml"
     arguments: {scene: "$(arg scene)", seed: "$(arg seed)"}

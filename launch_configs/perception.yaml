@@ -9,7 +9,7 @@ arguments:
   sim_time: {default: "true", description: "follow the sim bridge's /clock (false with a real camera)"}
   urdf: {default: "$(dirname)/../urdf/affgrasp_arm.urdf", description: "the robot description (camera pose, gripper geometry)"}
   target_model: {default: "$(dirname)/../nodes/detector/models/target_classifier", description: "the detector's target classifier (ONNX + metadata.json)"}
-  gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v2", description: "the GAT model directory (ONNX + metadata.json)"}
+  gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory (ONNX + metadata.json)"}
   gat_depth: {default: "true", description: "run GAT's depth feature injector (false: RGB only, the injector dropped)"}
   gat_threads: {default: "1", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
   detector_precision: {default: "int8", description: "the detector's target classifier file: int8 (quantised) or fp32"}

@@ -6,7 +6,7 @@ description: Perception on a recorded scene, bag player to grasp candidates.
 arguments:
   bag: {default: "$(dirname)/../tests/data/scenes/knife_cake_clutter", description: "rosbag2 directory with the camera topics and /clock"}
   rate: {default: "1.0", description: "playback rate factor"}
-  gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v2", description: "the GAT model directory"}
+  gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory"}
   gat_depth: {default: "true", description: "run GAT's depth feature injector"}
   gat_threads: {default: "1", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
   detector_precision: {default: "int8", description: "the detector's target classifier file: int8 or fp32"}

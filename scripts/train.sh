@@ -16,8 +16,10 @@
 #   AFFGRASP_CACHE  venv, data and runs live under it (default ~/.cache/affgrasp)
 #   GAT_DATA        data folder (default $AFFGRASP_CACHE/gat); GAT_RUNS runs (default $GAT_DATA/runs)
 #   GAT_THREADS     torch / ort threads (default 2)
-#   GAT_CONFIG      training config under training/configs (default gat_mobilenet_v2, the shipped model's)
-#   GAT_MODEL       model folder name (default gat_mobilenetv2_sim_v2)
+#   GAT_CONFIG      training config under training/configs (default gat_mobilenet_v5, the shipped model's)
+#   GAT_MODEL       model folder name (default gat_mobilenetv2_sim_v5)
+#   GAT_RESULTS     where eval, ablate and bench write (default training/results; a candidate's:
+#                   e.g. training/results/v4)
 #   GAT_BENCH_PROFILE  cargo profile of the bench (default: cargo's bench profile; `dev` reuses the
 #                   debug build, whose dependencies are at opt-level 2: minutes instead of a release build)
 set -euo pipefail
@@ -26,11 +28,11 @@ cache="${AFFGRASP_CACHE:-$HOME/.cache/affgrasp}"
 data="${GAT_DATA:-$cache/gat}"
 runs="${GAT_RUNS:-$data/runs}"
 threads="${GAT_THREADS:-2}"
-config="${GAT_CONFIG:-gat_mobilenet_v2}"
-model_name="${GAT_MODEL:-gat_mobilenetv2_sim_v2}"
+config="${GAT_CONFIG:-gat_mobilenet_v5}"
+model_name="${GAT_MODEL:-gat_mobilenetv2_sim_v5}"
 run="$runs/$config"
 model_dir="$repo/nodes/gat_segmenter/models/$model_name"
-results="$repo/training/results"
+results="${GAT_RESULTS:-$repo/training/results}"
 log() { printf '[train] %s\n' "$*" >&2; }
 
 python_bin="${AFFGRASP_BASE_PYTHON:-python3}"
@@ -73,7 +75,7 @@ ort_env() {
 }
 
 gen() {  # domain count seed folder
-    if [ -f "$4/index.json" ] && [ "$("$py" -c "import json,sys; g=json.load(open(sys.argv[1]))['generator']; print(g['count'], g['seed'])" "$4/index.json")" = "$2 $3" ]; then
+    if [ -f "$4/index.json" ] && [ "$("$py" -c "import json,sys; g=json.load(open(sys.argv[1]))['generator']; print(g['domain'], g['count'], g['seed'])" "$4/index.json")" = "$1 $2 $3" ]; then
         log "$4: present"
         return
     fi
@@ -81,9 +83,16 @@ gen() {  # domain count seed folder
     gat generate --domain "$1" --count "$2" --seed "$3" --out "$4" --workers 2
 }
 
+# The training crops' domain: the config's data.train_domain (datagen/domains.py), else train.
+# They are rendered into $GAT_DATA/<domain>; val and AED-sim are the same for every config.
+train_domain() {
+    "$py" -c "import sys, yaml; print((yaml.safe_load(open(sys.argv[1])).get('data') or {}).get('train_domain', 'train'))" \
+        "$repo/training/configs/$config.yaml"
+}
+
 step_data() {
     step_venv
-    gen train 10000 1 "$data/train"
+    gen "$(train_domain)" 10000 1 "$data/$(train_domain)"
     gen train 600 2 "$data/val"
     gen aed_sim 720 3 "$data/aed_sim"
 }
@@ -94,7 +103,7 @@ step_train() {
         log "$run/final.pt: present"
         return
     fi
-    gat train --config "configs/$config.yaml" --train "$data/train" --val "$data/val" \
+    gat train --config "configs/$config.yaml" --train "$data/$(train_domain)" --val "$data/val" \
         --out "$run" --threads "$threads"
 }
 

@@ -7,6 +7,8 @@ import logging
 import os
 import sys
 
+from .datagen.domains import DOMAINS
+
 log = logging.getLogger("gat_training")
 
 
@@ -83,8 +85,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m gat_training", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
 
-    g = sub.add_parser("generate", help="render simulated crops (train or aed_sim domain)")
-    g.add_argument("--domain", choices=["train", "aed_sim"], required=True)
+    g = sub.add_parser("generate", help="render simulated crops (datagen.domains: train, train_dr, aed_sim)")
+    g.add_argument("--domain", choices=sorted(DOMAINS), required=True)
     g.add_argument("--count", type=int, required=True)
     g.add_argument("--seed", type=int, required=True)
     g.add_argument("--out", required=True)

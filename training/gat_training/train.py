@@ -69,9 +69,15 @@ def load_config(path: str | Path, overrides: list[str] = ()) -> dict:
         for p in path_:
             node = node.setdefault(p, {})
         node[last] = yaml.safe_load(val)
-    unknown = sorted(set(cfg) - {"model", "train", "aug", "eval"})
+    unknown = sorted(set(cfg) - {"model", "train", "aug", "eval", "data"})
     if unknown:
-        raise ValueError(f"{path}: unknown top-level keys {unknown} (model, train, aug, eval)")
+        raise ValueError(f"{path}: unknown top-level keys {unknown} (model, train, aug, eval, data)")
+    data = cfg.get("data") or {}
+    if set(data) - {"train_domain"}:
+        raise ValueError(f"{path}: unknown data keys {sorted(set(data) - {'train_domain'})} (train_domain)")
+    if "train_domain" in data:
+        from .datagen.domains import get_domain
+        get_domain(data["train_domain"])  # a clear error for an unknown domain
     return cfg
 
 

@@ -14,11 +14,11 @@ from gat_training.train import TrainConfig, load_checkpoint, load_config, save_c
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "training" / "configs"
-SHIPPED = ROOT / "nodes" / "gat_segmenter" / "models" / "gat_mobilenetv2_sim_v2"
+SHIPPED = ROOT / "nodes" / "gat_segmenter" / "models" / "gat_mobilenetv2_sim_v5"
 
 
 def test_shipped_config_is_the_shipped_models_config():
-    cfg = load_config(CONFIGS / "gat_mobilenet_v2.yaml")
+    cfg = load_config(CONFIGS / "gat_mobilenet_v5.yaml")
     meta = json.loads((SHIPPED / "metadata.json").read_text())
     want = dict(meta["model"])
     want.pop("lora_merged_layers")
@@ -31,12 +31,25 @@ def test_shipped_config_is_the_shipped_models_config():
     assert meta["train"]["config"] == cfg
 
 
-@pytest.mark.parametrize("name", ["gat_mobilenet.yaml", "gat_mobilenet_v2.yaml", "gat_mobilenet_v3.yaml"])
+@pytest.mark.parametrize("name", ["gat_mobilenet.yaml", "gat_mobilenet_v2.yaml", "gat_mobilenet_v3.yaml",
+                                  "gat_mobilenet_v4.yaml", "gat_mobilenet_v5.yaml"])
 def test_configs_parse(name):
     cfg = load_config(CONFIGS / name)
     ModelConfig.from_dict(cfg["model"])
     TrainConfig.from_dict(cfg["train"])
     AugConfig.from_dict(cfg.get("aug"))
+
+
+def test_config_data_names_the_training_domain(tmp_path):
+    assert load_config(CONFIGS / "gat_mobilenet_v4.yaml")["data"] == {"train_domain": "train_dr"}
+    assert "data" not in load_config(CONFIGS / "gat_mobilenet_v2.yaml")  # scripts/train.sh: train
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("data: {train_domain: aed_simm}\n")
+    with pytest.raises(ValueError, match="unknown domain 'aed_simm'"):
+        load_config(bad)
+    bad.write_text("data: {train: train}\n")
+    with pytest.raises(ValueError, match="unknown data keys"):
+        load_config(bad)
 
 
 def test_ablation_plan_steps_are_valid_and_runs_consistent():

@@ -49,3 +49,27 @@ def test_aed_sim_uses_unseen_variants_and_distances():
     assert all(AED_SIM.distance[0] <= v.meta["camera_distance_m"] <= AED_SIM.distance[1] for v in views)
     assert set(TRAIN.variants).isdisjoint(AED_SIM.variants)
     assert set(TRAIN.object_textures).isdisjoint(set(AED_SIM.object_textures) - {"flat"})
+
+
+def test_train_dr_widens_the_textures_and_keeps_aed_sims_held_out():
+    from gat_training.datagen.domains import TRAIN_DR
+    from gat_training.datagen.textures import make_texture
+
+    new = set(TRAIN_DR.object_textures) - set(TRAIN.object_textures)
+    assert new == {"camo", "voronoi", "marble", "grain", "rings"}
+    assert set(TRAIN_DR.table_textures) - set(TRAIN.table_textures) == new
+    for kinds in (TRAIN_DR.object_textures, TRAIN_DR.table_textures):
+        assert set(kinds).isdisjoint(set(AED_SIM.object_textures + AED_SIM.table_textures) - {"flat"})
+    # everything else is the training domain's: objects, colours, lights, cameras
+    assert (TRAIN_DR.variants, TRAIN_DR.palette, TRAIN_DR.p_shadows, TRAIN_DR.distance) == (
+        TRAIN.variants, TRAIN.palette, TRAIN.p_shadows, TRAIN.distance)
+    c1, c2 = np.array([0.9, 0.1, 0.1]), np.array([0.1, 0.1, 0.9])
+    for kind in sorted(new):
+        a = make_texture(kind, np.random.default_rng(4), c1, c2, n=64)
+        b = make_texture(kind, np.random.default_rng(4), c1, c2, n=64)
+        assert a.shape == (64, 64, 3) and a.dtype == np.uint8 and np.array_equal(a, b), kind
+        # both colours show: a pattern, not a flat fill
+        red = (a[..., 0] > a[..., 2]).mean()
+        assert 0.02 < red < 0.98, (kind, red)
+    views = render_scene(TRAIN_DR, seed=5, scene_index=0)
+    assert views and all(v.meta["variant"] in TRAIN.variants for v in views)

@@ -58,7 +58,7 @@ fn main() {
         .unwrap_or_else(|| {
             PathBuf::from(env!("CARGO_MANIFEST_DIR"))
                 .join("models")
-                .join("gat_mobilenetv2_sim_v2")
+                .join("gat_mobilenetv2_sim_v5")
         });
     let iters: usize = std::env::var("GAT_BENCH_ITERS")
         .ok()

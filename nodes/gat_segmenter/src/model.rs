@@ -377,6 +377,26 @@ impl GatModel {
         })
     }
 
+    /// Run the graph once for each batch size 1..=`max_batch` on synthetic crops (mid grey, a
+    /// tilted plane 0.8 m away), so that the first task does not pay ONNX Runtime's first-run
+    /// costs (allocations, per-shape memory plans). Leaves no state that changes later outputs.
+    pub fn warm_up(&mut self, max_batch: usize) -> Result<(), ModelError> {
+        let [h, w] = self.meta.input_size;
+        let rgb = vec![128u8; h * w * 3];
+        let depth: Vec<f32> = (0..h * w).map(|i| 0.8 + 0.0002 * (i / w) as f32).collect();
+        let with_depth = self.depth_input.is_some();
+        for n in 1..=max_batch {
+            let crop = Crop {
+                width: w,
+                height: h,
+                rgb: &rgb,
+                depth: with_depth.then_some(depth.as_slice()),
+            };
+            self.infer(&vec![crop; n])?;
+        }
+        Ok(())
+    }
+
     pub fn metadata(&self) -> &ModelMetadata {
         &self.meta
     }

@@ -6,7 +6,7 @@ use std::process::Command;
 fn shipped_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("models")
-        .join("gat_mobilenetv2_sim_v2")
+        .join("gat_mobilenetv2_sim_v5")
 }
 
 #[test]

@@ -10,7 +10,7 @@ use gat_segmenter::model::{
     decode, Crop, DepthMode, GatModel, GatOptions, ModelError, ModelMetadata, AFFORDANCES,
 };
 
-pub const SHIPPED: &str = "gat_mobilenetv2_sim_v2";
+pub const SHIPPED: &str = "gat_mobilenetv2_sim_v5";
 
 fn shipped_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -117,6 +117,40 @@ fn golden_outputs_with_depth_injector() {
 #[test]
 fn golden_outputs_without_depth_injector() {
     check_golden(DepthMode::NoDepth, "no_depth");
+}
+
+#[test]
+fn warm_up_leaves_the_outputs_unchanged() {
+    let opts = GatOptions {
+        threads: 1,
+        spinning: false,
+        depth: DepthMode::WithDepth,
+        runtime_library: None,
+    };
+    let (w, h) = (224usize, 224usize);
+    let rgb: Vec<u8> = (0..w * h * 3).map(|i| (i * 7 % 251) as u8).collect();
+    let depth: Vec<f32> = (0..w * h).map(|i| 0.6 + 0.001 * (i % w) as f32).collect();
+    let crop = Crop {
+        width: w,
+        height: h,
+        rgb: &rgb,
+        depth: Some(&depth),
+    };
+    let mut cold = GatModel::load(shipped_dir(), &opts).expect("shipped model");
+    let mut warm = GatModel::load(shipped_dir(), &opts).expect("shipped model");
+    warm.warm_up(3).expect("warm-up");
+    let a = cold.infer(&[crop, crop]).expect("inference");
+    let b = warm.infer(&[crop, crop]).expect("inference");
+    assert_eq!(a, b, "a warmed-up model must answer as a fresh one");
+    let mut rgb_only = GatModel::load(
+        shipped_dir(),
+        &GatOptions {
+            depth: DepthMode::NoDepth,
+            ..opts
+        },
+    )
+    .expect("shipped model");
+    rgb_only.warm_up(2).expect("warm-up without depth");
 }
 
 #[test]

@@ -14,6 +14,7 @@ AED-sim differs from training on purpose, in the spirit of the paper's cross-dom
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 # Cell camera intrinsics (sim_bridge.model_builder.ModelConfig: 640x480, fovy 58 deg): the focal
@@ -91,7 +92,27 @@ AED_SIM = Domain(
     views_per_scene=4,
 )
 
-DOMAINS = {d.name: d for d in (TRAIN, AED_SIM)}
+# The training domain with wider texture randomisation: v2's analysis found AED-sim's textured tables
+# marked as affordances (22.5 % of the foreground's pixel count, 7.3 % on the training domain). The
+# same objects, colours, lights and cameras as TRAIN; objects and tables also draw sharp-edged and
+# fine textures (camo, voronoi, marble, grain, rings) that are none of AED-sim's kinds.
+TRAIN_DR = dataclasses.replace(
+    TRAIN,
+    name="train_dr",
+    object_textures=TRAIN.object_textures + ("camo", "voronoi", "marble", "grain", "rings"),
+    table_textures=TRAIN.table_textures + ("camo", "voronoi", "marble", "grain", "rings"),
+)
+
+# train_dr with four more kinds (blotches, scratches, diamonds, plasma), none of AED-sim's either.
+_DR2 = ("blotches", "scratches", "diamonds", "plasma")
+TRAIN_DR2 = dataclasses.replace(
+    TRAIN_DR,
+    name="train_dr2",
+    object_textures=TRAIN_DR.object_textures + _DR2,
+    table_textures=TRAIN_DR.table_textures + _DR2,
+)
+
+DOMAINS = {d.name: d for d in (TRAIN, TRAIN_DR, TRAIN_DR2, AED_SIM)}
 
 
 def get_domain(name: str) -> Domain:

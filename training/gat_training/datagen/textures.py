@@ -5,7 +5,8 @@ import colorsys
 
 import numpy as np
 
-TEXTURE_KINDS = ("flat", "gradient", "checker", "wood", "noise", "speckle", "edge", "cross", "stripes")
+TEXTURE_KINDS = ("flat", "gradient", "checker", "wood", "noise", "speckle", "edge", "cross", "stripes",
+                 "camo", "voronoi", "marble", "grain", "rings", "blotches", "scratches", "diamonds", "plasma")
 
 
 def hsv(h: float, s: float, v: float) -> np.ndarray:
@@ -82,6 +83,46 @@ def make_texture(kind: str, rng: np.random.Generator, c1: np.ndarray, c2: np.nda
         a = rng.uniform(0, np.pi)
         k = rng.uniform(3, 12)
         t = ((np.cos(a) * xx + np.sin(a) * yy) * k % 1.0 < 0.5).astype(float)
+    # the train_dr domain's extra kinds (domains.py): sharp-edged and fine structure that is none of
+    # AED-sim's kinds (speckle, edge, cross, stripes)
+    elif kind == "camo":  # sharp-edged blobs: thresholded value noise
+        t = (_smooth_noise(rng, n, int(rng.integers(3, 10))) > rng.uniform(0.35, 0.65)).astype(float)
+    elif kind == "voronoi":  # flat cells of random shades around random sites
+        sites = rng.random((int(rng.integers(6, 30)), 2))
+        d = (xx[..., None] - sites[:, 0]) ** 2 + (yy[..., None] - sites[:, 1]) ** 2
+        t = rng.random(len(sites))[d.argmin(axis=-1)]
+    elif kind == "marble":  # thin curved veins of c2 on c1
+        warp = _smooth_noise(rng, n, int(rng.integers(3, 7))) * rng.uniform(2.0, 5.0)
+        t = np.abs(np.sin(np.pi * (rng.uniform(1, 4) * xx + warp))) < rng.uniform(0.06, 0.2)
+        t = t.astype(float)
+    elif kind == "grain":  # fine multi-octave noise (sand, concrete)
+        t = sum(_smooth_noise(rng, n, c) * w for c, w in ((8, 0.25), (16, 0.35), (32, 0.4)))
+        t = np.clip((t - 0.5) * rng.uniform(1.5, 3.0) + 0.5, 0, 1)
+    elif kind == "rings":  # concentric rings around a random centre
+        cx, cy = rng.random(2)
+        r = np.hypot(xx - cx, yy - cy)
+        t = (r * rng.uniform(4, 14) % 1.0 < rng.uniform(0.3, 0.7)).astype(float)
+    # train_dr2's further kinds
+    elif kind == "blotches":  # overlapping discs of random sizes and shades
+        t = np.zeros((n, n))
+        for _ in range(int(rng.integers(4, 14))):
+            cx, cy, r = rng.random(), rng.random(), rng.uniform(0.05, 0.3)
+            t[np.hypot(xx - cx, yy - cy) < r] = rng.random()
+    elif kind == "scratches":  # thin straight segments at random angles
+        t = np.zeros((n, n))
+        for _ in range(int(rng.integers(5, 25))):
+            x0, y0, a = rng.random(), rng.random(), rng.uniform(0, np.pi)
+            length, w = rng.uniform(0.1, 0.6), rng.uniform(0.005, 0.02)
+            u = (xx - x0) * np.cos(a) + (yy - y0) * np.sin(a)
+            v = -(xx - x0) * np.sin(a) + (yy - y0) * np.cos(a)
+            t[(np.abs(v) < w) & (u > 0) & (u < length)] = 1.0
+    elif kind == "diamonds":  # a checkerboard turned by 45 degrees
+        k = rng.uniform(2, 8)
+        t = ((np.floor((xx + yy) * k) + np.floor((xx - yy) * k)) % 2).astype(float)
+    elif kind == "plasma":  # a sum of random plane waves, thresholded softly
+        t = sum(np.sin(2 * np.pi * (rng.uniform(1, 6) * (np.cos(a) * xx + np.sin(a) * yy)) + rng.uniform(0, 6.3))
+                for a in rng.uniform(0, np.pi, 3))
+        t = 1 / (1 + np.exp(-t * rng.uniform(1, 4)))
     else:
         raise ValueError(f"unknown texture kind {kind!r}")
     rgb = c1[None, None, :] * (1 - t[..., None]) + c2[None, None, :] * t[..., None]
