@@ -11,8 +11,9 @@ arguments:
   target_model: {default: "$(dirname)/../nodes/detector/models/target_classifier", description: "the detector's target classifier (ONNX + metadata.json)"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory (ONNX + metadata.json)"}
   gat_depth: {default: "true", description: "run GAT's depth feature injector (false: RGB only, the injector dropped)"}
-  gat_threads: {default: "1", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
+  gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
   detector_precision: {default: "int8", description: "the detector's target classifier file: int8 (quantised) or fp32"}
+  warmup_crops: {default: "8", description: "detector and segmenter run their models at start-up for batches of 1..N crops (0: no warm-up)"}
 nodes:
   - name: detector
     executable: detector
@@ -20,6 +21,7 @@ nodes:
       urdf_path: "$(arg urdf)"
       model_dir: "$(arg target_model)"
       precision: "$(arg detector_precision)"
+      warmup_crops: "$(arg warmup_crops)"
       use_sim_time: "$(arg sim_time)"
   - name: gat_segmenter
     executable: gat_segmenter
@@ -28,6 +30,7 @@ nodes:
       model_dir: "$(arg gat_model)"
       use_depth: "$(arg gat_depth)"       # run the depth feature injector (the full GAT)
       threads: "$(arg gat_threads)"       # ONNX Runtime intra-op threads
+      warmup_crops: "$(arg warmup_crops)" # the first task as fast as the next ones
       use_sim_time: "$(arg sim_time)"
   - name: grasp_proposer
     executable: grasp_proposer

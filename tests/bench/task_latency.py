@@ -1,7 +1,9 @@
 """Task-to-grasp latency benchmark (not a test): where the time goes from a task string to the arm's
 first motion, with five objects in view (launch_configs/scenes/knife_cake_clutter.yaml).
 
-Part "sim": the whole cell (full_cell.yaml) in simulation, once per trial. A real rclpy client
+Part "sim": the whole cell (full_cell.yaml) in simulation, once per trial and configuration
+(SIM_CONFIGS, interleaved: the defaults, the sim bridge at niceness 0, no model warm-up, GAT at 1
+thread). A real rclpy client
 publishes "cut cake" on /affgrasp/task and times, on its own clock, the executor's statuses
 (detected, segmented, grasp chosen), the first JointTrajectory on /arm_controller/joint_trajectory
 and the first /joint_states whose arm joints moved by more than 1 mrad (the gripper opens first). The launch stops after the first motion.
@@ -10,7 +12,9 @@ At the end of each trial it reads the peak resident memory (VmHWM) of every node
 Part "replay": no sim; the kept bag of the same scene plays in a loop into the perception nodes
 (replay_perception.yaml), and perception_probe runs the task runner's chain (detect, segment,
 propose grasps) `--runs` times per configuration: GAT with and without the depth injector, ONNX
-Runtime with 1 and 2 threads, and the detector's classifier in int8 (default) and fp32. The first run of each launch warms up and is left out.
+Runtime with 1 and 2 threads, the detector's classifier in int8 (default) and fp32, the models'
+start-up warm-up on and off. The first run of each launch is reported alone and left out of the
+percentiles.
 
 Writes out/bench/task_latency.{json,md} and prints the markdown table. Run it through
 `scripts/bench.sh task` (private network namespace, set-up included).
@@ -117,7 +121,14 @@ def pct(values: list[float], q: float) -> float:
     return v[lo] + (v[hi] - v[lo]) * (k - lo)
 
 
-def sim_trial(domain: int, seed: int) -> dict:
+# Part sim, side by side: (label, full_cell.yaml arguments); the first is the cell's defaults.
+SIM_CONFIGS = [("defaults: sim bridge at nice 19, GAT 2 threads, warm-up on", []),
+               ("sim bridge at nice 0", ["sim_nice:=0"]),
+               ("no model warm-up at start-up", ["warmup_crops:=0"]),
+               ("GAT 1 thread", ["gat_threads:=1"])]
+
+
+def sim_trial(domain: int, seed: int, args: list[str]) -> dict:
     """One launch of the whole cell; the task published once; times up to the first motion."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
@@ -126,7 +137,7 @@ def sim_trial(domain: int, seed: int) -> dict:
     from std_msgs.msg import String
     from trajectory_msgs.msg import JointTrajectory
 
-    l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={SCENE}", f"seed:={seed}"], domain)
+    l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={SCENE}", f"seed:={seed}", *args], domain)
     ctx = rclpy.Context()
     try:
         l.wait_up()
@@ -197,17 +208,20 @@ def sim_trial(domain: int, seed: int) -> dict:
         l.stop()
 
 
-# (GAT depth injector, ort threads of the segmenter, detector classifier precision); the first is the
-# cell's default and the base of the ratios
-REPLAY_CONFIGS = [(True, 1, "int8"), (True, 2, "int8"), (False, 1, "int8"), (False, 2, "int8"), (True, 1, "fp32")]
+# (GAT depth injector, ort threads of the segmenter, detector classifier precision, model warm-up
+# crops); the first is the cell's default and the base of the ratios
+REPLAY_CONFIGS = [(True, 2, "int8", 8), (True, 1, "int8", 8), (False, 2, "int8", 8), (False, 1, "int8", 8),
+                  (True, 2, "fp32", 8), (True, 2, "int8", 0)]
 
 
-def replay_config(domain: int, depth: bool, threads: int, precision: str, runs: int, out_dir: Path) -> dict:
+def replay_config(domain: int, depth: bool, threads: int, precision: str, warmup: int, runs: int,
+                  out_dir: Path) -> dict:
     l = Launch(LAUNCH / "replay_perception.yaml", [f"gat_depth:={str(depth).lower()}", f"gat_threads:={threads}",
-                                                   f"detector_precision:={precision}"], domain)
+                                                   f"detector_precision:={precision}", f"warmup_crops:={warmup}"],
+               domain)
     try:
         l.wait_up()
-        out = out_dir / f"probe_depth{int(depth)}_t{threads}_{precision}.json"
+        out = out_dir / f"probe_depth{int(depth)}_t{threads}_{precision}_w{warmup}.json"
         p = subprocess.run([str(BIN / "perception_probe"), "--ros-args", "-p", f"task:={TASK}",
                             "-p", f"repeat:={runs + 1}", "-p", f"output:={out}", "-p", "use_sim_time:=true"],
                            env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), capture_output=True, text=True,
@@ -222,13 +236,14 @@ def replay_config(domain: int, depth: bool, threads: int, precision: str, runs: 
     crops = len(measured[0]["detections"]) - 1  # every object but the target is segmented
     stages = {k: [r["ms"][k] for r in measured] for k in ("detect", "segment", "grasps", "total")}
     stages["segment_per_crop"] = [v / crops for v in stages["segment"]]
-    return {"depth": depth, "threads": threads, "precision": precision, "runs": len(measured), "crops": crops,
-            "chosen": measured[0]["chosen"], "ms": stages, "rss_mib": rss}
+    return {"depth": depth, "threads": threads, "precision": precision, "warmup_crops": warmup,
+            "runs": len(measured), "crops": crops, "chosen": measured[0]["chosen"], "ms": stages,
+            "first_run_ms": doc["runs"][0]["ms"], "rss_mib": rss}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--trials", type=int, default=8, help="whole-cell launches (part sim)")
+    ap.add_argument("--trials", type=int, default=8, help="whole-cell launches per configuration (part sim)")
     ap.add_argument("--runs", type=int, default=30, help="perception runs per configuration (part replay)")
     ap.add_argument("--parts", default="sim,replay")
     ap.add_argument("--out", type=Path, default=REPO / "out" / "bench")
@@ -240,17 +255,19 @@ def main() -> int:
                                  "processor": platform.processor() or platform.machine()},
                      "task": TASK, "scene": str(SCENE.relative_to(REPO))}
     if "sim" in parts:
-        trials = []
-        for i in range(a.trials):
-            log(f"sim trial {i + 1}/{a.trials}")
-            trials.append(sim_trial(domain, seed=i + 1))
-        results["sim"] = trials
+        sims = [{"label": label, "args": args, "trials": []} for label, args in SIM_CONFIGS]
+        for i in range(a.trials):  # interleaved, so that a change in the machine's load hits every row
+            for s in sims:
+                log(f"sim trial {i + 1}/{a.trials}: {s['label']}")
+                s["trials"].append(sim_trial(domain, seed=i + 1, args=s["args"]))
+        results["sim"] = sims
     if "replay" in parts:
         configs = []
         with tempfile.TemporaryDirectory() as tmp:
-            for depth, threads, precision in REPLAY_CONFIGS:
-                log(f"replay: GAT depth={depth}, {threads} ort thread(s), classifier {precision}, {a.runs} runs")
-                configs.append(replay_config(domain, depth, threads, precision, a.runs, Path(tmp)))
+            for depth, threads, precision, warmup in REPLAY_CONFIGS:
+                log(f"replay: GAT depth={depth}, {threads} ort thread(s), classifier {precision}, warm-up {warmup} "
+                    f"crops, {a.runs} runs")
+                configs.append(replay_config(domain, depth, threads, precision, warmup, a.runs, Path(tmp)))
         results["replay"] = configs
     (a.out / "task_latency.json").write_text(json.dumps(results, indent=2))
     md = report(results)
@@ -263,16 +280,22 @@ def report(r: dict) -> str:
     lines = [f"# Task latency: \"{r['task']}\", {r['scene']} (5 objects in view)", "",
              f"Machine: {r['machine']['cpus']} CPUs, {r['machine']['platform']}.", ""]
     if "sim" in r:
-        t = r["sim"]
-        lines += [f"## Whole cell in simulation ({len(t)} launches), ms from the task's publication", "",
-                  "| milestone | p50 | p99 | min | max |", "|---|---|---|---|---|"]
-        for key, label in [("detected", "detected"), ("segmented", "segmented"),
-                           ("grasp_chosen", "grasp chosen"), ("first_command", "first arm trajectory"),
-                           ("first_motion", "first arm motion (joint states)")]:
-            v = [x[key] for x in t]
-            lines.append(f"| {label} | {pct(v, 50):.1f} | {pct(v, 99):.1f} | {min(v):.1f} | {max(v):.1f} |")
+        keys = [("detected", "detected"), ("segmented", "segmented"), ("grasp_chosen", "grasp chosen"),
+                ("first_command", "first arm trajectory"), ("first_motion", "first arm motion (joint states)")]
+        base = r["sim"][0]["trials"]
+        for s in r["sim"]:
+            t = s["trials"]
+            lines += [f"## Whole cell in simulation, {s['label']} ({len(t)} launches), ms from the task's publication",
+                      "", "| milestone | p50 | p99 | min | max | p50 vs the defaults |", "|---|---|---|---|---|---|"]
+            for key, label in keys:
+                v = [x[key] for x in t]
+                ratio = pct(v, 50) / pct([x[key] for x in base], 50)
+                lines.append(f"| {label} | {pct(v, 50):.1f} | {pct(v, 99):.1f} | {min(v):.1f} | {max(v):.1f} "
+                             f"| {ratio:.2f} |")
+            lines.append("")
+        t = [x for s in r["sim"] for x in s["trials"]]
         names = sorted({n for x in t for n in x["rss_mib"]})
-        lines += ["", "Peak resident memory per node (VmHWM, MiB, max over launches):", "",
+        lines += ["Peak resident memory per node (VmHWM, MiB, max over launches):", "",
                   "| node | MiB |", "|---|---|"]
         for n in names:
             v = [x["rss_mib"].get(n) for x in t if x["rss_mib"].get(n) is not None]
@@ -281,17 +304,19 @@ def report(r: dict) -> str:
         c = r["replay"]
         base = c[0]  # the cell's defaults
         lines += ["", f"## Perception replayed from the kept bag, {c[0]['runs']} runs per row, service round trips (ms)",
-                  "", "| GAT injector | ort threads | classifier | detect p50/p99 | segment p50/p99 | per crop p50 "
-                  "| grasps p50/p99 | task to grasps p50/p99 | p50 vs the defaults (first row) |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "", "| GAT injector | ort threads | classifier | warm-up crops | detect p50/p99 | segment p50/p99 "
+                  "| per crop p50 | grasps p50/p99 | task to grasps p50/p99 | p50 vs the defaults (first row) "
+                  "| first run after launch |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for x in c:
             m = x["ms"]
             ratio = pct(m["total"], 50) / pct(base["ms"]["total"], 50)
             lines.append(
-                f"| {'on' if x['depth'] else 'off'} | {x['threads']} | {x.get('precision', 'fp32')} | {pct(m['detect'], 50):.1f} / {pct(m['detect'], 99):.1f} "
+                f"| {'on' if x['depth'] else 'off'} | {x['threads']} | {x['precision']} | {x['warmup_crops']} "
+                f"| {pct(m['detect'], 50):.1f} / {pct(m['detect'], 99):.1f} "
                 f"| {pct(m['segment'], 50):.1f} / {pct(m['segment'], 99):.1f} | {pct(m['segment_per_crop'], 50):.1f} "
                 f"| {pct(m['grasps'], 50):.1f} / {pct(m['grasps'], 99):.1f} | {pct(m['total'], 50):.1f} / "
-                f"{pct(m['total'], 99):.1f} | {ratio:.2f} |")
+                f"{pct(m['total'], 99):.1f} | {ratio:.2f} | {x['first_run_ms']['total']:.1f} |")
         lines += ["", f"Crops per scene: {c[0]['crops']} (every detection but the target). Chosen: "
                   f"{c[0]['chosen']['object_id']}."]
     return "\n".join(lines) + "\n"

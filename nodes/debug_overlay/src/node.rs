@@ -133,6 +133,10 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
                 if last.elapsed() < period && once.is_none() {
                     continue;
                 }
+                // lazy, as image_transport publishers are: no one listening, no drawing
+                if once.is_none() && image_pub.get_subscription_count(&node.node) == 0 {
+                    continue;
+                }
                 let Some(cam_info) = info.as_ref() else { continue };
                 if once.is_some() && dets.is_none() {
                     continue;

@@ -25,6 +25,10 @@ fn d_ws_min() -> [f64; 3] {
 fn d_ws_max() -> [f64; 3] {
     [0.90, 0.60, 0.40]
 }
+/// Batch sizes 1..=8 run once at start-up (five crops in the five-object scene).
+fn d_warmup() -> usize {
+    8
+}
 fn d_threads() -> usize {
     1
 }
@@ -59,6 +63,10 @@ pub struct Config {
     /// ONNX Runtime intra-op threads.
     #[serde(default = "d_threads")]
     pub threads: usize,
+    /// Run the classifier at start-up for each batch size up to this many crops, so that the
+    /// first task is as fast as the next ones (0: no warm-up).
+    #[serde(default = "d_warmup")]
+    pub warmup_crops: usize,
     /// The classifier file to run: `int8` (the quantised one, default) or `fp32`.
     #[serde(default = "d_precision")]
     pub precision: Precision,

@@ -666,6 +666,17 @@ impl TargetRecognizer {
         Ok(arr.to_owned())
     }
 
+    /// Classify mid-grey crops once for each batch size 1..=`max_batch`, so that the first task
+    /// does not pay ONNX Runtime's first-run costs (allocations, per-shape memory plans).
+    pub fn warm_up(&mut self, max_batch: usize) -> Result<(), RecognitionError> {
+        let s = self.crop.size as usize;
+        let grey = vec![128u8; s * s * 3];
+        for n in 1..=max_batch {
+            self.classify_rgb(&vec![grey.as_slice(); n])?;
+        }
+        Ok(())
+    }
+
     /// Softmax scores per class (in [`classes`](Self::classes) order) for each crop, in one batch.
     /// Crops must be `crop_params().size` square (their depth is not used).
     pub fn classify(

@@ -58,6 +58,25 @@ fn golden_outputs_match_python() {
     check_golden(&mut recognizer(), &metadata()["golden"], 1e-4);
 }
 
+/// What the node does at start-up: warming up leaves the answers as a fresh session gives them.
+#[test]
+fn warm_up_leaves_the_scores_unchanged() {
+    require_runtime();
+    for precision in [Precision::Int8, Precision::Fp32] {
+        let mut cold = TargetRecognizer::load_with(model_dir(), 1, precision).unwrap();
+        let mut warm = TargetRecognizer::load_with(model_dir(), 1, precision).unwrap();
+        warm.warm_up(3).unwrap();
+        let golden = metadata()["golden"].clone();
+        let (_, _, rgb) = read_rgb_png(&model_dir().join(golden[0]["crop"].as_str().unwrap()));
+        let crops = [rgb.as_slice(), rgb.as_slice()];
+        assert_eq!(
+            cold.classify_rgb(&crops).unwrap(),
+            warm.classify_rgb(&crops).unwrap(),
+            "{precision}"
+        );
+    }
+}
+
 /// The int8 file (what the node runs by default) against its own golden logits from Python's
 /// onnxruntime, and its accuracy beside the fp32 file's as the quantiser measured it.
 #[test]

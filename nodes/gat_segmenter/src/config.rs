@@ -11,11 +11,15 @@ fn d_base() -> String {
 fn d_true() -> bool {
     true
 }
-/// One intra-op thread: in the simulated cell on the 2-core machine, task to chosen grasp p50 was
-/// 506 ms with 1 and 620 ms with 2 (on the replayed bag, without the sim, 2 were faster: 254 vs
-/// 287 ms; `scripts/bench.sh task`, README "Task latency").
+/// Two intra-op threads: with the sim bridge yielding the cores (its `nice`), task to chosen grasp
+/// in the simulated cell was 429 ms p50 with 2 and 427 with 1; on the replayed bag 235 against 286
+/// (`scripts/bench.sh task`, 2026-12-16, README "Task latency").
 fn d_threads() -> usize {
-    1
+    2
+}
+/// Batch sizes 1..=8 run once at start-up (four crops in the five-object scene).
+fn d_warmup() -> usize {
+    8
 }
 fn d_area() -> usize {
     20
@@ -47,6 +51,10 @@ pub struct Config {
     /// other nodes).
     #[serde(default)]
     pub spin_wait: bool,
+    /// Run the model at start-up for each batch size up to this many crops, so that the first
+    /// task is as fast as the next ones (0: no warm-up).
+    #[serde(default = "d_warmup")]
+    pub warmup_crops: usize,
     /// An object needs at least this many of its pixels decoded as the affordance to score.
     #[serde(default = "d_area")]
     pub min_area_px: usize,

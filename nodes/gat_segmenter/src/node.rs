@@ -162,6 +162,15 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     };
     let mut model = GatModel::load(&cfg.model_dir, &opts)
         .with_context(|| format!("loading the GAT model from {}", cfg.model_dir.display()))?;
+    let t_warm = std::time::Instant::now();
+    model
+        .warm_up(cfg.warmup_crops)
+        .context("warming the GAT model up")?;
+    tracing::info!(
+        "warmed up on batches of 1 to {} crops in {:.0} ms",
+        cfg.warmup_crops,
+        t_warm.elapsed().as_secs_f64() * 1e3
+    );
     let mut node = CellNode::start(NODE_NAME, &args, sim_time)?;
     let color_sub = node.subscription::<Image>("/camera/color/image_raw", qos::sensor_data())?;
     let depth_sub = node.subscription::<Image>("/camera/depth/image_raw", qos::sensor_data())?;

@@ -10,6 +10,7 @@ from __future__ import annotations
 import array
 import json
 import math
+import os
 import queue
 import signal
 import sys
@@ -74,6 +75,8 @@ PARAMETERS = {
     "finger_kp": (_D.finger_kp, "finger servo gain, N/m", True),
     "finger_kv": (_D.finger_kv, "finger servo damping, N s/m", True),
     "finger_force": (_D.finger_force, "default finger force limit (gripper effort overrides), N", True),
+    "nice": (19, "CPU niceness of the simulator's threads, 0-19: the simulated world yields the cores to the "
+             "cell's nodes (on a robot the world takes no CPU from the computer); 0 = as the launcher's", True),
 }
 
 
@@ -97,6 +100,22 @@ class StartupError(Exception):
     pass
 
 
+def lower_priority(nice: int) -> None:
+    """Raise the niceness of every thread of this process to ``nice`` (Linux niceness is per
+    thread: rclpy's and the DDS threads exist already; the physics and renderer threads, started
+    later, inherit it from the main thread)."""
+    if not isinstance(nice, int) or not 0 <= nice <= 19:
+        raise StartupError(f"parameter nice must be an integer in [0, 19], got {nice!r}")
+    if nice == 0:
+        return
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            if os.getpriority(os.PRIO_PROCESS, int(tid)) < nice:
+                os.setpriority(os.PRIO_PROCESS, int(tid), nice)
+        except ProcessLookupError:  # a thread that ended meanwhile
+            pass
+
+
 class SimBridgeNode(Node):
     def __init__(self):
         super().__init__("sim_bridge")
@@ -106,6 +125,7 @@ class SimBridgeNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.log = self.get_logger()
         p = self._params()
+        lower_priority(p["nice"])
         if not p["urdf_path"]:
             raise StartupError("parameter urdf_path is required (the robot URDF)")
         if not p["scene"]:

@@ -116,6 +116,10 @@ def test_node_publishes_and_serves(node, client):
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
     proc, log, tmp = node
+    # every thread of the bridge (rclpy's, DDS's, physics, renderer) runs at the default niceness 19
+    niceness = {int(open(f"/proc/{proc.pid}/task/{t}/stat").read().rsplit(")", 1)[1].split()[16])
+                for t in os.listdir(f"/proc/{proc.pid}/task")}
+    assert niceness == {19}, niceness
     got = {k: [] for k in ("clock", "js", "rgb", "depth", "rgb_info", "depth_info", "pose", "holding")}
 
     def keep(key, limit=400):
@@ -255,6 +259,12 @@ def test_node_publishes_and_serves(node, client):
     rtfs = [float(x) for x in re.findall(r"real-time factor ([0-9.]+)", text)]
     assert rtfs and min(rtfs) > 0.9, text
     print("real-time factors logged:", rtfs)
+
+
+def test_startup_fails_on_a_bad_nice(tmp_path):
+    proc, log = _start(tmp_path, nice=25)
+    assert proc.wait(timeout=60) == 2
+    assert "parameter nice must be an integer in [0, 19], got 25" in log.read_text()
 
 
 def test_startup_fails_on_a_missing_urdf(tmp_path):
