@@ -116,10 +116,6 @@ def test_node_publishes_and_serves(node, client):
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
     proc, log, tmp = node
-    # every thread of the bridge (rclpy's, DDS's, physics, renderer) runs at the default niceness 19
-    niceness = {int(open(f"/proc/{proc.pid}/task/{t}/stat").read().rsplit(")", 1)[1].split()[16])
-                for t in os.listdir(f"/proc/{proc.pid}/task")}
-    assert niceness == {19}, niceness
     got = {k: [] for k in ("clock", "js", "rgb", "depth", "rgb_info", "depth_info", "pose", "holding")}
 
     def keep(key, limit=400):
@@ -143,6 +139,10 @@ def test_node_publishes_and_serves(node, client):
                      and len(got["depth"]) >= 2, 40.0)
     assert proc.poll() is None, log.read_text()
     assert ok, {k: len(v) for k, v in got.items()}
+    # once up, every thread of the bridge (rclpy's, DDS's, physics, renderer) runs at niceness 19
+    niceness = {int(open(f"/proc/{proc.pid}/task/{t}/stat").read().rsplit(")", 1)[1].split()[16])
+                for t in os.listdir(f"/proc/{proc.pid}/task")}
+    assert niceness == {19}, niceness
 
     # --- messages
     rgb = got["rgb"][-1][1]
