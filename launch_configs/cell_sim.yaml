@@ -7,7 +7,7 @@ arguments:
   scene: {default: "$(dirname)/scenes/pick_block.yaml", description: "scene YAML for the sim bridge (objects, target)"}
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
   rate: {default: "15.0", description: "camera rate, Hz (a float: 10.0, not 10)"}
-  sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19): the simulated world yields the cores to the cell's nodes"}
+  sim_nice: {default: "0", description: "CPU niceness of the simulator (0-19): the simulated world yields the cores to the cell's nodes"}
 nodes:
   - name: sim_bridge
     python_module: sim_bridge
@@ -17,7 +17,7 @@ nodes:
       seed: "$(arg seed)"                 # int; not 0: overrides the scene's `seed` (sim_bridge/scene.py)
       camera_rate_hz: "$(arg rate)"       # Hz; 15 is the most rclpy -> Rust delivers without loss at
                                           # 640x480 RELIABLE (shared/notes/dds.md: 20-30 Hz lost 10-50 %)
-      nice: "$(arg sim_nice)"             # the sim's renderer and physics yield the 2 cores to perception
+      nice: "$(arg sim_nice)"             # above 0 the sim's renderer and physics yield the cores to perception
     environment:
       # The source tree's package, also where it is not pip-installed.
       PYTHONPATH: "$(dirname)/../nodes/sim_bridge"

@@ -2,7 +2,7 @@
 first motion, with five objects in view (launch_configs/scenes/knife_cake_clutter.yaml).
 
 Part "sim": the whole cell (full_cell.yaml) in simulation, once per trial and configuration
-(SIM_CONFIGS, interleaved: the defaults, the sim bridge at niceness 0, no model warm-up, GAT at 1
+(SIM_CONFIGS, interleaved: the defaults, the sim bridge at niceness 19, no model warm-up, GAT at 1
 thread). A real rclpy client
 publishes "cut cake" on /affgrasp/task and times, on its own clock, the executor's statuses
 (detected, segmented, grasp chosen), the first JointTrajectory on /arm_controller/joint_trajectory
@@ -122,8 +122,8 @@ def pct(values: list[float], q: float) -> float:
 
 
 # Part sim, side by side: (label, full_cell.yaml arguments); the first is the cell's defaults.
-SIM_CONFIGS = [("defaults: sim bridge at nice 19, GAT 2 threads, warm-up on", []),
-               ("sim bridge at nice 0", ["sim_nice:=0"]),
+SIM_CONFIGS = [("defaults: sim bridge at nice 0, GAT 2 threads, warm-up on", []),
+               ("sim bridge at nice 19", ["sim_nice:=19"]),
                ("no model warm-up at start-up", ["warmup_crops:=0"]),
                ("GAT 1 thread", ["gat_threads:=1"])]
 

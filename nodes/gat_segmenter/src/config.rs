@@ -11,9 +11,9 @@ fn d_base() -> String {
 fn d_true() -> bool {
     true
 }
-/// Two intra-op threads: with the sim bridge yielding the cores (its `nice`), task to chosen grasp
-/// in the simulated cell was 429 ms p50 with 2 and 427 with 1; on the replayed bag 235 against 286
-/// (`scripts/bench.sh task`, 2026-12-16, README "Task latency").
+/// Two intra-op threads: task to chosen grasp in the simulated cell (sim bridge at nice 19) was
+/// 429 ms p50 with 2 and 427 with 1; on the replayed bag 235 against 286 (`scripts/bench.sh task`,
+/// 2026-12-16, README "Task latency").
 fn d_threads() -> usize {
     2
 }

@@ -75,8 +75,8 @@ PARAMETERS = {
     "finger_kp": (_D.finger_kp, "finger servo gain, N/m", True),
     "finger_kv": (_D.finger_kv, "finger servo damping, N s/m", True),
     "finger_force": (_D.finger_force, "default finger force limit (gripper effort overrides), N", True),
-    "nice": (19, "CPU niceness of the simulator's threads, 0-19: the simulated world yields the cores to the "
-             "cell's nodes (on a robot the world takes no CPU from the computer); 0 = as the launcher's", True),
+    "nice": (0, "CPU niceness of the simulator's threads, 0-19: above 0 the simulated world yields the cores "
+             "to the cell's nodes (on a robot the world takes no CPU from the computer)", True),
 }
 
 

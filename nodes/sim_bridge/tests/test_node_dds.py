@@ -53,7 +53,7 @@ def _start(tmp: Path, **over):
 @pytest.fixture(scope="module")
 def node(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("node")
-    proc, log = _start(tmp)
+    proc, log = _start(tmp, nice=5)
     yield proc, log, tmp
     if proc.poll() is None:
         proc.kill()
@@ -139,10 +139,11 @@ def test_node_publishes_and_serves(node, client):
                      and len(got["depth"]) >= 2, 40.0)
     assert proc.poll() is None, log.read_text()
     assert ok, {k: len(v) for k, v in got.items()}
-    # once up, every thread of the bridge (rclpy's, DDS's, physics, renderer) runs at niceness 19
+    # once up, no thread of the bridge (rclpy's, DDS's, physics, renderer) runs below its niceness 5
+    # (Mesa starts some background queue threads at 19 itself)
     niceness = {int(open(f"/proc/{proc.pid}/task/{t}/stat").read().rsplit(")", 1)[1].split()[16])
                 for t in os.listdir(f"/proc/{proc.pid}/task")}
-    assert niceness == {19}, niceness
+    assert min(niceness) == 5, niceness
 
     # --- messages
     rgb = got["rgb"][-1][1]
