@@ -8,9 +8,9 @@ arguments:
   rate: {default: "1.0", description: "playback rate factor"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory"}
   gat_depth: {default: "true", description: "run GAT's depth feature injector"}
-  gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
+  gat_threads: {default: "1", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
   detector_precision: {default: "int8", description: "the detector's target classifier file: int8 or fp32"}
-  warmup_crops: {default: "8", description: "model warm-up at start-up, batches of 1..N crops (0: none)"}
+  warmup_crops: {default: "0", description: "model warm-up at start-up, batches of 1..N crops (0: none)"}
 nodes:
   - name: affgrasp_bag_player
     executable: affgrasp_bag

@@ -2,8 +2,8 @@
 first motion, with five objects in view (launch_configs/scenes/knife_cake_clutter.yaml).
 
 Part "sim": the whole cell (full_cell.yaml) in simulation, once per trial and configuration
-(SIM_CONFIGS, interleaved: the defaults, the sim bridge at niceness 19, no model warm-up, GAT at 1
-thread). A real rclpy client
+(SIM_CONFIGS, interleaved: the defaults, the sim bridge at niceness 19, the models warmed up at
+start-up, GAT at 2 threads). A real rclpy client
 publishes "cut cake" on /affgrasp/task and times, on its own clock, the executor's statuses
 (detected, segmented, grasp chosen), the first JointTrajectory on /arm_controller/joint_trajectory
 and the first /joint_states whose arm joints moved by more than 1 mrad (the gripper opens first). The launch stops after the first motion.
@@ -122,10 +122,10 @@ def pct(values: list[float], q: float) -> float:
 
 
 # Part sim, side by side: (label, full_cell.yaml arguments); the first is the cell's defaults.
-SIM_CONFIGS = [("defaults: sim bridge at nice 0, GAT 2 threads, warm-up on", []),
+SIM_CONFIGS = [("defaults: sim bridge at nice 0, GAT 1 thread, no warm-up", []),
                ("sim bridge at nice 19", ["sim_nice:=19"]),
-               ("no model warm-up at start-up", ["warmup_crops:=0"]),
-               ("GAT 1 thread", ["gat_threads:=1"])]
+               ("model warm-up on 1-8 crops at start-up", ["warmup_crops:=8"]),
+               ("GAT 2 threads", ["gat_threads:=2"])]
 
 
 def sim_trial(domain: int, seed: int, args: list[str]) -> dict:
@@ -210,8 +210,8 @@ def sim_trial(domain: int, seed: int, args: list[str]) -> dict:
 
 # (GAT depth injector, ort threads of the segmenter, detector classifier precision, model warm-up
 # crops); the first is the cell's default and the base of the ratios
-REPLAY_CONFIGS = [(True, 2, "int8", 8), (True, 1, "int8", 8), (False, 2, "int8", 8), (False, 1, "int8", 8),
-                  (True, 2, "fp32", 8), (True, 2, "int8", 0)]
+REPLAY_CONFIGS = [(True, 1, "int8", 0), (True, 2, "int8", 0), (False, 1, "int8", 0), (False, 2, "int8", 0),
+                  (True, 1, "fp32", 0), (True, 1, "int8", 8)]
 
 
 def replay_config(domain: int, depth: bool, threads: int, precision: str, warmup: int, runs: int,

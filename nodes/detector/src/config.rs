@@ -25,9 +25,9 @@ fn d_ws_min() -> [f64; 3] {
 fn d_ws_max() -> [f64; 3] {
     [0.90, 0.60, 0.40]
 }
-/// Batch sizes 1..=8 run once at start-up (five crops in the five-object scene).
+/// Off by default until the full test suite has passed with it (README "Task latency").
 fn d_warmup() -> usize {
-    8
+    0
 }
 fn d_threads() -> usize {
     1

@@ -66,15 +66,6 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
                 cfg.model_dir.display()
             )
         })?;
-    let t_warm = Instant::now();
-    recognizer
-        .warm_up(cfg.warmup_crops)
-        .context("warming the target classifier up")?;
-    tracing::info!(
-        "warmed up on batches of 1 to {} crops in {:.0} ms",
-        cfg.warmup_crops,
-        t_warm.elapsed().as_secs_f64() * 1e3
-    );
     let params = ProposalParams {
         max_height: cfg.max_object_height,
         workspace: Some(Aabb {
@@ -94,6 +85,16 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let detections_pub =
         node.publisher::<ObjectDetectionArray>("~/detections", qos::reliable(5))?;
     let server = node.server::<DetectObjects>("~/detect_objects")?;
+    // after subscribing: the camera's first frames arrive while the model warms up
+    let t_warm = Instant::now();
+    recognizer
+        .warm_up(cfg.warmup_crops)
+        .context("warming the target classifier up")?;
+    tracing::info!(
+        "warmed up on batches of 1 to {} crops in {:.0} ms",
+        cfg.warmup_crops,
+        t_warm.elapsed().as_secs_f64() * 1e3
+    );
     tracing::info!(
         "ready: {} with {} classes ({} classifier)",
         node.resolve("~/detect_objects"),

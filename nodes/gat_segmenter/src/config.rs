@@ -11,15 +11,14 @@ fn d_base() -> String {
 fn d_true() -> bool {
     true
 }
-/// Two intra-op threads: task to chosen grasp in the simulated cell (sim bridge at nice 19) was
-/// 429 ms p50 with 2 and 427 with 1; on the replayed bag 235 against 286 (`scripts/bench.sh task`,
-/// 2026-12-16, README "Task latency").
+/// One intra-op thread (2 were faster in the 2026-12-16 benchmark: replay 235 against 286 ms p50,
+/// sim 429 against 427; not yet the default: the full test suite has not passed with them).
 fn d_threads() -> usize {
-    2
+    1
 }
-/// Batch sizes 1..=8 run once at start-up (four crops in the five-object scene).
+/// Off by default until the full test suite has passed with it (README "Task latency").
 fn d_warmup() -> usize {
-    8
+    0
 }
 fn d_area() -> usize {
     20

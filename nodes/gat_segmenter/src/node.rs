@@ -162,6 +162,15 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     };
     let mut model = GatModel::load(&cfg.model_dir, &opts)
         .with_context(|| format!("loading the GAT model from {}", cfg.model_dir.display()))?;
+    let mut node = CellNode::start(NODE_NAME, &args, sim_time)?;
+    let color_sub = node.subscription::<Image>("/camera/color/image_raw", qos::sensor_data())?;
+    let depth_sub = node.subscription::<Image>("/camera/depth/image_raw", qos::sensor_data())?;
+    let info_sub =
+        node.subscription::<CameraInfo>("/camera/color/camera_info", qos::sensor_data())?;
+    let masks_pub =
+        node.publisher::<AffordanceSegmentation>("~/affordance_masks", qos::reliable(5))?;
+    let server = node.server::<SegmentAffordances>("~/segment_affordances")?;
+    // after subscribing: the camera's first frames arrive while the model warms up
     let t_warm = std::time::Instant::now();
     model
         .warm_up(cfg.warmup_crops)
@@ -171,14 +180,6 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         cfg.warmup_crops,
         t_warm.elapsed().as_secs_f64() * 1e3
     );
-    let mut node = CellNode::start(NODE_NAME, &args, sim_time)?;
-    let color_sub = node.subscription::<Image>("/camera/color/image_raw", qos::sensor_data())?;
-    let depth_sub = node.subscription::<Image>("/camera/depth/image_raw", qos::sensor_data())?;
-    let info_sub =
-        node.subscription::<CameraInfo>("/camera/color/camera_info", qos::sensor_data())?;
-    let masks_pub =
-        node.publisher::<AffordanceSegmentation>("~/affordance_masks", qos::reliable(5))?;
-    let server = node.server::<SegmentAffordances>("~/segment_affordances")?;
     tracing::info!(
         "ready: {} with {} ({}, classes {})",
         node.resolve("~/segment_affordances"),
