@@ -92,7 +92,9 @@ train_domain() {
 
 step_data() {
     step_venv
-    gen "$(train_domain)" 10000 1 "$data/$(train_domain)"
+    local domain
+    domain="$(train_domain)"
+    gen "$domain" 10000 1 "$data/$domain"
     gen train 600 2 "$data/val"
     gen aed_sim 720 3 "$data/aed_sim"
 }
@@ -103,7 +105,9 @@ step_train() {
         log "$run/final.pt: present"
         return
     fi
-    gat train --config "configs/$config.yaml" --train "$data/$(train_domain)" --val "$data/val" \
+    local domain
+    domain="$(train_domain)"
+    gat train --config "configs/$config.yaml" --train "$data/$domain" --val "$data/val" \
         --out "$run" --threads "$threads"
 }
 
