@@ -11,9 +11,9 @@ arguments:
   target_model: {default: "$(dirname)/../nodes/detector/models/target_classifier", description: "the detector's target classifier (ONNX + metadata.json)"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory (ONNX + metadata.json)"}
   gat_depth: {default: "true", description: "run GAT's depth feature injector (false: RGB only, the injector dropped)"}
-  gat_threads: {default: "1", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
+  gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
   detector_precision: {default: "int8", description: "the detector's target classifier file: int8 (quantised) or fp32"}
-  warmup_crops: {default: "0", description: "detector and segmenter run their models at start-up for batches of 1..N crops (0: no warm-up)"}
+  warmup_crops: {default: "8", description: "detector and segmenter run their models at start-up for batches of 1..N crops (0: no warm-up)"}
 nodes:
   - name: detector
     executable: detector

@@ -1,16 +1,16 @@
 # Perception replayed from a recorded scene, with no sim: the bag player feeds the camera topics
 # and /clock of a rosbag2 bag to the perception chain (perception.yaml). A probe or the executor's
 # task runner then calls the perception services on the recorded frames.
-#   affgrasp_launch launch_configs/replay_perception.yaml [bag:=DIR] [gat_depth:=false] [gat_threads:=1] [detector_precision:=fp32] [warmup_crops:=0]
+#   affgrasp_launch launch_configs/replay_perception.yaml [bag:=DIR] [gat_depth:=false] [gat_threads:=2] [detector_precision:=fp32] [warmup_crops:=8]
 description: Perception on a recorded scene, bag player to grasp candidates.
 arguments:
   bag: {default: "$(dirname)/../tests/data/scenes/knife_cake_clutter", description: "rosbag2 directory with the camera topics and /clock"}
   rate: {default: "1.0", description: "playback rate factor"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory"}
   gat_depth: {default: "true", description: "run GAT's depth feature injector"}
-  gat_threads: {default: "1", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
+  gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
   detector_precision: {default: "int8", description: "the detector's target classifier file: int8 or fp32"}
-  warmup_crops: {default: "0", description: "model warm-up at start-up, batches of 1..N crops (0: none)"}
+  warmup_crops: {default: "8", description: "model warm-up at start-up, batches of 1..N crops (0: none)"}
 nodes:
   - name: affgrasp_bag_player
     executable: affgrasp_bag

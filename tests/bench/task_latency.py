@@ -122,10 +122,10 @@ def pct(values: list[float], q: float) -> float:
 
 
 # Part sim, side by side: (label, full_cell.yaml arguments); the first is the cell's defaults.
-SIM_CONFIGS = [("defaults: sim bridge at nice 0, GAT 1 thread, no warm-up", []),
+SIM_CONFIGS = [("defaults: sim bridge at nice 0, GAT 2 threads, model warm-up on 1-8 crops", []),
                ("sim bridge at nice 19", ["sim_nice:=19"]),
-               ("model warm-up on 1-8 crops at start-up", ["warmup_crops:=8"]),
-               ("GAT 2 threads", ["gat_threads:=2"])]
+               ("no model warm-up", ["warmup_crops:=0"]),
+               ("GAT 1 thread", ["gat_threads:=1"])]
 
 
 def sim_trial(domain: int, seed: int, args: list[str]) -> dict:

@@ -25,9 +25,9 @@ fn d_ws_min() -> [f64; 3] {
 fn d_ws_max() -> [f64; 3] {
     [0.90, 0.60, 0.40]
 }
-/// Off by default until the full test suite has passed with it (README "Task latency").
+/// Batches of 1 to 8 crops at start-up (README "Task latency").
 fn d_warmup() -> usize {
-    0
+    8
 }
 fn d_threads() -> usize {
     1

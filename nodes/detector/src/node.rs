@@ -18,6 +18,7 @@ use affgrasp_cell::params::load_config;
 use affgrasp_cell::qos;
 use affgrasp_cell::robot::RobotModel;
 use affgrasp_cell::ros_args::RosArgs;
+use affgrasp_cell::startup::{self, FirstFrameGate};
 use anyhow::Context as _;
 use futures::StreamExt;
 use nalgebra::Point3;
@@ -86,15 +87,8 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         node.publisher::<ObjectDetectionArray>("~/detections", qos::reliable(5))?;
     let server = node.server::<DetectObjects>("~/detect_objects")?;
     // after subscribing: the camera's first frames arrive while the model warms up
-    let t_warm = Instant::now();
-    recognizer
-        .warm_up(cfg.warmup_crops)
+    startup::warm_up(cfg.warmup_crops, |n| recognizer.warm_up(n))
         .context("warming the target classifier up")?;
-    tracing::info!(
-        "warmed up on batches of 1 to {} crops in {:.0} ms",
-        cfg.warmup_crops,
-        t_warm.elapsed().as_secs_f64() * 1e3
-    );
     tracing::info!(
         "ready: {} with {} classes ({} classifier)",
         node.resolve("~/detect_objects"),
@@ -112,8 +106,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     tokio::pin!(stop);
     // Requests that came before the camera's first frames, answered when they are there (or when
     // `first_frame_wait_s` after start-up is over).
-    let first_frame_deadline = Instant::now() + Duration::from_secs_f64(cfg.first_frame_wait_s);
-    let mut waiting = Vec::new();
+    let mut gate = FirstFrameGate::new(Duration::from_secs_f64(cfg.first_frame_wait_s));
     let mut tick = tokio::time::interval(Duration::from_millis(100));
     loop {
         let request = tokio::select! {
@@ -149,12 +142,8 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
                 None => return Ok(()),
             },
         };
-        waiting.extend(request);
         let ready = frames.pair(cfg.max_frame_age_s).is_ok();
-        if waiting.is_empty() || (!ready && Instant::now() < first_frame_deadline) {
-            continue;
-        }
-        for (id, req) in waiting.drain(..) {
+        for (id, req) in gate.admit(request, ready) {
             let started = Instant::now();
             let result = frames
                 .pair(cfg.max_frame_age_s)

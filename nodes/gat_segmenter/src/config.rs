@@ -11,14 +11,14 @@ fn d_base() -> String {
 fn d_true() -> bool {
     true
 }
-/// One intra-op thread (2 were faster in the 2026-12-16 benchmark: replay 235 against 286 ms p50,
-/// sim 429 against 427; not yet the default: the full test suite has not passed with them).
+/// Two intra-op threads (the 2026-12-16 benchmark: replay task to grasps 235 against 286 ms p50
+/// with one).
 fn d_threads() -> usize {
-    1
+    2
 }
-/// Off by default until the full test suite has passed with it (README "Task latency").
+/// Batches of 1 to 8 crops at start-up (README "Task latency").
 fn d_warmup() -> usize {
-    0
+    8
 }
 fn d_area() -> usize {
     20
@@ -28,6 +28,9 @@ fn d_min_score() -> f32 {
 }
 fn d_age() -> f64 {
     1.0
+}
+fn d_first_frame() -> f64 {
+    10.0
 }
 fn d_margin() -> f64 {
     0.15
@@ -68,6 +71,9 @@ pub struct Config {
     /// A frame older than this (wall clock) counts as a silent camera, s.
     #[serde(default = "d_age")]
     pub max_frame_age_s: f64,
+    /// A request before the camera's first frames waits this long after start-up for them, s.
+    #[serde(default = "d_first_frame")]
+    pub first_frame_wait_s: f64,
 }
 
 impl Validate for Config {
@@ -80,6 +86,9 @@ impl Validate for Config {
         }
         if !(self.max_frame_age_s > 0.0 && self.crop_margin >= 0.0) {
             return Err("`max_frame_age_s` must be positive and `crop_margin` not negative".into());
+        }
+        if !(self.first_frame_wait_s >= 0.0) {
+            return Err("`first_frame_wait_s` must be zero or positive".into());
         }
         Ok(())
     }

@@ -9,7 +9,7 @@
 //! | service | `~/segment_affordances` | affgrasp_msgs/SegmentAffordances | services |
 
 use std::collections::VecDeque;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::msgs::affgrasp::{
@@ -21,6 +21,7 @@ use affgrasp_cell::params::load_config;
 use affgrasp_cell::qos;
 use affgrasp_cell::robot::RobotModel;
 use affgrasp_cell::ros_args::RosArgs;
+use affgrasp_cell::startup::{self, FirstFrameGate};
 use anyhow::Context as _;
 use futures::StreamExt;
 
@@ -39,6 +40,12 @@ struct Frames {
 }
 
 impl Frames {
+    /// A colour and depth image of the same stamp and the camera info have arrived.
+    fn ready(&self) -> bool {
+        self.info.is_some()
+            && (self.depth.iter()).any(|(d, _)| complete_pair(&self.color, d).is_some())
+    }
+
     fn for_request(
         &self,
         req: &SegmentAffordancesRequest,
@@ -171,15 +178,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         node.publisher::<AffordanceSegmentation>("~/affordance_masks", qos::reliable(5))?;
     let server = node.server::<SegmentAffordances>("~/segment_affordances")?;
     // after subscribing: the camera's first frames arrive while the model warms up
-    let t_warm = std::time::Instant::now();
-    model
-        .warm_up(cfg.warmup_crops)
-        .context("warming the GAT model up")?;
-    tracing::info!(
-        "warmed up on batches of 1 to {} crops in {:.0} ms",
-        cfg.warmup_crops,
-        t_warm.elapsed().as_secs_f64() * 1e3
-    );
+    startup::warm_up(cfg.warmup_crops, |n| model.warm_up(n)).context("warming the GAT model up")?;
     tracing::info!(
         "ready: {} with {} ({}, classes {})",
         node.resolve("~/segment_affordances"),
@@ -200,48 +199,80 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     tokio::pin!(colors, depths, infos, requests);
     let stop = shutdown_signal();
     tokio::pin!(stop);
+    // requests that come before the camera's first frames wait for them (`first_frame_wait_s`)
+    let mut gate = FirstFrameGate::new(Duration::from_secs_f64(cfg.first_frame_wait_s));
+    let mut tick = tokio::time::interval(Duration::from_millis(100));
     loop {
-        tokio::select! {
+        let request = tokio::select! {
             _ = &mut stop => return Ok(()),
-            c = colors.next() => if let Some(Ok((img, _))) = c { keep(&mut frames.color, img) },
-            d = depths.next() => if let Some(Ok((img, _))) = d { keep(&mut frames.depth, (img, Instant::now())) },
-            i = infos.next() => if let Some(Ok((info, _))) = i { frames.info = Some(info) },
+            c = colors.next() => { if let Some(Ok((img, _))) = c { keep(&mut frames.color, img) } None },
+            d = depths.next() => { if let Some(Ok((img, _))) = d { keep(&mut frames.depth, (img, Instant::now())) } None },
+            i = infos.next() => { if let Some(Ok((info, _))) = i { frames.info = Some(info) } None },
+            _ = tick.tick() => None,
             r = requests.next() => match r {
-                Some(Ok((id, req))) => {
-                    let started = Instant::now();
-                    let result = frames.for_request(&req, cfg.max_frame_age_s).and_then(|(color, depth, info)| {
-                        let camera_in_base = robot
-                            .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
-                            .map_err(|e| format!("camera frame `{}`: {e}", depth.header.frame_id))?;
-                        segment(&req, color, depth, info, &camera_in_base, &mut model, cfg.crop_margin, cfg.min_area_px, cfg.min_score)
-                    });
-                    let resp = match result {
-                        Ok(s) => {
-                            tracing::info!(
-                                affordance = %req.affordance,
-                                chosen = %s.chosen.object_id,
-                                score = s.chosen.score,
-                                scores = ?s.scores,
-                                ms = started.elapsed().as_secs_f64() * 1e3,
-                                "segmented"
-                            );
-                            if let Err(e) = masks_pub.publish(s.chosen.clone()) {
-                                tracing::warn!("masks not published: {e:?}");
-                            }
-                            SegmentAffordancesResponse { chosen: s.chosen, scores: s.scores, success: true, message: String::new() }
-                        }
-                        Err(message) => {
-                            tracing::error!("segmentation for `{}` failed: {message}", req.affordance);
-                            SegmentAffordancesResponse { success: false, message, ..Default::default() }
-                        }
-                    };
-                    if let Err(e) = server.async_send_response(id, resp).await {
-                        tracing::warn!("response not sent: {e:?}");
-                    }
+                Some(Ok(request)) => Some(request),
+                Some(Err(e)) => {
+                    tracing::warn!("request dropped: {e:?}");
+                    None
                 }
-                Some(Err(e)) => tracing::warn!("request dropped: {e:?}"),
                 None => return Ok(()),
             },
+        };
+        for (id, req) in gate.admit(request, frames.ready()) {
+            let started = Instant::now();
+            let result =
+                frames
+                    .for_request(&req, cfg.max_frame_age_s)
+                    .and_then(|(color, depth, info)| {
+                        let camera_in_base = robot
+                            .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
+                            .map_err(|e| {
+                                format!("camera frame `{}`: {e}", depth.header.frame_id)
+                            })?;
+                        segment(
+                            &req,
+                            color,
+                            depth,
+                            info,
+                            &camera_in_base,
+                            &mut model,
+                            cfg.crop_margin,
+                            cfg.min_area_px,
+                            cfg.min_score,
+                        )
+                    });
+            let resp = match result {
+                Ok(s) => {
+                    tracing::info!(
+                        affordance = %req.affordance,
+                        chosen = %s.chosen.object_id,
+                        score = s.chosen.score,
+                        scores = ?s.scores,
+                        ms = started.elapsed().as_secs_f64() * 1e3,
+                        "segmented"
+                    );
+                    if let Err(e) = masks_pub.publish(s.chosen.clone()) {
+                        tracing::warn!("masks not published: {e:?}");
+                    }
+                    SegmentAffordancesResponse {
+                        chosen: s.chosen,
+                        scores: s.scores,
+                        success: true,
+                        message: String::new(),
+                    }
+                }
+                Err(message) => {
+                    tracing::error!("segmentation for `{}` failed: {message}", req.affordance);
+                    SegmentAffordancesResponse {
+                        success: false,
+                        message,
+                        ..Default::default()
+                    }
+                }
+            };
+            if let Err(e) = server.async_send_response(id, resp).await {
+                tracing::warn!("response not sent: {e:?}");
+            }
         }
     }
 }

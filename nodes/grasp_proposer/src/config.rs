@@ -20,6 +20,9 @@ fn d_max() -> usize {
 fn d_age() -> f64 {
     1.0
 }
+fn d_first_frame() -> f64 {
+    10.0
+}
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -41,6 +44,9 @@ pub struct Config {
     /// A depth frame older than this (wall clock) counts as a silent camera, s.
     #[serde(default = "d_age")]
     pub max_frame_age_s: f64,
+    /// A request before the camera's first frames waits this long after start-up for them, s.
+    #[serde(default = "d_first_frame")]
+    pub first_frame_wait_s: f64,
 }
 
 impl Validate for Config {
@@ -50,6 +56,9 @@ impl Validate for Config {
         }
         if !(self.max_frame_age_s > 0.0) {
             return Err("`max_frame_age_s` must be positive".into());
+        }
+        if !(self.first_frame_wait_s >= 0.0) {
+            return Err("`first_frame_wait_s` must be zero or positive".into());
         }
         Ok(())
     }

@@ -8,7 +8,7 @@
 //! | service | `~/propose_grasps` | affgrasp_msgs/ProposeGrasps | services |
 
 use std::collections::VecDeque;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::msgs::affgrasp::{
@@ -19,6 +19,7 @@ use affgrasp_cell::params::load_config;
 use affgrasp_cell::qos;
 use affgrasp_cell::robot::RobotModel;
 use affgrasp_cell::ros_args::RosArgs;
+use affgrasp_cell::startup::FirstFrameGate;
 use anyhow::Context as _;
 use futures::StreamExt;
 
@@ -88,8 +89,11 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     tokio::pin!(depth, infos, requests);
     let stop = shutdown_signal();
     tokio::pin!(stop);
+    // requests that come before the camera's first frames wait for them (`first_frame_wait_s`)
+    let mut gate = FirstFrameGate::new(Duration::from_secs_f64(cfg.first_frame_wait_s));
+    let mut tick = tokio::time::interval(Duration::from_millis(100));
     loop {
-        tokio::select! {
+        let request = tokio::select! {
             _ = &mut stop => return Ok(()),
             d = depth.next() => match d {
                 Some(Ok((img, _))) => {
@@ -97,47 +101,75 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
                     if frames.depth.len() > 8 {
                         frames.depth.pop_front();
                     }
+                    None
                 }
-                Some(Err(e)) => tracing::warn!("depth frame dropped: {e:?}"),
+                Some(Err(e)) => {
+                    tracing::warn!("depth frame dropped: {e:?}");
+                    None
+                }
                 None => return Ok(()),
             },
-            i = infos.next() => if let Some(Ok((info, _))) = i { frames.info = Some(info) },
+            i = infos.next() => { if let Some(Ok((info, _))) = i { frames.info = Some(info) } None },
+            _ = tick.tick() => None,
             r = requests.next() => match r {
-                Some(Ok((id, req))) => {
-                    let started = Instant::now();
-                    let result = frames.for_request(&req, cfg.max_frame_age_s).and_then(|depth| {
-                        let info = frames.info.as_ref().ok_or("no camera info received yet")?;
-                        let camera_in_base = robot
-                            .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
-                            .map_err(|e| format!("camera frame `{}`: {e}", depth.header.frame_id))?;
-                        answer(&req, depth, info, &camera_in_base, &cfg.base_frame, &gripper, &params)
-                    });
-                    let resp = match result {
-                        Ok(grasps) => {
-                            tracing::info!(
-                                object = %req.segmentation.object_id,
-                                grasps = grasps.grasps.len(),
-                                best = grasps.grasps[0].score,
-                                ms = started.elapsed().as_secs_f64() * 1e3,
-                                "grasps proposed"
-                            );
-                            if let Err(e) = grasps_pub.publish(grasps.clone()) {
-                                tracing::warn!("grasps not published: {e:?}");
-                            }
-                            ProposeGraspsResponse { grasps, success: true, message: String::new() }
-                        }
-                        Err(message) => {
-                            tracing::error!("no grasps for `{}`: {message}", req.segmentation.object_id);
-                            ProposeGraspsResponse { success: false, message, ..Default::default() }
-                        }
-                    };
-                    if let Err(e) = server.async_send_response(id, resp).await {
-                        tracing::warn!("response not sent: {e:?}");
+                Some(Ok(request)) => Some(request),
+                Some(Err(e)) => {
+                    tracing::warn!("request dropped: {e:?}");
+                    None
+                }
+                None => return Ok(()),
+            },
+        };
+        let ready = !frames.depth.is_empty() && frames.info.is_some();
+        for (id, req) in gate.admit(request, ready) {
+            let started = Instant::now();
+            let result = frames
+                .for_request(&req, cfg.max_frame_age_s)
+                .and_then(|depth| {
+                    let info = frames.info.as_ref().ok_or("no camera info received yet")?;
+                    let camera_in_base = robot
+                        .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
+                        .map_err(|e| format!("camera frame `{}`: {e}", depth.header.frame_id))?;
+                    answer(
+                        &req,
+                        depth,
+                        info,
+                        &camera_in_base,
+                        &cfg.base_frame,
+                        &gripper,
+                        &params,
+                    )
+                });
+            let resp = match result {
+                Ok(grasps) => {
+                    tracing::info!(
+                        object = %req.segmentation.object_id,
+                        grasps = grasps.grasps.len(),
+                        best = grasps.grasps[0].score,
+                        ms = started.elapsed().as_secs_f64() * 1e3,
+                        "grasps proposed"
+                    );
+                    if let Err(e) = grasps_pub.publish(grasps.clone()) {
+                        tracing::warn!("grasps not published: {e:?}");
+                    }
+                    ProposeGraspsResponse {
+                        grasps,
+                        success: true,
+                        message: String::new(),
                     }
                 }
-                Some(Err(e)) => tracing::warn!("request dropped: {e:?}"),
-                None => return Ok(()),
-            },
+                Err(message) => {
+                    tracing::error!("no grasps for `{}`: {message}", req.segmentation.object_id);
+                    ProposeGraspsResponse {
+                        success: false,
+                        message,
+                        ..Default::default()
+                    }
+                }
+            };
+            if let Err(e) = server.async_send_response(id, resp).await {
+                tracing::warn!("response not sent: {e:?}");
+            }
         }
     }
 }
