@@ -2,8 +2,9 @@
 first motion, with five objects in view (launch_configs/scenes/knife_cake_clutter.yaml).
 
 Part "sim": the whole cell (full_cell.yaml) in simulation, once per trial and configuration
-(SIM_CONFIGS, interleaved: the defaults, the sim bridge at niceness 19, the models warmed up at
-start-up, GAT at 2 threads). A real rclpy client
+(SIM_CONFIGS, interleaved: the defaults, the sim bridge at niceness 19, no model warm-up at
+start-up, GAT at 1 thread). Once the nodes have logged `ready:` (after their warm-up) and a
+second has passed, a real rclpy client
 publishes "cut cake" on /affgrasp/task and times, on its own clock, the executor's statuses
 (detected, segmented, grasp chosen), the first JointTrajectory on /arm_controller/joint_trajectory
 and the first /joint_states whose arm joints moved by more than 1 mrad (the gripper opens first). The launch stops after the first motion.
@@ -38,6 +39,8 @@ LAUNCH = REPO / "launch_configs"
 SCENE = LAUNCH / "scenes" / "knife_cake_clutter.yaml"
 BIN = Path(os.environ.get("AFFGRASP_BIN_DIR", REPO / "target" / "debug"))
 TASK = "cut cake"
+# the nodes a sim trial waits for (their `ready:` log line) before it publishes the task
+READY_NODES = ["detector", "gat_segmenter", "grasp_proposer", "primitive_executor"]
 
 
 def log(msg: str):
@@ -69,6 +72,18 @@ class Launch:
                 break
             time.sleep(0.2)
         raise RuntimeError("the graph did not come up:\n" + "\n".join(self.lines[-40:]))
+
+    def wait_ready(self, names: list[str], timeout=120.0):
+        """Until each named node has logged `ready:` (the detector and the segmenter do so after their
+        model warm-up), so that a trial times a task on a cell that is up, not its start-up."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(any(l.startswith(f"[{n}] ") and " ready: " in l for l in self.lines) for n in names):
+                return
+            if self.proc.poll() is not None:
+                break
+            time.sleep(0.1)
+        raise RuntimeError(f"not all of {names} logged ready:\n" + "\n".join(self.lines[-40:]))
 
     def node_pids(self) -> dict[str, int]:
         """Node processes (children of the launcher), by the launch names in their log prefixes."""
@@ -181,6 +196,7 @@ def sim_trial(domain: int, seed: int, args: list[str]) -> dict:
             raise RuntimeError(f"timed out waiting for {what}; statuses: {sorted(events)}")
 
         spin_until(lambda: "last" in q and pub.get_subscription_count() > 0, 60, "joint states and the executor")
+        l.wait_ready(READY_NODES)
         settle = time.monotonic() + 1.0  # the perception nodes take a few camera frames
         spin_until(lambda: time.monotonic() > settle, 5, "")
         q["sent"] = q["last"]
