@@ -83,17 +83,21 @@ gen() {  # domain count seed folder
     gat generate --domain "$1" --count "$2" --seed "$3" --out "$4" --workers 2
 }
 
-# The training crops' domain: the config's data.train_domain (datagen/domains.py), else train.
-# They are rendered into $GAT_DATA/<domain>; val and AED-sim are the same for every config.
+# The training crops' domain: the config's (default: $config; the ablation: its plan's base)
+# data.train_domain (datagen/domains.py), else train. They are rendered into $GAT_DATA/<domain>;
+# val and AED-sim are the same for every config.
 train_domain() {
     "$py" -c "import sys, yaml; print((yaml.safe_load(open(sys.argv[1])).get('data') or {}).get('train_domain', 'train'))" \
-        "$repo/training/configs/$config.yaml"
+        "$repo/training/configs/${1:-$config.yaml}"
+}
+ablation_base() {
+    "$py" -c "import sys, yaml; print(yaml.safe_load(open(sys.argv[1]))['base'])" "$repo/training/configs/ablation.yaml"
 }
 
 step_data() {
     step_venv
     local domain
-    domain="$(train_domain)"
+    domain="$(train_domain "${1:-}")"
     gen "$domain" 10000 1 "$data/$domain"
     gen train 600 2 "$data/val"
     gen aed_sim 720 3 "$data/aed_sim"
@@ -131,8 +135,12 @@ step_eval() {
 }
 
 step_ablate() {
-    step_data
-    gat ablate --plan configs/ablation.yaml --train "$data/train" --val "$data/val" --eval "$data/aed_sim" \
+    local base domain
+    step_venv
+    base="$(ablation_base)"
+    domain="$(train_domain "$base")"
+    step_data "$base"
+    gat ablate --plan configs/ablation.yaml --train "$data/$domain" --val "$data/val" --eval "$data/aed_sim" \
         --out "$runs/ablation" --threads "$threads"
     mkdir -p "$results"
     cp "$runs/ablation/results.json" "$results/ablation.json"

@@ -1,6 +1,6 @@
-"""The ablation study: train each step of a plan (configs/ablation.yaml) on a short wall-clock
-schedule, evaluate on AED-sim, collect ``results.json`` and plot it. Resumable: a step whose
-``result.json`` exists is not run again."""
+"""The ablation study: train each step of a plan (configs/ablation.yaml) on a short schedule (the
+same iteration count for every step, with a wall-clock cap), evaluate on AED-sim, collect
+``results.json`` and plot it. Resumable: a step whose ``result.json`` exists is not run again."""
 from __future__ import annotations
 
 import copy

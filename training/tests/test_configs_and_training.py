@@ -60,8 +60,9 @@ def test_ablation_plan_steps_are_valid_and_runs_consistent():
     by_run = {}
     for step in plan["steps"]:
         cfg = _apply(base, step.get("set", {}))
-        ModelConfig.from_dict(cfg["model"])
-        TrainConfig.from_dict(cfg["train"])
+        mc, tc = ModelConfig.from_dict(cfg["model"]), TrainConfig.from_dict(cfg["train"])
+        if mc.encoder.startswith("vit"):  # the ViT's input must be a multiple of its patch
+            assert all(size % 14 == 0 for size, _ in tc.sizes), step["name"]
         by_run.setdefault(step["run"], []).append(cfg)
     for run, cfgs in by_run.items():  # steps that share a training share its config
         assert all(c == cfgs[0] for c in cfgs), run
