@@ -7,7 +7,7 @@ arguments:
   scene: {default: "$(dirname)/scenes/pick_block.yaml", description: "scene YAML for the sim bridge (objects, target)"}
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
   rate: {default: "15.0", description: "camera rate, Hz (a float: 10.0, not 10)"}
-  sim_nice: {default: "0", description: "CPU niceness of the simulator (0-19): the simulated world yields the cores to the cell's nodes"}
+  sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19): the simulated world yields the cores to the cell's nodes"}
 nodes:
   - name: sim_bridge
     python_module: sim_bridge

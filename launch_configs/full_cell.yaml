@@ -5,7 +5,7 @@ description: The whole cell in simulation, sim bridge to executor.
 arguments:
   scene: {default: "$(dirname)/scenes/knife_cake.yaml", description: "scene YAML for the sim bridge"}
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
-  sim_nice: {default: "0", description: "CPU niceness of the simulator (0-19; cell_sim.yaml)"}
+  sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19; cell_sim.yaml)"}
   gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter (perception.yaml)"}
   warmup_crops: {default: "8", description: "model warm-up of detector and segmenter at start-up (perception.yaml)"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory"}

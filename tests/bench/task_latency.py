@@ -2,8 +2,9 @@
 first motion, with five objects in view (launch_configs/scenes/knife_cake_clutter.yaml).
 
 Part "sim": the whole cell (full_cell.yaml) in simulation, once per trial and configuration
-(SIM_CONFIGS, interleaved: the defaults, the sim bridge at niceness 19, no model warm-up at
-start-up, GAT at 1 thread). Once the nodes have logged `ready:` (after their warm-up) and a
+(SIM_CONFIGS, interleaved: the defaults, the sim bridge at niceness 0, loopback without multicast,
+no model warm-up at start-up, GAT at 1 thread), each trial in a network namespace of its own
+(scripts/netns.sh). Once the nodes have logged `ready:` (after their warm-up) and a
 second has passed, a real rclpy client
 publishes "cut cake" on /affgrasp/task and times, on its own clock, the executor's statuses
 (detected, segmented, grasp chosen), the first JointTrajectory on /arm_controller/joint_trajectory
@@ -136,11 +137,26 @@ def pct(values: list[float], q: float) -> float:
     return v[lo] + (v[hi] - v[lo]) * (k - lo)
 
 
-# Part sim, side by side: (label, full_cell.yaml arguments); the first is the cell's defaults.
-SIM_CONFIGS = [("defaults: sim bridge at nice 0, GAT 2 threads, model warm-up on 1-8 crops", []),
-               ("sim bridge at nice 19", ["sim_nice:=19"]),
-               ("no model warm-up", ["warmup_crops:=0"]),
-               ("GAT 1 thread", ["gat_threads:=1"])]
+# Part sim, side by side: (label, full_cell.yaml arguments, loopback multicast in the trial's network
+# namespace: scripts/netns.sh's AFFGRASP_NETNS_MULTICAST); the first is the cell's defaults.
+SIM_CONFIGS = [("defaults: sim bridge at nice 19, GAT 2 threads, model warm-up on 1-8 crops", [], "on"),
+               ("sim bridge at nice 0 (the default until 2026-12-16)", ["sim_nice:=0"], "on"),
+               ("loopback without multicast (unicast discovery and data; an experiment)", [], "off"),
+               ("no model warm-up", ["warmup_crops:=0"], "on"),
+               ("GAT 1 thread", ["gat_threads:=1"], "on")]
+
+
+def sim_trial_in_netns(seed: int, args: list[str], multicast: str) -> dict:
+    """sim_trial in a network namespace of its own (this script again, under scripts/netns.sh), so
+    that each trial of each row gets the loopback set-up its row asks for."""
+    env = {k: v for k, v in os.environ.items() if k != "AFFGRASP_NETNS"}
+    env["AFFGRASP_NETNS_MULTICAST"] = multicast
+    p = subprocess.run([str(REPO / "scripts" / "netns.sh"), sys.executable, __file__, "--one-sim-trial",
+                        json.dumps({"seed": seed, "args": args})], env=env, capture_output=True, text=True,
+                       timeout=300)
+    if p.returncode != 0:
+        raise RuntimeError(f"sim trial failed:\n{p.stdout[-4000:]}\n{p.stderr[-4000:]}")
+    return json.loads(p.stdout.strip().splitlines()[-1])
 
 
 def sim_trial(domain: int, seed: int, args: list[str]) -> dict:
@@ -263,7 +279,12 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=30, help="perception runs per configuration (part replay)")
     ap.add_argument("--parts", default="sim,replay")
     ap.add_argument("--out", type=Path, default=REPO / "out" / "bench")
+    ap.add_argument("--one-sim-trial", metavar="JSON", help=argparse.SUPPRESS)  # sim_trial_in_netns
     a = ap.parse_args()
+    if a.one_sim_trial:
+        t = json.loads(a.one_sim_trial)
+        print(json.dumps(sim_trial(40 + os.getpid() % 50, t["seed"], t["args"])))
+        return 0
     parts = a.parts.split(",")
     a.out.mkdir(parents=True, exist_ok=True)
     domain = 40 + os.getpid() % 50
@@ -271,11 +292,12 @@ def main() -> int:
                                  "processor": platform.processor() or platform.machine()},
                      "task": TASK, "scene": str(SCENE.relative_to(REPO))}
     if "sim" in parts:
-        sims = [{"label": label, "args": args, "trials": []} for label, args in SIM_CONFIGS]
+        sims = [{"label": label, "args": args, "loopback_multicast": mc, "trials": []}
+                for label, args, mc in SIM_CONFIGS]
         for i in range(a.trials):  # interleaved, so that a change in the machine's load hits every row
             for s in sims:
                 log(f"sim trial {i + 1}/{a.trials}: {s['label']}")
-                s["trials"].append(sim_trial(domain, seed=i + 1, args=s["args"]))
+                s["trials"].append(sim_trial_in_netns(i + 1, s["args"], s["loopback_multicast"]))
         results["sim"] = sims
     if "replay" in parts:
         configs = []

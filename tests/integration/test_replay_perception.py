@@ -103,6 +103,9 @@ def test_debug_overlay_draws_the_results_on_its_topic_and_into_a_png(launch, cli
     c.node.create_subscription(Image, "/camera/color/image_raw", keep_raw, qos_profile_sensor_data)
     c.node.create_subscription(Image, "/debug_overlay/image", overlays.append, qos_profile_sensor_data)
     c.spin_until(lambda: overlays, 60, "an overlay image")
+    # the results are published once (volatile): both overlays must have joined before the probe
+    c.spin_until(lambda: c.node.count_subscribers("/detector/detections") >= 2, 60,
+                 "the --once overlay to subscribe to the detections")
     probe(l.domain, tmp_path / "probe.json", 1)  # detections, masks and grasps get published
     n = len(overlays)
     c.spin_until(lambda: len(overlays) > n + 2, 60, "overlays after the perception results")
