@@ -8,6 +8,7 @@ arguments:
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
   rate: {default: "15.0", description: "camera rate, Hz (a float: 10.0, not 10)"}
   sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19): the simulated world yields the cores to the cell's nodes"}
+  sim_idle: {default: "true", description: "run the simulator under SCHED_IDLE: it gets a core only when the cell's nodes leave it idle"}
 nodes:
   - name: sim_bridge
     python_module: sim_bridge
@@ -18,6 +19,7 @@ nodes:
       camera_rate_hz: "$(arg rate)"       # Hz; 15 is the most rclpy -> Rust delivers without loss at
                                           # 640x480 RELIABLE (shared/notes/dds.md: 20-30 Hz lost 10-50 %)
       nice: "$(arg sim_nice)"             # above 0 the sim's renderer and physics yield the cores to perception
+      cpu_idle: "$(arg sim_idle)"         # SCHED_IDLE: a waking perception thread takes the core at once
     environment:
       # The source tree's package, also where it is not pip-installed.
       PYTHONPATH: "$(dirname)/../nodes/sim_bridge"

@@ -13,6 +13,7 @@ arguments:
   gat_depth: {default: "true", description: "run GAT's depth feature injector (false: RGB only, the injector dropped)"}
   gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
   detector_precision: {default: "int8", description: "the detector's target classifier file: int8 (quantised) or fp32"}
+  gat_spin: {default: "false", description: "let the GAT segmenter's idle ONNX Runtime threads spin-wait"}
   warmup_crops: {default: "8", description: "detector and segmenter run their models at start-up for batches of 1..N crops (0: no warm-up)"}
 nodes:
   - name: detector
@@ -30,6 +31,7 @@ nodes:
       model_dir: "$(arg gat_model)"
       use_depth: "$(arg gat_depth)"       # run the depth feature injector (the full GAT)
       threads: "$(arg gat_threads)"       # ONNX Runtime intra-op threads
+      spin_wait: "$(arg gat_spin)"        # idle intra-op threads spin (faster on free cores, costly on busy ones)
       warmup_crops: "$(arg warmup_crops)" # the first task as fast as the next ones
       use_sim_time: "$(arg sim_time)"
   - name: grasp_proposer

@@ -139,10 +139,11 @@ def pct(values: list[float], q: float) -> float:
 
 # Part sim, side by side: (label, full_cell.yaml arguments, loopback multicast in the trial's network
 # namespace: scripts/netns.sh's AFFGRASP_NETNS_MULTICAST); the first is the cell's defaults.
-SIM_CONFIGS = [("defaults: sim bridge at nice 19, GAT 2 threads, model warm-up on 1-8 crops", [], "on"),
-               ("sim bridge at nice 0 (the default until 2026-12-16)", ["sim_nice:=0"], "on"),
-               ("loopback without multicast (unicast discovery and data; an experiment)", [], "off"),
-               ("no model warm-up", ["warmup_crops:=0"], "on"),
+SIM_CONFIGS = [("defaults: sim bridge under SCHED_IDLE at nice 19, GAT 2 threads, model warm-up on 1-8 crops", [], "on"),
+               ("sim bridge at nice 19, not SCHED_IDLE (the default until 2026-12-17)", ["sim_idle:=false"], "on"),
+               ("sim bridge at nice 0, not SCHED_IDLE (the default until 2026-12-16)", ["sim_nice:=0", "sim_idle:=false"],
+                "on"),
+               ("GAT threads spin-wait", ["gat_spin:=true"], "on"),
                ("GAT 1 thread", ["gat_threads:=1"], "on")]
 
 

@@ -155,3 +155,20 @@ def test_stem_skip_needs_the_mobilenet_stem_and_upsampling():
         ModelConfig(encoder="vit_scratch", pretrained=False, freeze_encoder=False, lora=False, skip=True).validate()
     with pytest.raises(ValueError, match="model.skip"):
         ModelConfig(pretrained=False, skip=True, upsample=1).validate()
+
+
+def test_cosine_head_is_the_cosine_of_features_and_embeddings():
+    """The head (a 1x1 convolution with the unit embeddings over the features' norm) computes the
+    cosine similarity of each pixel's embedding with each affordance embedding."""
+    import torch.nn.functional as F
+
+    torch.manual_seed(0)
+    m = GAT(ModelConfig(pretrained=False, upsample=1)).eval()
+    rgb, d = _inputs(s=112)
+    with torch.no_grad():
+        f = m.embedder(m.features(rgb, d))
+        ref = torch.einsum("bchw,lc->blhw", F.normalize(f, dim=1), F.normalize(m.embeddings, dim=1))
+        ref = F.interpolate(ref, size=(112, 112), mode="bilinear", align_corners=False).clamp(1e-4, 1 - 1e-4)
+        out = m(rgb, d)
+    assert torch.allclose(out, ref, atol=1e-5)
+    assert not torch.allclose(out, torch.full_like(out, 1e-4))  # not all clamped away

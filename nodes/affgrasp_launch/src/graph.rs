@@ -14,9 +14,17 @@ use futures::StreamExt;
 use rustdds::policy::{Durability, History, Reliability};
 use rustdds::{CDRDeserializerAdapter, QosPolicyBuilder, TopicKind};
 
-/// Keeps the watcher's participant alive; dropping it leaves the graph.
+/// Keeps the watcher's participant alive; dropping it leaves the graph (the reader's task is
+/// stopped first, so that nothing holds the participant).
 pub struct GraphWatch {
+    reader_task: tokio::task::JoinHandle<()>,
     _context: Context,
+}
+
+impl Drop for GraphWatch {
+    fn drop(&mut self) {
+        self.reader_task.abort();
+    }
 }
 
 /// Starts watching on the current tokio runtime; `send` gets each announced node's fully
@@ -51,7 +59,7 @@ where
             Some(qos),
         )
         .map_err(|e| format!("cannot read {}: {e:?}", ros_discovery::TOPIC_NAME))?;
-    tokio::spawn(async move {
+    let reader_task = tokio::spawn(async move {
         let stream = reader.as_async_stream();
         tokio::pin!(stream);
         while let Some(change) = stream.next().await {
@@ -67,5 +75,8 @@ where
             }
         }
     });
-    Ok(GraphWatch { _context: context })
+    Ok(GraphWatch {
+        reader_task,
+        _context: context,
+    })
 }

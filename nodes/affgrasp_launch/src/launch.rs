@@ -226,7 +226,7 @@ pub async fn run(plan: LaunchPlan, env: ProgramEnv) -> u8 {
             .filter(|n| n.wait_for_graph)
             .map(|n| (n.fully_qualified_name(), n.name.clone())),
     );
-    let graph = if tracker.total() > 0 {
+    let mut graph = if tracker.total() > 0 {
         let gtx = tx.clone();
         match crate::graph::watch(move |fqn| gtx.send(Event::Joined(fqn)).is_ok()) {
             Ok(g) => Some(g),
@@ -363,6 +363,9 @@ pub async fn run(plan: LaunchPlan, env: ProgramEnv) -> u8 {
         if !announced && tracker.is_done() {
             announced = true;
             tracing::info!("all {joined} nodes up after {:.2} s", secs(Instant::now()));
+            // The watch was for start-up only: its participant would otherwise receive every
+            // multicast sample of the cell (the camera's too) for the launch's whole life.
+            graph = None;
         }
     }
     drop(graph);

@@ -333,6 +333,24 @@ fn nodes_join_lines_are_prefixed_and_sigint_stops_everything() {
     assert!(out.contains(&format!("[{tiny}] to stderr too")), "{out}");
     let pids = l.all_pids();
     assert_eq!(pids.len(), 2, "{out}");
+    // Start-up tracking done, the launcher has left the graph: no DDS participant thread is left
+    // in it to receive the cell's traffic.
+    let dds_threads = |pid: u32| -> Vec<String> {
+        std::fs::read_dir(format!("/proc/{pid}/task"))
+            .map(|d| {
+                d.filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("comm")).ok())
+                    .map(|c| c.trim().to_string())
+                    .filter(|c| c.starts_with("RustDDS"))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let launcher_pid = l.child.id();
+    let gone_by = Instant::now() + Duration::from_secs(5);
+    while !dds_threads(launcher_pid).is_empty() && Instant::now() < gone_by {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_eq!(dds_threads(launcher_pid), Vec::<String>::new(), "{out}");
 
     l.signal(libc::SIGINT);
     let st = l.wait_exit(Duration::from_secs(20));

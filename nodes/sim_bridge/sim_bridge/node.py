@@ -77,6 +77,8 @@ PARAMETERS = {
     "finger_force": (_D.finger_force, "default finger force limit (gripper effort overrides), N", True),
     "nice": (0, "CPU niceness of the simulator's threads, 0-19: above 0 the simulated world yields the cores "
              "to the cell's nodes (on a robot the world takes no CPU from the computer)", True),
+    "cpu_idle": (False, "run the simulator's threads under SCHED_IDLE: they get a core only when no other "
+                 "thread wants it, and give it up at once when one does (stronger than nice 19)", True),
 }
 
 
@@ -100,18 +102,22 @@ class StartupError(Exception):
     pass
 
 
-def lower_priority(nice: int) -> None:
-    """Raise the niceness of every thread of this process to ``nice`` (Linux niceness is per
-    thread: rclpy's and the DDS threads exist already; the physics and renderer threads, started
-    later, inherit it from the main thread)."""
-    if not isinstance(nice, int) or not 0 <= nice <= 19:
+def lower_priority(nice: int, idle: bool = False) -> None:
+    """Raise the niceness of every thread of this process to ``nice``, and with ``idle`` put them
+    under SCHED_IDLE (Linux niceness and policy are per thread: rclpy's and the DDS threads exist
+    already; the physics and renderer threads, started later, inherit both from the main thread)."""
+    if not isinstance(nice, int) or isinstance(nice, bool) or not 0 <= nice <= 19:
         raise StartupError(f"parameter nice must be an integer in [0, 19], got {nice!r}")
-    if nice == 0:
+    if not isinstance(idle, bool):
+        raise StartupError(f"parameter cpu_idle must be a bool, got {idle!r}")
+    if nice == 0 and not idle:
         return
     for tid in os.listdir("/proc/self/task"):
         try:
             if os.getpriority(os.PRIO_PROCESS, int(tid)) < nice:
                 os.setpriority(os.PRIO_PROCESS, int(tid), nice)
+            if idle:
+                os.sched_setscheduler(int(tid), os.SCHED_IDLE, os.sched_param(0))
         except ProcessLookupError:  # a thread that ended meanwhile
             pass
 
@@ -125,7 +131,7 @@ class SimBridgeNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.log = self.get_logger()
         p = self._params()
-        lower_priority(p["nice"])
+        lower_priority(p["nice"], p["cpu_idle"])
         if not p["urdf_path"]:
             raise StartupError("parameter urdf_path is required (the robot URDF)")
         if not p["scene"]:

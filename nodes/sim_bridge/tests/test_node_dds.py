@@ -53,7 +53,7 @@ def _start(tmp: Path, **over):
 @pytest.fixture(scope="module")
 def node(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("node")
-    proc, log = _start(tmp, nice=5)
+    proc, log = _start(tmp, nice=5, cpu_idle=True)
     yield proc, log, tmp
     if proc.poll() is None:
         proc.kill()
@@ -144,6 +144,12 @@ def test_node_publishes_and_serves(node, client):
     niceness = {int(open(f"/proc/{proc.pid}/task/{t}/stat").read().rsplit(")", 1)[1].split()[16])
                 for t in os.listdir(f"/proc/{proc.pid}/task")}
     assert min(niceness) == 5, niceness
+    # ... and none of them under the normal policy (cpu_idle: SCHED_IDLE; Mesa's queue threads put
+    # themselves under SCHED_BATCH)
+    policies = {t: os.sched_getscheduler(int(t)) for t in os.listdir(f"/proc/{proc.pid}/task")}
+    names = {t: open(f"/proc/{proc.pid}/task/{t}/comm").read().strip() for t in policies}
+    assert set(policies.values()) <= {os.SCHED_IDLE, os.SCHED_BATCH}, {names[t]: p for t, p in policies.items()}
+    assert policies[str(proc.pid)] == os.SCHED_IDLE
 
     # --- messages
     rgb = got["rgb"][-1][1]

@@ -191,9 +191,12 @@ class GAT(nn.Module):
         size = (rgb.shape[-2], rgb.shape[-1])
         if self.classifier is not None:
             return F.interpolate(self.classifier(f), size=size, mode="bilinear", align_corners=False)
-        f = F.normalize(f, dim=1)
+        # cosine similarity as a 1x1 convolution with the unit embeddings, divided by the features'
+        # norm: the numbers of normalising f first (F.normalize's eps), at less cost in the exported
+        # graph (ONNX Runtime runs Conv fast and Einsum slowly, and the division is over L score
+        # channels, not C feature channels)
         e = F.normalize(self.embeddings, dim=1)
-        s = torch.einsum("bchw,lc->blhw", f, e)
+        s = F.conv2d(f, e[:, :, None, None]) / f.norm(dim=1, keepdim=True).clamp_min(1e-12)
         s = F.interpolate(s, size=size, mode="bilinear", align_corners=False)
         return s.clamp(SCORE_MIN, SCORE_MAX)
 
