@@ -7,7 +7,7 @@ arguments:
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
   sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19; cell_sim.yaml)"}
   sim_idle: {default: "true", description: "run the simulator under SCHED_IDLE (cell_sim.yaml)"}
-  gat_spin: {default: "false", description: "let the GAT segmenter's idle ONNX Runtime threads spin-wait (perception.yaml)"}
+  gat_spin: {default: "true", description: "let the GAT segmenter's idle ONNX Runtime threads spin-wait (perception.yaml)"}
   gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter (perception.yaml)"}
   warmup_crops: {default: "8", description: "model warm-up of detector and segmenter at start-up (perception.yaml)"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory"}

@@ -13,7 +13,7 @@ arguments:
   gat_depth: {default: "true", description: "run GAT's depth feature injector (false: RGB only, the injector dropped)"}
   gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
   detector_precision: {default: "int8", description: "the detector's target classifier file: int8 (quantised) or fp32"}
-  gat_spin: {default: "false", description: "let the GAT segmenter's idle ONNX Runtime threads spin-wait"}
+  gat_spin: {default: "true", description: "the GAT segmenter's idle ONNX Runtime threads spin-wait for work during a run (false: they sleep)"}
   warmup_crops: {default: "8", description: "detector and segmenter run their models at start-up for batches of 1..N crops (0: no warm-up)"}
 nodes:
   - name: detector

@@ -2,8 +2,8 @@
 first motion, with five objects in view (launch_configs/scenes/knife_cake_clutter.yaml).
 
 Part "sim": the whole cell (full_cell.yaml) in simulation, once per trial and configuration
-(SIM_CONFIGS, interleaved: the defaults, the sim bridge at niceness 0, loopback without multicast,
-no model warm-up at start-up, GAT at 1 thread), each trial in a network namespace of its own
+(SIM_CONFIGS, interleaved: the defaults, GAT threads without spin-waiting, the sim bridge at
+niceness 19 or 0 without SCHED_IDLE, GAT at 1 thread), each trial in a network namespace of its own
 (scripts/netns.sh). Once the nodes have logged `ready:` (after their warm-up) and a
 second has passed, a real rclpy client
 publishes "cut cake" on /affgrasp/task and times, on its own clock, the executor's statuses
@@ -139,11 +139,12 @@ def pct(values: list[float], q: float) -> float:
 
 # Part sim, side by side: (label, full_cell.yaml arguments, loopback multicast in the trial's network
 # namespace: scripts/netns.sh's AFFGRASP_NETNS_MULTICAST); the first is the cell's defaults.
-SIM_CONFIGS = [("defaults: sim bridge under SCHED_IDLE at nice 19, GAT 2 threads, model warm-up on 1-8 crops", [], "on"),
+SIM_CONFIGS = [("defaults: sim bridge under SCHED_IDLE at nice 19, GAT 2 threads spin-waiting, model warm-up on 1-8 crops",
+                [], "on"),
+               ("GAT threads sleep when idle (no spin-wait: the default until 2026-12-17)", ["gat_spin:=false"], "on"),
                ("sim bridge at nice 19, not SCHED_IDLE (the default until 2026-12-17)", ["sim_idle:=false"], "on"),
-               ("sim bridge at nice 0, not SCHED_IDLE (the default until 2026-12-16)", ["sim_nice:=0", "sim_idle:=false"],
-                "on"),
-               ("GAT threads spin-wait", ["gat_spin:=true"], "on"),
+               ("sim bridge at nice 0, not SCHED_IDLE, no spin-wait (the defaults until 2026-12-16)",
+                ["sim_nice:=0", "sim_idle:=false", "gat_spin:=false"], "on"),
                ("GAT 1 thread", ["gat_threads:=1"], "on")]
 
 
@@ -243,8 +244,8 @@ def sim_trial(domain: int, seed: int, args: list[str]) -> dict:
 
 # (GAT depth injector, ort threads of the segmenter, detector classifier precision, model warm-up
 # crops); the first is the cell's default and the base of the ratios
-REPLAY_CONFIGS = [(True, 1, "int8", 0), (True, 2, "int8", 0), (False, 1, "int8", 0), (False, 2, "int8", 0),
-                  (True, 1, "fp32", 0), (True, 1, "int8", 8)]
+REPLAY_CONFIGS = [(True, 2, "int8", 8), (True, 1, "int8", 8), (False, 2, "int8", 8), (False, 1, "int8", 8),
+                  (True, 2, "fp32", 8), (True, 2, "int8", 0)]
 
 
 def replay_config(domain: int, depth: bool, threads: int, precision: str, warmup: int, runs: int,

@@ -49,8 +49,8 @@ pub struct Config {
     /// ONNX Runtime intra-op threads.
     #[serde(default = "d_threads")]
     pub threads: usize,
-    /// Let idle ONNX Runtime threads spin-wait (off: they yield the cores to the sim and the
-    /// other nodes).
+    /// Let idle ONNX Runtime threads spin-wait during a run (off: they sleep and yield the cores
+    /// to other processes; the cell's launch files turn it on, see `GatOptions::spinning`).
     #[serde(default)]
     pub spin_wait: bool,
     /// Run the model at start-up for each batch size up to this many crops, so that the first

@@ -74,8 +74,9 @@ pub struct GatOptions {
     pub threads: usize,
     /// Let idle intra-op threads spin-wait for work (ONNX Runtime's default). Off by default here:
     /// spinning is fastest on idle cores (`cargo bench -p gat_segmenter`: 21 against 28 ms per crop
-    /// at 2 threads), but on the cell's two shared cores a spinning thread takes the time the sim
-    /// and the other nodes need.
+    /// at 2 threads), but a spinning thread takes a core that another process may need. The cell's
+    /// launch files turn it on (`gat_spin`): there the sim runs under SCHED_IDLE and the perception
+    /// stages run one after another, so nothing else waits for the core while the segmenter runs.
     pub spinning: bool,
     pub depth: DepthMode,
     /// An explicit path to libonnxruntime.so.* (else AFFGRASP_VENV, then ORT_DYLIB_PATH).
