@@ -61,10 +61,26 @@ impl Job {
 struct Status {
     publisher: Publisher<DiagnosticStatus>,
     name: String,
+    /// The worker's "a goal runs" flag: cleared before a goal's last status (refused, failed,
+    /// stopped, or all stages done) goes out, so that a client that has seen it can send the next
+    /// goal at once and not be refused as busy.
+    running: Option<Arc<AtomicBool>>,
+    /// Whether the current goal has said its last status (and so cleared `running`).
+    ended: AtomicBool,
+}
+
+/// A goal's last status: nothing of it runs after this one.
+fn is_final(stage: &str, state: &str) -> bool {
+    matches!(state, "failed" | "refused" | "stopped") || (stage == "all stages" && state == "done")
 }
 
 impl Status {
     fn say(&self, goal: &str, stage: &str, state: &str, detail: &str) {
+        if let Some(running) = &self.running {
+            if is_final(stage, state) && !self.ended.swap(true, Ordering::SeqCst) {
+                running.store(false, Ordering::SeqCst);
+            }
+        }
         let level = match state {
             "failed" | "refused" | "stopped" => DiagnosticStatus::ERROR,
             _ => DiagnosticStatus::OK,
@@ -560,9 +576,13 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         node.publisher::<JointTrajectory>("/arm_controller/joint_trajectory", qos::reliable(10))?;
     let gripper = node
         .publisher::<JointTrajectory>("/gripper_controller/joint_trajectory", qos::reliable(10))?;
+    // Set while a goal runs; a goal that comes meanwhile is refused as busy.
+    let busy = Arc::new(AtomicBool::new(false));
     let status = Status {
         publisher: node.publisher::<DiagnosticStatus>("/affgrasp/status", qos::reliable(50))?,
         name: node.name().to_string(),
+        running: Some(busy.clone()),
+        ended: AtomicBool::new(false),
     };
     let joints = watch_topic(
         node.subscription::<JointState>("/joint_states", qos::reliable(10))?,
@@ -592,11 +612,12 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         Duration::from_secs_f64(planner.config.perception_timeout_s),
     )?;
 
-    let busy = Arc::new(AtomicBool::new(false));
     let (job_tx, mut job_rx) = mpsc::channel::<Job>(1);
     let refusals = Status {
         publisher: node.publisher::<DiagnosticStatus>("/affgrasp/status", qos::reliable(50))?,
         name: status.name.clone(),
+        running: None,
+        ended: AtomicBool::new(false),
     };
     let mut executor = Executor {
         planner,
@@ -612,8 +633,13 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let worker_busy = busy.clone();
     let worker = tokio::spawn(async move {
         while let Some(job) = job_rx.recv().await {
+            executor.status.ended.store(false, Ordering::SeqCst);
             executor.execute(job).await;
-            worker_busy.store(false, Ordering::SeqCst);
+            // A goal that ended without a last status frees the executor here; one that said it
+            // was freed then, and a next goal may have been accepted since.
+            if !executor.status.ended.load(Ordering::SeqCst) {
+                worker_busy.store(false, Ordering::SeqCst);
+            }
         }
         executor.safe_stop();
     });
@@ -685,4 +711,30 @@ fn first_delivery(
         seen.pop_front();
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_final;
+
+    #[test]
+    fn a_goal_ends_on_a_refusal_a_failure_a_stop_or_all_stages_done() {
+        for (stage, state) in [
+            ("plan", "refused"),
+            ("detect", "failed"),
+            ("lift", "stopped"),
+            ("all stages", "done"),
+        ] {
+            assert!(is_final(stage, state), "{stage}: {state}");
+        }
+        for (stage, state) in [
+            ("plan", "done"),
+            ("grasp chosen", "done"),
+            ("applied", "done"),
+            ("all stages", "running"),
+            ("approach", "running"),
+        ] {
+            assert!(!is_final(stage, state), "{stage}: {state}");
+        }
+    }
 }

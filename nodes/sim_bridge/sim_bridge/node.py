@@ -78,7 +78,7 @@ PARAMETERS = {
     "nice": (0, "CPU niceness of the simulator's threads, 0-19: above 0 the simulated world yields the cores "
              "to the cell's nodes (on a robot the world takes no CPU from the computer)", True),
     "cpu_idle": (False, "run the simulator's threads under SCHED_IDLE: they get a core only when no other "
-                 "thread wants it, and give it up at once when one does (stronger than nice 19)", True),
+                 "thread wants it (stronger than nice 19)", True),
 }
 
 
