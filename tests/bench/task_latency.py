@@ -141,9 +141,9 @@ def pct(values: list[float], q: float) -> float:
 # namespace: scripts/netns.sh's AFFGRASP_NETNS_MULTICAST); the first is the cell's defaults.
 SIM_CONFIGS = [("defaults: sim bridge under SCHED_IDLE at nice 19, GAT 2 threads spin-waiting, model warm-up on 1-8 crops",
                 [], "on"),
-               ("GAT threads sleep when idle (no spin-wait: the default until 2026-12-17)", ["gat_spin:=false"], "on"),
-               ("sim bridge at nice 19, not SCHED_IDLE (the default until 2026-12-17)", ["sim_idle:=false"], "on"),
-               ("sim bridge at nice 0, not SCHED_IDLE, no spin-wait (the defaults until 2026-12-16)",
+               ("GAT threads sleep when idle (no spin-wait: the default until 2026-12-16, 21:30)", ["gat_spin:=false"], "on"),
+               ("sim bridge at nice 19, not SCHED_IDLE (the default until 2026-12-16, 21:30)", ["sim_idle:=false"], "on"),
+               ("sim bridge at nice 0, not SCHED_IDLE, no spin-wait (the defaults until 2026-12-16, 20:00)",
                 ["sim_nice:=0", "sim_idle:=false", "gat_spin:=false"], "on"),
                ("GAT 1 thread", ["gat_threads:=1"], "on")]
 
