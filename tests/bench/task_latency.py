@@ -137,22 +137,21 @@ def pct(values: list[float], q: float) -> float:
     return v[lo] + (v[hi] - v[lo]) * (k - lo)
 
 
-# Part sim, side by side: (label, full_cell.yaml arguments, loopback multicast in the trial's network
-# namespace: scripts/netns.sh's AFFGRASP_NETNS_MULTICAST); the first is the cell's defaults.
+# Part sim, side by side: (label, full_cell.yaml arguments); the first is the cell's defaults.
 SIM_CONFIGS = [("defaults: sim bridge under SCHED_IDLE at nice 19, GAT 2 threads spin-waiting, model warm-up on 1-8 crops",
-                [], "on"),
-               ("GAT threads sleep when idle (no spin-wait: the default until 2026-12-16, 21:30)", ["gat_spin:=false"], "on"),
-               ("sim bridge at nice 19, not SCHED_IDLE (the default until 2026-12-16, 21:30)", ["sim_idle:=false"], "on"),
+                []),
+               ("GAT threads sleep when idle (no spin-wait: the default until 2026-12-16, 21:30)", ["gat_spin:=false"]),
+               ("sim bridge at nice 19, not SCHED_IDLE (the default until 2026-12-16, 21:30)", ["sim_idle:=false"]),
                ("sim bridge at nice 0, not SCHED_IDLE, no spin-wait (the defaults until 2026-12-16, 20:00)",
-                ["sim_nice:=0", "sim_idle:=false", "gat_spin:=false"], "on"),
-               ("GAT 1 thread", ["gat_threads:=1"], "on")]
+                ["sim_nice:=0", "sim_idle:=false", "gat_spin:=false"]),
+               ("GAT 1 thread", ["gat_threads:=1"])]
 
 
-def sim_trial_in_netns(seed: int, args: list[str], multicast: str) -> dict:
+def sim_trial_in_netns(seed: int, args: list[str]) -> dict:
     """sim_trial in a network namespace of its own (this script again, under scripts/netns.sh), so
-    that each trial of each row gets the loopback set-up its row asks for."""
+    that no trial sees the DDS participants a previous one left behind (and that a user's
+    AFFGRASP_NETNS_MULTICAST applies to every trial)."""
     env = {k: v for k, v in os.environ.items() if k != "AFFGRASP_NETNS"}
-    env["AFFGRASP_NETNS_MULTICAST"] = multicast
     p = subprocess.run([str(REPO / "scripts" / "netns.sh"), sys.executable, __file__, "--one-sim-trial",
                         json.dumps({"seed": seed, "args": args})], env=env, capture_output=True, text=True,
                        timeout=300)
@@ -294,12 +293,11 @@ def main() -> int:
                                  "processor": platform.processor() or platform.machine()},
                      "task": TASK, "scene": str(SCENE.relative_to(REPO))}
     if "sim" in parts:
-        sims = [{"label": label, "args": args, "loopback_multicast": mc, "trials": []}
-                for label, args, mc in SIM_CONFIGS]
+        sims = [{"label": label, "args": args, "trials": []} for label, args in SIM_CONFIGS]
         for i in range(a.trials):  # interleaved, so that a change in the machine's load hits every row
             for s in sims:
                 log(f"sim trial {i + 1}/{a.trials}: {s['label']}")
-                s["trials"].append(sim_trial_in_netns(i + 1, s["args"], s["loopback_multicast"]))
+                s["trials"].append(sim_trial_in_netns(i + 1, s["args"]))
         results["sim"] = sims
     if "replay" in parts:
         configs = []
