@@ -30,4 +30,6 @@ AFFGRASP_NETNS_MC="$mc" exec unshare "${flags[@]}" bash -c '
     ip link set lo up
     eval "$AFFGRASP_NETNS_MC"; unset AFFGRASP_NETNS_MC
     export AFFGRASP_NETNS=1
+    # No network in here: cargo must not try to download (scripts/setup.sh fetched every crate).
+    export CARGO_NET_OFFLINE=true
     exec "$0" "$@"' "$@"

@@ -67,7 +67,12 @@ if ! command -v cargo >/dev/null 2>&1; then
     log "cargo is missing: install Rust (rustup, or Debian's cargo >= 1.88) and run this again"
     exit 1
 fi
-log "building the Rust nodes (cargo build --workspace)"
+# Every crate that any target needs (the tests' and benchmarks' dev-dependencies too) is
+# downloaded here, on the network: the tests build inside the private network namespace, which has
+# none, and cargo runs offline there (scripts/netns.sh sets CARGO_NET_OFFLINE).
+log "fetching every crate in Cargo.lock (cargo fetch)"
+(cd "$repo" && cargo fetch --quiet)
+log "building the Rust nodes (cargo build --workspace --bins)"
 (cd "$repo" && cargo build --quiet --workspace --bins)
 
 # Everything the nodes and tests need to find each other.
