@@ -3,6 +3,12 @@ the launch file, and every topic and service with the type and the node a ROS 2 
 from __future__ import annotations
 
 NODES = {"sim_bridge", "primitive_executor", "detector", "gat_segmenter", "grasp_proposer"}
+# What only the sim's judge may read: a real cell has no such signal.
+GROUND_TRUTH_TOPICS = {"/gripper/holding"}
+
+
+def is_ground_truth(topic: str) -> bool:
+    return topic in GROUND_TRUTH_TOPICS or "ground_truth" in topic or "trial_outcome" in topic
 
 # topic -> (type, publishing nodes, subscribing nodes)
 TOPICS = {
@@ -13,7 +19,7 @@ TOPICS = {
     "/camera/color/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, {"detector", "gat_segmenter"}),
     "/camera/depth/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, {"grasp_proposer"}),
     "/camera/pose": ("geometry_msgs/msg/PoseStamped", {"sim_bridge"}, set()),
-    "/gripper/holding": ("std_msgs/msg/Bool", {"sim_bridge"}, {"primitive_executor"}),
+    "/gripper/holding": ("std_msgs/msg/Bool", {"sim_bridge"}, set()),
     "/arm_controller/joint_trajectory": ("trajectory_msgs/msg/JointTrajectory", {"primitive_executor"},
                                          {"sim_bridge"}),
     "/gripper_controller/joint_trajectory": ("trajectory_msgs/msg/JointTrajectory", {"primitive_executor"},
@@ -70,3 +76,31 @@ def test_rclpy_sees_every_node_topic_and_service_with_its_type(launch, client_fo
     services = dict(n.get_service_names_and_types())
     for srv, ty in SERVICES.items():
         assert services[srv] == [ty], (srv, services[srv])
+
+
+def test_no_node_of_the_cell_reads_the_sims_ground_truth(launch, client_for):
+    """Every subscription of the cell's nodes (all but the sim bridge), on every topic of the
+    running graph: none is on a ground-truth topic, and the ground-truth topic is there (so the
+    check looks at a graph that has it)."""
+    l = launch("full_cell.yaml")
+    l.wait_up()
+    c = client_for(l)
+    n = c.node
+    cell = NODES - {"sim_bridge"}
+
+    def ready():
+        names = {name for name, _ns in n.get_node_names_and_namespaces()}
+        topics = dict(n.get_topic_names_and_types())
+        return NODES <= names and GROUND_TRUTH_TOPICS <= set(topics) and \
+            any(i.node_name == "primitive_executor" for i in n.get_subscriptions_info_by_topic("/joint_states"))
+
+    c.spin_until(ready, 30, "the whole graph")
+    readers = {}
+    for topic, _types in n.get_topic_names_and_types():
+        for info in n.get_subscriptions_info_by_topic(topic):
+            readers.setdefault(info.node_name, set()).add(topic)
+    assert cell <= set(readers), readers
+    for node in cell:
+        bad = {t for t in readers[node] if is_ground_truth(t)}
+        assert not bad, (node, bad)
+    assert "/joint_states" in readers["primitive_executor"]

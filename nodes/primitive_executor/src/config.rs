@@ -56,6 +56,12 @@ fn d_sample() -> f64 {
 fn d_perception_timeout() -> f64 {
     10.0
 }
+fn d_grasp_min_opening() -> f64 {
+    0.001
+}
+fn d_grasp_min_effort() -> f64 {
+    2.0
+}
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -113,6 +119,13 @@ pub struct Config {
     /// Longest wait for each perception service of a task (detect, segment, grasps), s (wall).
     #[serde(default = "d_perception_timeout")]
     pub perception_timeout_s: f64,
+    /// A grasp holds while the finger stays open more than this, m per finger (closed on an
+    /// object rather than fully closed) ...
+    #[serde(default = "d_grasp_min_opening")]
+    pub grasp_min_opening: f64,
+    /// ... and the finger joint's measured effort stays at least this, N (squeezing it).
+    #[serde(default = "d_grasp_min_effort")]
+    pub grasp_min_effort: f64,
 }
 
 impl Validate for Config {
@@ -127,6 +140,8 @@ impl Validate for Config {
             ("goal_tolerance", self.goal_tolerance),
             ("sample_period_s", self.sample_period_s),
             ("perception_timeout_s", self.perception_timeout_s),
+            ("grasp_min_opening", self.grasp_min_opening),
+            ("grasp_min_effort", self.grasp_min_effort),
         ];
         for (name, v) in positive {
             if !(v > 0.0 && v.is_finite()) {
@@ -139,12 +154,61 @@ impl Validate for Config {
                 self.velocity_scale
             ));
         }
-        if self.lift_height < 0.0 || self.hold_s < 0.0 {
-            return Err("`lift_height` and `hold_s` cannot be negative".into());
+        for (name, v) in [("lift_height", self.lift_height), ("hold_s", self.hold_s)] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(format!("`{name}` must be a number >= 0, got {v}"));
+            }
+        }
+        let finite = |b: &[f64; 3]| b.iter().all(|v| v.is_finite());
+        if !finite(&self.workspace_min) || !finite(&self.workspace_max) {
+            return Err("`workspace_min` and `workspace_max` must be finite numbers".into());
         }
         if (0..3).any(|i| self.workspace_min[i] >= self.workspace_max[i]) {
             return Err("`workspace_min` must be below `workspace_max` on every axis".into());
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Config;
+    use affgrasp_cell::ros_args::RosArgs;
+
+    fn load(extra: &[(&str, &str)]) -> Result<Config, String> {
+        let mut params = vec![("urdf_path".to_string(), "/robot.urdf".to_string())];
+        params.extend(extra.iter().map(|(k, v)| (k.to_string(), v.to_string())));
+        let args = RosArgs {
+            params,
+            ..Default::default()
+        };
+        affgrasp_cell::params::load_config::<Config>(&args, "/primitive_executor")
+            .map(|(c, _)| c)
+            .map_err(|e| format!("{e:#}"))
+    }
+
+    #[test]
+    fn defaults_are_valid() {
+        let c = load(&[]).unwrap();
+        assert_eq!(c.grasp_min_effort, 2.0);
+    }
+
+    #[test]
+    fn nan_and_infinite_numbers_are_refused_naming_the_parameter() {
+        for (key, value) in [
+            ("lift_height", ".nan"),
+            ("hold_s", ".nan"),
+            ("hold_s", "-1.0"),
+            ("lift_height", ".inf"),
+            ("workspace_min", "[.nan, 0.0, 0.0]"),
+            ("workspace_max", "[0.8, .inf, 0.9]"),
+            ("grasp_min_effort", "0.0"),
+            ("grasp_min_opening", ".nan"),
+            ("goal_tolerance", ".nan"),
+        ] {
+            let e = load(&[(key, value)]).unwrap_err();
+            let name = key.split('_').next().unwrap();
+            assert!(e.contains(name), "{key}={value}: {e}");
+        }
     }
 }

@@ -1,10 +1,12 @@
-//! primitive_executor: turns grasp poses into motions of the URDF arm and runs them in stages.
-//! The algorithm (IK, trajectories, limit checks, stage planning) has no DDS in it; `node`
-//! holds the ROS wiring.
+//! primitive_executor: turns grasp poses and task strings into motions of the URDF arm and runs
+//! them in named stages. The algorithm (IK, trajectories, limit checks, stage planning, the task
+//! runner) has no DDS in it; `node` holds the ROS wiring.
 
 pub mod config;
 pub mod kinematics;
 pub mod node;
 pub mod primitives;
+pub mod runner;
 pub mod stages;
+pub mod status;
 pub mod trajectory;

@@ -1,5 +1,5 @@
 //! Motion primitives as named stages ("open gripper", "move to pre-grasp", "approach", "close
-//! gripper", "lift", "hold", ...). A whole primitive is planned and every trajectory checked
+//! gripper", "lift", "hold", ...; [`Stage`]). A whole primitive is planned and every trajectory checked
 //! against the limits before anything moves; a goal that cannot be planned is refused.
 
 use affgrasp_cell::robot::{JointLimits, RobotError, RobotModel};
@@ -8,6 +8,7 @@ use thiserror::Error;
 
 use crate::config::Config;
 use crate::kinematics::IkSolver;
+use crate::status::Stage;
 use crate::trajectory::{
     cartesian_move, check, joint_move, MotionLimits, PlanError, Trajectory, TrajectoryPoint,
     Workspace,
@@ -17,30 +18,30 @@ use crate::trajectory::{
 pub enum Step {
     /// A checked joint trajectory of the arm.
     Move {
-        stage: &'static str,
+        stage: Stage,
         trajectory: Trajectory,
     },
     /// Gripper to an opening width (m) with a force limit (N). `expect_object`: a close that
     /// must end holding something.
     Gripper {
-        stage: &'static str,
+        stage: Stage,
         width: f64,
         effort: f64,
         expect_object: bool,
     },
     /// Keep still for a while (s of sim time), checking the grasp holds when `holding`.
     Hold {
-        stage: &'static str,
+        stage: Stage,
         seconds: f64,
         holding: bool,
     },
 }
 
 impl Step {
-    pub fn stage(&self) -> &'static str {
+    pub fn stage(&self) -> Stage {
         match self {
             Step::Move { stage, .. } | Step::Gripper { stage, .. } | Step::Hold { stage, .. } => {
-                stage
+                *stage
             }
         }
     }
@@ -49,10 +50,7 @@ impl Step {
 #[derive(Debug, Error)]
 pub enum RefusedGoal {
     #[error("{stage}: {source}")]
-    Plan {
-        stage: &'static str,
-        source: PlanError,
-    },
+    Plan { stage: Stage, source: PlanError },
     #[error("grasp pose is in frame `{0}`, which is not fixed to the base in the URDF")]
     UnknownFrame(String),
     #[error("grasp pose has a non-finite value or a zero quaternion")]
@@ -127,7 +125,7 @@ impl Planner {
         2.0 * self.gripper_limits.upper
     }
 
-    fn checked(&self, stage: &'static str, q0: &[f64], t: Trajectory) -> Result<Step, RefusedGoal> {
+    fn checked(&self, stage: Stage, q0: &[f64], t: Trajectory) -> Result<Step, RefusedGoal> {
         check(&t, q0, &self.ik.chain, &self.limits)
             .map_err(|source| RefusedGoal::Plan { stage, source })?;
         Ok(Step::Move {
@@ -138,7 +136,7 @@ impl Planner {
 
     pub fn joint_to(
         &self,
-        stage: &'static str,
+        stage: Stage,
         q0: &[f64],
         target: &Isometry3<f64>,
     ) -> Result<(Step, Vec<f64>), RefusedGoal> {
@@ -152,7 +150,7 @@ impl Planner {
 
     pub fn line_to(
         &self,
-        stage: &'static str,
+        stage: Stage,
         q0: &[f64],
         target: &Isometry3<f64>,
     ) -> Result<(Step, Vec<f64>), RefusedGoal> {
@@ -164,7 +162,7 @@ impl Planner {
     /// before the next step starts.
     pub fn line_to_settled(
         &self,
-        stage: &'static str,
+        stage: Stage,
         q0: &[f64],
         target: &Isometry3<f64>,
         settle: f64,
@@ -189,12 +187,7 @@ impl Planner {
         Ok((self.checked(stage, q0, t)?, q1))
     }
 
-    fn gripper(
-        &self,
-        stage: &'static str,
-        width: f64,
-        expect_object: bool,
-    ) -> Result<Step, RefusedGoal> {
+    fn gripper(&self, stage: Stage, width: f64, expect_object: bool) -> Result<Step, RefusedGoal> {
         if width > self.max_width() + 1e-9 || width < 0.0 {
             return Err(RefusedGoal::GripperWidth {
                 want: width,
@@ -265,16 +258,16 @@ impl Planner {
         let pre = Translation3::from(-approach_axis * self.config.approach_distance) * grasp;
         let lifted = Translation3::new(0.0, 0.0, self.config.lift_height) * grasp;
         let mut steps =
-            vec![self.gripper("open gripper", self.config.gripper_open_width, false)?];
-        let (s, q) = self.joint_to("move to pre-grasp", q_now, &pre)?;
+            vec![self.gripper(Stage::OpenGripper, self.config.gripper_open_width, false)?];
+        let (s, q) = self.joint_to(Stage::MoveToPreGrasp, q_now, &pre)?;
         steps.push(s);
-        let (s, q) = self.line_to("approach", &q, grasp)?;
+        let (s, q) = self.line_to(Stage::Approach, &q, grasp)?;
         steps.push(s);
-        steps.push(self.gripper("close gripper", 0.0, true)?);
-        let (s, _) = self.line_to("lift", &q, &lifted)?;
+        steps.push(self.gripper(Stage::CloseGripper, 0.0, true)?);
+        let (s, _) = self.line_to(Stage::Lift, &q, &lifted)?;
         steps.push(s);
         steps.push(Step::Hold {
-            stage: "hold",
+            stage: Stage::Hold,
             seconds: self.config.hold_s,
             holding: true,
         });
@@ -288,13 +281,13 @@ impl Planner {
         place: &Isometry3<f64>,
     ) -> Result<Vec<Step>, RefusedGoal> {
         let above = Translation3::new(0.0, 0.0, self.config.lift_height) * place;
-        let (s1, q) = self.joint_to("move above place", q_now, &above)?;
-        let (s2, q) = self.line_to("lower", &q, place)?;
-        let (s3, _) = self.line_to("retreat", &q, &above)?;
+        let (s1, q) = self.joint_to(Stage::MoveAbovePlace, q_now, &above)?;
+        let (s2, q) = self.line_to(Stage::Lower, &q, place)?;
+        let (s3, _) = self.line_to(Stage::Retreat, &q, &above)?;
         Ok(vec![
             s1,
             s2,
-            self.gripper("open gripper", self.config.gripper_open_width, false)?,
+            self.gripper(Stage::OpenGripper, self.config.gripper_open_width, false)?,
             s3,
         ])
     }

@@ -5,6 +5,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use primitive_executor::config::Config;
 use primitive_executor::kinematics::pose_error;
 use primitive_executor::stages::{Planner, RefusedGoal, Step};
+use primitive_executor::status::Stage;
 use primitive_executor::trajectory::{check, joint_move, PlanError, Trajectory, TrajectoryPoint};
 use rand::{Rng, SeedableRng};
 
@@ -148,7 +149,7 @@ fn a_pick_plans_in_named_stages_that_all_pass_the_gate() {
     let steps = p
         .plan_pick(&HOME, &top_grasp(0.45, 0.05, 0.03, 0.4))
         .unwrap();
-    let names: Vec<_> = steps.iter().map(Step::stage).collect();
+    let names: Vec<_> = steps.iter().map(|s| s.stage().as_str()).collect();
     assert_eq!(
         names,
         [
@@ -186,7 +187,7 @@ fn unreachable_goals_are_refused_not_clipped() {
         matches!(
             e,
             RefusedGoal::Plan {
-                stage: "move to pre-grasp",
+                stage: Stage::MoveToPreGrasp,
                 ..
             }
         ),
@@ -260,7 +261,7 @@ fn cut_and_pound_primitives_plan_from_the_lifted_arm() {
         &PrimitiveParams::default(),
     )
     .unwrap();
-    let names: Vec<_> = cut.iter().map(Step::stage).collect();
+    let names: Vec<_> = cut.iter().map(|s| s.stage().as_str()).collect();
     assert_eq!(
         names,
         [
@@ -291,7 +292,10 @@ fn cut_and_pound_primitives_plan_from_the_lifted_arm() {
         &PrimitiveParams::default(),
     )
     .unwrap();
-    assert_eq!(pound.iter().filter(|s| s.stage() == "strike").count(), 3);
+    assert_eq!(
+        pound.iter().filter(|s| s.stage() == Stage::Strike).count(),
+        3
+    );
     let e = plan_primitive(
         &p,
         &q_lifted,

@@ -4,13 +4,9 @@
 //! given grasp turned half a turn about its approach axis (see [`Planner::plan_pick`]), and the
 //! lifted arm's tcp orientation says which ([`ToolUse::as_held`]).
 //!
-//! - cut: the blade centre above the target's top, down onto it, sawing strokes along the blade,
-//!   up again;
-//! - pound: the head above the target, strikes that bring its striking face (the side that lay
-//!   on the table, facing down in a top grasp) onto the target's top, rest there a moment, and
-//!   back up.
-//!
-//! The other affordances are refused until their primitives exist.
+//! One file per primitive, each planning its own named stages after a common "move above
+//! target": [`cut`] (knife) and [`pound`] (hammer). The other affordances are refused until
+//! their primitives exist.
 
 use affgrasp_cell::task::Affordance;
 use std::f64::consts::PI;
@@ -18,6 +14,10 @@ use std::f64::consts::PI;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::stages::{Planner, RefusedGoal, Step};
+use crate::status::Stage;
+
+mod cut;
+mod pound;
 
 /// Where the tool and the target are, from perception, in the base frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,12 +79,12 @@ impl ToolUse {
         Isometry3::from_parts(Translation3::from(p.coords - offset), self.grasp.rotation)
     }
 
-    fn target_top(&self) -> f64 {
+    pub(crate) fn target_top(&self) -> f64 {
         self.target_centre.z + self.target_size.z / 2.0
     }
 
     /// The surface the target rests on (its bottom); the tool lay on the same surface.
-    fn support_height(&self) -> f64 {
+    pub(crate) fn support_height(&self) -> f64 {
         self.target_centre.z - self.target_size.z / 2.0
     }
 
@@ -92,7 +92,7 @@ impl ToolUse {
     /// on the support, so its lowest point was there. Perception's functional point is the
     /// centroid of the part's visible (top) surface, so this is about the part's height. A
     /// top grasp keeps that side facing down: it is the striking face of a hammer's head.
-    fn functional_depth(&self) -> f64 {
+    pub(crate) fn functional_depth(&self) -> f64 {
         (self.functional_point.z - self.support_height()).max(0.0)
     }
 
@@ -112,7 +112,7 @@ impl ToolUse {
     }
 
     /// Horizontal unit vector from the handle to the functional part (the blade's axis).
-    fn tool_axis(&self) -> Vector3<f64> {
+    pub(crate) fn tool_axis(&self) -> Vector3<f64> {
         let d = self.functional_point - self.graspable_point;
         let h = Vector3::new(d.x, d.y, 0.0);
         if h.norm() > 1e-6 {
@@ -132,60 +132,86 @@ pub fn plan_primitive(
     params: &PrimitiveParams,
 ) -> Result<Vec<Step>, RefusedGoal> {
     let tool = &tool.as_held(&planner.ik.chain.forward(q_now));
-    let top = tool.target_top();
-    let at = |dz: f64, along: f64| {
-        let c = tool.target_centre;
-        let a = tool.tool_axis() * along;
-        tool.tcp_for(Point3::new(c.x + a.x, c.y + a.y, top + dz))
+    let mut plan = Plan {
+        planner,
+        tool,
+        steps: Vec::new(),
+        q: q_now.to_vec(),
     };
-    let mut steps = Vec::new();
-    let (s, mut q) = planner.joint_to("move above target", q_now, &at(params.hover, 0.0))?;
-    steps.push(s);
-    let line = |stage: &'static str, q0: &[f64], pose: Isometry3<f64>, steps: &mut Vec<Step>| {
-        planner.line_to(stage, q0, &pose).map(|(s, q1)| {
-            steps.push(s);
-            q1
-        })
-    };
+    plan.joint(Stage::MoveAboveTarget, params.hover, 0.0)?;
     match affordance {
-        Affordance::Cut => {
-            q = line("lower onto target", &q, at(-params.press, 0.0), &mut steps)?;
-            for _ in 0..params.strokes {
-                q = line("saw", &q, at(-params.press, params.stroke), &mut steps)?;
-                q = line("saw", &q, at(-params.press, -params.stroke), &mut steps)?;
-            }
-            line("raise", &q, at(params.hover, 0.0), &mut steps)?;
-        }
-        Affordance::Pound => {
-            let strike = tool.functional_depth() - params.strike_press;
-            for _ in 0..params.strikes {
-                let (s, q1) = planner.line_to_settled(
-                    "strike",
-                    &q,
-                    &at(strike, 0.0),
-                    params.strike_settle,
-                )?;
-                steps.push(s);
-                q = q1;
-                q = line("raise", &q, at(params.hover, 0.0), &mut steps)?;
-            }
-        }
+        Affordance::Cut => cut::plan(&mut plan, params)?,
+        Affordance::Pound => pound::plan(&mut plan, params)?,
         other => return Err(RefusedGoal::NoPrimitive(other)),
     }
-    Ok(steps)
+    Ok(plan.steps)
+}
+
+/// A primitive's plan as it grows: the stages so far and the arm's joints at their end.
+pub(crate) struct Plan<'a> {
+    planner: &'a Planner,
+    pub tool: &'a ToolUse,
+    steps: Vec<Step>,
+    q: Vec<f64>,
+}
+
+impl Plan<'_> {
+    /// The tcp pose that puts the functional point `dz` above the target's top, moved `along`
+    /// the tool's axis from the target's centre.
+    fn at(&self, dz: f64, along: f64) -> Isometry3<f64> {
+        let c = self.tool.target_centre;
+        let a = self.tool.tool_axis() * along;
+        self.tool.tcp_for(Point3::new(
+            c.x + a.x,
+            c.y + a.y,
+            self.tool.target_top() + dz,
+        ))
+    }
+
+    /// A joint-space move there.
+    pub fn joint(&mut self, stage: Stage, dz: f64, along: f64) -> Result<(), RefusedGoal> {
+        let (s, q) = self.planner.joint_to(stage, &self.q, &self.at(dz, along))?;
+        self.push(s, q);
+        Ok(())
+    }
+
+    /// A straight-line move there.
+    pub fn line(&mut self, stage: Stage, dz: f64, along: f64) -> Result<(), RefusedGoal> {
+        self.line_settled(stage, dz, along, 0.0)
+    }
+
+    /// A straight-line move there that rests `settle` s at its goal.
+    pub fn line_settled(
+        &mut self,
+        stage: Stage,
+        dz: f64,
+        along: f64,
+        settle: f64,
+    ) -> Result<(), RefusedGoal> {
+        let (s, q) = self
+            .planner
+            .line_to_settled(stage, &self.q, &self.at(dz, along), settle)?;
+        self.push(s, q);
+        Ok(())
+    }
+
+    fn push(&mut self, step: Step, q: Vec<f64>) {
+        self.steps.push(step);
+        self.q = q;
+    }
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod test_support {
     use super::*;
     use affgrasp_cell::robot::RobotModel;
 
     use crate::config::Config;
 
     const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/affgrasp_arm.urdf");
-    const HOME: [f64; 6] = [0.0, 0.2, 1.6, 0.0, 1.34, 0.0];
+    pub(crate) const HOME: [f64; 6] = [0.0, 0.2, 1.6, 0.0, 1.34, 0.0];
 
-    fn planner() -> Planner {
+    pub(crate) fn planner() -> Planner {
         let args = affgrasp_cell::ros_args::RosArgs {
             params: vec![("urdf_path".into(), URDF.into())],
             ..Default::default()
@@ -196,7 +222,7 @@ mod tests {
         Planner::new(RobotModel::from_file(URDF).unwrap(), cfg).unwrap()
     }
 
-    fn top_grasp(x: f64, y: f64, z: f64, yaw: f64) -> Isometry3<f64> {
+    pub(crate) fn top_grasp(x: f64, y: f64, z: f64, yaw: f64) -> Isometry3<f64> {
         Isometry3::from_parts(
             Translation3::new(x, y, z),
             UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
@@ -206,7 +232,7 @@ mod tests {
 
     /// A hammer lying along +x on the table: handle grasped at x = 0.42, the head's visible top
     /// 11 cm further at 27 mm high; a board with a nail whose top is at 47 mm.
-    fn hammer(grasp: Isometry3<f64>) -> ToolUse {
+    pub(crate) fn hammer(grasp: Isometry3<f64>) -> ToolUse {
         ToolUse {
             grasp,
             functional_point: Point3::new(0.53, 0.14, 0.027),
@@ -216,7 +242,7 @@ mod tests {
         }
     }
 
-    fn last_q(steps: &[Step]) -> Vec<f64> {
+    pub(crate) fn last_q(steps: &[Step]) -> Vec<f64> {
         steps
             .iter()
             .rev()
@@ -226,6 +252,12 @@ mod tests {
             })
             .unwrap()
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_support::*;
+    use super::*;
 
     #[test]
     fn the_held_grasp_is_the_one_the_arm_has() {
@@ -243,45 +275,5 @@ mod tests {
                 .norm()
                 < 1e-12
         );
-    }
-
-    /// Whichever of the two grasp variants the pick carried out, the strikes bring the head over
-    /// the target and its striking face (the side that lay on the table) just below the top.
-    #[test]
-    fn strikes_put_the_striking_face_on_the_target_whichever_variant_was_picked() {
-        let p = planner();
-        let g = top_grasp(0.42, 0.13, 0.019, 0.0);
-        let tool = hammer(g);
-        let params = PrimitiveParams::default();
-        for variant in [
-            g,
-            g * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), PI),
-        ] {
-            // the pick of exactly this variant (plan_pick chooses between the two itself)
-            let lifted = Translation3::new(0.0, 0.0, p.config.lift_height) * variant;
-            let q_lifted = p.ik.solve(&lifted, &HOME).unwrap();
-            let steps = plan_primitive(&p, &q_lifted, Affordance::Pound, &tool, &params).unwrap();
-            let strike = steps.iter().find(|s| s.stage() == "strike").unwrap();
-            let Step::Move { trajectory, .. } = strike else {
-                panic!("{strike:?}")
-            };
-            // it ends resting at its goal
-            let n = trajectory.points.len();
-            let (a, b) = (&trajectory.points[n - 2], &trajectory.points[n - 1]);
-            assert_eq!(a.positions, b.positions);
-            assert!((b.time - a.time - params.strike_settle).abs() < 1e-9);
-            let tcp = p.ik.chain.forward(&last_q(std::slice::from_ref(strike)));
-            let head = tcp * (variant.inverse() * tool.functional_point);
-            assert!(
-                (head.x - 0.55).abs() < 2e-3 && (head.y + 0.08).abs() < 2e-3,
-                "{head:?}"
-            );
-            // the head's top 27 mm above its face, the face 3 mm below the nail's top
-            let face = head.z - 0.027;
-            assert!(
-                (face - (0.047 - params.strike_press)).abs() < 1e-3,
-                "face at {face}"
-            );
-        }
     }
 }

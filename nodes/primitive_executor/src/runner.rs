@@ -1,0 +1,539 @@
+//! The task runner: takes one goal (a pick or place pose, or a task string), plans all of it,
+//! then runs it stage by stage and says each stage on the status sink. It has no DDS in it: the
+//! arm, the perception chain and the status sink are traits, implemented over DDS in `node` and
+//! by test doubles in the tests.
+//!
+//! A task: parse, detect, segment, choose a grasp (the first candidate for which the pick and
+//! the tool's primitive both plan within the limits), then pick, lift, and apply the tool. The
+//! grasp is watched from the grasp onwards: lost during the pick, the goal fails; lost while the
+//! tool is in use, the runner stops the arm (`stopped`) so that nothing more is struck or cut.
+
+use std::future::Future;
+use std::time::{Duration, Instant};
+
+use affgrasp_cell::msgs::affgrasp::GraspCandidate;
+use affgrasp_cell::msgs::standard::{Point, Vector3 as RosVector3};
+use affgrasp_cell::perception::{Milestone, Perceived, PerceptionError};
+use affgrasp_cell::task::{parse_task, Affordance, Task};
+use nalgebra::{Isometry3, Point3, Vector3};
+
+use crate::primitives::{plan_primitive, PrimitiveParams, ToolUse};
+use crate::stages::{Planner, Step};
+use crate::status::{GoalKind, GoalState, Stage, StatusSink};
+use crate::trajectory::{Trajectory, TrajectoryPoint};
+
+/// One piece of work for the executor; one runs at a time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Goal {
+    /// Pick at a tcp pose given in `frame`.
+    Pick { frame: String, pose: Isometry3<f64> },
+    /// Place at a tcp pose given in `frame`.
+    Place { frame: String, pose: Isometry3<f64> },
+    /// A task string from `/affgrasp/task`.
+    Task(String),
+}
+
+impl Goal {
+    pub fn kind(&self) -> GoalKind {
+        match self {
+            Goal::Pick { .. } => GoalKind::Pick,
+            Goal::Place { .. } => GoalKind::Place,
+            Goal::Task(_) => GoalKind::Task,
+        }
+    }
+}
+
+/// The newest measurement of the arm and gripper.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmState {
+    /// arm joint positions, in the planner's joint order (rad)
+    pub positions: Vec<f64>,
+    /// the driven finger joint's position (m, opening per finger) and effort (N), if measured
+    pub finger: Option<f64>,
+    pub finger_effort: Option<f64>,
+    /// the measurement's stamp (s, the robot's clock: sim time in simulation)
+    pub stamp: f64,
+}
+
+/// The arm as the runner drives it: measured states in, trajectories out.
+pub trait Arm {
+    /// The newest state, if one has come.
+    fn state(&self) -> Option<ArmState>;
+    /// Waits up to `timeout` for a state newer than the last one seen; false if none came.
+    fn next_state(&mut self, timeout: Duration) -> impl Future<Output = bool> + Send;
+    /// Sends a checked arm trajectory (starts on receipt).
+    fn send_arm(&mut self, trajectory: &Trajectory);
+    /// Sends the finger joint to `position` (m per finger) in `time` s with at most `effort` N.
+    fn send_gripper(&mut self, position: f64, effort: f64, time: f64);
+}
+
+/// The perception chain as a task uses it.
+pub trait Perception {
+    /// Detect `target` and the other objects, choose the object that best affords `affordance`,
+    /// propose grasps on it; `on_milestone` hears each finished stage.
+    fn perceive<F>(
+        &self,
+        target: &str,
+        affordance: Affordance,
+        handover: bool,
+        on_milestone: F,
+    ) -> impl Future<Output = Result<Perceived, PerceptionError>> + Send
+    where
+        F: FnMut(Milestone<'_>) + Send;
+}
+
+/// Why a running step stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    #[error("/joint_states silent for {0:.1} s: stopped")]
+    Silent(f64),
+    #[error("the arm did not reach the goal within {0:.1} s")]
+    NotArrived(f64),
+    #[error("the gripper closed on nothing")]
+    NothingGrasped,
+    #[error("the object slipped out of the gripper")]
+    Slipped,
+    #[error("the gripper did not reach {0:.3} m")]
+    GripperStuck(f64),
+}
+
+/// Whether the gripper holds something, judged as a real parallel gripper reports it: the
+/// finger stopped short of closing (`min_opening`, m per finger) and still squeezes
+/// (`min_effort`, N, either sign). A gripper that closed on nothing, or whose object slipped
+/// out, ends fully closed with no effort.
+pub fn grasp_held(state: &ArmState, min_opening: f64, min_effort: f64) -> bool {
+    match (state.finger, state.finger_effort) {
+        (Some(f), Some(e)) => f > min_opening && e.abs() >= min_effort,
+        _ => false,
+    }
+}
+
+/// How long the grasp must read as lost before a step says so (s of the robot's clock), so that
+/// one jolted sample does not stop a primitive.
+const GRASP_LOST_AFTER: f64 = 0.05;
+
+/// A task's motion, planned before anything moves.
+#[derive(Debug, Clone)]
+pub struct TaskPlan {
+    /// index of the chosen grasp candidate, and its score
+    pub grasp: usize,
+    pub score: f32,
+    /// open gripper .. hold
+    pub pick: Vec<Step>,
+    /// the tool's primitive, from the lifted arm
+    pub apply: Vec<Step>,
+}
+
+/// Runs goals on an arm, with a perception chain for tasks, saying each stage on `status`.
+pub struct Runner<A, P, S> {
+    pub planner: Planner,
+    pub primitive: PrimitiveParams,
+    pub arm: A,
+    perception: P,
+    status: S,
+    /// How long a goal that arrives before the first joint state waits for one.
+    pub first_state_wait: Duration,
+    /// Whether the gripper is meant to hold something: from a close that grasped (or a goal
+    /// that started holding) until the next open.
+    carrying: bool,
+    /// Since when (robot clock) the grasp has read as lost while carrying.
+    lost_since: Option<f64>,
+}
+
+fn point(p: &Point) -> Point3<f64> {
+    Point3::new(p.x, p.y, p.z)
+}
+
+fn vector(v: &RosVector3) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+impl<A, P, S> Runner<A, P, S>
+where
+    A: Arm + Send,
+    P: Perception + Sync,
+    S: StatusSink + Sync,
+{
+    pub fn new(planner: Planner, arm: A, perception: P, status: S) -> Self {
+        Runner {
+            planner,
+            primitive: PrimitiveParams::default(),
+            arm,
+            perception,
+            status,
+            first_state_wait: Duration::from_secs(10),
+            carrying: false,
+            lost_since: None,
+        }
+    }
+
+    pub fn status(&self) -> &S {
+        &self.status
+    }
+
+    pub fn perception(&self) -> &P {
+        &self.perception
+    }
+
+    /// Holds the arm where it was last measured (a one-point trajectory at those positions).
+    pub fn safe_stop(&mut self) {
+        if let Some(s) = self.arm.state() {
+            let n = s.positions.len();
+            self.arm.send_arm(&Trajectory {
+                points: vec![TrajectoryPoint {
+                    time: 0.25,
+                    positions: s.positions,
+                    velocities: vec![0.0; n],
+                }],
+            });
+        }
+    }
+
+    /// Plans the whole goal, then runs it stage by stage.
+    pub async fn execute(&mut self, goal: Goal) {
+        let kind = goal.kind();
+        self.carrying = self.arm.state().is_some_and(|s| self.holds(&s));
+        self.lost_since = None;
+        // A goal that arrives with the robot just starting waits a little for its first state.
+        let deadline = Instant::now() + self.first_state_wait;
+        while self.arm.state().is_none() && Instant::now() < deadline {
+            self.arm.next_state(Duration::from_millis(200)).await;
+        }
+        let Some(q_now) = self.arm.state().map(|s| s.positions) else {
+            let why = format!(
+                "no /joint_states received within {:.0} s",
+                self.first_state_wait.as_secs_f64()
+            );
+            return self.say(kind, Stage::Plan, GoalState::Refused, &why);
+        };
+        let planned = match &goal {
+            Goal::Task(text) => return self.run_task(text, q_now).await,
+            Goal::Pick { frame, pose } => self
+                .planner
+                .to_base(frame, pose)
+                .and_then(|pose| self.planner.plan_pick(&q_now, &pose)),
+            Goal::Place { frame, pose } => self
+                .planner
+                .to_base(frame, pose)
+                .and_then(|pose| self.planner.plan_place(&q_now, &pose)),
+        };
+        let steps = match planned {
+            Ok(s) => s,
+            Err(e) => return self.say(kind, Stage::Plan, GoalState::Refused, &e.to_string()),
+        };
+        let detail = format!("{} stages", steps.len());
+        self.say(kind, Stage::Plan, GoalState::Done, &detail);
+        if self.run_steps(kind, &steps, GoalState::Failed).await {
+            self.say(kind, Stage::AllStages, GoalState::Done, "");
+        }
+    }
+
+    fn say(&self, kind: GoalKind, stage: Stage, state: GoalState, detail: &str) {
+        self.status.say(kind, stage, state, detail);
+    }
+
+    /// A task: parse, detect, segment, choose a grasp, then pick, lift and apply the tool.
+    async fn run_task(&mut self, text: &str, q_now: Vec<f64>) {
+        let kind = GoalKind::Task;
+        let task = match parse_task(text) {
+            Ok(t) => t,
+            Err(e) => return self.say(kind, Stage::Parse, GoalState::Refused, &e.to_string()),
+        };
+        let (affordance, target) = match &task {
+            Task::Use {
+                affordance, target, ..
+            } => (*affordance, target.clone()),
+            Task::Handover { object } => {
+                let why = format!("handing over `{object}` is not built yet (cut and pound work)");
+                return self.say(kind, Stage::Parse, GoalState::Refused, &why);
+            }
+        };
+        if !matches!(affordance, Affordance::Cut | Affordance::Pound) {
+            let why = format!("there is no `{affordance}` primitive yet (cut and pound work)");
+            return self.say(kind, Stage::Parse, GoalState::Refused, &why);
+        }
+        self.say(kind, Stage::Parse, GoalState::Done, &task.to_string());
+        let status = &self.status;
+        let perceived = self
+            .perception
+            .perceive(&target, affordance, false, |m| match m {
+                Milestone::Detected { target, others } => status.say(
+                    kind,
+                    Stage::Detected,
+                    GoalState::Done,
+                    &format!("target {} and {others} other objects", target.id),
+                ),
+                Milestone::Segmented { chosen } => status.say(
+                    kind,
+                    Stage::Segmented,
+                    GoalState::Done,
+                    &format!(
+                        "{} affords {affordance} (score {:.2})",
+                        chosen.object_id, chosen.score
+                    ),
+                ),
+            })
+            .await;
+        let perceived = match perceived {
+            Ok(p) => p,
+            Err(e) => {
+                let stage = Stage::from_name(e.stage).unwrap_or(Stage::Detect);
+                return self.say(kind, stage, GoalState::Failed, &e.reason);
+            }
+        };
+        let plan = match plan_task(
+            &self.planner,
+            &self.primitive,
+            &q_now,
+            affordance,
+            &perceived,
+        ) {
+            Ok(p) => p,
+            Err(why) => return self.say(kind, Stage::ChooseGrasp, GoalState::Failed, &why),
+        };
+        let detail = format!(
+            "grasp {} (score {:.2}), {} stages",
+            plan.grasp,
+            plan.score,
+            plan.pick.len() + plan.apply.len()
+        );
+        self.say(kind, Stage::GraspChosen, GoalState::Done, &detail);
+        if !self.run_steps(kind, &plan.pick, GoalState::Failed).await {
+            return;
+        }
+        // From here on the tool is in use: losing it stops the arm.
+        if self.run_steps(kind, &plan.apply, GoalState::Stopped).await {
+            let detail = format!("{affordance} {target}");
+            self.say(kind, Stage::Applied, GoalState::Done, &detail);
+            self.say(kind, Stage::AllStages, GoalState::Done, "");
+        }
+    }
+
+    /// Runs planned steps in order, reporting each. A step that fails holds the arm where it
+    /// is and ends the goal: `Failed`, or `on_lost` when the held object was lost.
+    async fn run_steps(&mut self, kind: GoalKind, steps: &[Step], on_lost: GoalState) -> bool {
+        for step in steps {
+            self.say(kind, step.stage(), GoalState::Running, "");
+            let r = match step {
+                Step::Move { trajectory, .. } => self.run_move(trajectory).await,
+                Step::Gripper {
+                    width,
+                    effort,
+                    expect_object,
+                    ..
+                } => self.run_gripper(*width, *effort, *expect_object).await,
+                Step::Hold {
+                    seconds, holding, ..
+                } => self.run_hold(*seconds, *holding).await,
+            };
+            if let Step::Gripper { expect_object, .. } = step {
+                self.carrying = r.is_ok() && *expect_object;
+                self.lost_since = None;
+            }
+            if let Err(e) = r {
+                self.safe_stop();
+                let state = if e == StepError::Slipped {
+                    on_lost
+                } else {
+                    GoalState::Failed
+                };
+                self.say(kind, step.stage(), state, &e.to_string());
+                return false;
+            }
+            self.say(kind, step.stage(), GoalState::Done, "");
+            // Milestones a task's client follows.
+            match step {
+                Step::Gripper {
+                    expect_object: true,
+                    ..
+                } => self.say(kind, Stage::Grasped, GoalState::Done, ""),
+                Step::Move {
+                    stage: Stage::Lift, ..
+                } => self.say(kind, Stage::Lifted, GoalState::Done, ""),
+                _ => {}
+            }
+        }
+        true
+    }
+
+    fn holds(&self, s: &ArmState) -> bool {
+        let c = &self.planner.config;
+        grasp_held(s, c.grasp_min_opening, c.grasp_min_effort)
+    }
+
+    /// Whether a carried object is lost at state `s`: the grasp has read as lost for
+    /// [`GRASP_LOST_AFTER`].
+    fn carried_lost(&mut self, s: &ArmState) -> bool {
+        if !self.carrying || self.holds(s) {
+            self.lost_since = None;
+            return false;
+        }
+        let since = *self.lost_since.get_or_insert(s.stamp);
+        s.stamp - since >= GRASP_LOST_AFTER
+    }
+
+    /// Waits for the next joint state; errors when the topic has gone silent.
+    async fn next_state(&mut self) -> Result<ArmState, StepError> {
+        let timeout = Duration::from_secs_f64(self.planner.config.joint_states_timeout_s);
+        if !self.arm.next_state(timeout).await {
+            return Err(StepError::Silent(timeout.as_secs_f64()));
+        }
+        self.arm
+            .state()
+            .ok_or(StepError::Silent(timeout.as_secs_f64()))
+    }
+
+    async fn run_move(&mut self, t: &Trajectory) -> Result<(), StepError> {
+        let t0 = self.arm.state().ok_or(StepError::Silent(0.0))?.stamp;
+        let goal = t.last_positions().unwrap_or(&[]).to_vec();
+        self.arm.send_arm(t);
+        let limit = t.duration() * 5.0 + 5.0;
+        let start = Instant::now();
+        loop {
+            let s = self.next_state().await?;
+            if self.carried_lost(&s) {
+                return Err(StepError::Slipped);
+            }
+            // A NaN error counts as not arrived.
+            let arrived = s.positions.len() == goal.len()
+                && s.positions
+                    .iter()
+                    .zip(&goal)
+                    .all(|(a, b)| (a - b).abs() < self.planner.config.goal_tolerance);
+            if s.stamp >= t0 + t.duration() && arrived {
+                return Ok(());
+            }
+            // The limit on the robot's clock as well as the wall's: a sim faster than real time
+            // reaches it sooner.
+            if s.stamp > t0 + limit || start.elapsed().as_secs_f64() > limit {
+                return Err(StepError::NotArrived(limit));
+            }
+        }
+    }
+
+    async fn run_gripper(
+        &mut self,
+        width: f64,
+        effort: f64,
+        expect_object: bool,
+    ) -> Result<(), StepError> {
+        let target = width / 2.0;
+        let from = self.arm.state().and_then(|s| s.finger).unwrap_or(target);
+        let v = self.planner.gripper_limits.velocity * 0.8;
+        let time = ((target - from).abs() / v).max(0.1);
+        self.arm.send_gripper(target, effort, time);
+        let start = Instant::now();
+        let limit = time * 3.0 + 3.0;
+        let mut still_since: Option<(f64, f64)> = None; // (finger position, stamp)
+        loop {
+            let s = self.next_state().await?;
+            let Some(f) = s.finger else { continue };
+            if !expect_object && (f - target).abs() < 0.0015 {
+                return Ok(());
+            }
+            if expect_object {
+                if f <= self.planner.config.grasp_min_opening {
+                    return Err(StepError::NothingGrasped);
+                }
+                // Closed on something: the fingers stopped moving for 0.3 s with contact.
+                match still_since {
+                    Some((p, since)) if (p - f).abs() < 2e-4 => {
+                        if s.stamp - since > 0.3 {
+                            return if self.holds(&s) {
+                                Ok(())
+                            } else {
+                                Err(StepError::NothingGrasped)
+                            };
+                        }
+                    }
+                    _ => still_since = Some((f, s.stamp)),
+                }
+            }
+            if start.elapsed().as_secs_f64() > limit {
+                return Err(StepError::GripperStuck(width));
+            }
+        }
+    }
+
+    async fn run_hold(&mut self, seconds: f64, holding: bool) -> Result<(), StepError> {
+        let t0 = self.arm.state().ok_or(StepError::Silent(0.0))?.stamp;
+        let start = Instant::now();
+        loop {
+            let s = self.next_state().await?;
+            if holding && self.carried_lost(&s) {
+                return Err(StepError::Slipped);
+            }
+            if s.stamp >= t0 + seconds {
+                return Ok(());
+            }
+            if start.elapsed().as_secs_f64() > seconds * 5.0 + 5.0 {
+                return Err(StepError::NotArrived(seconds));
+            }
+        }
+    }
+}
+
+/// Chooses the grasp and plans the task's motion from the arm at `q_now`: candidates are tried
+/// nearest the functional part first (a grasp near a heavy head keeps the tool from turning in
+/// the fingers), the proposer's score breaking near-ties; the first for which the pick and the
+/// primitive both plan within the limits wins. Err: why none did.
+pub fn plan_task(
+    planner: &Planner,
+    params: &PrimitiveParams,
+    q_now: &[f64],
+    affordance: Affordance,
+    perceived: &Perceived,
+) -> Result<TaskPlan, String> {
+    let chosen = &perceived.chosen;
+    let grasps = &perceived.grasps;
+    let functional = point(&chosen.functional_point);
+    let key = |g: &GraspCandidate| {
+        (point(&g.pose.position) - functional).norm() - 0.05 * f64::from(g.score)
+    };
+    let mut order: Vec<usize> = (0..grasps.grasps.len()).collect();
+    order.sort_by(|a, b| key(&grasps.grasps[*a]).total_cmp(&key(&grasps.grasps[*b])));
+    let mut first_refusal = None;
+    for i in order {
+        let g = &grasps.grasps[i];
+        let planned = planner
+            .to_base(&grasps.header.frame_id, &g.pose.to_isometry())
+            .and_then(|grasp| {
+                let tool = ToolUse {
+                    grasp,
+                    functional_point: functional,
+                    graspable_point: point(&chosen.graspable_point),
+                    target_centre: point(&perceived.target.base_centroid),
+                    target_size: vector(&perceived.target.base_size),
+                };
+                let pick = planner.plan_pick(q_now, &grasp)?;
+                let q_lifted = last_arm_positions(&pick).unwrap_or_else(|| q_now.to_vec());
+                let apply = plan_primitive(planner, &q_lifted, affordance, &tool, params)?;
+                Ok((pick, apply))
+            });
+        match planned {
+            Ok((pick, apply)) => {
+                return Ok(TaskPlan {
+                    grasp: i,
+                    score: g.score,
+                    pick,
+                    apply,
+                })
+            }
+            Err(e) => {
+                first_refusal.get_or_insert(e.to_string());
+            }
+        }
+    }
+    Err(format!(
+        "none of {} grasps can be carried out within the limits: {}",
+        grasps.grasps.len(),
+        first_refusal.unwrap_or_else(|| "no grasps".into())
+    ))
+}
+
+fn last_arm_positions(steps: &[Step]) -> Option<Vec<f64>> {
+    steps.iter().rev().find_map(|s| match s {
+        Step::Move { trajectory, .. } => trajectory.last_positions().map(<[f64]>::to_vec),
+        _ => None,
+    })
+}

@@ -1,0 +1,541 @@
+//! The task runner driven by test doubles, with no DDS: a kinematic arm that follows the
+//! trajectories it is sent (and a gripper that closes on an object of a given width), a
+//! perception chain with a canned answer, and a status sink that keeps every report.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Duration;
+
+use affgrasp_cell::msgs::affgrasp::{
+    AffordanceSegmentation, GraspCandidate, GraspCandidateArray, ObjectDetection,
+    ObjectDetectionArray,
+};
+use affgrasp_cell::msgs::standard::{Header, Point, Pose, Vector3 as RosVector3};
+use affgrasp_cell::perception::{Milestone, Perceived, PerceptionError, StageTimes};
+use affgrasp_cell::robot::RobotModel;
+use affgrasp_cell::task::Affordance;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use primitive_executor::config::Config;
+use primitive_executor::runner::{Arm, ArmState, Goal, Perception, Runner};
+use primitive_executor::stages::Planner;
+use primitive_executor::status::{GoalKind, GoalState, Report, Stage, StatusSink};
+use primitive_executor::trajectory::{check, Trajectory};
+
+const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/affgrasp_arm.urdf");
+/// The sim's home pose: tcp above the table, pointing down.
+const HOME: [f64; 6] = [0.0, 0.2, 1.6, 0.0, 1.34, 0.0];
+/// Clock step of the stand-in arm's states (s), as the sim's 100 Hz joint states.
+const DT: f64 = 0.01;
+
+fn planner() -> Planner {
+    let args = affgrasp_cell::ros_args::RosArgs {
+        params: vec![("urdf_path".into(), URDF.into())],
+        ..Default::default()
+    };
+    let cfg: Config = affgrasp_cell::params::load_config(&args, "/primitive_executor")
+        .unwrap()
+        .0;
+    Planner::new(RobotModel::from_file(URDF).unwrap(), cfg).unwrap()
+}
+
+/// A kinematic stand-in for the arm: it is where its trajectory says at each state's stamp,
+/// and its finger moves to the commanded position, stopping at `object` (m per finger) when
+/// one is between the fingers.
+struct KinematicArm {
+    q: Vec<f64>,
+    finger: f64,
+    stamp: f64,
+    holding: bool,
+    object: Option<f64>,
+    trajectory: Option<(Trajectory, f64)>,
+    finger_goal: f64,
+    /// every arm trajectory with the positions it was sent from
+    sent: Vec<(Vec<f64>, Trajectory)>,
+    gripper_commands: usize,
+    /// the object falls out of the gripper once this many arm trajectories were sent
+    drop_after_moves: Option<usize>,
+    /// no more states after this stamp
+    silent_after: Option<f64>,
+    /// report NaN joint positions from this stamp on
+    nan_after: Option<f64>,
+}
+
+impl KinematicArm {
+    fn new(object: Option<f64>) -> Self {
+        KinematicArm {
+            q: HOME.to_vec(),
+            finger: 0.04,
+            stamp: 10.0,
+            holding: false,
+            object,
+            trajectory: None,
+            finger_goal: 0.04,
+            sent: vec![],
+            gripper_commands: 0,
+            drop_after_moves: None,
+            silent_after: None,
+            nan_after: None,
+        }
+    }
+
+    fn step(&mut self) {
+        self.stamp += DT;
+        if let Some((t, t0)) = &self.trajectory {
+            let elapsed = self.stamp - t0;
+            if let Some(p) = t.points.iter().find(|p| p.time >= elapsed) {
+                self.q = p.positions.clone();
+            } else if let Some(last) = t.last_positions() {
+                self.q = last.to_vec();
+            }
+        }
+        let v = 0.1 * DT; // m/s per finger
+        let mut f = self.finger + (self.finger_goal - self.finger).clamp(-v, v);
+        if let Some(w) = self.object {
+            if self.finger >= w && f < w {
+                f = w;
+                self.holding = true;
+            }
+        }
+        if f > self.object.unwrap_or(f64::INFINITY) + 1e-3 {
+            self.holding = false;
+        }
+        self.finger = f;
+        if self.drop_after_moves.is_some_and(|n| self.sent.len() >= n) {
+            self.holding = false;
+            self.object = None;
+        }
+    }
+}
+
+impl Arm for KinematicArm {
+    fn state(&self) -> Option<ArmState> {
+        let nan = self.nan_after.is_some_and(|t| self.stamp >= t);
+        Some(ArmState {
+            positions: if nan {
+                vec![f64::NAN; self.q.len()]
+            } else {
+                self.q.clone()
+            },
+            finger: Some(self.finger),
+            // a position servo squeezing the object; nothing when free
+            finger_effort: Some(if self.holding { -15.0 } else { 0.0 }),
+            stamp: self.stamp,
+        })
+    }
+
+    async fn next_state(&mut self, _timeout: Duration) -> bool {
+        if self.silent_after.is_some_and(|t| self.stamp >= t) {
+            return false;
+        }
+        self.step();
+        true
+    }
+
+    fn send_arm(&mut self, trajectory: &Trajectory) {
+        self.sent.push((self.q.clone(), trajectory.clone()));
+        self.trajectory = Some((trajectory.clone(), self.stamp));
+    }
+
+    fn send_gripper(&mut self, position: f64, _effort: f64, _time: f64) {
+        self.gripper_commands += 1;
+        self.finger_goal = position;
+    }
+}
+
+/// Perception with a canned answer; counts its calls.
+struct CannedPerception {
+    answer: Result<Perceived, PerceptionError>,
+    calls: AtomicUsize,
+}
+
+impl Perception for CannedPerception {
+    async fn perceive<F>(
+        &self,
+        _target: &str,
+        _affordance: Affordance,
+        _handover: bool,
+        mut on_milestone: F,
+    ) -> Result<Perceived, PerceptionError>
+    where
+        F: FnMut(Milestone<'_>) + Send,
+    {
+        self.calls.fetch_add(1, Ordering::SeqCst);
+        let p = self.answer.clone()?;
+        on_milestone(Milestone::Detected {
+            target: &p.target,
+            others: p.detections.detections.len() - 1,
+        });
+        on_milestone(Milestone::Segmented { chosen: &p.chosen });
+        Ok(p)
+    }
+}
+
+#[derive(Default)]
+struct Recorded(Mutex<Vec<Report>>);
+
+impl StatusSink for Recorded {
+    fn report(&self, report: Report) {
+        self.0.lock().unwrap().push(report);
+    }
+}
+
+impl Recorded {
+    fn lines(&self) -> Vec<String> {
+        self.0.lock().unwrap().iter().map(Report::message).collect()
+    }
+    fn finals(&self) -> Vec<Report> {
+        let r = self.0.lock().unwrap();
+        r.iter().filter(|r| r.is_final()).cloned().collect()
+    }
+    fn count(&self, stage: Stage, state: GoalState) -> usize {
+        let r = self.0.lock().unwrap();
+        r.iter()
+            .filter(|r| r.stage == stage && r.state == state)
+            .count()
+    }
+}
+
+fn p(x: f64, y: f64, z: f64) -> Point {
+    Point { x, y, z }
+}
+
+fn top_grasp(x: f64, y: f64, z: f64, yaw: f64) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+    )
+}
+
+/// A tool lying along x with its handle at x = 0.40 and its functional part 12 cm further; a
+/// 7 cm target at (0.45, 0.15); two grasp candidates on the handle, in `base_link`.
+fn perceived(tool: &str) -> Perceived {
+    let target = ObjectDetection {
+        id: "target_0".into(),
+        label: "cake".into(),
+        base_centroid: p(0.45, 0.15, 0.035),
+        base_size: RosVector3 {
+            x: 0.12,
+            y: 0.12,
+            z: 0.07,
+        },
+        ..Default::default()
+    };
+    let tool_det = ObjectDetection {
+        id: "object_1".into(),
+        label: tool.into(),
+        ..Default::default()
+    };
+    let grasp = |x: f64, score: f32| GraspCandidate {
+        pose: Pose::from_isometry(&top_grasp(x, -0.10, 0.02, std::f64::consts::FRAC_PI_2)),
+        width: 0.02,
+        score,
+        object_id: "object_1".into(),
+        part: "graspable".into(),
+    };
+    Perceived {
+        detections: ObjectDetectionArray {
+            header: Header::default(),
+            target_id: "target_0".into(),
+            detections: vec![target.clone(), tool_det],
+        },
+        target,
+        chosen: AffordanceSegmentation {
+            object_id: "object_1".into(),
+            affordance: "cut".into(),
+            score: 0.9,
+            graspable_point: p(0.40, -0.10, 0.02),
+            functional_point: p(0.52, -0.10, 0.015),
+            ..Default::default()
+        },
+        grasps: GraspCandidateArray {
+            header: Header {
+                frame_id: "base_link".into(),
+                ..Default::default()
+            },
+            grasps: vec![grasp(0.38, 0.8), grasp(0.41, 0.7)],
+        },
+        times: StageTimes::default(),
+    }
+}
+
+type TestRunner = Runner<KinematicArm, CannedPerception, Recorded>;
+
+fn runner(arm: KinematicArm, answer: Result<Perceived, PerceptionError>) -> TestRunner {
+    let perception = CannedPerception {
+        answer,
+        calls: AtomicUsize::new(0),
+    };
+    Runner::new(planner(), arm, perception, Recorded::default())
+}
+
+fn run(r: &mut TestRunner, goal: Goal) {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_time()
+        .build()
+        .unwrap()
+        .block_on(r.execute(goal));
+}
+
+/// Every trajectory the arm was sent passes the limit gate from where the arm was.
+fn assert_all_gated(r: &TestRunner) {
+    for (q0, t) in &r.arm.sent {
+        if t.points.len() == 1 {
+            // a hold where the arm is
+            assert_eq!(&t.points[0].positions, q0);
+            continue;
+        }
+        check(t, q0, &r.planner.ik.chain, &r.planner.limits).unwrap();
+    }
+}
+
+#[test]
+fn a_cut_task_runs_its_named_stages_in_order_and_ends_all_stages_done() {
+    let mut r = runner(KinematicArm::new(Some(0.01)), Ok(perceived("knife")));
+    run(&mut r, Goal::Task("cut the cake".into()));
+    let lines = r.status().lines();
+    let finals = r.status().finals();
+    assert_eq!(finals.len(), 1, "{lines:#?}");
+    assert_eq!(finals[0].stage, Stage::AllStages, "{lines:#?}");
+    assert_eq!(finals[0].state, GoalState::Done);
+    // the stages that finished, in order (the sawing strokes as one)
+    let mut done: Vec<&str> = vec![];
+    for r in r.status().0.lock().unwrap().iter() {
+        assert_eq!(r.goal, GoalKind::Task);
+        if r.state == GoalState::Done && done.last() != Some(&r.stage.as_str()) {
+            done.push(r.stage.as_str());
+        }
+    }
+    assert_eq!(
+        done,
+        [
+            "parse",
+            "detected",
+            "segmented",
+            "grasp chosen",
+            "open gripper",
+            "move to pre-grasp",
+            "approach",
+            "close gripper",
+            "grasped",
+            "lift",
+            "lifted",
+            "hold",
+            "move above target",
+            "lower onto target",
+            "saw",
+            "raise",
+            "applied",
+            "all stages"
+        ],
+        "{lines:#?}"
+    );
+    assert_eq!(r.status().count(Stage::Saw, GoalState::Done), 6);
+    assert!(
+        lines[0].starts_with("task: parse: done: cut cake"),
+        "{lines:#?}"
+    );
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.starts_with("task: grasp chosen: done: grasp ")),
+        "{lines:#?}"
+    );
+    // every motion went through the gate; the gripper opened and closed
+    // pre-grasp, approach, lift; move above target, lower, six strokes, raise
+    assert_eq!(r.arm.sent.len(), 3 + 9);
+    assert_all_gated(&r);
+    assert_eq!(r.arm.gripper_commands, 2);
+}
+
+#[test]
+fn verbs_without_a_primitive_and_handovers_are_refused_at_parse_before_anything_moves() {
+    for (task, why) in [
+        ("scoop the beans", "no `scoop` primitive"),
+        ("hand me the knife", "handing over `knife`"),
+        ("", "empty"),
+        ("cut", "needs a target"),
+    ] {
+        let mut r = runner(KinematicArm::new(Some(0.01)), Ok(perceived("knife")));
+        run(&mut r, Goal::Task(task.into()));
+        let finals = r.status().finals();
+        assert_eq!(finals.len(), 1, "{task}");
+        assert_eq!(
+            (finals[0].stage, finals[0].state),
+            (Stage::Parse, GoalState::Refused),
+            "{task}"
+        );
+        assert!(finals[0].detail.contains(why), "{task}: {:?}", finals[0]);
+        assert_eq!(r.perception().calls.load(Ordering::SeqCst), 0, "{task}");
+        assert!(
+            r.arm.sent.is_empty() && r.arm.gripper_commands == 0,
+            "{task}"
+        );
+    }
+}
+
+#[test]
+fn a_perception_failure_ends_the_task_at_its_stage_with_the_reason() {
+    for (stage, reason) in [
+        ("detect", "no `cake` in the scene"),
+        ("segment", "no object affords cut"),
+        ("choose grasp", "no grasp on the graspable part"),
+    ] {
+        let err = PerceptionError {
+            stage,
+            reason: reason.into(),
+        };
+        let mut r = runner(KinematicArm::new(Some(0.01)), Err(err));
+        run(&mut r, Goal::Task("cut cake".into()));
+        let finals = r.status().finals();
+        assert_eq!(finals.len(), 1);
+        assert_eq!(finals[0].stage.as_str(), stage);
+        assert_eq!(finals[0].state, GoalState::Failed);
+        assert_eq!(finals[0].detail, reason);
+        assert!(r.arm.sent.is_empty());
+    }
+}
+
+#[test]
+fn grasps_that_cannot_be_carried_out_are_refused_before_any_motion() {
+    let mut far = perceived("knife");
+    for g in &mut far.grasps.grasps {
+        g.pose.position.x = 1.6; // out of reach
+    }
+    let mut r = runner(KinematicArm::new(Some(0.01)), Ok(far));
+    run(&mut r, Goal::Task("cut cake".into()));
+    let finals = r.status().finals();
+    assert_eq!(
+        (finals[0].stage, finals[0].state),
+        (Stage::ChooseGrasp, GoalState::Failed)
+    );
+    assert!(
+        finals[0]
+            .detail
+            .starts_with("none of 2 grasps can be carried out"),
+        "{:?}",
+        finals[0]
+    );
+    assert!(r.arm.sent.is_empty() && r.arm.gripper_commands == 0);
+}
+
+#[test]
+fn a_grasp_that_closes_on_nothing_fails_and_the_arm_holds_where_it_is() {
+    let mut r = runner(KinematicArm::new(None), Ok(perceived("knife")));
+    run(&mut r, Goal::Task("cut cake".into()));
+    let finals = r.status().finals();
+    assert_eq!(
+        (finals[0].stage, finals[0].state),
+        (Stage::CloseGripper, GoalState::Failed),
+        "{:?}",
+        r.status().lines()
+    );
+    assert!(finals[0].detail.contains("closed on nothing"));
+    // the last arm command holds the measured positions; no lift was sent
+    let (q0, last) = r.arm.sent.last().unwrap();
+    assert_eq!(last.points.len(), 1);
+    assert_eq!(&last.points[0].positions, q0);
+    assert_eq!(r.status().count(Stage::Lift, GoalState::Running), 0);
+}
+
+#[test]
+fn a_tool_lost_while_in_use_stops_the_arm_and_nothing_more_is_struck() {
+    let mut arm = KinematicArm::new(Some(0.01));
+    // pre-grasp, approach, lift, move above target, then the first strike: lost during it
+    arm.drop_after_moves = Some(5);
+    let mut r = runner(arm, Ok(perceived("hammer")));
+    run(&mut r, Goal::Task("pound the nail".into()));
+    let lines = r.status().lines();
+    let finals = r.status().finals();
+    assert_eq!(finals.len(), 1, "{lines:#?}");
+    assert_eq!(
+        (finals[0].stage, finals[0].state),
+        (Stage::Strike, GoalState::Stopped),
+        "{lines:#?}"
+    );
+    assert!(finals[0].detail.contains("slipped"), "{lines:#?}");
+    assert_eq!(r.status().count(Stage::Strike, GoalState::Running), 1);
+    assert_eq!(r.status().count(Stage::Applied, GoalState::Done), 0);
+    // after the strike that lost the tool only the hold went out
+    assert_eq!(r.arm.sent.len(), 6);
+    assert_eq!(r.arm.sent[5].1.points.len(), 1);
+}
+
+#[test]
+fn an_object_lost_during_the_pick_fails_the_goal() {
+    let mut arm = KinematicArm::new(Some(0.01));
+    arm.drop_after_moves = Some(3); // during the lift
+    let mut r = runner(arm, Ok(perceived("knife")));
+    run(&mut r, Goal::Task("cut cake".into()));
+    let finals = r.status().finals();
+    assert_eq!(
+        (finals[0].stage, finals[0].state),
+        (Stage::Lift, GoalState::Failed),
+        "{:?}",
+        r.status().lines()
+    );
+}
+
+#[test]
+fn silent_joint_states_fail_the_running_stage() {
+    let mut arm = KinematicArm::new(Some(0.01));
+    arm.silent_after = Some(11.0);
+    let mut r = runner(arm, Ok(perceived("knife")));
+    let grasp = top_grasp(0.45, 0.05, 0.03, 0.4);
+    run(
+        &mut r,
+        Goal::Pick {
+            frame: "base_link".into(),
+            pose: grasp,
+        },
+    );
+    let finals = r.status().finals();
+    assert_eq!(finals[0].state, GoalState::Failed);
+    assert!(finals[0].detail.contains("silent"), "{:?}", finals[0]);
+    assert_eq!(finals[0].goal, GoalKind::Pick);
+}
+
+#[test]
+fn nan_joint_states_never_count_as_arrived() {
+    let mut arm = KinematicArm::new(Some(0.01));
+    arm.nan_after = Some(10.5);
+    let mut r = runner(arm, Ok(perceived("knife")));
+    run(
+        &mut r,
+        Goal::Pick {
+            frame: "base_link".into(),
+            pose: top_grasp(0.45, 0.05, 0.03, 0.4),
+        },
+    );
+    let finals = r.status().finals();
+    assert_eq!(
+        (finals[0].stage, finals[0].state),
+        (Stage::MoveToPreGrasp, GoalState::Failed),
+        "{:?}",
+        r.status().lines()
+    );
+    assert!(
+        finals[0].detail.contains("did not reach"),
+        "{:?}",
+        finals[0]
+    );
+}
+
+#[test]
+fn a_pick_in_an_unknown_frame_is_refused_at_plan() {
+    let mut r = runner(KinematicArm::new(Some(0.01)), Ok(perceived("knife")));
+    run(
+        &mut r,
+        Goal::Pick {
+            frame: "no_such_frame".into(),
+            pose: top_grasp(0.45, 0.05, 0.03, 0.4),
+        },
+    );
+    let finals = r.status().finals();
+    assert_eq!(
+        (finals[0].stage, finals[0].state),
+        (Stage::Plan, GoalState::Refused)
+    );
+    assert!(finals[0].detail.contains("no_such_frame"));
+    assert!(r.arm.sent.is_empty());
+}
