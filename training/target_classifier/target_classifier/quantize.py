@@ -1,12 +1,14 @@
 """INT8 version of the exported classifier, for the detector's latency (the classifier was ~80 % of a
 detection: 5 crops through MobileNetV2 at 224).
 
-ONNX Runtime static quantisation (QDQ; weights int8 per output channel, activations uint8) of every
+ONNX Runtime static quantisation (QDQ; weights uint8 per output channel, activations uint8) of every
 convolution but the first and the depthwise ones (cheap, and where MobileNetV2 loses most in int8:
 on 400 held-out crops all-int8 kept 94.5 % accuracy, this 96.0 %, fp32 97.25 %), calibrated on
-freshly rendered crops of the training variants; then fp32 and int8 are both scored on another
-fresh set of the held-out variants, and the int8 file is added to the model directory with its own
-golden logits (the fp32 goldens stay: `model` is still the fp32 file):
+freshly rendered crops of the training variants. Weights are uint8 (U8U8), not int8: ONNX
+Runtime's u8s8 kernels on x86 CPUs with AVX2 but no VNNI saturate 16-bit sums (vpmaddubsw); the
+int8-weight file that kept 96.0 % on the Intel Xeon it was made on kept 89.75 % on an AMD EPYC
+without VNNI (U8U8: 96.0 % there, reduce_range: 94.0 %). Then fp32 and int8 are both scored on
+another fresh set of the held-out variants, and the int8 file is added to the model directory with its own golden logits (the fp32 goldens stay: `model` is still the fp32 file):
 
     metadata.json  "int8": {"model": "target_classifier_int8.onnx", "golden": [...],
                             "golden_tolerance": ..., "accuracy": {...}, "calibration": {...}}
@@ -26,6 +28,10 @@ from .model import ort_session, preprocess
 
 log = logging.getLogger(__name__)
 INT8_FILE = "target_classifier_int8.onnx"
+QUANTISATION = ("onnxruntime quantize_static, QDQ, uint8 weights per channel (U8U8: no u8s8 saturation on "
+                "CPUs without VNNI), uint8 activations; the first and the depthwise convolutions stay fp32")
+GOLDEN_NOTE = ("U8U8 integer sums do not saturate on CPUs with or without VNNI; the tolerance allows for "
+               "differences between CPU kernels")
 
 
 def _logits(sess, crops: np.ndarray, batch: int = 16) -> np.ndarray:
@@ -57,7 +63,7 @@ def quantize_model(fp32: Path, int8: Path, calib_crops: np.ndarray) -> None:
     keep_fp32 = [convs[0].name] + [n.name for n in convs[1:] if group[n.name] > 1]
     try:
         quantize_static(str(pre), str(int8), Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
-                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                        activation_type=QuantType.QUInt8, weight_type=QuantType.QUInt8,
                         nodes_to_exclude=keep_fp32)
     finally:
         pre.unlink(missing_ok=True)
@@ -96,14 +102,12 @@ def quantize(work: Path, model_dir: Path, calib_per_class: int = 6, test_per_cla
         golden.append({"crop": g["crop"], "class": g["class"], "logits": [float(v) for v in _logits(s8, crop)[0]]})
     meta["int8"] = {
         "model": INT8_FILE,
-        "quantisation": "onnxruntime quantize_static, QDQ, int8 weights per channel, uint8 activations; "
-                        "the first and the depthwise convolutions stay fp32",
+        "quantisation": QUANTISATION,
         "calibration": {"crops": int(len(calib)), "variants": "training variants (0, 1)", "seed": seed},
         "accuracy": acc,
         "golden": golden,
         "golden_tolerance": 0.05,
-        "golden_tolerance_note": "int8 kernels differ between CPUs (VNNI or not): the logits match to 1e-4 on "
-                                 "the machine that wrote them, the tolerance allows for another",
+        "golden_tolerance_note": GOLDEN_NOTE,
     }
     meta_path.write_text(json.dumps(meta, indent=1) + "\n")
     log.info("wrote %s (%.1f MB): accuracy fp32 %.4f, int8 %.4f, agreement %.4f on %d crops", int8,

@@ -28,6 +28,12 @@ def test_quantised_model_keeps_the_golden_classes_and_float_depthwise(tmp_path):
     assert not quantised[0]
     assert not any(q for q, gr in zip(quantised, groups) if gr > 1)
     assert sum(quantised) >= 30  # the pointwise and full convolutions are int8
+    # their weights are uint8 (U8U8): int8 weights saturate in ONNX Runtime's u8s8 kernels on CPUs
+    # without VNNI (89.75 % instead of 96.0 % held-out accuracy on an AMD EPYC without it)
+    inits = {t.name: t for t in g.initializer}
+    dq = {o: n for n in g.node if n.op_type == "DequantizeLinear" for o in n.output}
+    weight_types = {inits[dq[n.input[1]].input[0]].data_type for n, q in zip(convs, quantised) if q}
+    assert weight_types == {onnx.TensorProto.UINT8}, weight_types
     l8 = _logits(ort_session(out), crops)
     l32 = _logits(ort_session(MODEL_DIR / meta["model"]), crops)
     assert list(l8.argmax(1)) == list(l32.argmax(1)) == [meta["classes"].index(x["class"]) for x in meta["golden"]]
