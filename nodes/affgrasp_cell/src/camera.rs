@@ -17,12 +17,14 @@ pub struct PinholeCamera {
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum CameraError {
-    #[error("camera info has zero size or focal length (width {width}, height {height}, fx {fx}, fy {fy})")]
+    #[error("camera info has zero size, a focal length that is not a positive number, or a centre that is not a number (width {width}, height {height}, fx {fx}, fy {fy}, cx {cx}, cy {cy})")]
     Degenerate {
         width: u32,
         height: u32,
         fx: f64,
         fy: f64,
+        cx: f64,
+        cy: f64,
     },
     #[error("distortion model {0:?} with non-zero coefficients is not supported (rectify first)")]
     Distorted(String),
@@ -31,12 +33,21 @@ pub enum CameraError {
 impl PinholeCamera {
     pub fn from_camera_info(info: &CameraInfo) -> Result<Self, CameraError> {
         let (fx, fy, cx, cy) = (info.k[0], info.k[4], info.k[2], info.k[5]);
-        if info.width == 0 || info.height == 0 || fx <= 0.0 || fy <= 0.0 {
+        let focal = |f: f64| f > 0.0 && f.is_finite();
+        if info.width == 0
+            || info.height == 0
+            || !focal(fx)
+            || !focal(fy)
+            || !cx.is_finite()
+            || !cy.is_finite()
+        {
             return Err(CameraError::Degenerate {
                 width: info.width,
                 height: info.height,
                 fx,
                 fy,
+                cx,
+                cy,
             });
         }
         if info.d.iter().any(|d| *d != 0.0) {
@@ -86,6 +97,27 @@ mod tests {
         let px = cam.project(&p).unwrap();
         assert!((px.x - 100.5).abs() < 1e-9 && (px.y - 400.25).abs() < 1e-9);
         assert!(cam.project(&Point3::new(0.0, 0.0, -1.0)).is_none());
+    }
+
+    #[test]
+    fn rejects_nan_and_infinite_intrinsics() {
+        for (k, v) in [
+            (0, f64::NAN),
+            (4, f64::NAN),
+            (2, f64::NAN),
+            (5, f64::NAN),
+            (0, f64::INFINITY),
+            (4, -1.0),
+            (2, f64::NEG_INFINITY),
+        ] {
+            let mut i = info();
+            i.k[k] = v;
+            let e = PinholeCamera::from_camera_info(&i).unwrap_err();
+            assert!(
+                matches!(e, CameraError::Degenerate { .. }),
+                "k[{k}] = {v}: {e}"
+            );
+        }
     }
 
     #[test]

@@ -19,6 +19,15 @@ pub enum ImageError {
     },
     #[error("big-endian image data is not supported")]
     BigEndian,
+    #[error("box at ({x}, {y}) of {w}x{h} px is empty or not inside the {width}x{height} image")]
+    BoxOutside {
+        x: u32,
+        y: u32,
+        w: u32,
+        h: u32,
+        width: u32,
+        height: u32,
+    },
 }
 
 fn check(img: &Image, bytes_per_pixel: usize) -> Result<(usize, usize, usize), ImageError> {
@@ -120,6 +129,28 @@ pub fn mask_bools(img: &Image) -> Result<Vec<bool>, ImageError> {
         .collect())
 }
 
+/// Checks that `bbox` (x, y, w, h) is non-empty and lies inside a `width x height` image, in
+/// arithmetic that cannot overflow (a box from a request is untrusted).
+pub fn box_in_image(bbox: (u32, u32, u32, u32), width: u32, height: u32) -> Result<(), ImageError> {
+    let (x, y, w, h) = bbox;
+    let inside = w > 0
+        && h > 0
+        && u64::from(x) + u64::from(w) <= u64::from(width)
+        && u64::from(y) + u64::from(h) <= u64::from(height);
+    if inside {
+        Ok(())
+    } else {
+        Err(ImageError::BoxOutside {
+            x,
+            y,
+            w,
+            h,
+            width,
+            height,
+        })
+    }
+}
+
 /// A mono8 mask local to `bbox` (x, y, w, h) placed into a full `width x height` image.
 pub fn mask_in_image(
     mask: &Image,
@@ -127,6 +158,7 @@ pub fn mask_in_image(
     width: u32,
     height: u32,
 ) -> Result<Vec<bool>, ImageError> {
+    box_in_image(bbox, width, height)?;
     let local = mask_bools(mask)?;
     let (bx, by, bw, bh) = bbox;
     if (mask.width, mask.height) != (bw, bh) {
@@ -134,7 +166,7 @@ pub fn mask_in_image(
             width: mask.width,
             height: mask.height,
             step: mask.step,
-            need: (bw * bh) as usize,
+            need: bw as usize * bh as usize,
             have: local.len(),
         });
     }
@@ -199,6 +231,35 @@ mod tests {
         );
         let m = mask_image(Header::default(), 2, 1, &[true, false]);
         assert_eq!(mask_bools(&m).unwrap(), vec![true, false]);
+    }
+
+    #[test]
+    fn boxes_outside_the_image_are_refused_without_overflow() {
+        assert!(box_in_image((0, 0, 640, 480), 640, 480).is_ok());
+        for b in [
+            (u32::MAX, 0, 2, 2),
+            (0, u32::MAX, 2, 2),
+            (1, 1, u32::MAX, 1),
+            (600, 0, 41, 10),
+            (0, 0, 0, 10),
+            (10, 470, 5, 11),
+        ] {
+            assert!(
+                matches!(
+                    box_in_image(b, 640, 480),
+                    Err(ImageError::BoxOutside { .. })
+                ),
+                "{b:?}"
+            );
+        }
+        // a crafted mask box: an error, not an overflow panic
+        let m = mask_image(Header::default(), 2, 2, &[true; 4]);
+        assert!(matches!(
+            mask_in_image(&m, (u32::MAX - 1, 0, 2, 2), 640, 480),
+            Err(ImageError::BoxOutside { .. })
+        ));
+        let big = mask_image(Header::default(), 1, 1, &[true]);
+        assert!(mask_in_image(&big, (0, 0, 65536, 65536), 640, 480).is_err());
     }
 
     #[test]

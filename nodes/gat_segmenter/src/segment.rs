@@ -3,7 +3,7 @@
 //! chosen object's parts as full-image masks with their 3-D centroids in the base frame.
 
 use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::image::{depth_metres, mask_image, rgb_bytes};
+use affgrasp_cell::image::{box_in_image, depth_metres, mask_image, rgb_bytes};
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, ObjectDetection, SegmentAffordancesRequest,
 };
@@ -41,6 +41,52 @@ fn full_mask(d: &ObjectDetection, width: u32, height: u32) -> Vec<bool> {
     m
 }
 
+/// Checks what a request and its frame must agree on before any pixel is read: the camera info
+/// describes the colour image, the depth image has its size, and every candidate's box lies inside.
+pub fn check_request(
+    dets: &[ObjectDetection],
+    color: &Image,
+    depth: &Image,
+    info: &CameraInfo,
+) -> Result<(), String> {
+    if (info.width, info.height) != (color.width, color.height) {
+        return Err(format!(
+            "camera info is {}x{} but the colour image is {}x{}",
+            info.width, info.height, color.width, color.height
+        ));
+    }
+    if (depth.width, depth.height) != (color.width, color.height) {
+        return Err(format!(
+            "the depth image is {}x{} but the colour image is {}x{}",
+            depth.width, depth.height, color.width, color.height
+        ));
+    }
+    for d in dets {
+        let b = &d.r#box;
+        box_in_image(
+            (b.x_offset, b.y_offset, b.width, b.height),
+            color.width,
+            color.height,
+        )
+        .map_err(|e| format!("detection {}: {e}", d.id))?;
+    }
+    Ok(())
+}
+
+/// The centroid of an object's part, or why it has none: a part with no valid depth has no
+/// place in the base frame (never the origin).
+fn part_point(
+    what: &str,
+    id: &str,
+    mask: &[bool],
+    depth: &[f32],
+    camera: &PinholeCamera,
+    camera_in_base: &Isometry3<f64>,
+) -> Result<Point, String> {
+    centroid(mask, depth, camera, camera_in_base)
+        .ok_or_else(|| format!("the {what} part of {id} has no valid depth"))
+}
+
 /// Mean of the mask's back-projected points, in the base frame.
 fn centroid(
     mask: &[bool],
@@ -51,7 +97,7 @@ fn centroid(
     let w = camera.width as usize;
     let (mut sum, mut n) = (nalgebra::Vector3::zeros(), 0usize);
     for (i, m) in mask.iter().enumerate() {
-        if *m && depth[i] > 0.0 {
+        if *m && depth[i] > 0.0 && depth[i].is_finite() {
             let p = camera.deproject((i % w) as f64, (i / w) as f64, f64::from(depth[i]));
             sum += (camera_in_base * p).coords;
             n += 1;
@@ -102,6 +148,7 @@ pub fn segment(
     if dets.is_empty() {
         return Err("no candidate objects".into());
     }
+    check_request(dets, color, depth, info)?;
     let (w, h) = (color.width, color.height);
     let camera = PinholeCamera::from_camera_info(info).map_err(|e| format!("camera info: {e}"))?;
     let depth_m = depth_metres(depth).map_err(|e| format!("depth image: {e}"))?;
@@ -211,10 +258,106 @@ pub fn segment(
             b.height,
             &local(&p.functional),
         ),
-        graspable_point: centroid(&p.graspable, &depth_m, &camera, camera_in_base)
-            .unwrap_or_default(),
-        functional_point: centroid(&p.functional, &depth_m, &camera, camera_in_base)
-            .unwrap_or_default(),
+        graspable_point: part_point(
+            "graspable",
+            &dets[best].id,
+            &p.graspable,
+            &depth_m,
+            &camera,
+            camera_in_base,
+        )?,
+        functional_point: part_point(
+            "functional",
+            &dets[best].id,
+            &p.functional,
+            &depth_m,
+            &camera,
+            camera_in_base,
+        )?,
     };
     Ok(Segmented { chosen, scores })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use affgrasp_cell::msgs::standard::RegionOfInterest;
+
+    fn image(w: u32, h: u32) -> Image {
+        Image {
+            width: w,
+            height: h,
+            ..Default::default()
+        }
+    }
+
+    fn info(w: u32, h: u32) -> CameraInfo {
+        CameraInfo {
+            width: w,
+            height: h,
+            d: vec![0.0; 5],
+            k: [500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0],
+            ..Default::default()
+        }
+    }
+
+    fn det(x: u32, y: u32, w: u32, h: u32) -> ObjectDetection {
+        ObjectDetection {
+            id: "obj_0".into(),
+            r#box: RegionOfInterest {
+                x_offset: x,
+                y_offset: y,
+                width: w,
+                height: h,
+                do_rectify: false,
+            },
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn requests_with_boxes_outside_or_sizes_that_disagree_are_refused() {
+        let (c, d, i) = (image(640, 480), image(640, 480), info(640, 480));
+        assert!(check_request(&[det(10, 10, 50, 50)], &c, &d, &i).is_ok());
+        for bad in [
+            det(u32::MAX, 0, 10, 10),
+            det(0, 0, u32::MAX, 1),
+            det(630, 0, 20, 5),
+        ] {
+            let e = check_request(&[bad], &c, &d, &i).unwrap_err();
+            assert!(e.starts_with("detection obj_0: box at"), "{e}");
+        }
+        let e = check_request(&[], &c, &d, &info(320, 240)).unwrap_err();
+        assert!(e.contains("camera info is 320x240"), "{e}");
+        let e = check_request(&[], &c, &image(320, 240), &i).unwrap_err();
+        assert!(e.contains("the depth image is 320x240"), "{e}");
+    }
+
+    #[test]
+    fn a_part_without_valid_depth_is_an_error_not_the_origin() {
+        let cam = PinholeCamera::from_camera_info(&info(4, 1)).unwrap();
+        let mask = [true, true, false, false];
+        for depth in [[0.0f32, 0.0, 1.0, 1.0], [f32::INFINITY, 0.0, 1.0, 1.0]] {
+            let e = part_point(
+                "functional",
+                "obj_3",
+                &mask,
+                &depth,
+                &cam,
+                &Isometry3::identity(),
+            )
+            .unwrap_err();
+            assert_eq!(e, "the functional part of obj_3 has no valid depth");
+        }
+        let p = part_point(
+            "graspable",
+            "obj_3",
+            &mask,
+            &[0.5, 0.0, 1.0, 1.0],
+            &cam,
+            &Isometry3::identity(),
+        )
+        .unwrap();
+        assert!((p.z - 0.5).abs() < 1e-9, "{p:?}");
+    }
 }

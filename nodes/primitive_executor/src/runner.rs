@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use affgrasp_cell::msgs::affgrasp::GraspCandidate;
 use affgrasp_cell::msgs::standard::{Point, Vector3 as RosVector3};
 use affgrasp_cell::perception::{Milestone, Perceived, PerceptionError};
+use affgrasp_cell::robot::JointLimits;
 use affgrasp_cell::task::{parse_task, Affordance, Task};
 use nalgebra::{Isometry3, Point3, Vector3};
 
@@ -95,6 +96,32 @@ pub enum StepError {
     Slipped,
     #[error("the gripper did not reach {0:.3} m")]
     GripperStuck(f64),
+    #[error("gripper command refused: {0}")]
+    GripperRefused(String),
+}
+
+/// The gripper's limit gate: a finger position inside the joint's URDF limits, an effort in
+/// [0, the URDF effort limit], a positive finite time. Every gripper command passes it.
+pub fn check_gripper(
+    limits: &JointLimits,
+    position: f64,
+    effort: f64,
+    time: f64,
+) -> Result<(), StepError> {
+    let refuse = |why: String| Err(StepError::GripperRefused(why));
+    if !(position.is_finite() && position >= limits.lower && position <= limits.upper) {
+        return refuse(format!(
+            "finger position {position} outside [{}, {}] m",
+            limits.lower, limits.upper
+        ));
+    }
+    if !(effort.is_finite() && effort >= 0.0 && effort <= limits.effort) {
+        return refuse(format!("effort {effort} outside [0, {}] N", limits.effort));
+    }
+    if !(time.is_finite() && time > 0.0) {
+        return refuse(format!("time {time} s is not a positive number"));
+    }
+    Ok(())
 }
 
 /// Whether the gripper holds something, judged as a real parallel gripper reports it: the
@@ -421,6 +448,7 @@ where
         let from = self.arm.state().and_then(|s| s.finger).unwrap_or(target);
         let v = self.planner.gripper_limits.velocity * 0.8;
         let time = ((target - from).abs() / v).max(0.1);
+        check_gripper(&self.planner.gripper_limits, target, effort, time)?;
         self.arm.send_gripper(target, effort, time);
         let start = Instant::now();
         let limit = time * 3.0 + 3.0;

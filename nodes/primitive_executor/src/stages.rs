@@ -53,7 +53,7 @@ pub enum RefusedGoal {
     Plan { stage: Stage, source: PlanError },
     #[error("grasp pose is in frame `{0}`, which is not fixed to the base in the URDF")]
     UnknownFrame(String),
-    #[error("grasp pose has a non-finite value or a zero quaternion")]
+    #[error("goal pose has a non-finite value or a zero quaternion")]
     BadPose,
     #[error("the gripper cannot open to {want:.3} m (at most {max:.3} m)")]
     GripperWidth { want: f64, max: f64 },
@@ -211,11 +211,7 @@ impl Planner {
         q_now: &[f64],
         grasp: &Isometry3<f64>,
     ) -> Result<Vec<Step>, RefusedGoal> {
-        if !grasp.translation.vector.iter().all(|v| v.is_finite())
-            || !grasp.rotation.coords.iter().all(|v| v.is_finite())
-        {
-            return Err(RefusedGoal::BadPose);
-        }
+        finite_pose(grasp)?;
         let flipped =
             grasp * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
         let mut best: Option<(f64, Vec<Step>)> = None;
@@ -280,6 +276,7 @@ impl Planner {
         q_now: &[f64],
         place: &Isometry3<f64>,
     ) -> Result<Vec<Step>, RefusedGoal> {
+        finite_pose(place)?;
         let above = Translation3::new(0.0, 0.0, self.config.lift_height) * place;
         let (s1, q) = self.joint_to(Stage::MoveAbovePlace, q_now, &above)?;
         let (s2, q) = self.line_to(Stage::Lower, &q, place)?;
@@ -290,6 +287,17 @@ impl Planner {
             self.gripper(Stage::OpenGripper, self.config.gripper_open_width, false)?,
             s3,
         ])
+    }
+}
+
+/// A goal pose with a non-finite value (or from a zero quaternion, which normalises to NaN).
+fn finite_pose(pose: &Isometry3<f64>) -> Result<(), RefusedGoal> {
+    if pose.translation.vector.iter().all(|v| v.is_finite())
+        && pose.rotation.coords.iter().all(|v| v.is_finite())
+    {
+        Ok(())
+    } else {
+        Err(RefusedGoal::BadPose)
     }
 }
 

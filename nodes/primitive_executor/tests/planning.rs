@@ -306,3 +306,26 @@ fn cut_and_pound_primitives_plan_from_the_lifted_arm() {
     .unwrap_err();
     assert!(e.to_string().contains("no `scoop` primitive"), "{e}");
 }
+
+#[test]
+fn goal_poses_with_a_non_finite_value_are_refused_before_planning() {
+    let p = planner();
+    for axis in 0..3 {
+        let mut pose = top_grasp(0.45, 0.0, 0.05, 0.0);
+        pose.translation.vector[axis] = f64::NAN;
+        assert!(
+            matches!(p.plan_place(&HOME, &pose), Err(RefusedGoal::BadPose)),
+            "{axis}"
+        );
+        assert!(
+            matches!(p.plan_pick(&HOME, &pose), Err(RefusedGoal::BadPose)),
+            "{axis}"
+        );
+    }
+    let mut pose = top_grasp(0.45, 0.0, 0.05, 0.0);
+    pose.translation.vector.z = f64::INFINITY;
+    assert!(matches!(
+        p.plan_place(&HOME, &pose),
+        Err(RefusedGoal::BadPose)
+    ));
+}

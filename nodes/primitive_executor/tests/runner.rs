@@ -539,3 +539,27 @@ fn a_pick_in_an_unknown_frame_is_refused_at_plan() {
     assert!(finals[0].detail.contains("no_such_frame"));
     assert!(r.arm.sent.is_empty());
 }
+
+#[test]
+fn the_gripper_gate_refuses_commands_outside_the_urdf_limits() {
+    use primitive_executor::runner::{check_gripper, StepError};
+    let limits = planner().gripper_limits;
+    assert!(check_gripper(&limits, limits.upper, limits.effort, 0.5).is_ok());
+    assert!(check_gripper(&limits, limits.lower, 0.0, 0.1).is_ok());
+    for (pos, effort, time) in [
+        (limits.upper + 1e-3, 1.0, 0.5),
+        (limits.lower - 1e-3, 1.0, 0.5),
+        (f64::NAN, 1.0, 0.5),
+        (0.01, limits.effort + 1.0, 0.5),
+        (0.01, -1.0, 0.5),
+        (0.01, f64::NAN, 0.5),
+        (0.01, 1.0, 0.0),
+        (0.01, 1.0, f64::INFINITY),
+    ] {
+        let e = check_gripper(&limits, pos, effort, time).unwrap_err();
+        assert!(
+            matches!(e, StepError::GripperRefused(_)),
+            "{pos} {effort} {time}: {e}"
+        );
+    }
+}

@@ -129,6 +129,10 @@ class SimBridgeNode(Node):
         for name, (default, desc, ro) in PARAMETERS.items():
             self.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=ro))
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        # The callback sees only later changes: the values given at start-up pass the same check.
+        check = self._on_set_parameters([self.get_parameter(n) for n in PARAMETERS])
+        if not check.successful:
+            raise StartupError(check.reason)
         self.log = self.get_logger()
         p = self._params()
         lower_priority(p["nice"], p["cpu_idle"])

@@ -274,6 +274,15 @@ def test_startup_fails_on_a_bad_nice(tmp_path):
     assert "parameter nice must be an integer in [0, 19], got 25" in log.read_text()
 
 
+def test_startup_fails_on_a_bad_camera_rate_or_real_time_factor(tmp_path):
+    for name, value, reason in [("camera_rate_hz", 0.0, "camera_rate_hz must be a float in (0, 120]"),
+                                ("real_time_factor", -1.0, "real_time_factor must be a float >= 0")]:
+        (tmp_path / name).mkdir()
+        proc, log = _start(tmp_path / name, **{name: value})
+        assert proc.wait(timeout=60) == 2, log.read_text()
+        assert reason in log.read_text(), log.read_text()
+
+
 def test_startup_fails_on_a_missing_urdf(tmp_path):
     proc, log = _start(tmp_path, urdf_path=str(tmp_path / "missing.urdf"))
     assert proc.wait(timeout=30) != 0
