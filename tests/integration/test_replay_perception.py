@@ -118,3 +118,6 @@ def test_debug_overlay_draws_the_results_on_its_topic_and_into_a_png(launch, cli
     assert any((m.header.stamp.sec, m.header.stamp.nanosec) in raw for m in overlays)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     l.stop()
+    # the overlay asked for its reader count only once a reader had matched (ros2-client logs an
+    # ERROR for a publisher no reader has matched yet)
+    assert "get_subscription_count" not in l.output(), l.output()

@@ -995,16 +995,22 @@ nodes:
     #[test]
     fn the_project_launch_files_resolve() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../launch_configs");
-        let Ok(entries) = std::fs::read_dir(&dir) else {
-            return;
-        };
+        let entries = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("cannot read {}: {e}", dir.display()));
+        let mut resolved = 0;
         for e in entries.flatten() {
             let p = e.path();
             if p.extension().and_then(|x| x.to_str()) == Some("yaml") {
                 if let Err(err) = resolve(&p, &[]) {
                     panic!("{err}");
                 }
+                resolved += 1;
             }
         }
+        assert!(
+            resolved >= 5,
+            "only {resolved} launch files in {}",
+            dir.display()
+        );
     }
 }

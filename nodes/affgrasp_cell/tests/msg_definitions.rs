@@ -312,19 +312,63 @@ fn rust_types_match_their_interface_definitions() {
     assert!(c.checked.len() >= 32, "checked only {:?}", c.checked);
 }
 
+/// The checker run on definitions written to a temporary folder: the panic message of a mismatch.
+fn check_written(package: &str, name: &str, text: &str) -> Option<String> {
+    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let dir = std::env::temp_dir().join(format!("affgrasp_msg_defs_{}_{n}", std::process::id()));
+    let msg_dir = dir.join(package).join("msg");
+    std::fs::create_dir_all(&msg_dir).unwrap();
+    std::fs::write(msg_dir.join(format!("{name}.msg")), text).unwrap();
+    let defs = Definitions {
+        ours: dir.join("affgrasp_msgs"),
+        standard: dir.clone(),
+    };
+    let registry = trace_all();
+    let failure = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        Checker {
+            defs: &defs,
+            registry: &registry,
+            checked: vec![],
+        }
+        .check_message(package, "msg", name, None)
+    }))
+    .err()
+    .map(|e| {
+        e.downcast_ref::<String>()
+            .cloned()
+            .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_default()
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+    failure
+}
+
 #[test]
 fn the_checker_catches_a_mismatch() {
-    // A definition that swaps two fields of Point must fail the comparison.
-    let fields = parse_fields("float64 y\nfloat64 x\nfloat64 z\n");
-    let registry = trace_all();
-    let Some(ContainerFormat::Struct(rust)) = registry.get("Point") else {
-        panic!()
-    };
-    let names: Vec<_> = rust.iter().map(|f| f.name.clone()).collect();
-    assert_ne!(
-        fields.iter().map(|f| f.name.clone()).collect::<Vec<_>>(),
-        names
+    // The real definition passes; one that swaps two fields of Point, or changes a type, fails.
+    assert_eq!(
+        check_written(
+            "geometry_msgs",
+            "Point",
+            "float64 x\nfloat64 y\nfloat64 z\n"
+        ),
+        None
     );
+    let swapped = check_written(
+        "geometry_msgs",
+        "Point",
+        "float64 y\nfloat64 x\nfloat64 z\n",
+    )
+    .expect("a swapped field list fails");
+    assert!(swapped.contains("field names or order differ"), "{swapped}");
+    let retyped = check_written(
+        "geometry_msgs",
+        "Point",
+        "float32 x\nfloat64 y\nfloat64 z\n",
+    )
+    .expect("a changed type fails");
+    assert!(retyped.contains("differs from the Rust type"), "{retyped}");
     // Constants and defaults are not fields.
     let f = parse_fields("uint8 OK=0\nbyte WARN = 1\nfloat64 w 1 # default\n");
     assert_eq!(f.len(), 1);

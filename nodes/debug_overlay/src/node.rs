@@ -117,6 +117,11 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     tokio::pin!(colors, infos, det_s, seg_s, grasp_s);
     let stop = shutdown_signal();
     tokio::pin!(stop);
+    // ros2-client counts a publisher's readers only once one has matched (before that it logs an
+    // error and says 0): until the first reader comes, no one is listening and nothing is asked.
+    let first_reader = image_pub.wait_for_subscription(&node.node);
+    tokio::pin!(first_reader);
+    let mut had_reader = false;
     loop {
         let timeout = deadline.map_or(Duration::from_secs(3600), |d| {
             d.saturating_duration_since(Instant::now())
@@ -124,6 +129,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         tokio::select! {
             _ = &mut stop => return Ok(()),
             _ = tokio::time::sleep(timeout) => anyhow::bail!("no frame with detections within the timeout"),
+            _ = &mut first_reader, if !had_reader => had_reader = true,
             i = infos.next() => if let Some(Ok((m, _))) = i { info = Some(m) },
             d = det_s.next() => if let Some(Ok((m, _))) = d { dets = Some(m) },
             s = seg_s.next() => if let Some(Ok((m, _))) = s { seg = Some(m) },
@@ -134,7 +140,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
                     continue;
                 }
                 // lazy, as image_transport publishers are: no one listening, no drawing
-                if once.is_none() && image_pub.get_subscription_count(&node.node) == 0 {
+                if once.is_none() && (!had_reader || image_pub.get_subscription_count(&node.node) == 0) {
                     continue;
                 }
                 let Some(cam_info) = info.as_ref() else { continue };

@@ -20,6 +20,9 @@ fn d_velocity_scale() -> f64 {
 fn d_acceleration() -> f64 {
     1.5
 }
+fn d_acceleration_limit() -> f64 {
+    8.0
+}
 fn d_cartesian_speed() -> f64 {
     0.05
 }
@@ -83,6 +86,10 @@ pub struct Config {
     /// Joint acceleration for joint-space moves, rad/s^2.
     #[serde(default = "d_acceleration")]
     pub acceleration: f64,
+    /// The limit gate's bound on every joint's acceleration, rad/s^2 (from one trajectory segment
+    /// to the next); at least `acceleration`.
+    #[serde(default = "d_acceleration_limit")]
+    pub acceleration_limit: f64,
     /// Tool speed on straight-line moves (approach, lift, lower), m/s.
     #[serde(default = "d_cartesian_speed")]
     pub cartesian_speed: f64,
@@ -132,6 +139,7 @@ impl Validate for Config {
     fn validate(&self) -> Result<(), String> {
         let positive = [
             ("acceleration", self.acceleration),
+            ("acceleration_limit", self.acceleration_limit),
             ("cartesian_speed", self.cartesian_speed),
             ("approach_distance", self.approach_distance),
             ("grip_effort", self.grip_effort),
@@ -147,6 +155,12 @@ impl Validate for Config {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(format!("`{name}` must be a positive number, got {v}"));
             }
+        }
+        if self.acceleration_limit < self.acceleration {
+            return Err(format!(
+                "`acceleration_limit` ({}) must be at least `acceleration` ({})",
+                self.acceleration_limit, self.acceleration
+            ));
         }
         if !(self.velocity_scale > 0.0 && self.velocity_scale <= 1.0) {
             return Err(format!(

@@ -85,6 +85,7 @@ impl Planner {
             joints,
             velocity_scale: config.velocity_scale,
             acceleration: config.acceleration,
+            max_acceleration: config.acceleration_limit,
             workspace: Workspace {
                 min: Point3::from(config.workspace_min),
                 max: Point3::from(config.workspace_max),

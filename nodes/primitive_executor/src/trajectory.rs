@@ -27,8 +27,10 @@ pub struct MotionLimits {
     pub joints: Vec<JointLimits>,
     /// Fraction of the URDF velocity limits that planning uses (0, 1].
     pub velocity_scale: f64,
-    /// rad/s^2 for every joint
+    /// rad/s^2 for every joint: what joint-space moves are planned with
     pub acceleration: f64,
+    /// rad/s^2 for every joint: what the gate lets through (the arm's hardware bound)
+    pub max_acceleration: f64,
     pub workspace: Workspace,
 }
 
@@ -70,6 +72,13 @@ pub enum PlanError {
         limit: f64,
         t0: f64,
         t1: f64,
+    },
+    #[error("joint `{joint}` would accelerate at {acceleration:.2} rad/s², over the limit {limit:.2} (at t={t:.3} s)")]
+    AccelerationLimit {
+        joint: String,
+        acceleration: f64,
+        limit: f64,
+        t: f64,
     },
     #[error("the tool-centre point would leave the workspace at ({x:.3}, {y:.3}, {z:.3}) m")]
     Workspace { x: f64, y: f64, z: f64 },
@@ -229,8 +238,10 @@ pub fn cartesian_move(
 }
 
 /// The gate every trajectory passes before it is sent: positions in the joint limits, speeds
-/// between points within the URDF velocity limits, the tool-centre point inside the workspace
-/// (checked at every point and between points every 5 mm). `q_start` is where the arm is now.
+/// between points within the URDF velocity limits, the change of speed from one segment to the
+/// next within `max_acceleration` (the arm starts at rest), the tool-centre point inside the
+/// workspace (checked at every point and between points every 5 mm). `q_start` is where the arm
+/// is now.
 pub fn check(
     traj: &Trajectory,
     q_start: &[f64],
@@ -247,6 +258,7 @@ pub fn check(
     }
     let mut prev_t = 0.0;
     let mut prev_q = q_start.to_vec();
+    let mut prev_v = vec![0.0; n];
     for p in &traj.points {
         if p.positions.len() != n || !p.positions.iter().all(|v| v.is_finite()) {
             return Err(PlanError::Malformed(
@@ -272,7 +284,8 @@ pub fn check(
             }
             let dt = p.time - prev_t;
             if dt > 0.0 {
-                let speed = (v - prev_q[i]).abs() / dt;
+                let velocity = (v - prev_q[i]) / dt;
+                let speed = velocity.abs();
                 if speed > l.velocity * (1.0 + 1e-9) {
                     return Err(PlanError::VelocityLimit {
                         joint: names[i].clone(),
@@ -282,6 +295,16 @@ pub fn check(
                         t1: p.time,
                     });
                 }
+                let acceleration = (velocity - prev_v[i]).abs() / dt;
+                if acceleration > limits.max_acceleration * (1.0 + 1e-9) {
+                    return Err(PlanError::AccelerationLimit {
+                        joint: names[i].clone(),
+                        acceleration,
+                        limit: limits.max_acceleration,
+                        t: p.time,
+                    });
+                }
+                prev_v[i] = velocity;
             }
         }
         let a = chain.forward(&prev_q).translation.vector;

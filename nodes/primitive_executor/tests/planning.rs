@@ -87,6 +87,21 @@ fn joint_moves_respect_velocity_and_acceleration_limits() {
             );
         }
     }
+    // the sampled profile's accelerations (finite differences) stay at the planned one
+    let mut prev = (0.0, q0.clone(), vec![0.0; 6]);
+    for pt in &t.points {
+        let dt = pt.time - prev.0;
+        let v: Vec<f64> = (0..6).map(|i| (pt.positions[i] - prev.1[i]) / dt).collect();
+        for i in 0..6 {
+            let a = (v[i] - prev.2[i]).abs() / dt;
+            assert!(
+                a <= p.limits.acceleration * 1.05,
+                "joint {i}: {a} rad/s² at t={}",
+                pt.time
+            );
+        }
+        prev = (pt.time, pt.positions.clone(), v);
+    }
 }
 
 #[test]
@@ -128,19 +143,49 @@ fn the_gate_rejects_joint_velocity_and_workspace_violations() {
     // Straight down through the table.
     let pi = std::f64::consts::PI;
     let down = p.ik.solve(&top_grasp(0.45, 0.0, 0.05, pi), &q0).unwrap();
-    let through = p.ik.solve(&top_grasp(0.45, 0.0, -0.05, pi), &down);
-    if let Ok(q) = through {
-        let e = check(
-            &Trajectory {
-                points: vec![point(20.0, q)],
-            },
-            &down,
-            &p.ik.chain,
-            &p.limits,
-        )
-        .unwrap_err();
-        assert!(matches!(e, PlanError::Workspace { .. }), "{e}");
-    }
+    // (IK knows no table: it reaches below the top, and the gate must refuse to go there)
+    let through =
+        p.ik.solve(&top_grasp(0.45, 0.0, -0.05, pi), &down)
+            .expect("IK reaches 5 cm below the table top");
+    let e = check(
+        &Trajectory {
+            points: vec![point(20.0, through)],
+        },
+        &down,
+        &p.ik.chain,
+        &p.limits,
+    )
+    .unwrap_err();
+    assert!(matches!(e, PlanError::Workspace { .. }), "{e}");
+}
+
+#[test]
+fn the_gate_rejects_a_jump_in_speed() {
+    let p = planner();
+    let q0 = HOME.to_vec();
+    let at = |time: f64, dq: f64| {
+        let mut q = q0.clone();
+        q[0] += dq;
+        TrajectoryPoint {
+            time,
+            velocities: vec![0.0; 6],
+            positions: q,
+        }
+    };
+    // 0.5 rad/s from rest within 0.1 s: 5 rad/s², inside the default bound of 8
+    let gentle = Trajectory {
+        points: vec![at(0.1, 0.05), at(0.2, 0.10)],
+    };
+    check(&gentle, &q0, &p.ik.chain, &p.limits).unwrap();
+    // then 1.5 rad/s: 10 rad/s² at t = 0.3 s, each speed within the velocity limit
+    let mut jerky = gentle.clone();
+    jerky.points.push(at(0.3, 0.25));
+    let e = check(&jerky, &q0, &p.ik.chain, &p.limits).unwrap_err();
+    assert!(
+        matches!(e, PlanError::AccelerationLimit { ref joint, t, .. }
+            if joint == "shoulder_pan_joint" && (t - 0.3).abs() < 1e-9),
+        "{e}"
+    );
 }
 
 #[test]

@@ -202,15 +202,14 @@ fn detected_hands_fill_a_file_with_objects_only() {
 }
 
 #[test]
+#[ignore = "needs MediaPipe's palm model converted by scripts/hand_models.sh (not in CI): cargo test -p egovideo_labels -- --ignored"]
 fn real_mediapipe_palm_model_when_converted() {
     let dir = default_model_dir();
-    if !dir.join(PALM_FULL).is_file() && !dir.join(PALM_LITE).is_file() {
-        eprintln!(
-            "skipped: no {PALM_FULL} or {PALM_LITE} in {} (run scripts/hand_models.sh)",
-            dir.display()
-        );
-        return;
-    }
+    assert!(
+        dir.join(PALM_FULL).is_file() || dir.join(PALM_LITE).is_file(),
+        "no {PALM_FULL} or {PALM_LITE} in {} (run scripts/hand_models.sh)",
+        dir.display()
+    );
     require_runtime();
     for name in [PALM_FULL, PALM_LITE] {
         let p = dir.join(name);

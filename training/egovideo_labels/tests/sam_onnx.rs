@@ -145,9 +145,7 @@ fn sam_loader_maps_prompts_and_masks_back_to_the_frame() {
 
 #[test]
 fn sam_loader_refuses_a_decoder_without_the_prompt_inputs() {
-    if affgrasp_cell::onnx_runtime::onnx_runtime_library().is_err() {
-        return;
-    }
+    require_runtime();
     let dir = tempfile::tempdir().unwrap();
     let (e, _) = write_models(dir.path());
     // the encoder as decoder: no point inputs
