@@ -219,20 +219,21 @@ where
     /// Plans the whole goal, then runs it stage by stage.
     pub async fn execute(&mut self, goal: Goal) {
         let kind = goal.kind();
-        self.carrying = self.arm.state().is_some_and(|s| self.holds(&s));
-        self.lost_since = None;
         // A goal that arrives with the robot just starting waits a little for its first state.
         let deadline = Instant::now() + self.first_state_wait;
         while self.arm.state().is_none() && Instant::now() < deadline {
             self.arm.next_state(Duration::from_millis(200)).await;
         }
-        let Some(q_now) = self.arm.state().map(|s| s.positions) else {
+        let Some(state) = self.arm.state() else {
             let why = format!(
                 "no /joint_states received within {:.0} s",
                 self.first_state_wait.as_secs_f64()
             );
             return self.say(kind, Stage::Plan, GoalState::Refused, &why);
         };
+        self.carrying = self.holds(&state);
+        self.lost_since = None;
+        let q_now = state.positions;
         let planned = match &goal {
             Goal::Task(text) => return self.run_task(text, q_now).await,
             Goal::Pick { frame, pose } => self
