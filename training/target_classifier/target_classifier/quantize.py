@@ -8,7 +8,8 @@ freshly rendered crops of the training variants. Weights are uint8 (U8U8), not i
 Runtime's u8s8 kernels on x86 CPUs with AVX2 but no VNNI saturate 16-bit sums (vpmaddubsw); the
 int8-weight file that kept 96.0 % on the Intel Xeon it was made on kept 89.75 % on an AMD EPYC
 without VNNI (U8U8: 96.0 % there, reduce_range: 94.0 %). Then fp32 and int8 are both scored on
-another fresh set of the held-out variants, and the int8 file is added to the model directory with its own golden logits (the fp32 goldens stay: `model` is still the fp32 file):
+another fresh set of the held-out variants, and the int8 file is added to the model directory
+with its own golden logits (the fp32 goldens stay: `model` is still the fp32 file):
 
     metadata.json  "int8": {"model": "target_classifier_int8.onnx", "golden": [...],
                             "golden_tolerance": ..., "accuracy": {...}, "calibration": {...}}
