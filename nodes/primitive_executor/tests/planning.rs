@@ -1,48 +1,14 @@
 //! The executor's algorithm without DDS: IK, trajectories and the limit gate, on the cell URDF.
 
-use affgrasp_cell::robot::RobotModel;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use primitive_executor::config::Config;
+use nalgebra::Isometry3;
 use primitive_executor::kinematics::pose_error;
-use primitive_executor::stages::{Planner, RefusedGoal, Step};
+use primitive_executor::stages::{RefusedGoal, Step};
 use primitive_executor::status::Stage;
 use primitive_executor::trajectory::{check, joint_move, PlanError, Trajectory, TrajectoryPoint};
 use rand::{Rng, SeedableRng};
 
-const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/affgrasp_arm.urdf");
-
-fn planner() -> Planner {
-    let cfg: Config = serde_yaml_from(&format!("urdf_path: {URDF}"));
-    Planner::new(RobotModel::from_file(URDF).unwrap(), cfg).unwrap()
-}
-
-fn serde_yaml_from(text: &str) -> Config {
-    let args = affgrasp_cell::ros_args::RosArgs {
-        params: text
-            .lines()
-            .map(|l| {
-                let (a, b) = l.split_once(": ").unwrap();
-                (a.to_string(), b.to_string())
-            })
-            .collect(),
-        ..Default::default()
-    };
-    affgrasp_cell::params::load_config::<Config>(&args, "/primitive_executor")
-        .unwrap()
-        .0
-}
-
-/// The home pose of the sim: tcp above the table, pointing down.
-const HOME: [f64; 6] = [0.0, 0.2, 1.6, 0.0, 1.34, 0.0];
-
-fn top_grasp(x: f64, y: f64, z: f64, yaw: f64) -> Isometry3<f64> {
-    // tcp z (approach) points down: rotate pi about x, then yaw about the vertical.
-    Isometry3::from_parts(
-        Translation3::new(x, y, z),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
-            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
-    )
-}
+mod common;
+use common::{planner, top_grasp, HOME};
 
 #[test]
 fn ik_recovers_random_reachable_poses_within_limits() {

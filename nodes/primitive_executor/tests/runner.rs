@@ -12,31 +12,16 @@ use affgrasp_cell::msgs::affgrasp::{
 };
 use affgrasp_cell::msgs::standard::{Header, Point, Pose, Vector3 as RosVector3};
 use affgrasp_cell::perception::{Milestone, Perceived, PerceptionError, StageTimes};
-use affgrasp_cell::robot::RobotModel;
 use affgrasp_cell::task::Affordance;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use primitive_executor::config::Config;
 use primitive_executor::runner::{Arm, ArmState, Goal, Perception, Runner};
-use primitive_executor::stages::Planner;
 use primitive_executor::status::{GoalKind, GoalState, Report, Stage, StatusSink};
 use primitive_executor::trajectory::{check, Trajectory};
 
-const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/affgrasp_arm.urdf");
-/// The sim's home pose: tcp above the table, pointing down.
-const HOME: [f64; 6] = [0.0, 0.2, 1.6, 0.0, 1.34, 0.0];
+mod common;
+use common::{planner, top_grasp, HOME};
+
 /// Clock step of the stand-in arm's states (s), as the sim's 100 Hz joint states.
 const DT: f64 = 0.01;
-
-fn planner() -> Planner {
-    let args = affgrasp_cell::ros_args::RosArgs {
-        params: vec![("urdf_path".into(), URDF.into())],
-        ..Default::default()
-    };
-    let cfg: Config = affgrasp_cell::params::load_config(&args, "/primitive_executor")
-        .unwrap()
-        .0;
-    Planner::new(RobotModel::from_file(URDF).unwrap(), cfg).unwrap()
-}
 
 /// A kinematic stand-in for the arm: it is where its trajectory says at each state's stamp,
 /// and its finger moves to the commanded position, stopping at `object` (m per finger) when
@@ -197,14 +182,6 @@ impl Recorded {
 
 fn p(x: f64, y: f64, z: f64) -> Point {
     Point { x, y, z }
-}
-
-fn top_grasp(x: f64, y: f64, z: f64, yaw: f64) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(x, y, z),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
-            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
-    )
 }
 
 /// A tool lying along x with its handle at x = 0.40 and its functional part 12 cm further; a
