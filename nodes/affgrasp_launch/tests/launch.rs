@@ -317,6 +317,8 @@ fn nodes_join_lines_are_prefixed_and_sigint_stops_everything() {
         &format!("[{tiny}] tiny node up as /{tiny}"),
         Duration::from_secs(10),
     );
+    // the detector says ready after its model's warm-up, which can end after it joined the graph
+    l.wait_for("ready: /detector/detect_objects", Duration::from_secs(30));
     let out = l.output();
     assert!(
         out.contains("[launch] detector joined the graph after"),
