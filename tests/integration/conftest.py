@@ -104,8 +104,18 @@ class Launch:
         self._reader.join(timeout=5)
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Keeps each phase's report on the test item, so that fixtures can see whether it failed."""
+    outcome = yield
+    rep = outcome.get_result()
+    setattr(item, f"rep_{rep.when}", rep)
+
+
 @pytest.fixture
-def launch():
+def launch(request):
+    """Starts launch files; stops them after the test. A failed test prints the tail of each
+    launch's output (every node's log) with its report."""
     started: list[Launch] = []
 
     def start(launch_file, *arguments, **kw) -> Launch:
@@ -119,6 +129,11 @@ def launch():
     yield start
     for l in started:
         l.stop()
+    rep = getattr(request.node, "rep_call", None)
+    if rep is not None and rep.failed:
+        for l in started:
+            print(f"--- last 200 lines of the launch on domain {l.domain}:")
+            print("\n".join(l.lines[-200:]))
 
 
 class Client:

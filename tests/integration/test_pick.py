@@ -38,7 +38,10 @@ class StatusLog:
                     None)
 
     def failure(self):
-        return next((s for s in self.items if self.value(s, "state") in ("failed", "refused")), None)
+        """The first status that ends a goal without success: failed, refused, or stopped (the
+        held tool was lost during its primitive)."""
+        return next((s for s in self.items if self.value(s, "state") in ("failed", "refused", "stopped")),
+                    None)
 
     @staticmethod
     def value(s, key):

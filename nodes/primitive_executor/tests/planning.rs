@@ -287,13 +287,21 @@ fn cut_and_pound_primitives_plan_from_the_lifted_arm() {
             "raise"
         ]
     );
-    // The lowest point of the blade is just below the cake's top.
-    let Step::Move { trajectory, .. } = &cut[1] else {
-        panic!()
-    };
-    let tcp_low = p.ik.chain.forward(trajectory.last_positions().unwrap());
-    let blade = tcp_low * (grasp.inverse() * tool.functional_point);
-    assert!((blade.z - (0.07 - 0.01)).abs() < 1e-3, "blade at {blade:?}");
+    // The blade's underside (its visible top lay 15 mm above the table) goes just below the
+    // cake's top, there and through every stroke.
+    let press = PrimitiveParams::default().press;
+    for step in &cut[1..8] {
+        let Step::Move { trajectory, .. } = step else {
+            panic!("{step:?}")
+        };
+        let tcp_low = p.ik.chain.forward(trajectory.last_positions().unwrap());
+        let blade = tcp_low * (grasp.inverse() * tool.functional_point);
+        let underside = blade.z - 0.015;
+        assert!(
+            (underside - (0.07 - press)).abs() < 1e-3,
+            "blade at {blade:?}"
+        );
+    }
 
     let pound = plan_primitive(
         &p,

@@ -38,7 +38,7 @@ pub struct ToolUse {
 pub struct PrimitiveParams {
     /// height of the functional point above the target's top before going down
     pub hover: f64,
-    /// cut: how far below the target's top the functional point goes (pressing into it)
+    /// cut: how far below the target's top the blade's underside goes (pressing into it)
     pub press: f64,
     /// half length of a sawing stroke
     pub stroke: f64,
@@ -57,7 +57,7 @@ impl Default for PrimitiveParams {
     fn default() -> Self {
         PrimitiveParams {
             hover: 0.06,
-            press: 0.01,
+            press: 0.004,
             stroke: 0.025,
             strokes: 3,
             strikes: 3,
