@@ -1,6 +1,7 @@
 """Tasks that perception must turn down, with the whole cell running (full_cell.yaml, the hammer
 scene: a hammer, a spoon and a board with a nail): a target that is not in the scene, a verb that no
-object in view affords, camera topics that went silent, and a task sent while another one runs.
+object in view affords, a tool the task names that is not in view, camera topics that went silent,
+and a task sent while another one runs.
 Each gets its status with the reason; none moves the arm except the one task that was accepted."""
 from __future__ import annotations
 
@@ -32,6 +33,16 @@ def test_perception_refusals_say_why_and_do_not_move_the_arm(launch, client_for)
     # the target is there, but neither the hammer nor the spoon affords cutting
     s = t.refusal("cut the board", timeout=60)
     assert StatusLog.value(s, "stage") == "segment" and "cut" in s.message, s.message
+
+    # a tool the task names is used or the task is refused, though another tool affords the verb
+    for text, named in [("pound the nail with the screwdriver", "screwdriver"),
+                        ("hit the nail using a lightsaber", "lightsaber")]:
+        s = t.refusal(text, timeout=60)
+        assert StatusLog.value(s, "stage") == "segment" and StatusLog.value(s, "state") == "refused", s.message
+        assert f"`{named}`" in s.message and "hammer" in s.message, s.message
+    # the named spoon is there but does not afford pounding
+    s = t.refusal("pound the nail with the spoon", timeout=60)
+    assert StatusLog.value(s, "stage") == "segment" and "pound" in s.message, s.message
 
     # the camera goes silent: the detector says so instead of using an old frame
     set_camera(c, False)

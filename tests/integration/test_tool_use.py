@@ -1,7 +1,8 @@
 """Task to tool use, end to end: "cut cake" in a scene with a knife, two distractors and a cake
 chooses the knife, grasps it by the handle, lifts it and touches the cake with the blade; "pound
-the nail" with a hammer, a spoon and a board with a nail chooses the hammer. A real rclpy client
-publishes the task; the sim's ground truth judges."""
+the nail" with a hammer, a spoon and a board with a nail chooses the hammer; "cut the cake with
+the scissors" uses the scissors though a knife lies beside them. A real rclpy client publishes the
+task; the sim's ground truth judges."""
 from __future__ import annotations
 
 import os
@@ -33,6 +34,8 @@ def scene_with_variant(tmp_path, scene: str, tool: str, variant: int):
 
 
 def run_task(launch, client_for, scene, seed: int, task: str, contact_stage: str):
+    """Runs `task` to its end; returns the statuses, the sim's outcome at the grasp, and the
+    contacts seen while a `contact_stage` ran."""
     extra = [f"gat_model:={os.environ['AFFGRASP_GAT_MODEL']}"] if os.environ.get("AFFGRASP_GAT_MODEL") else []
     l = launch("full_cell.yaml", f"scene:={scene}", f"seed:={seed}", *extra)
     l.wait_up()
@@ -82,3 +85,15 @@ def test_pound_the_nail_uses_the_hammer(launch, client_for, tmp_path, variant, s
     for finger, geoms in at_grasp["finger_contacts"].items():
         assert geoms and all(g.startswith("hammer_1/grasp/") for g in geoms), (finger, geoms)
     assert tool_touches_target(touches, "hammer_1/pound/", "board_1/"), "the head never struck"
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_cut_the_cake_with_the_scissors_uses_the_scissors_the_task_names(launch, client_for, seed):
+    scene = LAUNCH_DIR / "scenes" / "scissors_knife_cake.yaml"
+    status, at_grasp, touches = run_task(launch, client_for, scene, seed, "cut the cake with the scissors", "saw")
+    chosen = status.find("segmented", "done")
+    assert at_grasp["holding"] == "scissors_1", (at_grasp["holding"], chosen.message)
+    for finger, geoms in at_grasp["finger_contacts"].items():
+        assert geoms and all(g.startswith("scissors_1/grasp/") for g in geoms), (finger, geoms)
+    assert tool_touches_target(touches, "scissors_1/cut/", "cake_1/"), "the blades never touched the cake"
+

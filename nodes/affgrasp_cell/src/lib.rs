@@ -12,6 +12,7 @@
 //! - [`logging`]: one `tracing` set-up for every node.
 //! - [`onnx_runtime`]: where the ONNX Runtime shared library is.
 //! - [`perception`]: the client side of the perception services, as the task runner calls them.
+//! - [`vocabulary`]: the object library's types by the words a task uses for them.
 //! - [`startup`]: a camera-fed node's start-up (model warm-up, requests held until the first frames).
 
 pub mod camera;
@@ -28,6 +29,7 @@ pub mod robot;
 pub mod ros_args;
 pub mod startup;
 pub mod task;
+pub mod vocabulary;
 
 /// The ROS 2 client library the cell is built on, re-exported so nodes use the same version.
 pub use ros2_client;

@@ -14,6 +14,7 @@ use crate::msgs::affgrasp::{
 use crate::msgs::RosService;
 use crate::ros2_client::Client;
 use crate::task::Affordance;
+use crate::vocabulary::resolve_class;
 
 type Srv<S> = Client<<S as RosService>::Request, <S as RosService>::Response>;
 
@@ -42,6 +43,18 @@ pub enum Milestone<'a> {
     },
 }
 
+/// What a task asks of the chain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PerceptionQuery<'a> {
+    /// the task's target, as written ("the cake")
+    pub target: &'a str,
+    pub affordance: Affordance,
+    /// a tool the task names ("with the scissors"): only it is considered
+    pub tool: Option<&'a str>,
+    /// grasp the chosen object by its functional part, to hand it over
+    pub handover: bool,
+}
+
 /// Where the chain stopped and why.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{stage}: {reason}")]
@@ -49,6 +62,27 @@ pub struct PerceptionError {
     /// "detect", "segment" or "choose grasp": the stage names of `/affgrasp/status`.
     pub stage: &'static str,
     pub reason: String,
+    /// The task cannot be done in this scene (a named tool is not there), as opposed to a stage
+    /// that failed.
+    pub refused: bool,
+}
+
+/// Keeps, of `candidates`, the objects the detector labelled as the tool `tool` names ("the
+/// shears": `scissors`). Err: why none is there, with what was seen.
+pub fn keep_named_tool(candidates: &mut ObjectDetectionArray, tool: &str) -> Result<(), String> {
+    let labels: Vec<String> = candidates
+        .detections
+        .iter()
+        .map(|d| d.label.clone())
+        .collect();
+    let Some(class) = resolve_class(tool, &labels) else {
+        return Err(format!(
+            "the task names `{tool}`, and there is none in view (seen: {})",
+            labels.join(", ")
+        ));
+    };
+    candidates.detections.retain(|d| d.label == class);
+    Ok(())
 }
 
 /// Round trip of each service call.
@@ -95,16 +129,25 @@ impl PerceptionClients {
         }
     }
 
-    /// Detect `target` and the other objects, choose the object that best affords `affordance`,
-    /// and propose grasps on it (on its functional part for a handover).
+    /// Detect the query's target and the other objects, choose the object that best affords its
+    /// affordance (among the named tool's detections when it names one), and propose grasps on
+    /// it (on its functional part for a handover).
     pub async fn perceive(
         &self,
-        target: &str,
-        affordance: Affordance,
-        handover: bool,
+        query: PerceptionQuery<'_>,
         mut on_milestone: impl FnMut(Milestone<'_>),
     ) -> Result<Perceived, PerceptionError> {
-        let fail = |stage, reason: String| PerceptionError { stage, reason };
+        let PerceptionQuery {
+            target,
+            affordance,
+            tool,
+            handover,
+        } = query;
+        let fail = |stage, reason: String| PerceptionError {
+            stage,
+            reason,
+            refused: false,
+        };
         let mut times = StageTimes::default();
 
         let t = Instant::now();
@@ -140,6 +183,13 @@ impl PerceptionClients {
             target: &target_det,
             others: candidates.detections.len(),
         });
+        if let Some(tool) = tool {
+            keep_named_tool(&mut candidates, tool).map_err(|reason| PerceptionError {
+                stage: "segment",
+                reason,
+                refused: true,
+            })?;
+        }
 
         let t = Instant::now();
         let req = SegmentAffordancesRequest {
@@ -189,5 +239,52 @@ pub async fn call<S: RosService>(
         Ok(Ok(r)) => Ok(r),
         Ok(Err(e)) => Err(format!("{e:?}")),
         Err(_) => Err(format!("no answer within {:.0} s", timeout.as_secs_f64())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn detections(labels: &[&str]) -> ObjectDetectionArray {
+        ObjectDetectionArray {
+            detections: labels
+                .iter()
+                .enumerate()
+                .map(|(i, l)| ObjectDetection {
+                    id: format!("obj_{i}"),
+                    label: l.to_string(),
+                    ..Default::default()
+                })
+                .collect(),
+            ..Default::default()
+        }
+    }
+
+    fn ids(d: &ObjectDetectionArray) -> Vec<&str> {
+        d.detections.iter().map(|d| d.id.as_str()).collect()
+    }
+
+    #[test]
+    fn a_named_tool_keeps_only_its_detections_by_any_of_its_words() {
+        for word in ["scissors", "the scissors", "shears", "a pair of scissors"] {
+            let mut d = detections(&["knife", "scissors", "bottle", "scissors"]);
+            keep_named_tool(&mut d, word).unwrap();
+            assert_eq!(ids(&d), ["obj_1", "obj_3"], "{word}");
+        }
+    }
+
+    #[test]
+    fn a_named_tool_not_in_view_is_an_error_that_says_what_was_seen() {
+        for word in ["scissors", "lightsaber", ""] {
+            let mut d = detections(&["knife", "bottle"]);
+            let e = keep_named_tool(&mut d, word).unwrap_err();
+            assert!(
+                e.contains(&format!("`{word}`")) && e.contains("knife, bottle"),
+                "{e}"
+            );
+            // nothing is lost on an error
+            assert_eq!(ids(&d), ["obj_0", "obj_1"]);
+        }
     }
 }

@@ -6,7 +6,7 @@
 //!   over the object library's types, trained on sim-rendered crops by
 //!   `training/target_classifier`). Each proposal's box is cut with the crate's crop rule
 //!   ([`crate::crops`]), classified, and the task's target word is mapped to classes
-//!   ([`resolve_target`]: synonyms such as "nail" -> `board_with_nail`, "bread" -> `loaf`).
+//!   ([`resolve_class`]: synonyms such as "nail" -> `board_with_nail`, "bread" -> `loaf`).
 //! - [`OpenVocabDetector`]: an open-vocabulary detector exported to ONNX (OWL-ViT style), for users
 //!   who have such a file. See its documentation for the expected inputs and outputs.
 //!
@@ -28,6 +28,8 @@ use ort::environment::Environment;
 use ort::session::Session;
 use ort::value::TensorRef;
 use serde::Deserialize;
+
+use affgrasp_cell::vocabulary::{normalise_words, resolve_class};
 
 use crate::crops::{crop_rgbd, Crop, CropError, CropParams};
 use crate::proposals::PixelBox;
@@ -183,112 +185,6 @@ fn require_names(
     Ok(())
 }
 
-// ------------------------------------------------------------------------------------------------
-// Target words -> classes
-
-/// Words (and phrases, joined by `_`) a task may use for an object type of the library.
-const SYNONYMS: &[(&str, &str)] = &[
-    // targets
-    ("cake", "cake"),
-    ("birthday_cake", "cake"),
-    ("gateau", "cake"),
-    ("bowl", "bowl"),
-    ("soup", "bowl"),
-    ("soup_bowl", "bowl"),
-    ("cereal", "bowl"),
-    ("board_with_nail", "board_with_nail"),
-    ("board_with_a_nail", "board_with_nail"),
-    ("nail", "board_with_nail"),
-    ("board", "board_with_nail"),
-    ("plank", "board_with_nail"),
-    ("loaf", "loaf"),
-    ("loaves", "loaf"),
-    ("bread", "loaf"),
-    ("loaf_of_bread", "loaf"),
-    ("baguette", "loaf"),
-    // tools
-    ("knife", "knife"),
-    ("knives", "knife"),
-    ("kitchen_knife", "knife"),
-    ("fork", "fork"),
-    ("spoon", "spoon"),
-    ("teaspoon", "spoon"),
-    ("ladle", "ladle"),
-    ("spatula", "spatula"),
-    ("turner", "spatula"),
-    ("shovel", "shovel"),
-    ("spade", "shovel"),
-    ("trowel", "trowel"),
-    ("garden_trowel", "trowel"),
-    ("screwdriver", "screwdriver"),
-    ("hammer", "hammer"),
-    ("mallet", "hammer"),
-    ("scissors", "scissors"),
-    ("shears", "scissors"),
-    ("pan", "pan"),
-    ("frying_pan", "pan"),
-    ("skillet", "pan"),
-    ("cup", "cup"),
-    ("mug", "cup"),
-    // distractors
-    ("block", "block"),
-    ("cube", "block"),
-    ("ball", "ball"),
-    ("bottle", "bottle"),
-    ("box", "box"),
-    ("carton", "box"),
-];
-
-const STOP_WORDS: &[&str] = &["the", "a", "an", "me", "my", "please", "this", "that"];
-
-fn normalise_words(text: &str) -> Vec<String> {
-    text.to_lowercase()
-        .split(|c: char| !c.is_alphanumeric() && c != '_')
-        .filter(|w| !w.is_empty())
-        .map(String::from)
-        .collect()
-}
-
-fn lookup(key: &str, classes: &[String]) -> Option<String> {
-    let hit = |k: &str| -> Option<String> {
-        if classes.iter().any(|c| c == k) {
-            return Some(k.to_string());
-        }
-        SYNONYMS
-            .iter()
-            .find(|(w, _)| *w == k)
-            .map(|(_, c)| (*c).to_string())
-            .filter(|c| classes.iter().any(|x| x == c))
-    };
-    hit(key).or_else(|| {
-        // plurals: "nails", "bowls", "boxes"
-        key.strip_suffix("es")
-            .and_then(&hit)
-            .or_else(|| key.strip_suffix('s').and_then(&hit))
-    })
-}
-
-/// The class a task's target word or phrase names ("the cake", "nail", "a loaf of bread", "hand me
-/// the knife"), among `classes`; `None` when no word of it names one.
-///
-/// The whole phrase is tried first (words joined by `_`: "board with nail"), then every run of
-/// consecutive words, longest first and the last words first (the head noun of an English noun
-/// phrase comes last), each as a class name, a synonym or a plural of one.
-pub fn resolve_target(target: &str, classes: &[String]) -> Option<String> {
-    let words: Vec<String> = normalise_words(target)
-        .into_iter()
-        .filter(|w| !STOP_WORDS.contains(&w.as_str()))
-        .collect();
-    for len in (1..=words.len()).rev() {
-        for start in (0..=words.len() - len).rev() {
-            if let Some(c) = lookup(&words[start..start + len].join("_"), classes) {
-                return Some(c);
-            }
-        }
-    }
-    None
-}
-
 /// The proposal that best matches a target class.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TargetScore {
@@ -307,7 +203,7 @@ pub fn match_target(
     scores: &[Vec<(String, f32)>],
     threshold: f32,
 ) -> Option<TargetScore> {
-    let class = resolve_target(target, classes)?;
+    let class = resolve_class(target, classes)?;
     let mut best: Option<TargetScore> = None;
     for (i, s) in scores.iter().enumerate() {
         let Some((_, p)) = s.iter().find(|(c, _)| *c == class) else {
@@ -739,7 +635,7 @@ impl TargetDetector for TargetRecognizer {
         proposals: &[PixelBox],
         target: &str,
     ) -> Result<Option<TargetMatch>, RecognitionError> {
-        if resolve_target(target, &self.classes).is_none() || proposals.is_empty() {
+        if resolve_class(target, &self.classes).is_none() || proposals.is_empty() {
             return Ok(None);
         }
         let crops = self.crops(image, proposals)?;
@@ -1104,14 +1000,14 @@ impl OpenVocabDetector {
     }
 
     /// The query text for a task's target: the phrase itself when the table has it, else the class
-    /// [`resolve_target`] finds among the table's queries.
+    /// [`resolve_class`] finds among the table's queries.
     pub fn query_for(&self, target: &str) -> Option<String> {
         let phrase = normalise_words(target).join(" ");
         if self.cfg.queries.contains_key(&phrase) {
             return Some(phrase);
         }
         let keys: Vec<String> = self.cfg.queries.keys().cloned().collect();
-        resolve_target(target, &keys)
+        resolve_class(target, &keys)
     }
 }
 
@@ -1185,35 +1081,6 @@ mod tests {
         .iter()
         .map(|s| s.to_string())
         .collect()
-    }
-
-    #[test]
-    fn target_words_resolve_to_classes() {
-        let c = classes();
-        for (word, class) in [
-            ("cake", "cake"),
-            ("the cake", "cake"),
-            ("nail", "board_with_nail"),
-            ("the nail", "board_with_nail"),
-            ("board with nail", "board_with_nail"),
-            ("board_with_nail", "board_with_nail"),
-            ("bread", "loaf"),
-            ("a loaf of bread", "loaf"),
-            ("soup", "bowl"),
-            ("Hand me the knife!", "knife"),
-            ("knives", "knife"),
-            ("hammers", "hammer"),
-            ("boxes", "box"),
-            ("frying pan", "pan"),
-            ("mug", "cup"),
-        ] {
-            assert_eq!(resolve_target(word, &c).as_deref(), Some(class), "{word}");
-        }
-        for word in ["", "the", "unicorn", "giraffe please"] {
-            assert_eq!(resolve_target(word, &c), None, "{word}");
-        }
-        // a synonym whose class the model lacks gives nothing
-        assert_eq!(resolve_target("bread", &["cake".to_string()]), None);
     }
 
     #[test]

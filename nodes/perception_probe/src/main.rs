@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use affgrasp_cell::cell_node::{run_main, CellNode};
 use affgrasp_cell::params::{load_config, Validate};
-use affgrasp_cell::perception::PerceptionClients;
+use affgrasp_cell::perception::{PerceptionClients, PerceptionQuery};
 use affgrasp_cell::ros_args::RosArgs;
 use affgrasp_cell::task::{parse_task, Task};
 use anyhow::{bail, Context as _};
@@ -67,10 +67,13 @@ fn ms(d: Duration) -> f64 {
 async fn run(args: RosArgs) -> anyhow::Result<()> {
     let (cfg, sim_time) = load_config::<Config>(&args, &args.node_fqn(NODE_NAME))?;
     let task = parse_task(&cfg.task).with_context(|| format!("task {:?}", cfg.task))?;
-    let (affordance, target) = match &task {
+    let (affordance, target, tool) = match &task {
         Task::Use {
-            affordance, target, ..
-        } => (*affordance, target.clone()),
+            affordance,
+            target,
+            tool,
+            ..
+        } => (*affordance, target.clone(), tool.clone()),
         Task::Handover { .. } => bail!("{task}: the task runner has no handover path yet"),
     };
     let mut node = CellNode::start(NODE_NAME, &args, sim_time)?;
@@ -97,7 +100,13 @@ async fn run(args: RosArgs) -> anyhow::Result<()> {
     let mut failures = 0;
     for i in 0..cfg.repeat {
         let t = Instant::now();
-        let r = clients.perceive(&target, affordance, false, |_| {}).await;
+        let query = PerceptionQuery {
+            target: &target,
+            affordance,
+            tool: tool.as_deref(),
+            handover: false,
+        };
+        let r = clients.perceive(query, |_| {}).await;
         let total = t.elapsed();
         runs.push(match r {
             Ok(p) => {

@@ -20,12 +20,13 @@ use affgrasp_cell::msgs::standard::{
     JointTrajectoryPoint, KeyValue, PoseStamped,
 };
 use affgrasp_cell::params::load_config;
-use affgrasp_cell::perception::{Milestone, Perceived, PerceptionClients, PerceptionError};
+use affgrasp_cell::perception::{
+    Milestone, Perceived, PerceptionClients, PerceptionError, PerceptionQuery,
+};
 use affgrasp_cell::qos;
 use affgrasp_cell::robot::RobotModel;
 use affgrasp_cell::ros2_client::{MessageInfo, Publisher};
 use affgrasp_cell::ros_args::RosArgs;
-use affgrasp_cell::task::Affordance;
 use anyhow::Context as _;
 use futures::StreamExt;
 use tokio::sync::{mpsc, watch};
@@ -178,15 +179,13 @@ impl Arm for DdsArm {
 impl Perception for PerceptionClients {
     fn perceive<F>(
         &self,
-        target: &str,
-        affordance: Affordance,
-        handover: bool,
+        query: PerceptionQuery<'_>,
         on_milestone: F,
     ) -> impl Future<Output = Result<Perceived, PerceptionError>> + Send
     where
         F: FnMut(Milestone<'_>) + Send,
     {
-        PerceptionClients::perceive(self, target, affordance, handover, on_milestone)
+        PerceptionClients::perceive(self, query, on_milestone)
     }
 }
 

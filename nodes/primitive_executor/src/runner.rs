@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use affgrasp_cell::msgs::affgrasp::GraspCandidate;
 use affgrasp_cell::msgs::standard::{Point, Vector3 as RosVector3};
-use affgrasp_cell::perception::{Milestone, Perceived, PerceptionError};
+use affgrasp_cell::perception::{Milestone, Perceived, PerceptionError, PerceptionQuery};
 use affgrasp_cell::robot::JointLimits;
 use affgrasp_cell::task::{parse_task, Affordance, Task};
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -70,13 +70,11 @@ pub trait Arm {
 
 /// The perception chain as a task uses it.
 pub trait Perception {
-    /// Detect `target` and the other objects, choose the object that best affords `affordance`,
-    /// propose grasps on it; `on_milestone` hears each finished stage.
+    /// Detect the query's target and the other objects, choose the object that best affords
+    /// its affordance, propose grasps on it; `on_milestone` hears each finished stage.
     fn perceive<F>(
         &self,
-        target: &str,
-        affordance: Affordance,
-        handover: bool,
+        query: PerceptionQuery<'_>,
         on_milestone: F,
     ) -> impl Future<Output = Result<Perceived, PerceptionError>> + Send
     where
@@ -267,10 +265,13 @@ where
             Ok(t) => t,
             Err(e) => return self.say(kind, Stage::Parse, GoalState::Refused, &e.to_string()),
         };
-        let (affordance, target) = match &task {
+        let (affordance, target, tool) = match &task {
             Task::Use {
-                affordance, target, ..
-            } => (*affordance, target.clone()),
+                affordance,
+                target,
+                tool,
+                ..
+            } => (*affordance, target.clone(), tool.clone()),
             Task::Handover { object } => {
                 let why = format!("handing over `{object}` is not built yet (cut and pound work)");
                 return self.say(kind, Stage::Parse, GoalState::Refused, &why);
@@ -282,9 +283,15 @@ where
         }
         self.say(kind, Stage::Parse, GoalState::Done, &task.to_string());
         let status = &self.status;
+        let query = PerceptionQuery {
+            target: &target,
+            affordance,
+            tool: tool.as_deref(),
+            handover: false,
+        };
         let perceived = self
             .perception
-            .perceive(&target, affordance, false, |m| match m {
+            .perceive(query, |m| match m {
                 Milestone::Detected { target, others } => status.say(
                     kind,
                     Stage::Detected,
@@ -306,7 +313,12 @@ where
             Ok(p) => p,
             Err(e) => {
                 let stage = Stage::from_name(e.stage).unwrap_or(Stage::Detect);
-                return self.say(kind, stage, GoalState::Failed, &e.reason);
+                let state = if e.refused {
+                    GoalState::Refused
+                } else {
+                    GoalState::Failed
+                };
+                return self.say(kind, stage, state, &e.reason);
             }
         };
         let plan = match plan_task(

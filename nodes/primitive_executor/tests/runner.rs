@@ -11,8 +11,9 @@ use affgrasp_cell::msgs::affgrasp::{
     ObjectDetectionArray,
 };
 use affgrasp_cell::msgs::standard::{Header, Point, Pose, Vector3 as RosVector3};
-use affgrasp_cell::perception::{Milestone, Perceived, PerceptionError, StageTimes};
-use affgrasp_cell::task::Affordance;
+use affgrasp_cell::perception::{
+    Milestone, Perceived, PerceptionError, PerceptionQuery, StageTimes,
+};
 use primitive_executor::runner::{Arm, ArmState, Goal, Perception, Runner};
 use primitive_executor::status::{GoalKind, GoalState, Report, Stage, StatusSink};
 use primitive_executor::trajectory::{check, Trajectory};
@@ -127,24 +128,27 @@ impl Arm for KinematicArm {
     }
 }
 
-/// Perception with a canned answer; counts its calls.
+/// Perception with a canned answer; counts its calls and keeps the tool each asked for.
 struct CannedPerception {
     answer: Result<Perceived, PerceptionError>,
     calls: AtomicUsize,
+    tools: Mutex<Vec<Option<String>>>,
 }
 
 impl Perception for CannedPerception {
     async fn perceive<F>(
         &self,
-        _target: &str,
-        _affordance: Affordance,
-        _handover: bool,
+        query: PerceptionQuery<'_>,
         mut on_milestone: F,
     ) -> Result<Perceived, PerceptionError>
     where
         F: FnMut(Milestone<'_>) + Send,
     {
         self.calls.fetch_add(1, Ordering::SeqCst);
+        self.tools
+            .lock()
+            .unwrap()
+            .push(query.tool.map(String::from));
         let p = self.answer.clone()?;
         on_milestone(Milestone::Detected {
             target: &p.target,
@@ -242,6 +246,7 @@ fn runner(arm: KinematicArm, answer: Result<Perceived, PerceptionError>) -> Test
     let perception = CannedPerception {
         answer,
         calls: AtomicUsize::new(0),
+        tools: Mutex::default(),
     };
     Runner::new(planner(), arm, perception, Recorded::default())
 }
@@ -352,6 +357,31 @@ fn verbs_without_a_primitive_and_handovers_are_refused_at_parse_before_anything_
 }
 
 #[test]
+fn a_tool_the_task_names_is_asked_of_perception_and_its_absence_refuses_the_task() {
+    let mut r = runner(KinematicArm::new(Some(0.01)), Ok(perceived("scissors")));
+    run(&mut r, Goal::Task("cut the cake with the scissors".into()));
+    run(&mut r, Goal::Task("cut cake".into()));
+    assert_eq!(
+        *r.perception().tools.lock().unwrap(),
+        [Some("scissors".to_string()), None]
+    );
+
+    let err = PerceptionError {
+        stage: "segment",
+        reason: "the task names `scissors`, and there is none in view (seen: knife)".into(),
+        refused: true,
+    };
+    let mut r = runner(KinematicArm::new(Some(0.01)), Err(err.clone()));
+    run(&mut r, Goal::Task("cut the cake with the scissors".into()));
+    let finals = r.status().finals();
+    assert_eq!(finals.len(), 1);
+    assert_eq!(finals[0].stage, Stage::Segment);
+    assert_eq!(finals[0].state, GoalState::Refused);
+    assert_eq!(finals[0].detail, err.reason);
+    assert!(r.arm.sent.is_empty());
+}
+
+#[test]
 fn a_perception_failure_ends_the_task_at_its_stage_with_the_reason() {
     for (stage, reason) in [
         ("detect", "no `cake` in the scene"),
@@ -361,6 +391,7 @@ fn a_perception_failure_ends_the_task_at_its_stage_with_the_reason() {
         let err = PerceptionError {
             stage,
             reason: reason.into(),
+            refused: false,
         };
         let mut r = runner(KinematicArm::new(Some(0.01)), Err(err));
         run(&mut r, Goal::Task("cut cake".into()));
