@@ -95,6 +95,7 @@ class BuiltModel:
     finger_geoms: dict[str, set[int]]  # finger link -> its geom ids
     object_bodies: dict[str, int] = field(default_factory=dict)
     object_qadr: dict[str, int] = field(default_factory=dict)
+    object_mocap: dict[str, int] = field(default_factory=dict)  # kinematic objects' mocap ids
     object_types: dict[str, str] = field(default_factory=dict)
     object_specs: dict[str, objlib.ObjectSpec] = field(default_factory=dict)
     geom_part: dict[int, tuple[str, str]] = field(default_factory=dict)  # geom id -> (instance, part)
@@ -249,10 +250,13 @@ def build_model(urdf_path: str | Path, placed_objects=(), config: ModelConfig | 
     wb.add_light(name="fill", pos=[1.5, 0.8, 1.5], dir=[-1.0, -0.5, -1.0], diffuse=[0.20, 0.20, 0.20],
                  specular=[0.0, 0.0, 0.0], castshadow=False, type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
 
-    # --- scene objects: one free body per instance, geoms named <instance>/<part>/<k>
+    # --- scene objects: one free body per instance (a kinematic one, a person's hand, is a mocap
+    # body the sim moves), geoms named <instance>/<part>/<k>
     for p in placed_objects:
-        body = wb.add_body(name=p.id, pos=list(p.body_position()), quat=_yaw_quat(p.yaw))
-        body.add_freejoint(name=f"{p.id}/free")
+        kinematic = objlib.type_info(p.type).kinematic
+        body = wb.add_body(name=p.id, pos=list(p.body_position()), quat=_yaw_quat(p.yaw), mocap=kinematic)
+        if not kinematic:
+            body.add_freejoint(name=f"{p.id}/free")
         counters: dict[str, int] = {}
         for g in p.spec.geoms:
             k = counters.get(g.part, 0)
@@ -319,7 +323,10 @@ def _index(model, spec, urdf, cfg, placed_objects) -> BuiltModel:
     for p in placed_objects:
         b = bid(p.id)
         bm.object_bodies[p.id] = b
-        bm.object_qadr[p.id] = int(model.jnt_qposadr[jid(f"{p.id}/free")])
+        if model.body_mocapid[b] >= 0:
+            bm.object_mocap[p.id] = int(model.body_mocapid[b])
+        else:
+            bm.object_qadr[p.id] = int(model.jnt_qposadr[jid(f"{p.id}/free")])
         bm.object_types[p.id] = p.type
         bm.object_specs[p.id] = p.spec
         for g in range(model.ngeom):

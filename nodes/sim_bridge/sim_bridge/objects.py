@@ -162,6 +162,12 @@ def _yaw_quat(a: float):
     return (math.cos(a / 2), 0.0, 0.0, math.sin(a / 2))
 
 
+def _along(yaw: float):
+    """Turns a geom's local z axis onto the horizontal direction at `yaw` from body x."""
+    c, s = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (c * _S, -s * _S, c * _S, s * _S)
+
+
 def _ring(part, radius, thickness, z0, height, n, rgba, mass, center=(0.0, 0.0)):
     """A cylindrical wall of ``n`` boxes (outer radius ``radius``) from z0 to z0 + height."""
     out = []
@@ -404,6 +410,21 @@ def _bottle(v, s):
             _cyl("distractor", 0.015, 0.007, (0.0, 0.0, h + 0.047), (0.9, 0.9, 0.9, 1.0), 0.005)]
 
 
+def _hand(v, s):
+    """A person's open right hand, palm up, the forearm toward -x: the fingers along +x, the
+    thumb at +y. Kinematic (a person holds it where they want): the sim's person moves it."""
+    skin = [(0.87, 0.70, 0.58, 1.0), (0.55, 0.38, 0.27, 1.0), (0.96, 0.82, 0.72, 1.0)][v]
+    sleeve = [(0.20, 0.30, 0.55, 1.0), (0.60, 0.15, 0.15, 1.0), (0.25, 0.25, 0.25, 1.0)][v]
+    pl, pw, pt = 0.09 * s, 0.085, 0.025
+    g = [_box("target", (pl / 2, pw / 2, pt / 2), (0.0, 0.0, pt / 2), skin, 0.2),
+         _cyl("target", 0.032, 0.06, (-pl / 2 - 0.06, 0.0, 0.032), sleeve, 0.3, Q_ALONG_X)]
+    for k, (y, length) in enumerate([(-0.03, 0.06), (-0.01, 0.075), (0.01, 0.08), (0.03, 0.07)]):
+        g.append(_cap("target", 0.009, length * s / 2, (pl / 2 + length * s / 2, y, 0.012), skin, 0.01,
+                      Q_ALONG_X))
+    g.append(_cap("target", 0.011, 0.025, (0.005, pw / 2 + 0.016, 0.013), skin, 0.01, _along(math.pi / 4)))
+    return g
+
+
 def _box_obj(v, s):
     size = [(0.12, 0.08, 0.06), (0.10, 0.10, 0.08), (0.15, 0.06, 0.05)][v]
     col = [(0.70, 0.55, 0.35, 1.0), (0.30, 0.30, 0.80, 1.0), (0.90, 0.90, 0.90, 1.0)][v]
@@ -418,14 +439,16 @@ class TypeInfo:
     n_variants: int
     builder: Callable[[int, float], list]
     description: str
+    # moved by the sim (a mocap body), not by physics: a person's hand
+    kinematic: bool = False
 
 
 _TYPES: dict[str, TypeInfo] = {}
 
 
-def _reg(name, category, builder, description, n_variants=3):
+def _reg(name, category, builder, description, n_variants=3, kinematic=False):
     aff = TOOL_AFFORDANCE.get(name) if category == "tool" else None
-    _TYPES[name] = TypeInfo(name, category, aff, n_variants, builder, description)
+    _TYPES[name] = TypeInfo(name, category, aff, n_variants, builder, description, kinematic)
 
 
 _reg("knife", "tool", _knife, "kitchen knife, 20-26 cm, flat blade")
@@ -444,6 +467,7 @@ _reg("cake", "target", _cake, "round cake on a plate")
 _reg("bowl", "target", _bowl, "open bowl")
 _reg("board_with_nail", "target", _board_with_nail, "wooden board with a nail sticking up")
 _reg("loaf", "target", _loaf, "loaf of bread")
+_reg("hand", "target", _hand, "a person's open hand, palm up, waiting for a tool", kinematic=True)
 _reg("block", "distractor", _block, "wooden block (variant 0: 4x4x6 cm, 0.1 kg)")
 _reg("ball", "distractor", _ball, "ball")
 _reg("bottle", "distractor", _bottle, "upright bottle")

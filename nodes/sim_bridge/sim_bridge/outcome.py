@@ -65,6 +65,53 @@ def held_object(bm: BuiltModel, data: mujoco.MjData) -> str | None:
     return sorted(both)[0] if both else None
 
 
+def part_centre(bm: BuiltModel, data: mujoco.MjData, obj: str, part: str) -> np.ndarray | None:
+    """Mean world position of the geoms of `obj`'s `part` (None if it has none)."""
+    ps = [data.geom_xpos[g] for g, (o, pt) in bm.geom_part.items() if o == obj and pt == part]
+    return np.mean(ps, axis=0) if ps else None
+
+
+def touch_force(bm: BuiltModel, data: mujoco.MjData, a: str, b: str, b_part: str | None = None) -> float:
+    """Total normal force (N) between the geoms of object `a` and those of object `b` (of its
+    part `b_part` only, if given)."""
+    total = 0.0
+    f6 = np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if c.efc_address < 0:
+            continue
+        p1, p2 = bm.geom_part.get(int(c.geom1)), bm.geom_part.get(int(c.geom2))
+        if p1 is None or p2 is None:
+            continue
+        for x, y in ((p1, p2), (p2, p1)):
+            if x[0] == a and y[0] == b and (b_part is None or y[1] == b_part):
+                mujoco.mj_contactForce(bm.model, data, i, f6)
+                total += float(abs(f6[0]))
+    return total
+
+
+def handover_state(bm: BuiltModel, data: mujoco.MjData, hand: str) -> dict | None:
+    """How a tool is offered to the hand `hand`: the tool the gripper holds (else the tool
+    touching the hand), the distance from its handle's centre to the hand, the angle between the
+    handle's direction (functional part to handle, horizontal) and the direction from the tool's
+    functional part to the hand, and the force of the hand on the handle. None without a tool."""
+    tool = held_object(bm, data)
+    if tool is None or bm.object_specs[tool].category != "tool":
+        tool = next((o for o, spec in bm.object_specs.items()
+                     if spec.category == "tool" and touch_force(bm, data, hand, o) > 0.0), None)
+    if tool is None:
+        return None
+    handle = part_centre(bm, data, tool, "grasp")
+    functional = part_centre(bm, data, tool, bm.object_specs[tool].affordance)
+    h = data.xpos[bm.object_bodies[hand]]
+    along, to_hand = (handle - functional)[:2], (h - functional)[:2]
+    cos = float(np.dot(along, to_hand) / max(np.linalg.norm(along) * np.linalg.norm(to_hand), 1e-9))
+    return {"tool": tool, "handle_to_hand_m": float(np.linalg.norm(handle - h)),
+            "handle_angle_deg": float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))),
+            "hand_on_handle_n": touch_force(bm, data, hand, tool, "grasp"),
+            "held_by_gripper": tool == held_object(bm, data)}
+
+
 def _pose_in(p_ref, R_ref, p, R) -> list[float]:
     p_rel = R_ref.T @ (p - p_ref)
     q = np.zeros(4)
@@ -104,4 +151,5 @@ def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[s
         "tcp_pose": [float(v) for v in p_tcp] + [float(v) for v in data.xquat[bm.tcp_body]],
         "contacts": contacts(bm, data),
         "finger_contacts": {ln: sorted(g) for ln, g in fc.items()},
+        "handover": {o: handover_state(bm, data, o) for o, t in bm.object_types.items() if t == "hand"},
     }

@@ -12,12 +12,14 @@ import numpy as np
 
 from . import outcome
 from .model_builder import ARM_JOINTS, FINGER_JOINT, BuiltModel, ModelConfig, build_model, set_joint_state
+from .person import Person
 from .scene import Scene
 from .trajectory import JointLimits, TrajectoryFollower, TrajectoryRequest, gripper_ctrl
 
 # Arm "home": tcp at (0.30, 0, 0.30) m in base_link pointing straight down, fingers open.
 HOME_POSITIONS = (0.0, -0.073, 1.9905, 0.0, 1.2241, 0.0)
 SETTLE_S = 0.25  # physics run after a scene load so objects rest before initial poses are taken
+PERSON_EVERY = 10  # physics steps between updates of the scene's people
 
 
 @dataclass
@@ -65,6 +67,8 @@ class Simulator:
         grip = TrajectoryFollower(grip_lim, np.array([open_q]), clamp_effort=True)
         grip.hold([open_q], t)
         self.bm, self.data, self.scene, self.arm, self.gripper = bm, data, scene, arm, grip
+        self.people = [Person(bm, o) for o, t in bm.object_types.items() if t == "hand"]
+        self._steps = 0
         mujoco.mj_forward(bm.model, data)
         self.step_for(SETTLE_S)
         self.initial_positions = {oid: data.xpos[b].copy() for oid, b in bm.object_bodies.items()}
@@ -94,6 +98,10 @@ class Simulator:
         for _ in range(n):
             self._apply_controls()
             mujoco.mj_step(m, d)
+            self._steps += 1
+            if self.people and self._steps % PERSON_EVERY == 0:
+                for p in self.people:
+                    p.update(self.bm, d)
 
     def step_for(self, seconds: float) -> None:
         self.step(max(0, int(round(seconds / self.timestep))))

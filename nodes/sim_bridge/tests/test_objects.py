@@ -56,7 +56,9 @@ def test_every_variant_builds_and_rests_on_its_footprint(obj_type, urdf_path):
         iid = f"{obj_type}_{v}"
         b = bm.object_bodies[iid]
         assert bm.body_name(b) == iid
-        assert mujoco.mj_name2id(bm.model, mujoco.mjtObj.mjOBJ_JOINT, f"{iid}/free") >= 0
+        # a free body, or for a kinematic object (a person's hand) a mocap body the sim moves
+        free = mujoco.mj_name2id(bm.model, mujoco.mjtObj.mjOBJ_JOINT, f"{iid}/free")
+        assert (free < 0 and bm.model.body_mocapid[b] >= 0) if info.kinematic else free >= 0
         names = [bm.geom_name(g) for g in range(bm.model.ngeom) if bm.model.geom_bodyid[g] == b]
         assert names and all(n.startswith(iid + "/") for n in names)
         assert {ol.parse_geom_name(n)[1] for n in names} == set(ol.build_object(obj_type, v).parts())
