@@ -41,6 +41,7 @@ fn main() {
             camera_in_base: &fx.camera_in_base,
             part_mask: &part,
             scene_mask: with_scene.then_some(&objects[..]),
+            own_mask: None,
         };
         let params = GraspParams {
             samples,

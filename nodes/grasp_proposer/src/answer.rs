@@ -35,25 +35,25 @@ pub fn answer(
         depth.height,
     )
     .map_err(|e| format!("the {part} mask does not fit its box: {e}"))?;
-    // Obstacles: everything in view but the object itself. The object's other part (the blade
-    // next to the handle) is not "another object between the fingers". The segmentation has the
-    // object's box, not its exact outline, so the whole box counts as the object.
+    // Obstacles: everything in view. The segmentation has the object's box, not its exact
+    // outline, so the box outside the part counts as the object's own (its other part: the
+    // handle next to a hammer's head), which the gripper must not hit but which is not another
+    // object between the fingers.
     let (w, h) = (depth.width, depth.height);
-    let scene: Vec<bool> = (0..h)
-        .flat_map(|v| (0..w).map(move |u| (u, v)))
-        .map(|(u, v)| {
-            !(u >= b.x_offset
-                && u < b.x_offset + b.width
-                && v >= b.y_offset
-                && v < b.y_offset + b.height)
-        })
-        .collect();
+    let in_box = |i: usize| {
+        let (u, v) = (i as u32 % w, i as u32 / w);
+        u >= b.x_offset && u < b.x_offset + b.width && v >= b.y_offset && v < b.y_offset + b.height
+    };
+    let n = (w * h) as usize;
+    let scene: Vec<bool> = (0..n).map(|i| !in_box(i)).collect();
+    let own: Vec<bool> = (0..n).map(|i| in_box(i) && !mask[i]).collect();
     let input = GraspInput {
         depth: &depth_m,
         camera: &camera,
         camera_in_base,
         part_mask: &mask,
         scene_mask: Some(&scene),
+        own_mask: Some(&own),
     };
     let set = propose_grasps(&input, gripper, params)
         .map_err(|e| format!("no grasp on the {part} part: {e}"))?;

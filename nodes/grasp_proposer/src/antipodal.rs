@@ -147,6 +147,9 @@ pub struct GraspInput<'a> {
     pub part_mask: &'a [bool],
     /// Every object pixel (collisions); None: every point above the table.
     pub scene_mask: Option<&'a [bool]>,
+    /// The grasped object's pixels outside the part (the hammer's handle next to its head):
+    /// the gripper must not hit them, but they are not another object between the fingers.
+    pub own_mask: Option<&'a [bool]>,
 }
 
 /// The terms of a grasp's score, each in [0, 1].
@@ -240,6 +243,8 @@ struct Pt {
     u: usize,
     v: usize,
     part: bool,
+    /// of the grasped object, outside the part
+    own: bool,
     /// Unit normal, pointing towards the camera (part points only).
     normal: Option<Vector3<f64>>,
 }
@@ -280,6 +285,9 @@ fn build_scene(
     check_size(input.part_mask.len(), cam, "part")?;
     if let Some(m) = input.scene_mask {
         check_size(m.len(), cam, "scene")?;
+    }
+    if let Some(m) = input.own_mask {
+        check_size(m.len(), cam, "own")?;
     }
     let valid = |i: usize| {
         let z = input.depth[i];
@@ -333,7 +341,8 @@ fn build_scene(
                 continue;
             }
             let is_part = input.part_mask[i];
-            let in_scene = is_part || input.scene_mask.is_none_or(|m| m[i]);
+            let own = !is_part && input.own_mask.is_some_and(|m| m[i]);
+            let in_scene = is_part || own || input.scene_mask.is_none_or(|m| m[i]);
             if !in_scene {
                 continue;
             }
@@ -350,6 +359,7 @@ fn build_scene(
                 u,
                 v,
                 part: is_part,
+                own,
                 normal: None,
             });
         }
@@ -561,7 +571,7 @@ pub fn propose_grasps(
                 {
                     if scene.points[*j].part {
                         n_part += 1;
-                    } else {
+                    } else if !scene.points[*j].own {
                         n_foreign += 1;
                     }
                     ylo = ylo.min(q.y);

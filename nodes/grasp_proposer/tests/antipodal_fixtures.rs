@@ -70,6 +70,7 @@ fn check(scene: &str, instance: &str) {
         camera_in_base: &fx.camera_in_base,
         part_mask: &part,
         scene_mask: Some(&objects),
+        own_mask: None,
     };
     let params = GraspParams::default();
     let set = propose_grasps(&input, &g, &params).unwrap();
@@ -172,6 +173,7 @@ fn whole_cloud_above_the_table_as_scene() {
         camera_in_base: &fx.camera_in_base,
         part_mask: &part,
         scene_mask: None,
+        own_mask: None,
     };
     let set = propose_grasps(&input, &gripper(), &GraspParams::default()).unwrap();
     assert!(!set.grasps.is_empty(), "{:?}", set.rejections);
@@ -193,6 +195,7 @@ fn mask_without_depth_gives_a_reason() {
         camera_in_base: &fx.camera_in_base,
         part_mask: &part,
         scene_mask: None,
+        own_mask: None,
     };
     let err = propose_grasps(&input, &gripper(), &GraspParams::default()).unwrap_err();
     let pixels = part.iter().filter(|m| **m).count();
