@@ -65,7 +65,7 @@ def test_malformed_unknown_and_unsupported_tasks_are_refused_without_motion(laun
         "cut and scoop the cake": "ambiguous",
         "cut <cake>; rm -rf /": "characters",
         "scoop the soup": "no `scoop` primitive",
-        "hand me the scissors": "not built yet",
+        "hand me the lightsaber": "not a tool the cell knows",
     }
     for text, reason in cases.items():
         s = task_refusal(c, status, pub, text)

@@ -46,6 +46,9 @@ const SYNONYMS: &[(&str, &str)] = &[
     ("skillet", "pan"),
     ("cup", "cup"),
     ("mug", "cup"),
+    // the person of a handover
+    ("hand", "hand"),
+    ("person", "hand"),
     // distractors
     ("block", "block"),
     ("cube", "block"),
@@ -105,6 +108,14 @@ pub fn resolve_class(target: &str, classes: &[String]) -> Option<String> {
     None
 }
 
+/// The object type of the library a word or phrase names, by [`resolve_class`] over every type
+/// the vocabulary knows ("the shears": `scissors`).
+pub fn library_class(text: &str) -> Option<&'static str> {
+    let types: Vec<String> = SYNONYMS.iter().map(|(_, c)| (*c).to_string()).collect();
+    let class = resolve_class(text, &types)?;
+    SYNONYMS.iter().map(|(_, c)| *c).find(|c| *c == class)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -161,6 +172,9 @@ mod tests {
         for word in ["", "the", "unicorn", "giraffe please"] {
             assert_eq!(resolve_class(word, &c), None, "{word}");
         }
+        assert_eq!(library_class("the shears"), Some("scissors"));
+        assert_eq!(library_class("a kitchen knife"), Some("knife"));
+        assert_eq!(library_class("lightsaber"), None);
         // a synonym whose class the model lacks gives nothing
         assert_eq!(resolve_class("bread", &["cake".to_string()]), None);
     }

@@ -12,7 +12,8 @@ use affgrasp_cell::cell_node::{run_main, CellNode};
 use affgrasp_cell::params::{load_config, Validate};
 use affgrasp_cell::perception::{PerceptionClients, PerceptionQuery};
 use affgrasp_cell::ros_args::RosArgs;
-use affgrasp_cell::task::{parse_task, Task};
+use affgrasp_cell::task::{parse_task, Affordance, Task};
+use affgrasp_cell::vocabulary::library_class;
 use anyhow::{bail, Context as _};
 use serde::Deserialize;
 use serde_json::json;
@@ -67,14 +68,20 @@ fn ms(d: Duration) -> f64 {
 async fn run(args: RosArgs) -> anyhow::Result<()> {
     let (cfg, sim_time) = load_config::<Config>(&args, &args.node_fqn(NODE_NAME))?;
     let task = parse_task(&cfg.task).with_context(|| format!("task {:?}", cfg.task))?;
-    let (affordance, target, tool) = match &task {
+    // As the task runner asks: a handover's target is the person's hand, its object the tool.
+    let (affordance, target, tool, handover) = match &task {
         Task::Use {
             affordance,
             target,
             tool,
             ..
-        } => (*affordance, target.clone(), tool.clone()),
-        Task::Handover { .. } => bail!("{task}: the task runner has no handover path yet"),
+        } => (*affordance, target.clone(), tool.clone(), false),
+        Task::Handover { object } => {
+            let affordance = library_class(object)
+                .and_then(Affordance::of_tool)
+                .with_context(|| format!("{task}: `{object}` is not a tool the cell knows"))?;
+            (affordance, "hand".to_string(), Some(object.clone()), true)
+        }
     };
     let mut node = CellNode::start(NODE_NAME, &args, sim_time)?;
     let clients = PerceptionClients::new(&mut node, Duration::from_secs_f64(cfg.timeout_s))?;
@@ -104,7 +111,7 @@ async fn run(args: RosArgs) -> anyhow::Result<()> {
             target: &target,
             affordance,
             tool: tool.as_deref(),
-            handover: false,
+            handover,
         };
         let r = clients.perceive(query, |_| {}).await;
         let total = t.elapsed();

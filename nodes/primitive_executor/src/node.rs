@@ -99,13 +99,19 @@ struct DdsArm {
 }
 
 pub fn positions_of(js: &JointState, names: &[String]) -> Option<Vec<f64>> {
+    values_of(js, &js.position, names)
+}
+
+/// `values` (a JointState's positions or efforts) of the joints `names`, in that order; None if
+/// one is missing.
+fn values_of(js: &JointState, values: &[f64], names: &[String]) -> Option<Vec<f64>> {
     names
         .iter()
         .map(|n| {
             js.name
                 .iter()
                 .position(|x| x == n)
-                .and_then(|i| js.position.get(i).copied())
+                .and_then(|i| values.get(i).copied())
         })
         .collect()
 }
@@ -136,6 +142,7 @@ impl Arm for DdsArm {
         let finger = js.name.iter().position(|n| *n == self.gripper_joint);
         Some(ArmState {
             positions: positions_of(js, &self.joint_names)?,
+            efforts: values_of(js, &js.effort, &self.joint_names),
             finger: finger.and_then(|i| js.position.get(i).copied()),
             finger_effort: finger.and_then(|i| js.effort.get(i).copied()),
             stamp: js.header.stamp.as_secs_f64(),

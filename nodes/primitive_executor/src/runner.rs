@@ -18,7 +18,9 @@ use affgrasp_cell::robot::JointLimits;
 use affgrasp_cell::task::{parse_task, Affordance, Task};
 use nalgebra::{Isometry3, Point3, Vector3};
 
-use crate::primitives::{plan_primitive, PrimitiveParams, ToolUse};
+use affgrasp_cell::vocabulary::library_class;
+
+use crate::primitives::{plan_handover, plan_primitive, PrimitiveParams, ToolUse};
 use crate::stages::{Planner, Step};
 use crate::status::{GoalKind, GoalState, Stage, StatusSink};
 use crate::trajectory::{Trajectory, TrajectoryPoint};
@@ -49,6 +51,8 @@ impl Goal {
 pub struct ArmState {
     /// arm joint positions, in the planner's joint order (rad)
     pub positions: Vec<f64>,
+    /// arm joint efforts, same order (N m), if measured: what the arm feels of outside forces
+    pub efforts: Option<Vec<f64>>,
     /// the driven finger joint's position (m, opening per finger) and effort (N), if measured
     pub finger: Option<f64>,
     pub finger_effort: Option<f64>,
@@ -96,6 +100,10 @@ pub enum StepError {
     GripperStuck(f64),
     #[error("gripper command refused: {0}")]
     GripperRefused(String),
+    #[error("nobody took the tool within {0:.0} s")]
+    NotTaken(f64),
+    #[error("/joint_states has no efforts for the arm's joints: a touch cannot be felt")]
+    NoEfforts,
 }
 
 /// The gripper's limit gate: a finger position inside the joint's URDF limits, an effort in
@@ -136,6 +144,20 @@ pub fn grasp_held(state: &ArmState, min_opening: f64, min_effort: f64) -> bool {
 /// How long the grasp must read as lost before a step says so (s of the robot's clock), so that
 /// one jolted sample does not stop a primitive.
 const GRASP_LOST_AFTER: f64 = 0.05;
+
+/// A wait for a touch takes the arm's efforts over its first this many s as the untouched ones.
+const TOUCH_BASELINE: f64 = 0.3;
+/// and a touch must last this long (s).
+const TOUCH_AFTER: f64 = 0.05;
+
+/// The largest difference between two effort vectors (NaN counts as none).
+fn effort_change(now: &[f64], baseline: &[f64]) -> f64 {
+    now.iter()
+        .zip(baseline)
+        .map(|(a, b)| (a - b).abs())
+        .filter(|d| d.is_finite())
+        .fold(0.0, f64::max)
+}
 
 /// A task's motion, planned before anything moves.
 #[derive(Debug, Clone)]
@@ -265,19 +287,23 @@ where
             Ok(t) => t,
             Err(e) => return self.say(kind, Stage::Parse, GoalState::Refused, &e.to_string()),
         };
-        let (affordance, target, tool) = match &task {
+        let (affordance, target, tool, handover) = match &task {
             Task::Use {
                 affordance,
                 target,
                 tool,
                 ..
-            } => (*affordance, target.clone(), tool.clone()),
+            } => (*affordance, target.clone(), tool.clone(), false),
+            // The person's hand is the target; the object is grasped by its functional part.
             Task::Handover { object } => {
-                let why = format!("handing over `{object}` is not built yet (cut and pound work)");
-                return self.say(kind, Stage::Parse, GoalState::Refused, &why);
+                let Some(affordance) = library_class(object).and_then(Affordance::of_tool) else {
+                    let why = format!("`{object}` is not a tool the cell knows");
+                    return self.say(kind, Stage::Parse, GoalState::Refused, &why);
+                };
+                (affordance, "hand".to_string(), Some(object.clone()), true)
             }
         };
-        if !matches!(affordance, Affordance::Cut | Affordance::Pound) {
+        if !handover && !matches!(affordance, Affordance::Cut | Affordance::Pound) {
             let why = format!("there is no `{affordance}` primitive yet (cut and pound work)");
             return self.say(kind, Stage::Parse, GoalState::Refused, &why);
         }
@@ -287,7 +313,7 @@ where
             target: &target,
             affordance,
             tool: tool.as_deref(),
-            handover: false,
+            handover,
         };
         let perceived = self
             .perception
@@ -325,7 +351,7 @@ where
             &self.planner,
             &self.primitive,
             &q_now,
-            affordance,
+            (!handover).then_some(affordance),
             &perceived,
         ) {
             Ok(p) => p,
@@ -343,8 +369,10 @@ where
         }
         // From here on the tool is in use: losing it stops the arm.
         if self.run_steps(kind, &plan.apply, GoalState::Stopped).await {
-            let detail = format!("{affordance} {target}");
-            self.say(kind, Stage::Applied, GoalState::Done, &detail);
+            if !handover {
+                let detail = format!("{affordance} {target}");
+                self.say(kind, Stage::Applied, GoalState::Done, &detail);
+            }
             self.say(kind, Stage::AllStages, GoalState::Done, "");
         }
     }
@@ -365,6 +393,9 @@ where
                 Step::Hold {
                     seconds, holding, ..
                 } => self.run_hold(*seconds, *holding).await,
+                Step::WaitForTouch {
+                    timeout, threshold, ..
+                } => self.run_wait_for_touch(*timeout, *threshold).await,
             };
             if let Step::Gripper { expect_object, .. } = step {
                 self.carrying = r.is_ok() && *expect_object;
@@ -390,6 +421,10 @@ where
                 Step::Move {
                     stage: Stage::Lift, ..
                 } => self.say(kind, Stage::Lifted, GoalState::Done, ""),
+                Step::Gripper {
+                    stage: Stage::Release,
+                    ..
+                } => self.say(kind, Stage::HandedOver, GoalState::Done, ""),
                 _ => {}
             }
         }
@@ -496,6 +531,48 @@ where
         }
     }
 
+    /// Holds still until a joint's effort moves more than `threshold` from its mean over the
+    /// first [`TOUCH_BASELINE`] s, for [`TOUCH_AFTER`]: something outside the arm (a person's
+    /// hand) pushes on what it holds.
+    async fn run_wait_for_touch(&mut self, timeout: f64, threshold: f64) -> Result<(), StepError> {
+        let t0 = self.arm.state().ok_or(StepError::Silent(0.0))?.stamp;
+        let start = Instant::now();
+        let mut sum: Vec<f64> = Vec::new();
+        let mut n = 0usize;
+        let mut baseline: Option<Vec<f64>> = None;
+        let mut touched_since: Option<f64> = None;
+        loop {
+            let s = self.next_state().await?;
+            if self.carried_lost(&s) {
+                return Err(StepError::Slipped);
+            }
+            let e = s.efforts.as_ref().ok_or(StepError::NoEfforts)?;
+            if s.stamp < t0 + TOUCH_BASELINE {
+                if sum.is_empty() {
+                    sum = vec![0.0; e.len()];
+                }
+                for (acc, v) in sum.iter_mut().zip(e) {
+                    *acc += v;
+                }
+                n += 1;
+            } else {
+                let base = baseline
+                    .get_or_insert_with(|| sum.iter().map(|v| v / n.max(1) as f64).collect());
+                if effort_change(e, base) > threshold {
+                    let since = *touched_since.get_or_insert(s.stamp);
+                    if s.stamp - since >= TOUCH_AFTER {
+                        return Ok(());
+                    }
+                } else {
+                    touched_since = None;
+                }
+            }
+            if s.stamp > t0 + timeout || start.elapsed().as_secs_f64() > timeout * 2.0 + 5.0 {
+                return Err(StepError::NotTaken(timeout));
+            }
+        }
+    }
+
     async fn run_hold(&mut self, seconds: f64, holding: bool) -> Result<(), StepError> {
         let t0 = self.arm.state().ok_or(StepError::Silent(0.0))?.stamp;
         let start = Instant::now();
@@ -514,7 +591,9 @@ where
     }
 }
 
-/// Chooses the grasp and plans the task's motion from the arm at `q_now`: candidates are tried
+/// Chooses the grasp and plans the task's motion from the arm at `q_now`: the primitive of
+/// `affordance`, or with `None` the handover of the object to the target (the hand). Candidates
+/// are tried
 /// nearest the functional part first (a grasp near a heavy head keeps the tool from turning in
 /// the fingers), the proposer's score breaking near-ties; the first for which the pick and the
 /// primitive both plan within the limits wins. Err: why none did.
@@ -522,7 +601,7 @@ pub fn plan_task(
     planner: &Planner,
     params: &PrimitiveParams,
     q_now: &[f64],
-    affordance: Affordance,
+    affordance: Option<Affordance>,
     perceived: &Perceived,
 ) -> Result<TaskPlan, String> {
     let chosen = &perceived.chosen;
@@ -548,7 +627,10 @@ pub fn plan_task(
                 };
                 let pick = planner.plan_pick(q_now, &grasp)?;
                 let q_lifted = last_arm_positions(&pick).unwrap_or_else(|| q_now.to_vec());
-                let apply = plan_primitive(planner, &q_lifted, affordance, &tool, params)?;
+                let apply = match affordance {
+                    Some(a) => plan_primitive(planner, &q_lifted, a, &tool, params)?,
+                    None => plan_handover(planner, &q_lifted, &tool, params)?,
+                };
                 Ok((pick, apply))
             });
         match planned {

@@ -35,14 +35,22 @@ pub enum Step {
         seconds: f64,
         holding: bool,
     },
+    /// Keep still, holding, until the arm feels a touch: a joint's effort moves more than
+    /// `threshold` (N m) from what it was at the start; at most `timeout` s.
+    WaitForTouch {
+        stage: Stage,
+        timeout: f64,
+        threshold: f64,
+    },
 }
 
 impl Step {
     pub fn stage(&self) -> Stage {
         match self {
-            Step::Move { stage, .. } | Step::Gripper { stage, .. } | Step::Hold { stage, .. } => {
-                *stage
-            }
+            Step::Move { stage, .. }
+            | Step::Gripper { stage, .. }
+            | Step::Hold { stage, .. }
+            | Step::WaitForTouch { stage, .. } => *stage,
         }
     }
 }
@@ -149,6 +157,28 @@ impl Planner {
         Ok((self.checked(stage, q0, t)?, q1))
     }
 
+    /// [`Planner::joint_to`] at `speed` (0, 1] of the planning velocity and acceleration: a
+    /// gentle move for a long tool held off its centre.
+    pub fn joint_to_gently(
+        &self,
+        stage: Stage,
+        q0: &[f64],
+        target: &Isometry3<f64>,
+        speed: f64,
+    ) -> Result<(Step, Vec<f64>), RefusedGoal> {
+        let q1 = self.ik.solve(target, q0).map_err(|e| RefusedGoal::Plan {
+            stage,
+            source: e.into(),
+        })?;
+        let slow = MotionLimits {
+            velocity_scale: self.limits.velocity_scale * speed.clamp(1e-3, 1.0),
+            acceleration: self.limits.acceleration * speed.clamp(1e-3, 1.0),
+            ..self.limits.clone()
+        };
+        let t = joint_move(q0, &q1, &slow, self.config.sample_period_s);
+        Ok((self.checked(stage, q0, t)?, q1))
+    }
+
     pub fn line_to(
         &self,
         stage: Stage,
@@ -188,7 +218,12 @@ impl Planner {
         Ok((self.checked(stage, q0, t)?, q1))
     }
 
-    fn gripper(&self, stage: Stage, width: f64, expect_object: bool) -> Result<Step, RefusedGoal> {
+    pub(crate) fn gripper(
+        &self,
+        stage: Stage,
+        width: f64,
+        expect_object: bool,
+    ) -> Result<Step, RefusedGoal> {
         if width > self.max_width() + 1e-9 || width < 0.0 {
             return Err(RefusedGoal::GripperWidth {
                 want: width,

@@ -61,10 +61,16 @@ pub enum Stage {
     Strike,
     Raise,
     Applied,
+    // handover
+    MoveToHand,
+    Offer,
+    WaitForHand,
+    Release,
+    HandedOver,
 }
 
 impl Stage {
-    pub const ALL: [Stage; 27] = [
+    pub const ALL: [Stage; 32] = [
         Stage::Accept,
         Stage::Plan,
         Stage::AllStages,
@@ -92,6 +98,11 @@ impl Stage {
         Stage::Strike,
         Stage::Raise,
         Stage::Applied,
+        Stage::MoveToHand,
+        Stage::Offer,
+        Stage::WaitForHand,
+        Stage::Release,
+        Stage::HandedOver,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -123,6 +134,11 @@ impl Stage {
             Stage::Strike => "strike",
             Stage::Raise => "raise",
             Stage::Applied => "applied",
+            Stage::MoveToHand => "move to hand",
+            Stage::Offer => "offer",
+            Stage::WaitForHand => "wait for hand",
+            Stage::Release => "release",
+            Stage::HandedOver => "handed over",
         }
     }
 

@@ -44,7 +44,13 @@ struct KinematicArm {
     silent_after: Option<f64>,
     /// report NaN joint positions from this stamp on
     nan_after: Option<f64>,
+    /// a person's hand pushes on the held tool from this stamp on: the efforts change
+    touched_after: Option<f64>,
 }
+
+/// The stand-in arm's joint efforts at rest (N m, gravity), and what a touch adds to the wrist.
+const EFFORTS: [f64; 6] = [0.0, 4.0, 2.0, 0.0, 0.5, 0.0];
+const TOUCH: f64 = 1.0;
 
 impl KinematicArm {
     fn new(object: Option<f64>) -> Self {
@@ -61,6 +67,7 @@ impl KinematicArm {
             drop_after_moves: None,
             silent_after: None,
             nan_after: None,
+            touched_after: None,
         }
     }
 
@@ -102,6 +109,13 @@ impl Arm for KinematicArm {
             } else {
                 self.q.clone()
             },
+            efforts: Some({
+                let mut e = EFFORTS.to_vec();
+                if self.touched_after.is_some_and(|t| self.stamp >= t) {
+                    e[4] += TOUCH;
+                }
+                e
+            }),
             finger: Some(self.finger),
             // a position servo squeezing the object; nothing when free
             finger_effort: Some(if self.holding { -15.0 } else { 0.0 }),
@@ -128,11 +142,12 @@ impl Arm for KinematicArm {
     }
 }
 
-/// Perception with a canned answer; counts its calls and keeps the tool each asked for.
+/// Perception with a canned answer; counts its calls and keeps what each asked for: target,
+/// named tool, handover.
 struct CannedPerception {
     answer: Result<Perceived, PerceptionError>,
     calls: AtomicUsize,
-    tools: Mutex<Vec<Option<String>>>,
+    queries: Mutex<Vec<(String, Option<String>, bool)>>,
 }
 
 impl Perception for CannedPerception {
@@ -145,10 +160,11 @@ impl Perception for CannedPerception {
         F: FnMut(Milestone<'_>) + Send,
     {
         self.calls.fetch_add(1, Ordering::SeqCst);
-        self.tools
-            .lock()
-            .unwrap()
-            .push(query.tool.map(String::from));
+        self.queries.lock().unwrap().push((
+            query.target.to_string(),
+            query.tool.map(String::from),
+            query.handover,
+        ));
         let p = self.answer.clone()?;
         on_milestone(Milestone::Detected {
             target: &p.target,
@@ -246,7 +262,7 @@ fn runner(arm: KinematicArm, answer: Result<Perceived, PerceptionError>) -> Test
     let perception = CannedPerception {
         answer,
         calls: AtomicUsize::new(0),
-        tools: Mutex::default(),
+        queries: Mutex::default(),
     };
     Runner::new(planner(), arm, perception, Recorded::default())
 }
@@ -331,10 +347,11 @@ fn a_cut_task_runs_its_named_stages_in_order_and_ends_all_stages_done() {
 }
 
 #[test]
-fn verbs_without_a_primitive_and_handovers_are_refused_at_parse_before_anything_moves() {
+fn verbs_without_a_primitive_and_handovers_of_no_tool_are_refused_at_parse_before_anything_moves() {
     for (task, why) in [
         ("scoop the beans", "no `scoop` primitive"),
-        ("hand me the knife", "handing over `knife`"),
+        ("hand me the lightsaber", "`lightsaber` is not a tool"),
+        ("pass me the cake", "`cake` is not a tool"),
         ("", "empty"),
         ("cut", "needs a target"),
     ] {
@@ -361,10 +378,15 @@ fn a_tool_the_task_names_is_asked_of_perception_and_its_absence_refuses_the_task
     let mut r = runner(KinematicArm::new(Some(0.01)), Ok(perceived("scissors")));
     run(&mut r, Goal::Task("cut the cake with the scissors".into()));
     run(&mut r, Goal::Task("cut cake".into()));
-    assert_eq!(
-        *r.perception().tools.lock().unwrap(),
-        [Some("scissors".to_string()), None]
-    );
+    let tools: Vec<_> = r
+        .perception()
+        .queries
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|q| q.1.clone())
+        .collect();
+    assert_eq!(tools, [Some("scissors".to_string()), None]);
 
     let err = PerceptionError {
         stage: "segment",
@@ -570,4 +592,75 @@ fn the_gripper_gate_refuses_commands_outside_the_urdf_limits() {
             "{pos} {effort} {time}: {e}"
         );
     }
+}
+
+/// A handover's perception: the hand as the target at (0.50, -0.30), the hammer's grasps on its
+/// head (the functional part).
+fn perceived_handover() -> Perceived {
+    let mut p = perceived("hammer");
+    p.target.label = "hand".into();
+    p.target.base_centroid = self::p(0.50, -0.30, 0.032);
+    p.target.base_size = RosVector3 {
+        x: 0.13,
+        y: 0.30,
+        z: 0.064,
+    };
+    p.detections.detections[0] = p.target.clone();
+    for (g, x) in p.grasps.grasps.iter_mut().zip([0.52, 0.50]) {
+        g.pose = Pose::from_isometry(&top_grasp(x, -0.10, 0.02, std::f64::consts::FRAC_PI_2));
+        g.part = "functional".into();
+    }
+    p
+}
+
+#[test]
+fn a_handover_offers_the_handle_and_lets_go_only_once_the_hand_touches_it() {
+    let mut arm = KinematicArm::new(Some(0.01));
+    arm.touched_after = Some(40.0);
+    let mut r = runner(arm, Ok(perceived_handover()));
+    run(&mut r, Goal::Task("hand me the hammer".into()));
+    let lines = r.status().lines();
+    assert_eq!(
+        *r.perception().queries.lock().unwrap(),
+        [("hand".to_string(), Some("hammer".to_string()), true)]
+    );
+    let finals = r.status().finals();
+    assert_eq!(finals.len(), 1, "{lines:#?}");
+    assert_eq!(
+        (finals[0].stage, finals[0].state),
+        (Stage::AllStages, GoalState::Done),
+        "{lines:#?}"
+    );
+    for stage in [
+        Stage::MoveToHand,
+        Stage::Offer,
+        Stage::WaitForHand,
+        Stage::Release,
+        Stage::Retreat,
+    ] {
+        assert_eq!(r.status().count(stage, GoalState::Done), 1, "{stage}");
+    }
+    assert_eq!(r.status().count(Stage::HandedOver, GoalState::Done), 1);
+    assert_eq!(r.status().count(Stage::Applied, GoalState::Done), 0);
+    // opened, closed on the blade, opened again after the touch; every motion gated
+    assert_eq!(r.arm.gripper_commands, 3);
+    assert!(r.arm.stamp >= 40.0);
+    assert_all_gated(&r);
+}
+
+#[test]
+fn a_handover_nobody_takes_fails_holding_the_tool_still() {
+    let mut r = runner(KinematicArm::new(Some(0.01)), Ok(perceived_handover()));
+    r.primitive.take_timeout_s = 5.0;
+    run(&mut r, Goal::Task("pass me the hammer".into()));
+    let finals = r.status().finals();
+    assert_eq!(finals.len(), 1);
+    assert_eq!(
+        (finals[0].stage, finals[0].state),
+        (Stage::WaitForHand, GoalState::Failed)
+    );
+    assert!(finals[0].detail.contains("nobody took"), "{:?}", finals[0]);
+    // the gripper never let go: open, close
+    assert_eq!(r.arm.gripper_commands, 2);
+    assert!(r.arm.holding);
 }

@@ -17,6 +17,7 @@ use crate::stages::{Planner, RefusedGoal, Step};
 use crate::status::Stage;
 
 mod cut;
+mod handover;
 mod pound;
 
 /// Where the tool and the target are, from perception, in the base frame.
@@ -51,6 +52,16 @@ pub struct PrimitiveParams {
     /// A move counts as done once the joints are within the goal tolerance (0.02 rad, up to
     /// ~1 cm at the head), so a raise sent at once can start before the head reached the target.
     pub strike_settle: f64,
+    /// handover: height of the handle's centre above the hand's top
+    pub handover_clearance: f64,
+    /// handover: s the tool is held still over the hand before waiting for the person
+    pub offer_s: f64,
+    /// handover: s to wait for the person to take the tool
+    pub take_timeout_s: f64,
+    /// handover: change of a joint's effort (N m) that counts as the hand taking the tool
+    pub touch_effort: f64,
+    /// handover: speed of the carry to the hand, as a fraction of the planning speed
+    pub carry_speed: f64,
 }
 
 impl Default for PrimitiveParams {
@@ -63,6 +74,11 @@ impl Default for PrimitiveParams {
             strikes: 3,
             strike_press: 0.003,
             strike_settle: 0.3,
+            handover_clearance: 0.03,
+            offer_s: 2.0,
+            take_timeout_s: 30.0,
+            touch_effort: 0.3,
+            carry_speed: 0.3,
         }
     }
 }
@@ -147,6 +163,25 @@ pub fn plan_primitive(
     Ok(plan.steps)
 }
 
+/// Plans the handover of the held tool to the hand at `tool.target_centre`, from the arm at
+/// `q_now` (holding the tool by its functional part, lifted).
+pub fn plan_handover(
+    planner: &Planner,
+    q_now: &[f64],
+    tool: &ToolUse,
+    params: &PrimitiveParams,
+) -> Result<Vec<Step>, RefusedGoal> {
+    let tool = &tool.as_held(&planner.ik.chain.forward(q_now));
+    let mut plan = Plan {
+        planner,
+        tool,
+        steps: Vec::new(),
+        q: q_now.to_vec(),
+    };
+    handover::plan(&mut plan, params)?;
+    Ok(plan.steps)
+}
+
 /// A primitive's plan as it grows: the stages so far and the arm's joints at their end.
 pub(crate) struct Plan<'a> {
     planner: &'a Planner,
@@ -193,6 +228,34 @@ impl Plan<'_> {
             .line_to_settled(stage, &self.q, &self.at(dz, along), settle)?;
         self.push(s, q);
         Ok(())
+    }
+
+    /// A joint-space move to a tcp pose at `speed` of the planning speed.
+    pub fn joint_pose_gently(
+        &mut self,
+        stage: Stage,
+        pose: &Isometry3<f64>,
+        speed: f64,
+    ) -> Result<(), RefusedGoal> {
+        let (s, q) = self.planner.joint_to_gently(stage, &self.q, pose, speed)?;
+        self.push(s, q);
+        Ok(())
+    }
+
+    /// A straight-line move to a tcp pose.
+    pub fn line_pose(&mut self, stage: Stage, pose: &Isometry3<f64>) -> Result<(), RefusedGoal> {
+        let (s, q) = self.planner.line_to_settled(stage, &self.q, pose, 0.0)?;
+        self.push(s, q);
+        Ok(())
+    }
+
+    /// A step that does not move the arm.
+    pub fn step(&mut self, step: Step) {
+        self.steps.push(step);
+    }
+
+    pub fn planner(&self) -> &Planner {
+        self.planner
     }
 
     fn push(&mut self, step: Step, q: Vec<f64>) {
