@@ -150,13 +150,26 @@ const TOUCH_BASELINE: f64 = 0.3;
 /// and a touch must last this long (s).
 const TOUCH_AFTER: f64 = 0.05;
 
-/// The largest difference between two effort vectors (NaN counts as none).
-fn effort_change(now: &[f64], baseline: &[f64]) -> f64 {
-    now.iter()
-        .zip(baseline)
-        .map(|(a, b)| (a - b).abs())
-        .filter(|d| d.is_finite())
-        .fold(0.0, f64::max)
+/// The change of the outside force on the tcp (N) that turns the arm's joint efforts from
+/// `baseline` to `now` at joints `q`: the efforts balance J^T w (w: force and moment at the tcp),
+/// so the change solves J^T dw = d(tau) (least squares). Only the force part is returned: a held
+/// tool that turns in the fingers shifts the moment its weight makes, not the force; a hand
+/// pushing on it changes the force. None where it cannot be solved (NaN, a singular arm).
+pub fn tcp_force_change(
+    chain: &affgrasp_cell::robot::Chain,
+    q: &[f64],
+    now: &[f64],
+    baseline: &[f64],
+) -> Option<f64> {
+    let n = q.len();
+    if now.len() != n || baseline.len() != n {
+        return None;
+    }
+    let (_, jac) = chain.forward_with_jacobian(q);
+    let d_tau = nalgebra::DVector::from_iterator(n, now.iter().zip(baseline).map(|(a, b)| a - b));
+    let w = jac.transpose().svd(true, true).solve(&d_tau, 1e-6).ok()?;
+    let f = Vector3::new(w[0], w[1], w[2]).norm();
+    f.is_finite().then_some(f)
 }
 
 /// A task's motion, planned before anything moves.
@@ -185,6 +198,9 @@ pub struct Runner<A, P, S> {
     carrying: bool,
     /// Since when (robot clock) the grasp has read as lost while carrying.
     lost_since: Option<f64>,
+    /// The finger position last commanded: a gripper controller moves on from its setpoint (a
+    /// close on an object commands past it), so a command's time counts from there too.
+    gripper_setpoint: Option<f64>,
 }
 
 fn point(p: &Point) -> Point3<f64> {
@@ -211,6 +227,7 @@ where
             first_state_wait: Duration::from_secs(10),
             carrying: false,
             lost_since: None,
+            gripper_setpoint: None,
         }
     }
 
@@ -493,11 +510,17 @@ where
         expect_object: bool,
     ) -> Result<(), StepError> {
         let target = width / 2.0;
-        let from = self.arm.state().and_then(|s| s.finger).unwrap_or(target);
+        let measured = self.arm.state().and_then(|s| s.finger).unwrap_or(target);
+        let distance = [Some(measured), self.gripper_setpoint]
+            .into_iter()
+            .flatten()
+            .map(|from| (target - from).abs())
+            .fold(0.0, f64::max);
         let v = self.planner.gripper_limits.velocity * 0.8;
-        let time = ((target - from).abs() / v).max(0.1);
+        let time = (distance / v).max(0.1);
         check_gripper(&self.planner.gripper_limits, target, effort, time)?;
         self.arm.send_gripper(target, effort, time);
+        self.gripper_setpoint = Some(target);
         let start = Instant::now();
         let limit = time * 3.0 + 3.0;
         let mut still_since: Option<(f64, f64)> = None; // (finger position, stamp)
@@ -531,9 +554,10 @@ where
         }
     }
 
-    /// Holds still until a joint's effort moves more than `threshold` from its mean over the
-    /// first [`TOUCH_BASELINE`] s, for [`TOUCH_AFTER`]: something outside the arm (a person's
-    /// hand) pushes on what it holds.
+    /// Holds still until the outside force on the tcp, read from the joint efforts
+    /// ([`tcp_force_change`]), differs from that over the first [`TOUCH_BASELINE`] s by more
+    /// than `threshold` N for [`TOUCH_AFTER`]: something outside the arm (a person's hand)
+    /// pushes on what it holds.
     async fn run_wait_for_touch(&mut self, timeout: f64, threshold: f64) -> Result<(), StepError> {
         let t0 = self.arm.state().ok_or(StepError::Silent(0.0))?.stamp;
         let start = Instant::now();
@@ -558,7 +582,8 @@ where
             } else {
                 let base = baseline
                     .get_or_insert_with(|| sum.iter().map(|v| v / n.max(1) as f64).collect());
-                if effort_change(e, base) > threshold {
+                let force = tcp_force_change(&self.planner.ik.chain, &s.positions, e, base);
+                if force.is_some_and(|f| f > threshold) {
                     let since = *touched_since.get_or_insert(s.stamp);
                     if s.stamp - since >= TOUCH_AFTER {
                         return Ok(());
@@ -592,8 +617,8 @@ where
 }
 
 /// Chooses the grasp and plans the task's motion from the arm at `q_now`: the primitive of
-/// `affordance`, or with `None` the handover of the object to the target (the hand). Candidates
-/// are tried
+/// `affordance`, or with `None` the handover of the object to the target (the hand; candidates
+/// deepest and closing along the handle first). Candidates are tried
 /// nearest the functional part first (a grasp near a heavy head keeps the tool from turning in
 /// the fingers), the proposer's score breaking near-ties; the first for which the pick and the
 /// primitive both plan within the limits wins. Err: why none did.
@@ -607,8 +632,22 @@ pub fn plan_task(
     let chosen = &perceived.chosen;
     let grasps = &perceived.grasps;
     let functional = point(&chosen.functional_point);
-    let key = |g: &GraspCandidate| {
-        (point(&g.pose.position) - functional).norm() - 0.05 * f64::from(g.score)
+    let handle_axis = ToolUse::axis_between(point(&chosen.graspable_point), functional);
+    let key = |g: &GraspCandidate| match affordance {
+        Some(_) => (point(&g.pose.position) - functional).norm() - 0.05 * f64::from(g.score),
+        // A handover holds the tool by its functional part alone, and the handle's weight turns
+        // it about the fingers' closing line: the deepest grasp (lowest tcp) encloses most of the
+        // part, and fingers that close along the handle hold that turn by their pads' width
+        // (closed across it, they are its pivot).
+        None => {
+            planner
+                .to_base(&grasps.header.frame_id, &g.pose.to_isometry())
+                .map_or(f64::INFINITY, |p| {
+                    let closing = p.rotation * Vector3::y();
+                    p.translation.z + 0.1 * closing.cross(&handle_axis).norm()
+                })
+                - 0.05 * f64::from(g.score)
+        }
     };
     let mut order: Vec<usize> = (0..grasps.grasps.len()).collect();
     order.sort_by(|a, b| key(&grasps.grasps[*a]).total_cmp(&key(&grasps.grasps[*b])));

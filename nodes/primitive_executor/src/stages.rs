@@ -35,8 +35,8 @@ pub enum Step {
         seconds: f64,
         holding: bool,
     },
-    /// Keep still, holding, until the arm feels a touch: a joint's effort moves more than
-    /// `threshold` (N m) from what it was at the start; at most `timeout` s.
+    /// Keep still, holding, until the arm feels a touch: the outside force on the tcp, read from
+    /// the joint efforts, changes by more than `threshold` (N) from the start; at most `timeout` s.
     WaitForTouch {
         stage: Stage,
         timeout: f64,

@@ -14,7 +14,8 @@ use affgrasp_cell::msgs::standard::{Header, Point, Pose, Vector3 as RosVector3};
 use affgrasp_cell::perception::{
     Milestone, Perceived, PerceptionError, PerceptionQuery, StageTimes,
 };
-use primitive_executor::runner::{Arm, ArmState, Goal, Perception, Runner};
+use primitive_executor::primitives::PrimitiveParams;
+use primitive_executor::runner::{plan_task, Arm, ArmState, Goal, Perception, Runner};
 use primitive_executor::status::{GoalKind, GoalState, Report, Stage, StatusSink};
 use primitive_executor::trajectory::{check, Trajectory};
 
@@ -38,19 +39,23 @@ struct KinematicArm {
     /// every arm trajectory with the positions it was sent from
     sent: Vec<(Vec<f64>, Trajectory)>,
     gripper_commands: usize,
+    /// every gripper command: position, time
+    gripper_sent: Vec<(f64, f64)>,
     /// the object falls out of the gripper once this many arm trajectories were sent
     drop_after_moves: Option<usize>,
     /// no more states after this stamp
     silent_after: Option<f64>,
     /// report NaN joint positions from this stamp on
     nan_after: Option<f64>,
-    /// a person's hand pushes on the held tool from this stamp on: the efforts change
-    touched_after: Option<f64>,
+    /// from this stamp on, an outside wrench (force N, moment N m, base frame) acts at the tcp
+    /// and the joint efforts carry it (J^T w): a hand pushing on the tool, or a tool turning in
+    /// the fingers (a moment alone)
+    wrench_after: Option<(f64, [f64; 6])>,
+    chain: affgrasp_cell::robot::Chain,
 }
 
-/// The stand-in arm's joint efforts at rest (N m, gravity), and what a touch adds to the wrist.
+/// The stand-in arm's joint efforts at rest (N m, gravity).
 const EFFORTS: [f64; 6] = [0.0, 4.0, 2.0, 0.0, 0.5, 0.0];
-const TOUCH: f64 = 1.0;
 
 impl KinematicArm {
     fn new(object: Option<f64>) -> Self {
@@ -64,10 +69,12 @@ impl KinematicArm {
             finger_goal: 0.04,
             sent: vec![],
             gripper_commands: 0,
+            gripper_sent: vec![],
             drop_after_moves: None,
             silent_after: None,
             nan_after: None,
-            touched_after: None,
+            wrench_after: None,
+            chain: planner().ik.chain,
         }
     }
 
@@ -110,11 +117,12 @@ impl Arm for KinematicArm {
                 self.q.clone()
             },
             efforts: Some({
-                let mut e = EFFORTS.to_vec();
-                if self.touched_after.is_some_and(|t| self.stamp >= t) {
-                    e[4] += TOUCH;
+                let mut e = nalgebra::DVector::from_row_slice(&EFFORTS);
+                if let Some((_, w)) = self.wrench_after.filter(|(t, _)| self.stamp >= *t) {
+                    let (_, jac) = self.chain.forward_with_jacobian(&self.q);
+                    e += jac.transpose() * nalgebra::DVector::from_row_slice(&w);
                 }
-                e
+                e.iter().copied().collect()
             }),
             finger: Some(self.finger),
             // a position servo squeezing the object; nothing when free
@@ -136,8 +144,9 @@ impl Arm for KinematicArm {
         self.trajectory = Some((trajectory.clone(), self.stamp));
     }
 
-    fn send_gripper(&mut self, position: f64, _effort: f64, _time: f64) {
+    fn send_gripper(&mut self, position: f64, _effort: f64, time: f64) {
         self.gripper_commands += 1;
+        self.gripper_sent.push((position, time));
         self.finger_goal = position;
     }
 }
@@ -616,7 +625,8 @@ fn perceived_handover() -> Perceived {
 #[test]
 fn a_handover_offers_the_handle_and_lets_go_only_once_the_hand_touches_it() {
     let mut arm = KinematicArm::new(Some(0.01));
-    arm.touched_after = Some(40.0);
+    // the hand pushes the handle up with 3 N
+    arm.wrench_after = Some((40.0, [0.0, 0.0, 3.0, 0.0, 0.0, 0.0]));
     let mut r = runner(arm, Ok(perceived_handover()));
     run(&mut r, Goal::Task("hand me the hammer".into()));
     let lines = r.status().lines();
@@ -642,16 +652,27 @@ fn a_handover_offers_the_handle_and_lets_go_only_once_the_hand_touches_it() {
     }
     assert_eq!(r.status().count(Stage::HandedOver, GoalState::Done), 1);
     assert_eq!(r.status().count(Stage::Applied, GoalState::Done), 0);
-    // opened, closed on the blade, opened again after the touch; every motion gated
+    // opened, closed on the head, opened again after the touch; every motion gated
     assert_eq!(r.arm.gripper_commands, 3);
+    // each gripper command is timed from the previous command's setpoint as well as from where
+    // the fingers are (the close commanded 0, past the object): within the finger's speed limit
+    let v = r.planner.gripper_limits.velocity;
+    for w in r.arm.gripper_sent.windows(2) {
+        let ((from, _), (to, time)) = (w[0], w[1]);
+        assert!((to - from).abs() / time <= v, "{:?}", r.arm.gripper_sent);
+    }
     assert!(r.arm.stamp >= 40.0);
     assert_all_gated(&r);
 }
 
 #[test]
 fn a_handover_nobody_takes_fails_holding_the_tool_still() {
-    let mut r = runner(KinematicArm::new(Some(0.01)), Ok(perceived_handover()));
-    r.primitive.take_timeout_s = 5.0;
+    // the tool turns in the fingers: its weight's moment at the tcp changes, the force does not
+    let mut arm = KinematicArm::new(Some(0.01));
+    // (from the stamp the touch of the test above came at: during the wait for the hand)
+    arm.wrench_after = Some((40.0, [0.0, 0.0, 0.0, 0.4, -0.3, 0.0]));
+    let mut r = runner(arm, Ok(perceived_handover()));
+    r.primitive.take_timeout_s = 20.0;
     run(&mut r, Goal::Task("pass me the hammer".into()));
     let finals = r.status().finals();
     assert_eq!(finals.len(), 1);
@@ -660,7 +681,36 @@ fn a_handover_nobody_takes_fails_holding_the_tool_still() {
         (Stage::WaitForHand, GoalState::Failed)
     );
     assert!(finals[0].detail.contains("nobody took"), "{:?}", finals[0]);
-    // the gripper never let go: open, close
+    // the moment came during the wait, and the gripper never let go: open, close
+    assert!(r.arm.stamp > 40.0);
     assert_eq!(r.arm.gripper_commands, 2);
     assert!(r.arm.holding);
+}
+
+#[test]
+fn a_handover_takes_the_deepest_grasp_whose_fingers_close_along_the_handle() {
+    // the hammer lies along x: fingers closing along x hold the handle's weight by their pads;
+    // closing along y, they are the pivot it turns about on the carry
+    let mut p = perceived_handover();
+    let template = p.grasps.grasps[0].clone();
+    let head = |x: f64, z: f64, yaw: f64, score: f32| GraspCandidate {
+        pose: Pose::from_isometry(&top_grasp(x, -0.10, z, yaw)),
+        score,
+        ..template.clone()
+    };
+    let along = std::f64::consts::FRAC_PI_2;
+    p.grasps.grasps = vec![head(0.50, 0.03, 0.0, 0.9), head(0.52, 0.03, along, 0.6)];
+    let params = PrimitiveParams::default();
+    let plan = |p: &Perceived| {
+        plan_task(&planner(), &params, &HOME, None, p)
+            .unwrap()
+            .grasp
+    };
+    assert_eq!(
+        plan(&p),
+        1,
+        "closing along the handle beats a better score across it"
+    );
+    p.grasps.grasps.push(head(0.51, 0.022, along, 0.6));
+    assert_eq!(plan(&p), 2, "and among those along it, the deepest");
 }

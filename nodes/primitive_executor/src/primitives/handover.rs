@@ -2,8 +2,9 @@
 //! long handle swung fast turns in the fingers: `carry_speed`) over the person's hand, with its
 //! handle pointing at the hand (along the line from where the tool lay to the hand, which turns
 //! the wrist least) and the handle's centre `handover_clearance` above the hand's top ("move to hand");
-//! held still ("offer"); held until the person takes it, which the arm feels as a change of its
-//! joint efforts when the hand presses on the handle ("wait for hand"); let go ("release"); and
+//! held still ("offer"); held until the person takes it, which the arm feels as a change of the
+//! force on its tcp, read from its joint efforts, when the hand presses on the handle ("wait for
+//! hand"); let go ("release"); and
 //! the arm rises clear ("retreat").
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -13,9 +14,10 @@ use crate::stages::{RefusedGoal, Step};
 use crate::status::Stage;
 
 /// Handle directions tried, turned this far (deg) from pointing straight at the hand, in order:
-/// the wrist's joint limits may rule out the straight one. All are within the 30 degrees a person
-/// takes as "pointing at me".
-const OFFER_TURNS_DEG: [f64; 5] = [0.0, 12.0, -12.0, 24.0, -24.0];
+/// the wrist's joint limits may rule out the straight one. The 30 degrees a person takes as
+/// "pointing at me" less what a long tool droops in the fingers; when none plans, the task runner
+/// tries the next grasp.
+const OFFER_TURNS_DEG: [f64; 3] = [0.0, 10.0, -10.0];
 
 pub(crate) fn plan(plan: &mut Plan<'_>, params: &PrimitiveParams) -> Result<(), RefusedGoal> {
     let mut offer = None;
@@ -43,7 +45,7 @@ pub(crate) fn plan(plan: &mut Plan<'_>, params: &PrimitiveParams) -> Result<(), 
     plan.step(Step::WaitForTouch {
         stage: Stage::WaitForHand,
         timeout: params.take_timeout_s,
-        threshold: params.touch_effort,
+        threshold: params.touch_force,
     });
     let open = plan.planner().config.gripper_open_width;
     let release = plan.planner().gripper(Stage::Release, open, false)?;
@@ -135,12 +137,12 @@ mod tests {
         let lay_to_hand =
             (Vector2::new(0.50, -0.30) - tool.functional_point.coords.xy()).normalize();
         assert!(
-            along.dot(&lay_to_hand) > 25f64.to_radians().cos(),
+            along.dot(&lay_to_hand) > 10.5f64.to_radians().cos(),
             "{along:?}"
         );
         let Step::WaitForTouch { threshold, .. } = steps[2] else {
             panic!("{:?}", steps[2])
         };
-        assert_eq!(threshold, params.touch_effort);
+        assert_eq!(threshold, params.touch_force);
     }
 }

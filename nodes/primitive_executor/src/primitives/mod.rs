@@ -58,8 +58,9 @@ pub struct PrimitiveParams {
     pub offer_s: f64,
     /// handover: s to wait for the person to take the tool
     pub take_timeout_s: f64,
-    /// handover: change of a joint's effort (N m) that counts as the hand taking the tool
-    pub touch_effort: f64,
+    /// handover: change of the outside force on the tcp (N, from the joint efforts) that counts
+    /// as the hand taking the tool
+    pub touch_force: f64,
     /// handover: speed of the carry to the hand, as a fraction of the planning speed
     pub carry_speed: f64,
 }
@@ -74,10 +75,10 @@ impl Default for PrimitiveParams {
             strikes: 3,
             strike_press: 0.003,
             strike_settle: 0.3,
-            handover_clearance: 0.03,
+            handover_clearance: 0.05,
             offer_s: 2.0,
             take_timeout_s: 30.0,
-            touch_effort: 0.3,
+            touch_force: 1.5,
             carry_speed: 0.3,
         }
     }
@@ -129,7 +130,13 @@ impl ToolUse {
 
     /// Horizontal unit vector from the handle to the functional part (the blade's axis).
     pub(crate) fn tool_axis(&self) -> Vector3<f64> {
-        let d = self.functional_point - self.graspable_point;
+        Self::axis_between(self.graspable_point, self.functional_point)
+    }
+
+    /// Horizontal unit vector from `graspable` to `functional` (x where they are one above the
+    /// other).
+    pub fn axis_between(graspable: Point3<f64>, functional: Point3<f64>) -> Vector3<f64> {
+        let d = functional - graspable;
         let h = Vector3::new(d.x, d.y, 0.0);
         if h.norm() > 1e-6 {
             h.normalize()
