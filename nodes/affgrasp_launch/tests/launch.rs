@@ -378,6 +378,8 @@ fn killing_a_required_node_stops_the_launch_with_3() {
     let file = two_nodes(&dir, "");
     let mut l = Launch::start(&file, &[]);
     l.wait_for("[launch] all 2 nodes up after", Duration::from_secs(45));
+    // the ready line comes after the model's warm-up, which can end after the node joined
+    l.wait_for("ready: /detector/detect_objects", Duration::from_secs(45));
     let det = l.pid_of("detector");
     let pids = l.all_pids();
     signal(det, libc::SIGKILL);
