@@ -23,6 +23,9 @@ fn d_age() -> f64 {
 fn d_first_frame() -> f64 {
     10.0
 }
+fn d_stamp_tolerance() -> f64 {
+    0.05
+}
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -47,6 +50,10 @@ pub struct Config {
     /// A request before the camera's first frames waits this long after start-up for them, s.
     #[serde(default = "d_first_frame")]
     pub first_frame_wait_s: f64,
+    /// With no depth frame at the masks' stamp (one was lost), the nearest within this many
+    /// seconds of it is used; none: the request is refused.
+    #[serde(default = "d_stamp_tolerance")]
+    pub depth_stamp_tolerance_s: f64,
 }
 
 impl Validate for Config {
@@ -57,9 +64,32 @@ impl Validate for Config {
         if !(self.max_frame_age_s > 0.0) {
             return Err("`max_frame_age_s` must be positive".into());
         }
+        if !(self.depth_stamp_tolerance_s >= 0.0 && self.depth_stamp_tolerance_s.is_finite()) {
+            return Err("`depth_stamp_tolerance_s` must be zero or positive".into());
+        }
         if !(self.first_frame_wait_s >= 0.0) {
             return Err("`first_frame_wait_s` must be zero or positive".into());
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_negative_or_non_finite_depth_stamp_tolerance_is_refused() {
+        let ok: Config = serde_json::from_str(r#"{"urdf_path": "a.urdf"}"#).unwrap();
+        assert_eq!(ok.validate(), Ok(()));
+        assert_eq!(ok.depth_stamp_tolerance_s, 0.05);
+        for bad in [-0.1, f64::NAN, f64::INFINITY] {
+            let c = Config {
+                depth_stamp_tolerance_s: bad,
+                ..ok.clone()
+            };
+            let e = c.validate().unwrap_err();
+            assert!(e.contains("depth_stamp_tolerance_s"), "{bad}: {e}");
+        }
     }
 }

@@ -5,6 +5,7 @@
 pub mod answer;
 pub mod antipodal;
 pub mod config;
+pub mod depth_frames;
 pub mod grasp;
 pub mod node;
 

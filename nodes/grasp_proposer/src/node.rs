@@ -26,6 +26,7 @@ use futures::StreamExt;
 use crate::answer::answer;
 use crate::antipodal::GraspParams;
 use crate::config::Config;
+use crate::depth_frames::depth_at;
 use crate::grasp::gripper::GripperGeometry;
 
 pub const NODE_NAME: &str = "grasp_proposer";
@@ -37,19 +38,27 @@ struct Frames {
 }
 
 impl Frames {
-    fn for_request(&self, req: &ProposeGraspsRequest, max_age: f64) -> Result<&Image, String> {
-        let (latest, at) = self.depth.back().ok_or("no depth image received yet")?;
+    fn for_request(
+        &self,
+        req: &ProposeGraspsRequest,
+        max_age: f64,
+        tolerance: f64,
+    ) -> Result<&Image, String> {
+        let (_, at) = self.depth.back().ok_or("no depth image received yet")?;
         let age = at.elapsed().as_secs_f64();
         if age > max_age {
             return Err(format!("the depth camera has been silent for {age:.1} s"));
         }
-        let stamp = req.segmentation.header.stamp;
-        Ok(self
-            .depth
-            .iter()
-            .rev()
-            .find(|(d, _)| d.header.stamp == stamp)
-            .map_or(latest, |(d, _)| d))
+        let stamp = &req.segmentation.header.stamp;
+        let (depth, offset) = depth_at(&self.depth, stamp, tolerance).map_err(|e| e.to_string())?;
+        if offset > 0.0 {
+            tracing::warn!(
+                "no depth frame at the masks' stamp {}.{:09}; using the one {offset:.3} s away",
+                stamp.sec,
+                stamp.nanosec
+            );
+        }
+        Ok(depth)
     }
 }
 
@@ -124,7 +133,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         for (id, req) in gate.admit(request, ready) {
             let started = Instant::now();
             let result = frames
-                .for_request(&req, cfg.max_frame_age_s)
+                .for_request(&req, cfg.max_frame_age_s, cfg.depth_stamp_tolerance_s)
                 .and_then(|depth| {
                     let info = frames.info.as_ref().ok_or("no camera info received yet")?;
                     let camera_in_base = robot
