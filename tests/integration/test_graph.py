@@ -10,7 +10,7 @@ GROUND_TRUTH_TOPICS = {"/gripper/holding"}
 def is_ground_truth(topic: str) -> bool:
     return topic in GROUND_TRUTH_TOPICS or "ground_truth" in topic or "trial_outcome" in topic
 
-# topic -> (type, publishing nodes, subscribing nodes)
+# topic -> (type, the publishing nodes, subscribing nodes among others)
 TOPICS = {
     "/clock": ("rosgraph_msgs/msg/Clock", {"sim_bridge"}, set()),
     "/joint_states": ("sensor_msgs/msg/JointState", {"sim_bridge"}, {"primitive_executor"}),
@@ -71,7 +71,8 @@ def test_rclpy_sees_every_node_topic_and_service_with_its_type(launch, client_fo
         assert types == [ty], (topic, topics[topic])
         seen_pubs = {i.node_name for i in n.get_publishers_info_by_topic(topic)}
         seen_subs = {i.node_name for i in n.get_subscriptions_info_by_topic(topic)}
-        assert pubs <= seen_pubs, (topic, "publishers", seen_pubs)
+        # exactly these publishers: the executor is the only node that commands the arm
+        assert seen_pubs == pubs, (topic, "publishers", seen_pubs)
         assert subs <= seen_subs, (topic, "subscribers", seen_subs)
     services = dict(n.get_service_names_and_types())
     for srv, ty in SERVICES.items():
