@@ -2,7 +2,8 @@
 # The test suite, as CI runs it (.ci/run): sets up what is missing (scripts/setup.sh), then runs,
 # inside a private network namespace with only loopback (DDS stays on this machine):
 #   1. cargo test --workspace          Rust unit tests, message-definition and kinematics checks,
-#                                      launcher tests with real nodes
+#                                      launcher tests with real nodes; then the fuzz tests
+#                                      (tests/fuzz_*.rs, AFFGRASP_FUZZ_CASES cases each, 2000)
 #   2. pytest nodes/sim_bridge/tests   the sim bridge: model, objects, scenes, physics, its ROS node
 #      pytest training/egoclips/tests  simulated egocentric clips (egovideo_labels' test data)
 #   3. pytest tests/integration        the cell over DDS: launch files, pick and lift, bad input
@@ -19,7 +20,10 @@ bash scripts/train.sh venv test
 exec scripts/netns.sh bash -c '
     set -euo pipefail
     echo "== cargo test"
-    cargo test --workspace --quiet -- --test-threads=2
+    cargo test --workspace --quiet -- --test-threads=2 --skip fuzz_
+    echo "== fuzz tests (proptest; case counts per target)"
+    AFFGRASP_FUZZ_CASES="${AFFGRASP_FUZZ_CASES:-2000}" \
+        cargo test --workspace --quiet --test "fuzz_*" -- --test-threads=2 --show-output
     echo "== sim bridge tests"
     "$AFFGRASP_PYTHON" -m pytest -q -p no:cacheprovider nodes/sim_bridge/tests
     echo "== egoclips tests"

@@ -1,0 +1,274 @@
+//! Property tests (proptest) on the limit gate, the last check before a command goes to the arm:
+//! - random trajectories from random start positions: whatever `check` lets through is inside
+//!   the joint limits, the speed and acceleration limits and the workspace, by an oracle written
+//!   here from the URDF's numbers;
+//! - random perception answers (grasp poses, part points and target boxes, NaN and infinities
+//!   among them) and random start positions: every motion a task plan holds passes the gate from
+//!   where the arm will be, and every gripper command is inside the finger's limits.
+//!
+//! Cases per target: `affgrasp_fuzz`.
+
+use affgrasp_cell::msgs::affgrasp::{
+    AffordanceSegmentation, GraspCandidate, GraspCandidateArray, ObjectDetection,
+    ObjectDetectionArray,
+};
+use affgrasp_cell::msgs::standard::{Header, Point, Pose, Quaternion, Vector3 as RosVector3};
+use affgrasp_cell::perception::{Perceived, StageTimes};
+use affgrasp_cell::task::Affordance;
+use affgrasp_fuzz::fuzz;
+use affgrasp_fuzz::proptest::prelude::*;
+use nalgebra::Point3;
+use primitive_executor::primitives::PrimitiveParams;
+use primitive_executor::runner::{check_gripper, plan_task};
+use primitive_executor::stages::{Planner, Step};
+use primitive_executor::trajectory::{check, Trajectory, TrajectoryPoint};
+
+mod common;
+use common::{planner, top_grasp, HOME};
+
+/// Start positions: anywhere inside the joint limits, or near the home pose.
+fn start(p: &Planner) -> impl Strategy<Value = Vec<f64>> {
+    let anywhere: Vec<_> = p.limits.joints.iter().map(|l| l.lower..=l.upper).collect();
+    let near_home: Vec<_> = HOME.iter().map(|q| (q - 0.3)..=(q + 0.3)).collect();
+    let limits = p.limits.joints.clone();
+    prop_oneof![1 => anywhere, 3 => near_home].prop_map(move |q: Vec<f64>| {
+        q.iter()
+            .zip(&limits)
+            .map(|(v, l)| v.clamp(l.lower, l.upper))
+            .collect()
+    })
+}
+
+/// A number that is mostly in `range` and sometimes NaN, an infinity or huge.
+fn wild(range: std::ops::RangeInclusive<f64>) -> impl Strategy<Value = f64> {
+    prop_oneof![
+        20 => range,
+        1 => prop::sample::select(vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e9, -1e9, 0.0]),
+    ]
+}
+
+/// Oracle: every point inside the limits, as the URDF and the config give them.
+fn inside_limits(p: &Planner, q0: &[f64], t: &Trajectory) -> Result<(), String> {
+    let (mut prev_t, mut prev_q, mut prev_v) = (0.0, q0.to_vec(), vec![0.0; q0.len()]);
+    for pt in &t.points {
+        let dt = pt.time - prev_t;
+        for (i, l) in p.limits.joints.iter().enumerate() {
+            let v = pt.positions[i];
+            if !(v >= l.lower && v <= l.upper) {
+                return Err(format!(
+                    "joint {i} at {v} outside [{}, {}]",
+                    l.lower, l.upper
+                ));
+            }
+            if dt > 0.0 {
+                let vel = (v - prev_q[i]) / dt;
+                if vel.abs() > l.velocity * (1.0 + 1e-6) {
+                    return Err(format!("joint {i} at {vel} rad/s, limit {}", l.velocity));
+                }
+                let acc = (vel - prev_v[i]).abs() / dt;
+                if acc > p.limits.max_acceleration * (1.0 + 1e-6) {
+                    return Err(format!("joint {i} at {acc} rad/s²"));
+                }
+                prev_v[i] = vel;
+            } else if v != prev_q[i] {
+                return Err(format!("joint {i} jumps at t={}", pt.time));
+            }
+        }
+        let tcp = Point3::from(p.ik.chain.forward(&pt.positions).translation.vector);
+        if !p.limits.workspace.contains(&tcp) {
+            return Err(format!("tcp at {tcp:?} outside the workspace"));
+        }
+        prev_t = pt.time;
+        prev_q = pt.positions.clone();
+    }
+    Ok(())
+}
+
+#[test]
+fn fuzz_the_gate_lets_through_only_motions_inside_the_limits() {
+    let p = planner();
+    let n = p.limits.joints.len();
+    let point = (0.001f64..2.0, prop::collection::vec(wild(-0.5..=0.5), n));
+    let strategy = (start(&p), prop::collection::vec(point, 1..6));
+    fuzz(
+        "limit gate (random trajectories)",
+        strategy,
+        |(q0, steps)| {
+            // each point moves every joint by a random step in a random time
+            let (mut t, mut q) = (0.0, q0.clone());
+            let mut traj = Trajectory { points: Vec::new() };
+            for (dt, dq) in steps {
+                t += dt;
+                q = q
+                    .iter()
+                    .zip(&dq)
+                    .map(|(a, b)| a + b * dt.min(0.2))
+                    .collect();
+                traj.points.push(TrajectoryPoint {
+                    time: t,
+                    positions: q.clone(),
+                    velocities: vec![0.0; n],
+                });
+            }
+            match check(&traj, &q0, &p.ik.chain, &p.limits) {
+                Ok(()) => {
+                    inside_limits(&p, &q0, &traj).map_err(TestCaseError::fail)?;
+                    Ok(true)
+                }
+                Err(e) => {
+                    prop_assert!(!e.to_string().is_empty());
+                    Ok(false)
+                }
+            }
+        },
+    );
+}
+
+fn pt(x: f64, y: f64, z: f64) -> Point {
+    Point { x, y, z }
+}
+
+/// A perception answer with random numbers where the chain's nodes put theirs.
+fn perceived() -> impl Strategy<Value = Perceived> {
+    let xyz = || {
+        prop_oneof![
+            4 => (wild(0.3..=0.7), wild(-0.35..=0.35), wild(0.0..=0.12)),
+            1 => (wild(-0.2..=0.9), wild(-0.6..=0.6), wild(-0.05..=0.3)),
+        ]
+    };
+    // most grasps point down, turned and tilted a little, as the proposer's do; some are any
+    // rotation at all (not normalised, zero, NaN)
+    let down = (-3.2f64..3.2, -0.3f64..0.3).prop_map(|(yaw, tilt)| {
+        let r = top_grasp(0.0, 0.0, 0.0, yaw).rotation
+            * nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), tilt);
+        (r.i, r.j, r.k, r.w)
+    });
+    let any_rotation = (
+        wild(-1.0..=1.0),
+        wild(-1.0..=1.0),
+        wild(-1.0..=1.0),
+        wild(-1.0..=1.0),
+    );
+    let grasp = (
+        xyz(),
+        prop_oneof![3 => down, 1 => any_rotation],
+        0.0f32..1.0,
+    );
+    let frame = prop::sample::select(vec![
+        "base_link",
+        "base_link",
+        "base_link",
+        "camera_optical_frame",
+        "map",
+        "",
+    ]);
+    (
+        prop::collection::vec(grasp, 0..6),
+        frame,
+        xyz(),
+        xyz(),
+        xyz(),
+        (wild(0.03..=0.2), wild(0.03..=0.2), wild(0.01..=0.1)),
+    )
+        .prop_map(|(grasps, frame, functional, graspable, target, size)| {
+            let target = ObjectDetection {
+                id: "target_0".into(),
+                label: "cake".into(),
+                base_centroid: pt(target.0, target.1, target.2),
+                base_size: RosVector3 {
+                    x: size.0,
+                    y: size.1,
+                    z: size.2,
+                },
+                ..Default::default()
+            };
+            Perceived {
+                detections: ObjectDetectionArray {
+                    header: Header::default(),
+                    target_id: "target_0".into(),
+                    detections: vec![target.clone()],
+                },
+                target,
+                chosen: AffordanceSegmentation {
+                    object_id: "object_1".into(),
+                    affordance: "cut".into(),
+                    score: 0.9,
+                    graspable_point: pt(graspable.0, graspable.1, graspable.2),
+                    functional_point: pt(functional.0, functional.1, functional.2),
+                    ..Default::default()
+                },
+                grasps: GraspCandidateArray {
+                    header: Header {
+                        frame_id: frame.into(),
+                        ..Default::default()
+                    },
+                    grasps: grasps
+                        .into_iter()
+                        .map(|(p, q, score)| GraspCandidate {
+                            pose: Pose {
+                                position: pt(p.0, p.1, p.2),
+                                orientation: Quaternion {
+                                    x: q.0,
+                                    y: q.1,
+                                    z: q.2,
+                                    w: q.3,
+                                },
+                            },
+                            width: 0.02,
+                            score,
+                            object_id: "object_1".into(),
+                            part: "graspable".into(),
+                        })
+                        .collect(),
+                },
+                times: StageTimes::default(),
+            }
+        })
+}
+
+#[test]
+fn fuzz_every_planned_command_of_a_task_passes_the_gate() {
+    let p = planner();
+    let params = PrimitiveParams::default();
+    let task = prop::sample::select(vec![Some(Affordance::Cut), Some(Affordance::Pound), None]);
+    let strategy = (start(&p), task, perceived());
+    fuzz(
+        "task plans (random perception)",
+        strategy,
+        |(q0, task, perceived)| {
+            let plan = match plan_task(&p, &params, &q0, task, &perceived) {
+                Ok(plan) => plan,
+                Err(e) => {
+                    prop_assert!(!e.is_empty());
+                    return Ok(false);
+                }
+            };
+            let mut q = q0.clone();
+            for step in plan.pick.iter().chain(&plan.apply) {
+                match step {
+                    Step::Move { trajectory, stage } => {
+                        check(trajectory, &q, &p.ik.chain, &p.limits)
+                            .map_err(|e| TestCaseError::fail(format!("{stage}: {e}")))?;
+                        inside_limits(&p, &q, trajectory)
+                            .map_err(|e| TestCaseError::fail(format!("{stage}: {e}")))?;
+                        if let Some(last) = trajectory.last_positions() {
+                            q = last.to_vec();
+                        }
+                    }
+                    Step::Gripper { width, effort, .. } => {
+                        let l = &p.gripper_limits;
+                        check_gripper(l, width / 2.0, *effort, 1.0)
+                            .map_err(|e| TestCaseError::fail(format!("gripper: {e}")))?;
+                    }
+                    Step::Hold { seconds, .. } => {
+                        prop_assert!(seconds.is_finite() && *seconds >= 0.0)
+                    }
+                    Step::WaitForTouch {
+                        timeout, threshold, ..
+                    } => prop_assert!(timeout.is_finite() && threshold.is_finite()),
+                }
+            }
+            Ok(true)
+        },
+    );
+}
