@@ -84,7 +84,9 @@ def test_pound_the_nail_uses_the_hammer(launch, client_for, tmp_path, variant, s
     assert at_grasp["holding"] == "hammer_1", at_grasp["holding"]
     for finger, geoms in at_grasp["finger_contacts"].items():
         assert geoms and all(g.startswith("hammer_1/grasp/") for g in geoms), (finger, geoms)
-    assert tool_touches_target(touches, "hammer_1/pound/", "board_1/"), "the head never struck"
+    # the board's geoms in sim_bridge/objects.py's order: 0 the board, 1 the nail's shank, 2 its head
+    nail = ("board_1/target/1", "board_1/target/2")
+    assert any(tool_touches_target(touches, "hammer_1/pound/", g) for g in nail), "the head never struck the nail"
 
 
 @pytest.mark.parametrize("seed", SEEDS)
