@@ -18,6 +18,9 @@ import subprocess
 from collections import defaultdict
 from pathlib import Path
 
+import numpy as np
+from PIL import Image as PILImage
+
 from conftest import REPO
 
 BAG = REPO / "tests" / "data" / "scenes" / "knife_cake_clutter"
@@ -108,15 +111,36 @@ def test_debug_overlay_draws_the_results_on_its_topic_and_into_a_png(launch, cli
                  "the --once overlay to subscribe to the detections")
     probe(l.domain, tmp_path / "probe.json", 1)  # detections, masks and grasps get published
     n = len(overlays)
-    c.spin_until(lambda: len(overlays) > n + 2, 60, "overlays after the perception results")
-    assert once.wait(timeout=120) == 0, once.stdout.read()
 
+    # each overlay is a camera frame's (its header), drawn over: most pixels are the frame's (the
+    # colours in bgr order), and once the results have come, boxes, masks and grasps change some
+    # thousands (overlays drawn before they came may still arrive first)
+    def changed(m):
+        frame = raw.get((m.header.stamp.sec, m.header.stamp.nanosec))
+        if frame is None:
+            return None
+        o = np.frombuffer(bytes(m.data), np.uint8).reshape(480, 640, 3)[:, :, ::-1].astype(int)
+        r = np.frombuffer(frame, np.uint8).reshape(480, 640, 3).astype(int)
+        return int((np.abs(o - r).sum(axis=2) > 30).sum())
+
+    drawn = c.spin_until(lambda: next((k for m in overlays[n:] if (k := changed(m)) and k > 1000), None),
+                         60, "an overlay with the perception results drawn")
+    assert drawn < 0.2 * 640 * 480, drawn
+    assert once.wait(timeout=120) == 0, once.stdout.read()
     for m in overlays:
         assert (m.width, m.height, m.encoding, m.step) == (640, 480, "bgr8", 1920)
         assert m.header.frame_id == "camera_optical_frame"
-    # each overlay is a camera frame's (its header)
-    assert any((m.header.stamp.sec, m.header.stamp.nanosec) in raw for m in overlays)
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        k = changed(m)
+        assert k is None or k < 0.2 * 640 * 480, k
+    with PILImage.open(png) as written:
+        assert (written.format, written.size) == ("PNG", (640, 480))
+        pixels = np.asarray(written.convert("RGB")).astype(int)
+    # the PNG is a camera frame drawn over in the same way
+    def changed_from(frame):
+        r = np.frombuffer(frame, np.uint8).reshape(480, 640, 3).astype(int)
+        return int((np.abs(pixels - r).sum(axis=2) > 30).sum())
+    nearest = min(changed_from(f) for f in raw.values())
+    assert 1000 < nearest < 0.2 * 640 * 480, nearest
     l.stop()
     # the overlay asked for its reader count only once a reader had matched (ros2-client logs an
     # ERROR for a publisher no reader has matched yet)
