@@ -633,21 +633,19 @@ pub fn plan_task(
     let grasps = &perceived.grasps;
     let functional = point(&chosen.functional_point);
     let handle_axis = ToolUse::axis_between(point(&chosen.graspable_point), functional);
-    let key = |g: &GraspCandidate| match affordance {
-        Some(_) => (point(&g.pose.position) - functional).norm() - 0.05 * f64::from(g.score),
-        // A handover holds the tool by its functional part alone, and the handle's weight turns
-        // it about the fingers' closing line: the deepest grasp (lowest tcp) encloses most of the
-        // part, and fingers that close along the handle hold that turn by their pads' width
-        // (closed across it, they are its pivot).
-        None => {
-            planner
-                .to_base(&grasps.header.frame_id, &g.pose.to_isometry())
-                .map_or(f64::INFINITY, |p| {
-                    let closing = p.rotation * Vector3::y();
-                    p.translation.z + 0.1 * closing.cross(&handle_axis).norm()
-                })
-                - 0.05 * f64::from(g.score)
-        }
+    let key = |g: &GraspCandidate| {
+        let Ok(p) = planner.to_base(&grasps.header.frame_id, &g.pose.to_isometry()) else {
+            return f64::INFINITY;
+        };
+        let fit = match affordance {
+            Some(_) => (Point3::from(p.translation.vector) - functional).norm(),
+            // A handover holds the tool by its functional part alone, and the handle's weight
+            // turns it about the fingers' closing line: the deepest grasp (lowest tcp) encloses
+            // most of the part, and fingers that close along the handle hold that turn by their
+            // pads' width (closed across it, they are its pivot).
+            None => p.translation.z + 0.1 * (p.rotation * Vector3::y()).cross(&handle_axis).norm(),
+        };
+        fit - 0.05 * f64::from(g.score)
     };
     let mut order: Vec<usize> = (0..grasps.grasps.len()).collect();
     order.sort_by(|a, b| key(&grasps.grasps[*a]).total_cmp(&key(&grasps.grasps[*b])));
