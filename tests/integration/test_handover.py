@@ -14,7 +14,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from conftest import LAUNCH_DIR
 from test_pick import StatusLog, wait_for_robot
-from test_tool_use import TRIALS, scene_with_variant
+from test_tool_use import TRIALS, scene_with_variant, start_task
 
 SCENE = LAUNCH_DIR / "scenes" / "hammer_handover.yaml"
 KNIFE_SCENE = LAUNCH_DIR / "scenes" / "knife_handover.yaml"
@@ -24,14 +24,7 @@ KNIFE_SCENE = LAUNCH_DIR / "scenes" / "knife_handover.yaml"
 def test_hand_me_the_hammer_offers_the_handle_and_lets_go_when_the_hand_takes_it(
         launch, client_for, tmp_path, variant, seed):
     scene = scene_with_variant(tmp_path, SCENE.name, "hammer_1", variant)
-    l = launch("full_cell.yaml", f"scene:={scene}", f"seed:={seed}")
-    l.wait_up()
-    c = client_for(l)
-    wait_for_robot(c)
-    status = StatusLog(c)
-    pub = c.node.create_publisher(String, "/affgrasp/task", 10)
-    c.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the executor's task reader")
-    pub.publish(String(data="hand me the hammer"))
+    c, status = start_task(launch, client_for, scene, "hand me the hammer", f"seed:={seed}")
 
     c.spin_until(lambda: status.find("grasped", "done") or status.failure(), 150, "the grasp")
     assert status.failure() is None, status.text()

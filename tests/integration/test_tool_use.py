@@ -33,11 +33,11 @@ def scene_with_variant(tmp_path, scene: str, tool: str, variant: int):
     return out
 
 
-def run_task(launch, client_for, scene, seed: int, task: str, contact_stage: str):
-    """Runs `task` to its end; returns the statuses, the sim's outcome at the grasp, and the
-    contacts seen while a `contact_stage` ran."""
+def start_task(launch, client_for, scene, task: str, *arguments):
+    """Launches the full cell on `scene` (launch arguments after it), publishes `task` once the
+    executor reads tasks; returns the rclpy client and the status log."""
     extra = [f"gat_model:={os.environ['AFFGRASP_GAT_MODEL']}"] if os.environ.get("AFFGRASP_GAT_MODEL") else []
-    l = launch("full_cell.yaml", f"scene:={scene}", f"seed:={seed}", *extra)
+    l = launch("full_cell.yaml", f"scene:={scene}", *arguments, *extra)
     l.wait_up()
     c = client_for(l)
     wait_for_robot(c)
@@ -45,6 +45,13 @@ def run_task(launch, client_for, scene, seed: int, task: str, contact_stage: str
     pub = c.node.create_publisher(String, "/affgrasp/task", 10)
     c.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the executor's task reader")
     pub.publish(String(data=task))
+    return c, status
+
+
+def run_task(launch, client_for, scene, seed: int, task: str, contact_stage: str):
+    """Runs `task` to its end; returns the statuses, the sim's outcome at the grasp, and the
+    contacts seen while a `contact_stage` ran."""
+    c, status = start_task(launch, client_for, scene, task, f"seed:={seed}")
     grasped = c.spin_until(lambda: status.find("grasped", "done") or status.failure(), 150, "the grasp")
     assert status.failure() is None, status.text()
     at_grasp = c.trial_outcome()

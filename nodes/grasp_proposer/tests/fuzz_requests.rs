@@ -193,21 +193,9 @@ fn fuzz_propose_grasps_requests_with_damaged_boxes_masks_and_images() {
     let gripper = GripperGeometry::from_robot(&RobotModel::from_file(urdf).unwrap()).unwrap();
     let params = GraspParams::default();
     // the undamaged request has grasps: the damaged ones start from a working request
-    let (req, depth, info) = apply(&b, &[]);
-    let ok = answer(
-        &req,
-        &depth,
-        &info,
-        &b.fx.camera_in_base,
-        "base_link",
-        &gripper,
-        &params,
-    );
-    assert!(ok.is_ok_and(|a| !a.grasps.is_empty()));
-    let strategy = prop::collection::vec(damage(), 0..3);
-    fuzz("grasp proposer requests", strategy, |damages| {
-        let (req, depth, info) = apply(&b, &damages);
-        match answer(
+    let propose = |damages: &[Damage]| {
+        let (req, depth, info) = apply(&b, damages);
+        answer(
             &req,
             &depth,
             &info,
@@ -215,7 +203,14 @@ fn fuzz_propose_grasps_requests_with_damaged_boxes_masks_and_images() {
             "base_link",
             &gripper,
             &params,
-        ) {
+        )
+    };
+    assert!(propose(&[]).is_ok_and(|a| !a.grasps.is_empty()));
+    let strategy = prop::collection::vec(damage(), 0..3);
+    fuzz(
+        "grasp proposer requests",
+        strategy,
+        |damages| match propose(&damages) {
             Ok(a) => {
                 for g in &a.grasps {
                     let p = &g.pose.position;
@@ -235,6 +230,6 @@ fn fuzz_propose_grasps_requests_with_damaged_boxes_masks_and_images() {
                 prop_assert!(!e.is_empty());
                 Ok(false)
             }
-        }
-    });
+        },
+    );
 }
