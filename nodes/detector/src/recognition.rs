@@ -1055,37 +1055,9 @@ impl TargetDetector for OpenVocabDetector {
 mod tests {
     use super::*;
 
-    fn classes() -> Vec<String> {
-        [
-            "knife",
-            "fork",
-            "spoon",
-            "ladle",
-            "spatula",
-            "shovel",
-            "trowel",
-            "screwdriver",
-            "hammer",
-            "scissors",
-            "pan",
-            "cup",
-            "cake",
-            "bowl",
-            "board_with_nail",
-            "loaf",
-            "block",
-            "ball",
-            "bottle",
-            "box",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect()
-    }
-
     #[test]
     fn match_target_takes_the_best_proposal_above_threshold() {
-        let c = classes();
+        let c: Vec<String> = ["knife", "cake", "bowl"].map(String::from).to_vec();
         let s =
             |cake: f32, knife: f32| vec![("cake".to_string(), cake), ("knife".to_string(), knife)];
         let scores = vec![s(0.2, 0.7), s(0.9, 0.05), s(0.6, 0.1)];

@@ -155,12 +155,7 @@ pub fn plan_primitive(
     params: &PrimitiveParams,
 ) -> Result<Vec<Step>, RefusedGoal> {
     let tool = &tool.as_held(&planner.ik.chain.forward(q_now));
-    let mut plan = Plan {
-        planner,
-        tool,
-        steps: Vec::new(),
-        q: q_now.to_vec(),
-    };
+    let mut plan = Plan::new(planner, tool, q_now);
     plan.joint(Stage::MoveAboveTarget, params.hover, 0.0)?;
     match affordance {
         Affordance::Cut => cut::plan(&mut plan, params)?,
@@ -179,12 +174,7 @@ pub fn plan_handover(
     params: &PrimitiveParams,
 ) -> Result<Vec<Step>, RefusedGoal> {
     let tool = &tool.as_held(&planner.ik.chain.forward(q_now));
-    let mut plan = Plan {
-        planner,
-        tool,
-        steps: Vec::new(),
-        q: q_now.to_vec(),
-    };
+    let mut plan = Plan::new(planner, tool, q_now);
     handover::plan(&mut plan, params)?;
     Ok(plan.steps)
 }
@@ -197,7 +187,17 @@ pub(crate) struct Plan<'a> {
     q: Vec<f64>,
 }
 
-impl Plan<'_> {
+impl<'a> Plan<'a> {
+    /// An empty plan of `tool` (as held) from the arm at `q`.
+    fn new(planner: &'a Planner, tool: &'a ToolUse, q: &[f64]) -> Self {
+        Plan {
+            planner,
+            tool,
+            steps: Vec::new(),
+            q: q.to_vec(),
+        }
+    }
+
     /// The tcp pose that puts the functional point `dz` above the target's top, moved `along`
     /// the tool's axis from the target's centre.
     fn at(&self, dz: f64, along: f64) -> Isometry3<f64> {
