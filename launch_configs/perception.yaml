@@ -1,6 +1,8 @@
 # The perception chain: detector -> gat_segmenter -> grasp_proposer, on the camera topics of the
 # sim bridge (or of a real camera driver). Scenarios include it next to cell_sim.yaml:
 #   include: [{file: "$(dirname)/cell_sim.yaml"}, {file: "$(dirname)/perception.yaml"}]
+# The three perception nodes respawn when they die (after 1 s, doubling while they keep failing):
+# the task that was using one fails at its stage naming the lost service; the next task succeeds.
 # The executor calls the three nodes' services stage by stage for a task; their topics
 # (/detector/detections, /gat_segmenter/affordance_masks, /grasp_proposer/grasp_candidates) show
 # each result to anyone who listens.
@@ -18,6 +20,7 @@ arguments:
 nodes:
   - name: detector
     executable: detector
+    respawn: true
     parameters:
       urdf_path: "$(arg urdf)"
       model_dir: "$(arg target_model)"
@@ -26,6 +29,7 @@ nodes:
       use_sim_time: "$(arg sim_time)"
   - name: gat_segmenter
     executable: gat_segmenter
+    respawn: true
     parameters:
       urdf_path: "$(arg urdf)"
       model_dir: "$(arg gat_model)"
@@ -36,6 +40,7 @@ nodes:
       use_sim_time: "$(arg sim_time)"
   - name: grasp_proposer
     executable: grasp_proposer
+    respawn: true
     parameters:
       urdf_path: "$(arg urdf)"
       use_sim_time: "$(arg sim_time)"

@@ -16,6 +16,8 @@
 //!     required: true               # default true
 //!     shutdown_on_exit: false      # default false
 //!     wait_for_graph: true         # default true
+//!     respawn: false               # default false: restart the node whenever it exits
+//!     respawn_delay_s: 1.0         # first wait before a restart; doubles while it keeps failing
 //!     parameters: {camera_rate_hz: "$(arg rate)"}
 //!     remappings: {"~/pick_pose": "/goal"}
 //!     environment: {FOO: bar}
@@ -128,6 +130,10 @@ fn yes() -> bool {
     true
 }
 
+fn d_respawn_delay() -> f64 {
+    1.0
+}
+
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct NodeDecl {
@@ -144,6 +150,10 @@ pub struct NodeDecl {
     pub shutdown_on_exit: bool,
     #[serde(default = "yes")]
     pub wait_for_graph: bool,
+    #[serde(default)]
+    pub respawn: bool,
+    #[serde(default = "d_respawn_delay")]
+    pub respawn_delay_s: f64,
     #[serde(default)]
     pub parameters: Mapping,
     /// `from: to`, in order (the first matching rule wins).
@@ -183,6 +193,9 @@ pub struct NodeSpec {
     pub required: bool,
     pub shutdown_on_exit: bool,
     pub wait_for_graph: bool,
+    /// Restart the node when it exits, first after this long (doubling while it keeps failing);
+    /// `None`: no restart.
+    pub respawn_delay_s: Option<f64>,
     pub parameters: Mapping,
     pub remappings: Vec<(String, String)>,
     /// The environments of the enclosing files and of the node, merged (nearest wins).
@@ -601,6 +614,17 @@ fn resolve_into(
             .enumerate()
             .map(|(j, a)| sub(a, format!("{at}.args[{j}]")))
             .collect::<Result<_, _>>()?;
+        if !(n.respawn_delay_s.is_finite() && (0.0..=3600.0).contains(&n.respawn_delay_s)) {
+            return Err(invalid(format!(
+                "{at}: respawn_delay_s {} must be between 0 and 3600 s",
+                n.respawn_delay_s
+            )));
+        }
+        if n.respawn && n.shutdown_on_exit {
+            return Err(invalid(format!(
+                "{at}: respawn and shutdown_on_exit contradict each other: choose one"
+            )));
+        }
         out.push(NodeSpec {
             name,
             namespace,
@@ -608,6 +632,7 @@ fn resolve_into(
             required: n.required,
             shutdown_on_exit: n.shutdown_on_exit,
             wait_for_graph: n.wait_for_graph,
+            respawn_delay_s: n.respawn.then_some(n.respawn_delay_s),
             parameters,
             remappings,
             environment,
@@ -700,6 +725,7 @@ nodes:
     executable: primitive_executor
     namespace: /cell
     required: false
+    respawn: true
     environment: {LEVEL: node}
 "#;
 
@@ -750,6 +776,8 @@ nodes:
             }
         );
         assert!(!exec.required);
+        assert_eq!(exec.respawn_delay_s, Some(1.0), "respawn with the default first delay");
+        assert_eq!(sim.respawn_delay_s, None);
         assert_eq!(exec.fully_qualified_name(), "/cell/primitive_executor");
         assert_eq!(exec.environment["LEVEL"], "node");
 
@@ -766,6 +794,23 @@ nodes:
         assert_eq!(pick.environment["FOO"], "bar");
         assert_eq!(pick.args, vec!["--verbose".to_string(), "12.5".to_string()]);
         assert_eq!(pick.source, d.0.join("pick.yaml"));
+    }
+
+    #[test]
+    fn respawn_settings_are_checked() {
+        let d = Dir::new("respawn");
+        let node = |extra: &str| format!("nodes:\n  - {{name: a, executable: a, {extra}}}\n");
+        let ok = d.write("ok.yaml", &node("respawn: true, respawn_delay_s: 0.5"));
+        assert_eq!(resolve(&ok, &[]).unwrap().nodes[0].respawn_delay_s, Some(0.5));
+        for (file, extra, needle) in [
+            ("neg.yaml", "respawn: true, respawn_delay_s: -1", "respawn_delay_s -1"),
+            ("nan.yaml", "respawn: true, respawn_delay_s: .nan", "respawn_delay_s NaN"),
+            ("both.yaml", "respawn: true, shutdown_on_exit: true", "contradict"),
+        ] {
+            let f = d.write(file, &node(extra));
+            let e = err(&f, &[]);
+            assert!(e.contains(needle) && e.contains(file), "{file}: {e}");
+        }
     }
 
     #[test]

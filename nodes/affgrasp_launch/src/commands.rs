@@ -219,6 +219,7 @@ mod tests {
             required: true,
             shutdown_on_exit: false,
             wait_for_graph: true,
+            respawn_delay_s: None,
             parameters,
             remappings: vec![("~/pick_pose".into(), "/goal".into())],
             environment: BTreeMap::from([("MUJOCO_GL".into(), "osmesa".into())]),

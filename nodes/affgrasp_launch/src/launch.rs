@@ -15,7 +15,8 @@ use tokio::sync::mpsc::{unbounded_channel, UnboundedSender};
 use crate::commands::{command_lines, shell_quote, CommandLine, ProgramEnv};
 use crate::exit_code;
 use crate::supervise::{
-    clean_line, on_exit, prefixed, ChildExit, LastLines, StartupTracker, Verdict, LAST_LINES,
+    clean_line, on_exit, prefixed, ChildExit, LastLines, Respawner, StartupTracker, Verdict,
+    LAST_LINES,
 };
 
 /// How long nodes get to stop after SIGINT before they are killed.
@@ -64,6 +65,48 @@ struct Child {
     required: bool,
     shutdown_on_exit: bool,
     last: LastLines,
+    /// when the running process was started
+    started: Instant,
+    respawner: Option<Respawner>,
+    /// when an exited node with `respawn` starts again
+    respawn_at: Option<tokio::time::Instant>,
+}
+
+impl Child {
+    /// Running, or waiting to be started again.
+    fn alive(&self) -> bool {
+        self.running || self.respawn_at.is_some()
+    }
+}
+
+/// The child that is due to start again first, and when.
+fn next_respawn(children: &[Child]) -> Option<(usize, tokio::time::Instant)> {
+    children
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| c.respawn_at.map(|at| (i, at)))
+        .min_by_key(|(_, at)| *at)
+}
+
+/// Starts node `i` and logs its pid and command line (`[launch] started NAME (pid N): ...`).
+fn start_child(
+    i: usize,
+    c: &CommandLine,
+    tx: &UnboundedSender<Event>,
+    what: &str,
+) -> Result<Option<u32>, String> {
+    let pid = spawn_child(i, c, tx)?;
+    let cmd: Vec<String> = std::iter::once(c.program.to_string_lossy().into_owned())
+        .chain(c.args.iter().cloned())
+        .map(|a| shell_quote(&a))
+        .collect();
+    tracing::info!(
+        "started {} (pid {}){what}: {}",
+        c.node,
+        pid.map(|p| p.to_string()).unwrap_or_else(|| "?".into()),
+        cmd.join(" ")
+    );
+    Ok(pid)
 }
 
 fn send_signal(pid: u32, sig: libc::c_int) {
@@ -256,21 +299,15 @@ pub async fn run(plan: LaunchPlan, env: ProgramEnv) -> u8 {
             required: spec.required,
             shutdown_on_exit: spec.shutdown_on_exit,
             last: LastLines::new(LAST_LINES),
+            started: Instant::now(),
+            respawner: spec
+                .respawn_delay_s
+                .map(|s| Respawner::new(Duration::from_secs_f64(s))),
+            respawn_at: None,
         };
         if outcome.is_none() {
-            match spawn_child(i, c, &tx) {
+            match start_child(i, c, &tx, "") {
                 Ok(pid) => {
-                    let cmd: Vec<String> =
-                        std::iter::once(c.program.to_string_lossy().into_owned())
-                            .chain(c.args.iter().cloned())
-                            .map(|a| shell_quote(&a))
-                            .collect();
-                    tracing::info!(
-                        "started {} (pid {}): {}",
-                        spec.name,
-                        pid.map(|p| p.to_string()).unwrap_or_else(|| "?".into()),
-                        cmd.join(" ")
-                    );
                     child.pid = pid;
                     child.running = true;
                 }
@@ -295,7 +332,8 @@ pub async fn run(plan: LaunchPlan, env: ProgramEnv) -> u8 {
         tracing::info!("started {} nodes; none waits for the graph", children.len());
     }
 
-    while children.iter().any(|c| c.running) {
+    while children.iter().any(Child::alive) {
+        let respawn_due = next_respawn(&children);
         tokio::select! {
             ev = rx.recv() => match ev {
                 Some(Event::Line { node, text }) => {
@@ -311,14 +349,28 @@ pub async fn run(plan: LaunchPlan, env: ProgramEnv) -> u8 {
                         tracing::info!("{} exited with {exit}", c.name);
                         continue;
                     }
-                    match on_exit(c.required, c.shutdown_on_exit, exit) {
+                    let ran = c.started.elapsed();
+                    match on_exit(c.required, c.shutdown_on_exit, c.respawner.as_mut(), ran, exit) {
+                        Verdict::Respawn { after, count } => {
+                            tracing::warn!(
+                                "node {} exited with {exit} after {:.1} s; respawn {count} in {:.1} s",
+                                c.name,
+                                ran.as_secs_f64(),
+                                after.as_secs_f64()
+                            );
+                            c.respawn_at = Some(tokio::time::Instant::now() + after);
+                        }
                         Verdict::Continue => {
                             tracing::warn!("node {} (not required) exited with {exit}; the launch goes on", c.name);
                             tracker.forget(&c.name);
                         }
                         Verdict::Stop { code, failed: true } => {
                             let what = if c.required { "required node" } else { "node" };
-                            tracing::error!("{what} {} exited with {exit}; its last lines:", c.name);
+                            let again = match &c.respawner {
+                                Some(r) => format!(" (given up on after {} respawns)", r.restarts),
+                                None => String::new(),
+                            };
+                            tracing::error!("{what} {} exited with {exit}{again}; its last lines:", c.name);
                             for l in c.last.lines() {
                                 tracing::error!("  | {l}");
                             }
@@ -341,6 +393,25 @@ pub async fn run(plan: LaunchPlan, env: ProgramEnv) -> u8 {
                 }
                 None => break,
             },
+            _ = sleep_until_opt(respawn_due.map(|(_, at)| at)), if respawn_due.is_some() && outcome.is_none() => {
+                if let Some((i, _)) = respawn_due {
+                    let c = &mut children[i];
+                    c.respawn_at = None;
+                    let count = c.respawner.as_ref().map_or(0, |r| r.restarts);
+                    match start_child(i, &commands[i], &tx, &format!(", respawn {count}")) {
+                        Ok(pid) => {
+                            c.pid = pid;
+                            c.running = true;
+                            c.started = Instant::now();
+                        }
+                        Err(e) => {
+                            tracing::error!("{e}");
+                            outcome = Some(exit_code::NODE_FAILED);
+                            kill_at = Some(begin_stop(&children));
+                        }
+                    }
+                }
+            }
             _ = sigint.recv() => on_signal("SIGINT", &children, &mut outcome, &mut kill_at, &mut killed),
             _ = sigterm.recv() => on_signal("SIGTERM", &children, &mut outcome, &mut kill_at, &mut killed),
             _ = tokio::time::sleep_until(startup_deadline), if outcome.is_none() && !tracker.is_done() => {
@@ -358,6 +429,11 @@ pub async fn run(plan: LaunchPlan, env: ProgramEnv) -> u8 {
                 tracing::warn!("still running {} s after SIGINT, killing: {}", STOP_GRACE.as_secs(), names.join(", "));
                 kill_all(&children);
                 killed = true;
+            }
+        }
+        if outcome.is_some() {
+            for c in &mut children {
+                c.respawn_at = None;
             }
         }
         if !announced && tracker.is_done() {

@@ -2,6 +2,7 @@
 //! who has joined the graph, and the prefixed output with each node's last lines.
 
 use std::collections::{BTreeMap, VecDeque};
+use std::time::Duration;
 
 use crate::exit_code;
 
@@ -47,15 +48,34 @@ impl std::fmt::Display for ChildExit {
 }
 
 /// What a node's exit, while the launch runs, does to the launch.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Verdict {
     /// A non-required node ended: warn, keep going.
     Continue,
+    /// Start the node again after `after`; its `count`-th restart in a row.
+    Respawn { after: Duration, count: u32 },
     /// Stop every other node and exit with `code`; `failed` shows the node's last lines.
     Stop { code: u8, failed: bool },
 }
 
-pub fn on_exit(required: bool, shutdown_on_exit: bool, exit: ChildExit) -> Verdict {
+/// A node exited after running for `ran`. A node with `respawn` is started again (see
+/// [`Respawner`]) until it has failed too often in a row; then, and for every other node, a
+/// required one stops the launch, as does one with `shutdown_on_exit`.
+pub fn on_exit(
+    required: bool,
+    shutdown_on_exit: bool,
+    respawn: Option<&mut Respawner>,
+    ran: Duration,
+    exit: ChildExit,
+) -> Verdict {
+    if let Some(r) = respawn {
+        if let Some(after) = r.after_exit(ran) {
+            return Verdict::Respawn {
+                after,
+                count: r.restarts,
+            };
+        }
+    }
     match (shutdown_on_exit, required, exit.success()) {
         (true, _, true) => Verdict::Stop {
             code: exit_code::OK,
@@ -66,6 +86,53 @@ pub fn on_exit(required: bool, shutdown_on_exit: bool, exit: ChildExit) -> Verdi
             failed: true,
         },
         (false, false, _) => Verdict::Continue,
+    }
+}
+
+/// A run at least this long counts as healthy: the next restart waits the first delay again.
+pub const RESPAWN_STABLE: Duration = Duration::from_secs(30);
+/// The longest wait before a restart.
+pub const RESPAWN_MAX_DELAY: Duration = Duration::from_secs(30);
+/// Restarts in a row, each after a run shorter than [`RESPAWN_STABLE`], before the node is given
+/// up on (a node that cannot start would otherwise be restarted for ever).
+pub const RESPAWN_MAX_QUICK: u32 = 5;
+
+/// The restart back-off of one node: the first restart after `first`, each next one after twice
+/// the last (at most [`RESPAWN_MAX_DELAY`]) while the node keeps failing quickly.
+#[derive(Debug, Clone)]
+pub struct Respawner {
+    first: Duration,
+    /// quick failures in a row
+    quick: u32,
+    /// restarts so far
+    pub restarts: u32,
+}
+
+impl Respawner {
+    pub fn new(first: Duration) -> Respawner {
+        Respawner {
+            first,
+            quick: 0,
+            restarts: 0,
+        }
+    }
+
+    /// The node exited after running for `ran`: how long to wait before starting it again, or
+    /// None when it has failed [`RESPAWN_MAX_QUICK`] times in a row.
+    pub fn after_exit(&mut self, ran: Duration) -> Option<Duration> {
+        if ran >= RESPAWN_STABLE {
+            self.quick = 0;
+        }
+        if self.quick >= RESPAWN_MAX_QUICK {
+            return None;
+        }
+        let delay = self
+            .first
+            .saturating_mul(1 << self.quick)
+            .min(RESPAWN_MAX_DELAY);
+        self.quick += 1;
+        self.restarts += 1;
+        Some(delay)
     }
 }
 
@@ -163,18 +230,54 @@ mod tests {
             code: 3,
             failed: true,
         };
-        assert_eq!(on_exit(true, false, ChildExit::Code(0)), stop3);
-        assert_eq!(on_exit(true, false, ChildExit::Signal(9)), stop3);
-        assert_eq!(on_exit(false, false, ChildExit::Code(1)), Verdict::Continue);
-        assert_eq!(on_exit(false, false, ChildExit::Code(0)), Verdict::Continue);
+        let t = Duration::from_secs(1);
+        let plain = |required, shutdown, exit| on_exit(required, shutdown, None, t, exit);
+        assert_eq!(plain(true, false, ChildExit::Code(0)), stop3);
+        assert_eq!(plain(true, false, ChildExit::Signal(9)), stop3);
+        assert_eq!(plain(false, false, ChildExit::Code(1)), Verdict::Continue);
+        assert_eq!(plain(false, false, ChildExit::Code(0)), Verdict::Continue);
         let stop0 = Verdict::Stop {
             code: 0,
             failed: false,
         };
-        assert_eq!(on_exit(true, true, ChildExit::Code(0)), stop0);
-        assert_eq!(on_exit(false, true, ChildExit::Code(0)), stop0);
-        assert_eq!(on_exit(false, true, ChildExit::Code(2)), stop3);
-        assert_eq!(on_exit(true, true, ChildExit::Signal(11)), stop3);
+        assert_eq!(plain(true, true, ChildExit::Code(0)), stop0);
+        assert_eq!(plain(false, true, ChildExit::Code(0)), stop0);
+        assert_eq!(plain(false, true, ChildExit::Code(2)), stop3);
+        assert_eq!(plain(true, true, ChildExit::Signal(11)), stop3);
+        // A required node with respawn is restarted, until it has failed too often in a row.
+        let mut r = Respawner::new(Duration::from_millis(500));
+        let killed = ChildExit::Signal(9);
+        assert_eq!(
+            on_exit(true, false, Some(&mut r), t, killed),
+            Verdict::Respawn {
+                after: Duration::from_millis(500),
+                count: 1
+            }
+        );
+        for _ in 1..RESPAWN_MAX_QUICK {
+            assert!(matches!(
+                on_exit(true, false, Some(&mut r), t, killed),
+                Verdict::Respawn { .. }
+            ));
+        }
+        assert_eq!(on_exit(true, false, Some(&mut r), t, killed), stop3);
+    }
+
+    #[test]
+    fn respawn_backs_off_and_forgives_a_long_run() {
+        let mut r = Respawner::new(Duration::from_secs(1));
+        let quick = Duration::from_secs(2);
+        let delays: Vec<u64> = (0..RESPAWN_MAX_QUICK)
+            .map(|_| r.after_exit(quick).unwrap().as_secs())
+            .collect();
+        assert_eq!(delays, [1, 2, 4, 8, 16]);
+        assert_eq!(r.after_exit(quick), None, "given up after five quick failures");
+        // A healthy run resets the back-off.
+        assert_eq!(r.after_exit(RESPAWN_STABLE), Some(Duration::from_secs(1)));
+        assert_eq!(r.restarts, 6);
+        let mut slow = Respawner::new(Duration::from_secs(20));
+        slow.after_exit(quick);
+        assert_eq!(slow.after_exit(quick), Some(RESPAWN_MAX_DELAY), "capped");
     }
 
     #[test]

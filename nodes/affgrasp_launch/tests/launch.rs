@@ -400,6 +400,57 @@ fn killing_a_required_node_stops_the_launch_with_3() {
     }
 }
 
+/// A node with `respawn`, SIGKILLed, is started again after its delay and serves again; the
+/// launch goes on, and Ctrl-C still stops everything, the new process included.
+#[test]
+fn a_killed_node_with_respawn_is_started_again_after_its_delay() {
+    require_loopback_only();
+    require_detector();
+    let dir = TempDir::new("respawn");
+    let file = two_nodes(&dir, "");
+    let text = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("    executable: detector\n", "    executable: detector\n    respawn: true\n    respawn_delay_s: 0.5\n");
+    std::fs::write(&file, text).unwrap();
+    let mut l = Launch::start(&file, &[]);
+    l.wait_for("[launch] all 2 nodes up after", Duration::from_secs(45));
+    l.wait_for("ready: /detector/detect_objects", Duration::from_secs(45));
+    let first = l.pid_of("detector");
+    signal(first, libc::SIGKILL);
+    l.wait_for(
+        "node detector exited with signal 9 (SIGKILL) after",
+        Duration::from_secs(20),
+    );
+    let line = l.wait_for("respawn 1 in 0.5 s", Duration::from_secs(5));
+    assert!(line.contains("[launch] warning:"), "{line}");
+    let restarted = l.wait_for(", respawn 1: ", Duration::from_secs(10));
+    let second: i32 = restarted
+        .split("(pid ")
+        .nth(1)
+        .and_then(|r| r.split(')').next())
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("no pid in {restarted:?}"));
+    assert_ne!(first, second);
+    assert!(!alive(first) && alive(second));
+    // The new detector comes up and serves: its ready line is printed a second time.
+    let until = Instant::now() + Duration::from_secs(60);
+    while l.seen.iter().filter(|x| x.contains("ready: /detector/detect_objects")).count() < 2 {
+        assert!(Instant::now() < until, "no second ready line:\n{}", l.output());
+        if let Ok(x) = l.lines.recv_timeout(Duration::from_millis(200)) {
+            l.seen.push(x);
+        }
+    }
+    let out = l.output();
+    assert!(!out.contains("stopping"), "the launch went on:\n{out}");
+    let pids = l.all_pids();
+    l.signal(libc::SIGINT);
+    let st = l.wait_exit(Duration::from_secs(30));
+    assert_eq!(st.code(), Some(0), "{}", l.output());
+    for pid in pids {
+        assert!(!alive(pid), "pid {pid} still runs:\n{}", l.output());
+    }
+}
+
 #[test]
 fn a_node_that_never_joins_ends_the_launch_with_2() {
     require_loopback_only();
