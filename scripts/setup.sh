@@ -15,8 +15,9 @@ log() { printf '[setup] %s\n' "$*" >&2; }
 # --- apt packages -------------------------------------------------------------------------
 # libosmesa6: MuJoCo's off-screen rendering on the CPU; iproute2 + util-linux: the private
 # network namespace (ip, unshare); procps: pgrep/ps used by tests; python3-venv for Debian's python;
-# libopencv-dev + clang + libclang-dev: the opencv crate binds Debian's OpenCV 4.6 (debug_overlay).
-apt_packages=(libosmesa6 libgl1 iproute2 util-linux procps libopencv-dev clang libclang-dev)
+# libopencv-dev + clang + libclang-dev: the opencv crate binds Debian's OpenCV 4.6 (debug_overlay);
+# iptables: the fault tests' packet loss and delay on the namespace's loopback.
+apt_packages=(libosmesa6 libgl1 iproute2 util-linux procps libopencv-dev clang libclang-dev iptables)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

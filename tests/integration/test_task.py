@@ -25,7 +25,7 @@ class TaskSession:
     executor's statuses and every arm command."""
 
     def __init__(self, launch, client_for, launch_file: str, *arguments: str):
-        l = launch(launch_file, *arguments)
+        self.launch = l = launch(launch_file, *arguments)
         l.wait_up()
         self.client = c = client_for(l)
         self.states = wait_for_robot(c)

@@ -156,7 +156,7 @@ impl PerceptionClients {
         };
         let r = call::<DetectObjects>(&self.detect, req, self.timeout)
             .await
-            .map_err(|e| fail("detect", format!("detector: {e}")))?;
+            .map_err(|e| fail("detect", format!("the detector ({DETECT_SERVICE}): {e}")))?;
         times.detect = t.elapsed();
         if !r.success {
             return Err(fail("detect", r.message));
@@ -199,7 +199,7 @@ impl PerceptionClients {
         };
         let r = call::<SegmentAffordances>(&self.segment, req, self.timeout)
             .await
-            .map_err(|e| fail("segment", format!("segmenter: {e}")))?;
+            .map_err(|e| fail("segment", format!("the segmenter ({SEGMENT_SERVICE}): {e}")))?;
         times.segment = t.elapsed();
         if !r.success {
             return Err(fail("segment", r.message));
@@ -214,7 +214,7 @@ impl PerceptionClients {
         };
         let r = call::<ProposeGrasps>(&self.grasps, req, self.timeout)
             .await
-            .map_err(|e| fail("choose grasp", format!("grasp proposer: {e}")))?;
+            .map_err(|e| fail("choose grasp", format!("the grasp proposer ({GRASPS_SERVICE}): {e}")))?;
         times.grasps = t.elapsed();
         if !r.success {
             return Err(fail("choose grasp", r.message));
@@ -238,7 +238,10 @@ pub async fn call<S: RosService>(
     match tokio::time::timeout(timeout, client.async_call_service(request)).await {
         Ok(Ok(r)) => Ok(r),
         Ok(Err(e)) => Err(format!("{e:?}")),
-        Err(_) => Err(format!("no answer within {:.0} s", timeout.as_secs_f64())),
+        Err(_) => Err(format!(
+            "no answer within {:.0} s: the service is lost (its node gone or hung)",
+            timeout.as_secs_f64()
+        )),
     }
 }
 
