@@ -38,7 +38,8 @@ from .camera import CameraRenderer, Intrinsics
 from .model_builder import CAMERA_LINK, CAMERA_NAME, BASE_LINK, ModelConfig
 from .scene import SceneError, load_scene
 from .sim import HOME_POSITIONS, Simulator
-from .trajectory import TrajectoryError, TrajectoryPoint, TrajectoryRequest
+from .trajectory import (WORKSPACE_MAX, WORKSPACE_MIN, TrajectoryError, TrajectoryPoint, TrajectoryRequest,
+                         Workspace)
 from .urdf import UrdfError
 
 CLOCK_PERIOD = 0.005  # s of sim time: the most between two /clock messages
@@ -75,6 +76,9 @@ PARAMETERS = {
     "finger_kp": (_D.finger_kp, "finger servo gain, N/m", True),
     "finger_kv": (_D.finger_kv, "finger servo damping, N s/m", True),
     "finger_force": (_D.finger_force, "default finger force limit (gripper effort overrides), N", True),
+    "workspace_min": (list(WORKSPACE_MIN), "lower corner of the box arm trajectories keep the tool-centre point "
+                      "in, base_link, m (the executor's default)", True),
+    "workspace_max": (list(WORKSPACE_MAX), "upper corner of that box, m", True),
     "nice": (0, "CPU niceness of the simulator's threads, 0-19: above 0 the simulated world yields the cores "
              "to the cell's nodes (on a robot the world takes no CPU from the computer)", True),
     "cpu_idle": (False, "run the simulator's threads under SCHED_IDLE: they get a core only when no other "
@@ -148,12 +152,15 @@ class SimBridgeNode(Node):
         try:
             cfg.validate()
             scene = load_scene(p["scene"], p["seed"])
-            self.sim = Simulator(p["urdf_path"], scene, cfg, p["home_positions"])
+            workspace = Workspace.from_bounds(p["workspace_min"], p["workspace_max"])
+            self.sim = Simulator(p["urdf_path"], scene, cfg, p["home_positions"], workspace=workspace)
         except (UrdfError, SceneError, ValueError) as e:
             raise StartupError(str(e)) from e
         self.intr = Intrinsics.from_fovy(cfg.camera_width, cfg.camera_height, cfg.camera_fovy_deg)
         self.log.info(f"loaded {p['urdf_path']} and scene {p['scene']} "
                       f"({len(scene.objects)} objects: {', '.join(o.id for o in scene.objects)})")
+        self.log.info(f"arm trajectories keep the tool-centre point in {workspace.lower.tolist()}.."
+                      f"{workspace.upper.tolist()} m and every link above the table")
 
         self.pub_clock = self.create_publisher(Clock, "/clock", QOS_STATE)
         self.pub_js = self.create_publisher(JointState, "/joint_states", QOS_STATE)
@@ -195,6 +202,14 @@ class SimBridgeNode(Node):
                 return SetParametersResult(successful=False, reason="camera_enabled must be a bool")
             if prm.name == "seed" and not isinstance(v, int):
                 return SetParametersResult(successful=False, reason="seed must be an integer")
+        # the workspace corners are checked together: a change of one is checked against the other
+        ws = {prm.name: prm.value for prm in params if prm.name in ("workspace_min", "workspace_max")}
+        if ws:
+            bound = {n: ws[n] if n in ws else self.get_parameter(n).value for n in ("workspace_min", "workspace_max")}
+            try:
+                Workspace.from_bounds(bound["workspace_min"], bound["workspace_max"])
+            except ValueError as e:
+                return SetParametersResult(successful=False, reason=str(e))
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ services (executor thread)

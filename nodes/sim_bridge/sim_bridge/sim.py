@@ -14,12 +14,33 @@ from . import outcome
 from .model_builder import ARM_JOINTS, FINGER_JOINT, BuiltModel, ModelConfig, build_model, set_joint_state
 from .person import Person
 from .scene import Scene
-from .trajectory import JointLimits, TrajectoryFollower, TrajectoryRequest, gripper_ctrl
+from .trajectory import (TABLE_TOP_Z, JointLimits, TrajectoryFollower, TrajectoryRequest, Workspace,
+                         check_workspace, gripper_ctrl)
 
 # Arm "home": tcp at (0.30, 0, 0.30) m in base_link pointing straight down, fingers open.
 HOME_POSITIONS = (0.0, -0.073, 1.9905, 0.0, 1.2241, 0.0)
 SETTLE_S = 0.25  # physics run after a scene load so objects rest before initial poses are taken
 PERSON_EVERY = 10  # physics steps between updates of the scene's people
+
+
+def _moving_link_bodies(bm: BuiltModel) -> dict[str, int]:
+    """URDF links that an arm joint moves (the arm links, the gripper and fingers, the tcp)."""
+    m = bm.model
+    arm_bodies = {int(m.jnt_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]) for j in ARM_JOINTS}
+    out = {}
+    for name, b in bm.link_bodies.items():
+        c = b
+        while c > 0 and c not in arm_bodies:
+            c = int(m.body_parentid[c])
+        if c > 0:
+            out[name] = b
+    return out
+
+
+def _forward(bm: BuiltModel, d: mujoco.MjData, links: dict[str, int], q) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    d.qpos[bm.arm_qadr] = q
+    mujoco.mj_kinematics(bm.model, d)
+    return d.xpos[bm.tcp_body].copy(), {n: d.xpos[b].copy() for n, b in links.items()}
 
 
 @dataclass
@@ -32,9 +53,12 @@ class JointStateSample:
 
 class Simulator:
     def __init__(self, urdf_path: str, scene: Scene, config: ModelConfig | None = None,
-                 home_positions=HOME_POSITIONS, finger_open: float | None = None):
+                 home_positions=HOME_POSITIONS, finger_open: float | None = None,
+                 workspace: Workspace | None = None):
         self.urdf_path = urdf_path
         self.config = config or ModelConfig()
+        # the box arm trajectories keep the tcp in (the executor's defaults unless given)
+        self.workspace = workspace or Workspace.from_bounds()
         self.home = np.asarray(home_positions, dtype=float)
         if self.home.shape != (len(ARM_JOINTS),):
             raise ValueError(f"home_positions must be {len(ARM_JOINTS)} numbers, got {list(home_positions)}")
@@ -53,6 +77,15 @@ class Simulator:
         bad = np.nonzero((self.home < arm_lim.lower) | (self.home > arm_lim.upper))[0]
         if bad.size:
             raise ValueError(f"home_positions: {ARM_JOINTS[bad[0]]} = {self.home[bad[0]]} outside the URDF limits")
+        fk_data = mujoco.MjData(bm.model)
+        moving = _moving_link_bodies(bm)
+        tcp0, links0 = _forward(bm, fk_data, moving, self.home)
+        if self.workspace.outside(tcp0):
+            raise ValueError(f"home_positions put the tool-centre point at {np.round(tcp0, 3).tolist()} m, outside "
+                             f"the workspace {self.workspace.lower.tolist()}..{self.workspace.upper.tolist()}")
+        low = [n for n, p in links0.items() if p[2] < TABLE_TOP_Z]
+        if low:
+            raise ValueError(f"home_positions put link {low[0]} below the table top")
         grip_lim = JointLimits.from_urdf(bm.urdf, [FINGER_JOINT])
         open_q = float(grip_lim.upper[0] if self.finger_open is None else self.finger_open)
         if not grip_lim.lower[0] <= open_q <= grip_lim.upper[0]:
@@ -67,6 +100,7 @@ class Simulator:
         grip = TrajectoryFollower(grip_lim, np.array([open_q]), clamp_effort=True)
         grip.hold([open_q], t)
         self.bm, self.data, self.scene, self.arm, self.gripper = bm, data, scene, arm, grip
+        self._fk_data, self._moving_links = fk_data, moving
         self.people = [Person(bm, o) for o, t in bm.object_types.items() if t == "hand"]
         self._steps = 0
         mujoco.mj_forward(bm.model, data)
@@ -108,8 +142,18 @@ class Simulator:
 
     # ------------------------------------------------------------------ commands
     def command_arm(self, req: TrajectoryRequest) -> None:
-        """Raises TrajectoryError when rejected."""
-        self.arm.accept(req, self.time)
+        """Raises TrajectoryError when rejected: by the joint limits and speeds, or because the
+        tcp would leave the workspace box or a moving link origin go below the table (MuJoCo
+        forward kinematics along the setpoint's path, the fingers as they are now)."""
+        self.arm.accept(req, self.time, check=self._check_workspace)
+
+    def arm_forward(self, q) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The tcp position and every moving link origin, base_link (= world), for arm angles q."""
+        self._fk_data.qpos[:] = self.data.qpos
+        return _forward(self.bm, self._fk_data, self._moving_links, q)
+
+    def _check_workspace(self, spline, labels) -> None:
+        check_workspace(spline, self.arm_forward, self.workspace, labels)
 
     def command_gripper(self, req: TrajectoryRequest) -> None:
         self.gripper.accept(req, self.time)

@@ -6,6 +6,11 @@ setpoint at the moment of acceptance (or at the trajectory's start, if that lies
 given points follow at ``start + time_from_start``. Segments are cubic Hermite when every point
 carries velocities, linear otherwise. Accelerations are ignored. After the last point the setpoint
 holds the last position.
+
+Besides the message-level checks (:func:`validate`), an arm trajectory can be checked against the
+workspace (:func:`check_workspace`): the path the setpoint would follow, sampled through forward
+kinematics, keeps the tool-centre point inside the workspace box and every moving link origin
+above the table.
 """
 from __future__ import annotations
 
@@ -19,6 +24,14 @@ VELOCITY_TOLERANCE = 1.05  # implied velocities may exceed the URDF limit by 5 %
 POSITION_EPS = 1e-9
 JUMP_TOLERANCE = 1e-3  # a point at time 0 may differ this much from the setpoint (rad or m)
 MAX_START_DELAY = 60.0  # s: a later header.stamp is taken for a clock mix-up (wall vs sim time)
+# The tool-centre point's workspace box in base_link, m: the primitive executor's defaults
+# (nodes/primitive_executor/src/config.rs, `workspace_min` / `workspace_max`). z min keeps the
+# fingertips (15 mm beyond the tcp) 2 mm above the table.
+WORKSPACE_MIN = (-0.30, -0.60, 0.017)
+WORKSPACE_MAX = (0.85, 0.60, 0.90)
+TABLE_TOP_Z = 0.0  # m in base_link: no moving link origin may go below it
+WORKSPACE_TOLERANCE = 1e-3  # m: the sampled path may leave the box (or dip below the table) this much
+WORKSPACE_STEP = 0.005  # rad: the most any joint moves between two workspace samples
 
 
 class TrajectoryError(ValueError):
@@ -100,6 +113,77 @@ class Spline:
     @property
     def end_time(self) -> float:
         return float(self.T[-1])
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The box the tool-centre point must stay in, base_link, m (``lower`` < ``upper`` on each axis)."""
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @classmethod
+    def from_bounds(cls, lower=WORKSPACE_MIN, upper=WORKSPACE_MAX) -> "Workspace":
+        """Raises ValueError, naming the parameter, unless both are 3 finite numbers and lower <
+        upper on every axis."""
+        vals = {}
+        for name, v in (("workspace_min", lower), ("workspace_max", upper)):
+            try:
+                ok = len(v) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                         and math.isfinite(x) for x in v)
+            except TypeError:
+                ok = False
+            if not ok:
+                raise ValueError(f"{name} must be 3 finite numbers (x, y, z in m), got {v!r}")
+            vals[name] = np.array([float(x) for x in v])
+        lo, hi = vals["workspace_min"], vals["workspace_max"]
+        if np.any(lo >= hi):
+            raise ValueError(f"workspace_min {lo.tolist()} must be below workspace_max {hi.tolist()} on every axis")
+        return cls(lo, hi)
+
+    def outside(self, p, tol: float = 0.0) -> bool:
+        p = np.asarray(p, dtype=float)
+        return bool(np.any(p < self.lower - tol) or np.any(p > self.upper + tol))
+
+
+def check_workspace(spline: Spline, fk, workspace: Workspace, labels: Sequence[str] | None = None,
+                    table_z: float = TABLE_TOP_Z, tol: float = WORKSPACE_TOLERANCE,
+                    step: float = WORKSPACE_STEP) -> int:
+    """Raise TrajectoryError unless the arm stays in the workspace along ``spline``.
+
+    ``fk(q)`` returns ``(tcp, links)``: the tool-centre point's position and a dict link name ->
+    origin position, both in base_link, for the arm joint angles ``q``. The tcp must stay inside
+    ``workspace`` and every link origin at or above ``table_z``, both within ``tol``. The path is
+    sampled from just after the first knot (where the arm is now) to the last: each segment at its
+    end and in between so that no joint moves more than ``step`` from one sample to the next
+    (cubic segments count their knot velocities, which may carry them beyond the end positions).
+    ``labels[k]`` names knot k in the error. Returns the number of samples checked."""
+    T, Q = spline.T, spline.Q
+    if labels is None:
+        labels = [f"knot {k}" for k in range(len(T))]
+    n_checked = 0
+    for k in range(1, len(T)):
+        h = T[k] - T[k - 1]
+        span = float(np.max(np.abs(Q[k] - Q[k - 1])))
+        if spline.V is not None:
+            span = max(span, float(np.max(np.abs(spline.V[k - 1]))) * h, float(np.max(np.abs(spline.V[k]))) * h)
+        n = max(1, int(math.ceil(span / step)))
+        for j in range(1, n + 1):
+            t = T[k] if j == n else T[k - 1] + h * j / n
+            q = Q[k] if j == n else spline.sample(t)[0]
+            tcp, links = fk(q)
+            n_checked += 1
+            where = f"at {labels[k]}" if j == n else f"between {labels[k - 1]} and {labels[k]}"
+            where += f" ({t - T[0]:.3f} s after the start)"
+            if workspace.outside(tcp, tol):
+                raise TrajectoryError(
+                    f"{where}: the tool-centre point at ({tcp[0]:.3f}, {tcp[1]:.3f}, {tcp[2]:.3f}) m leaves the "
+                    f"workspace box {np.round(workspace.lower, 3).tolist()}..{np.round(workspace.upper, 3).tolist()} m "
+                    f"(tolerance {tol * 1000:.0f} mm)")
+            for name, p in links.items():
+                if p[2] < table_z - tol:
+                    raise TrajectoryError(f"{where}: link {name} at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m is "
+                                          f"below the table top (z = {table_z} m)")
+    return n_checked
 
 
 @dataclass
@@ -212,9 +296,13 @@ class TrajectoryFollower:
     def active(self, t: float) -> bool:
         return t < self.spline.end_time
 
-    def accept(self, req: TrajectoryRequest, now: float) -> Spline:
+    def accept(self, req: TrajectoryRequest, now: float, check=None) -> Spline:
         """Validate ``req`` against the limits and the current setpoint; on success it becomes the
-        current trajectory. Raises TrajectoryError (and keeps the old one) otherwise."""
+        current trajectory. Raises TrajectoryError (and keeps the old one) otherwise.
+
+        ``check(spline, labels)``, if given, sees the spline that would be followed (its knot 0 is
+        the current setpoint, ``labels`` name the knots after the request's points) and raises
+        TrajectoryError to refuse it (the workspace check)."""
         val = validate(req, self.limits, self.clamp_effort)
         start = val.stamp if val.stamp > 0 else now
         if start > now + MAX_START_DELAY:
@@ -245,7 +333,10 @@ class TrajectoryFollower:
         E = None
         if val.E is not None:
             E = np.vstack([np.full((1, Q.shape[1]), np.nan), val.E[idx]])[:, 0]
-        self.spline = Spline(T, Q, V, E)
+        spline = Spline(T, Q, V, E)
+        if check is not None:
+            check(spline, ["the current setpoint"] + [f"point {i}" for i in idx])
+        self.spline = spline
         return self.spline
 
 
