@@ -233,7 +233,10 @@ pub struct RgbImage<'a> {
 
 impl RgbImage<'_> {
     fn check(&self) -> Result<(), RecognitionError> {
-        let expected = (self.width as usize) * (self.height as usize) * 3;
+        // saturating: a size from a message is untrusted, and no buffer holds usize::MAX bytes
+        let expected = (self.width as usize)
+            .saturating_mul(self.height as usize)
+            .saturating_mul(3);
         if self.rgb.len() != expected || expected == 0 {
             return Err(RecognitionError::ImageSize {
                 got: self.rgb.len(),
@@ -763,12 +766,19 @@ impl OpenVocabBox {
     }
 }
 
-/// Intersection over union of two pixel boxes.
+/// Intersection over union of two pixel boxes. Edges are summed in u64 and areas in u128: a box
+/// from a caller may reach past u32::MAX (`x + w`), and two areas of u32::MAX-sided boxes pass
+/// u64::MAX.
 pub fn box_iou(a: &PixelBox, b: &PixelBox) -> f64 {
-    let ix = (a.x + a.w).min(b.x + b.w).saturating_sub(a.x.max(b.x));
-    let iy = (a.y + a.h).min(b.y + b.h).saturating_sub(a.y.max(b.y));
-    let inter = u64::from(ix) * u64::from(iy);
-    let union = a.area() + b.area() - inter;
+    let end = |start: u32, len: u32| u64::from(start) + u64::from(len);
+    let ix = end(a.x, a.w)
+        .min(end(b.x, b.w))
+        .saturating_sub(u64::from(a.x.max(b.x)));
+    let iy = end(a.y, a.h)
+        .min(end(b.y, b.h))
+        .saturating_sub(u64::from(a.y.max(b.y)));
+    let inter = u128::from(ix) * u128::from(iy);
+    let union = u128::from(a.area()) + u128::from(b.area()) - inter;
     if union == 0 {
         0.0
     } else {
