@@ -197,6 +197,114 @@ def test_a_killed_recorder_leaves_a_bag_that_opens_with_every_flushed_message(tm
     assert_info_agrees_with_rosbags(fixed)
 
 
+@pytest.mark.parametrize("with_camera", [False, True], ids=["strings", "strings_and_camera"])
+def test_a_recorder_killed_mid_write_loses_at_most_one_second(tmp_path, ros_node, bag_proc, with_camera):
+    """Issue 22, with the default --flush-interval (0.5 s): SIGKILL while a 100 Hz string stream
+    (alone: what is lost is what the flush timer had not yet written; or with a 10 Hz 640x480
+    camera stream, whose frames each fill a chunk) is still being published and written. The cut
+    bag opens as interrupted (not damaged), holds a prefix of what was sent on each topic, byte
+    for byte, with everything sent more than 1 s before the kill; repaired, rosbags reads the
+    same."""
+    out = tmp_path / "killed_mid_write"
+    String, Image = msg_class("std_msgs/msg/String"), msg_class("sensor_msgs/msg/Image")
+    chatter, camera = "/chatter", "/camera/color/image_raw"
+    topics = (chatter, camera) if with_camera else (chatter,)
+    rec = bag_proc("record", "-o", out, *topics)  # default flush interval
+    n = ros_node("mid_write_talker")
+    pubs = {chatter: n.node.create_publisher(String, chatter, rclpy_qos(True, depth=200))}
+    if with_camera:
+        pubs[camera] = n.node.create_publisher(Image, camera, rclpy_qos(True, depth=50))
+    rec.wait_for(lambda lines: sum("recording" in l and "topic=" in l for l in lines) >= len(topics), 60,
+                 "the recorder to subscribe to every topic")
+    n.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()), 60, "matched readers")
+    n.spin_for(1.0)  # RustDDS matches rclpy's writers a little after rclpy matches its readers
+
+    # (topic, bytes, monotonic time publish() returned) of everything published, in order.
+    sent: list[tuple[str, bytes, float]] = []
+
+    def publish(topic: str, data: bytes):
+        pubs[topic].publish(data)
+        sent.append((topic, data, time.monotonic()))
+
+    # Hand-shake: one warm-up message per topic, again until the (live) bag shows each; a
+    # warm-up published before the recorder's readers matched is simply not in the bag.
+    warm = 0
+    deadline = time.monotonic() + 60
+    while True:
+        publish(chatter, scene_msgs.string(f"warm-up {warm}"))
+        if with_camera:
+            publish(camera, scene_msgs.image(1000 + warm, 1000 + warm, depth=False, width=64, height=48))
+        warm += 1
+        n.spin_for(1.5)  # three flush intervals
+        live = {t["name"]: t["count"] for t in info_json(out, verify=False)["topics"]}
+        if all(live.get(t, 0) >= 1 for t in topics):
+            break
+        assert time.monotonic() < deadline, f"the recorder wrote none of the warm-ups: {live}\n{rec.output()}"
+    n_warm = len(sent)
+
+    # The stream: strings at 100 Hz, [a 640x480 rgb8 frame (~0.9 MB, about one 1 MiB chunk)
+    # every 10th tick]; SIGKILL one tick after the 301st string [and 31st frame] went out (while
+    # the recorder takes it in and writes it), and the stream goes on for another 0.5 s.
+    hz, kill_after, go_on = 100.0, 3.005, 0.5
+    frames = [scene_msgs.image(i, 2_000_000_000 + i, depth=False)
+              for i in range(int((kill_after + go_on) * hz / 10) + 2)] if with_camera else []
+    t0 = time.monotonic()
+    t_kill = None
+    k = 0
+    while True:
+        due = t0 + k / hz
+        now = time.monotonic()
+        if due > now:
+            time.sleep(due - now)
+        if t_kill is None and time.monotonic() - t0 >= kill_after:
+            t_kill = time.monotonic()
+            rec.proc.send_signal(signal.SIGKILL)
+        if t_kill is not None and time.monotonic() - t_kill >= go_on:
+            break
+        publish(chatter, scene_msgs.string(f"message {k}"))
+        if with_camera and k % 10 == 0:
+            publish(camera, frames[k // 10])
+        k += 1
+    rec.wait(10)
+    assert rec.proc.returncode == -signal.SIGKILL
+
+    info = info_json(out, verify=True)
+    assert info["interrupted"] is True
+    assert info["problems"] == [], info["problems"]  # an interrupted recording is not damage
+    held = {t["name"]: t["count"] for t in info["topics"]}
+    assert set(held) == set(topics)
+    r = run_bag("info", out)
+    assert r.returncode == 0 and "interrupted" in r.stdout, r.stdout + r.stderr
+
+    # Repaired, rosbags reads it; what it holds is, per topic, the sent messages from one of
+    # the warm-ups on, cut at some message: nothing skipped, reordered or altered.
+    fixed = tmp_path / "repaired"
+    r = run_bag("repair", out, "-o", fixed)
+    assert r.returncode == 0, r.stderr
+    got = read_rosbags(fixed)
+    assert {t: len(m) for t, m in got.items()} == held
+    assert_info_agrees_with_rosbags(fixed)
+    lost = {}
+    for topic in topics:
+        mine = [(data, t) for tp, data, t in sent if tp == topic]
+        warmups = sum(1 for tp, _d, _t in sent[:n_warm] if tp == topic)
+        kept = got[topic]
+        first = next((i for i in range(warmups) if mine[i][0] == kept[0]), None)
+        assert first is not None, f"{topic}: the bag does not start with a warm-up message"
+        want = [d for d, _t in mine[first:first + len(kept)]]
+        assert kept == want, f"{topic}: the {len(kept)} messages in the bag are not the sent ones, in order"
+        end = first + len(kept)
+        assert end > warmups, f"{topic}: nothing of the stream is in the bag"
+        # Data lost: from the first message missing from the bag to the kill.
+        lost[topic] = max(0.0, t_kill - mine[end][1]) if end < len(mine) else 0.0
+        missing_early = [i for i in range(end, len(mine)) if mine[i][1] < t_kill - 1.0]
+        assert not missing_early, (f"{topic}: {len(missing_early)} messages sent more than 1 s before the kill "
+                                   f"are not in the bag (lost {lost[topic]:.3f} s)")
+    print("\nkilled mid-write: lost " + ", ".join(f"{lost[t]:.3f} s of {t} ({held[t]} kept of "
+                                                 f"{sum(tp == t for tp, _d, _t in sent)} sent)" for t in topics))
+    assert all(v <= 1.0 for v in lost.values()), lost
+
+
 def test_the_kept_scene_feeds_the_camera_topics(ros_node, bag_proc):
     from rclpy.serialization import deserialize_message
 
