@@ -776,7 +776,11 @@ nodes:
             }
         );
         assert!(!exec.required);
-        assert_eq!(exec.respawn_delay_s, Some(1.0), "respawn with the default first delay");
+        assert_eq!(
+            exec.respawn_delay_s,
+            Some(1.0),
+            "respawn with the default first delay"
+        );
         assert_eq!(sim.respawn_delay_s, None);
         assert_eq!(exec.fully_qualified_name(), "/cell/primitive_executor");
         assert_eq!(exec.environment["LEVEL"], "node");
@@ -801,11 +805,26 @@ nodes:
         let d = Dir::new("respawn");
         let node = |extra: &str| format!("nodes:\n  - {{name: a, executable: a, {extra}}}\n");
         let ok = d.write("ok.yaml", &node("respawn: true, respawn_delay_s: 0.5"));
-        assert_eq!(resolve(&ok, &[]).unwrap().nodes[0].respawn_delay_s, Some(0.5));
+        assert_eq!(
+            resolve(&ok, &[]).unwrap().nodes[0].respawn_delay_s,
+            Some(0.5)
+        );
         for (file, extra, needle) in [
-            ("neg.yaml", "respawn: true, respawn_delay_s: -1", "respawn_delay_s -1"),
-            ("nan.yaml", "respawn: true, respawn_delay_s: .nan", "respawn_delay_s NaN"),
-            ("both.yaml", "respawn: true, shutdown_on_exit: true", "contradict"),
+            (
+                "neg.yaml",
+                "respawn: true, respawn_delay_s: -1",
+                "respawn_delay_s -1",
+            ),
+            (
+                "nan.yaml",
+                "respawn: true, respawn_delay_s: .nan",
+                "respawn_delay_s NaN",
+            ),
+            (
+                "both.yaml",
+                "respawn: true, shutdown_on_exit: true",
+                "contradict",
+            ),
         ] {
             let f = d.write(file, &node(extra));
             let e = err(&f, &[]);

@@ -214,7 +214,12 @@ impl PerceptionClients {
         };
         let r = call::<ProposeGrasps>(&self.grasps, req, self.timeout)
             .await
-            .map_err(|e| fail("choose grasp", format!("the grasp proposer ({GRASPS_SERVICE}): {e}")))?;
+            .map_err(|e| {
+                fail(
+                    "choose grasp",
+                    format!("the grasp proposer ({GRASPS_SERVICE}): {e}"),
+                )
+            })?;
         times.grasps = t.elapsed();
         if !r.success {
             return Err(fail("choose grasp", r.message));

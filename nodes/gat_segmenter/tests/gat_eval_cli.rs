@@ -153,7 +153,10 @@ fn check_consistent(report: &serde_json::Value, gt: &[Vec<u8>]) {
         match iou[i] {
             Some(v) => {
                 let got = c["iou"].as_f64().expect("iou of a present class");
-                assert!((got - v).abs() < 1e-12, "class {k}: iou {got}, confusion gives {v}");
+                assert!(
+                    (got - v).abs() < 1e-12,
+                    "class {k}: iou {got}, confusion gives {v}"
+                );
             }
             // a class neither in the ground truth nor predicted has no IoU (NaN, null in JSON)
             None if pred == 0 => assert!(c["iou"].is_null(), "{c}"),
@@ -177,15 +180,19 @@ fn dataset_with_labels(dir: &Path, label: impl Fn(&str) -> Vec<u8>) -> PathBuf {
     for id in golden_ids() {
         for sub in ["rgb", "depth"] {
             let name = format!("{id}.png");
-            std::fs::copy(golden_dir().join(sub).join(&name), data.join(sub).join(&name))
-                .expect("copy crop");
+            std::fs::copy(
+                golden_dir().join(sub).join(&name),
+                data.join(sub).join(&name),
+            )
+            .expect("copy crop");
         }
         let gt = labels(&golden_dir().join("label").join(format!("{id}.png")));
         let new = label(&id);
         assert_eq!(new.len(), gt.len());
         let side = (gt.len() as f64).sqrt() as u32;
         assert_eq!((side * side) as usize, gt.len(), "square crops");
-        let file = std::fs::File::create(data.join("label").join(format!("{id}.png"))).expect("png");
+        let file =
+            std::fs::File::create(data.join("label").join(format!("{id}.png"))).expect("png");
         let mut enc = png::Encoder::new(std::io::BufWriter::new(file), side, side);
         enc.set_color(png::ColorType::Grayscale);
         enc.set_depth(png::BitDepth::Eight);
@@ -219,7 +226,11 @@ fn gat_eval_reports_the_shipped_models_golden_scores_and_writes_a_grid() {
             .collect();
         let want_cm = confusion(&pairs);
         let got_cm = report_confusion(&report);
-        let l1: u64 = want_cm.iter().zip(&got_cm).map(|(a, b)| a.abs_diff(*b)).sum();
+        let l1: u64 = want_cm
+            .iter()
+            .zip(&got_cm)
+            .map(|(a, b)| a.abs_diff(*b))
+            .sum();
         let pixels: usize = gt.iter().map(Vec::len).sum();
         // each label that differs from the golden one moves one count: <= 0.1 % of the pixels
         assert!(
@@ -235,10 +246,18 @@ fn gat_eval_reports_the_shipped_models_golden_scores_and_writes_a_grid() {
         for (i, w) in want_iou.iter().enumerate() {
             if let Some(w) = w {
                 let got = report["per_class"][i]["iou"].as_f64().expect("iou");
-                assert!((got - w).abs() <= IOU_TOLERANCE, "class {}: {got} vs {w}", i + 1);
+                assert!(
+                    (got - w).abs() <= IOU_TOLERANCE,
+                    "class {}: {got} vs {w}",
+                    i + 1
+                );
             }
         }
-        let recorded = RECORDED_MIOU.iter().find(|(d, _)| *d == depth).expect("recorded").1;
+        let recorded = RECORDED_MIOU
+            .iter()
+            .find(|(d, _)| *d == depth)
+            .expect("recorded")
+            .1;
         assert!(
             (miou - recorded).abs() <= IOU_TOLERANCE,
             "depth {depth}: mIoU {miou}, recorded {recorded}"
@@ -257,7 +276,10 @@ fn gat_eval_scores_one_when_the_ground_truth_is_the_models_own_prediction() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let data = dataset_with_labels(tmp.path(), |id| golden_prediction(id, true));
     let report = run_eval(&data, true, tmp.path(), None);
-    let gt: Vec<Vec<u8>> = golden_ids().iter().map(|id| golden_prediction(id, true)).collect();
+    let gt: Vec<Vec<u8>> = golden_ids()
+        .iter()
+        .map(|id| golden_prediction(id, true))
+        .collect();
     check_consistent(&report, &gt);
     let miou = report["miou"].as_f64().expect("miou");
     assert!(miou >= 1.0 - IOU_TOLERANCE, "mIoU {miou}");
