@@ -35,12 +35,14 @@ fn check(img: &Image, bytes_per_pixel: usize) -> Result<(usize, usize, usize), I
         return Err(ImageError::BigEndian);
     }
     let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
+    // saturating: the sizes come from a message, and no buffer holds usize::MAX bytes
+    let row = w.saturating_mul(bytes_per_pixel);
     let need = if h == 0 {
         0
     } else {
-        step * (h - 1) + w * bytes_per_pixel
+        step.saturating_mul(h - 1).saturating_add(row)
     };
-    if step < w * bytes_per_pixel || img.data.len() < need {
+    if step < row || img.data.len() < need {
         return Err(ImageError::Size {
             width: img.width,
             height: img.height,
@@ -260,6 +262,19 @@ mod tests {
         ));
         let big = mask_image(Header::default(), 1, 1, &[true]);
         assert!(mask_in_image(&big, (0, 0, 65536, 65536), 640, 480).is_err());
+    }
+
+    #[test]
+    fn a_layout_past_usize_max_is_refused_without_overflow() {
+        for enc in ["rgb8", "32FC1"] {
+            let i = img(enc, u32::MAX, u32::MAX, u32::MAX, vec![0; 16]);
+            let e = if enc == "rgb8" {
+                rgb_bytes(&i).unwrap_err()
+            } else {
+                depth_metres(&i).unwrap_err()
+            };
+            assert!(matches!(e, ImageError::Size { have: 16, .. }), "{e}");
+        }
     }
 
     #[test]

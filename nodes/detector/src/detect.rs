@@ -43,22 +43,6 @@ fn base_size(p: &Proposal) -> RosVector3 {
     }
 }
 
-/// Refuses an image whose layout claims more bytes than any buffer can hold: step x (height - 1)
-/// + width x `bytes_per_pixel` past usize::MAX. `affgrasp_cell::image`'s decoders add these up in
-/// usize and overflow (a panic) on such sizes from a message, so a handler asks this first; any
-/// other layout is left to the decoders, which say whether the data fits it.
-pub fn check_image_layout(what: &str, img: &Image, bytes_per_pixel: u32) -> Result<(), String> {
-    let rows = u128::from(img.height.saturating_sub(1));
-    let need = u128::from(img.step) * rows + u128::from(img.width) * u128::from(bytes_per_pixel);
-    if img.height > 0 && need > usize::MAX as u128 {
-        return Err(format!(
-            "{what} image {}x{} with step {} describes {need} bytes, more than memory holds",
-            img.width, img.height, img.step
-        ));
-    }
-    Ok(())
-}
-
 /// Detections in `color`/`depth` (the same render), with `target` recognised among them when it
 /// is not empty. Errors say why nothing can be detected.
 pub fn detect(
@@ -77,9 +61,6 @@ pub fn detect(
         ));
     }
     let camera = PinholeCamera::from_camera_info(info).map_err(|e| format!("camera info: {e}"))?;
-    // 4 bytes per pixel: the widest depth encoding (32FC1)
-    check_image_layout("depth", depth, 4)?;
-    check_image_layout("colour", color, 3)?;
     let depth_m = depth_metres(depth).map_err(|e| format!("depth image: {e}"))?;
     let rgb = rgb_bytes(color).map_err(|e| format!("colour image: {e}"))?;
     let t0 = std::time::Instant::now();

@@ -262,7 +262,10 @@ fn check_detections(
         prop_assert_eq!((m.width, m.height), (b.width, b.height));
         prop_assert_eq!(m.step, m.width);
         prop_assert_eq!(m.encoding.as_str(), "mono8");
-        prop_assert_eq!(m.data.len() as u64, u64::from(m.width) * u64::from(m.height));
+        prop_assert_eq!(
+            m.data.len() as u64,
+            u64::from(m.width) * u64::from(m.height)
+        );
         prop_assert!(m.data.iter().all(|v| *v == 0 || *v == 255));
         prop_assert!(m.data.contains(&255), "{}: an empty mask", d.id);
         prop_assert!((0.0..=1.0).contains(&d.score), "{}", d.score);
@@ -597,7 +600,10 @@ fn open_vocab_target_with_a_proposal_past_u32_max_is_its_own_box() {
     let mut det = OpenVocabDetector::load(open_vocab_dir()).unwrap();
     let m = det.find_target(&image, &proposals, "red").unwrap().unwrap();
     assert_eq!(m.proposal, None);
-    assert_eq!((m.bbox.x, m.bbox.y, m.bbox.w, m.bbox.h), (w / 2, 0, w / 2, h / 2));
+    assert_eq!(
+        (m.bbox.x, m.bbox.y, m.bbox.w, m.bbox.h),
+        (w / 2, 0, w / 2, h / 2)
+    );
 }
 
 /// A colour image whose width x height x 3 passes usize::MAX is refused as the wrong size
@@ -620,11 +626,10 @@ fn colour_image_of_a_size_past_usize_max_is_refused() {
     assert!(matches!(e, RecognitionError::ImageSize { .. }), "{e}");
 }
 
-
 /// Colour, depth and camera info that agree on a u32::MAX x u32::MAX frame with u32::MAX steps
 /// get an error, not a panic (found by
 /// `fuzz_detect_objects_requests_with_damaged_images_camera_info_and_depth`: the decoders'
-/// byte count overflowed).
+/// byte count overflowed; `affgrasp_cell::image` now saturates it).
 #[test]
 fn frame_whose_layout_passes_usize_max_is_refused() {
     let t = Detect::new();
@@ -633,5 +638,8 @@ fn frame_whose_layout_passes_usize_max_is_refused() {
         &[FrameDamage::FrameLayout(u32::MAX, u32::MAX, u32::MAX)],
     );
     let e = t.run(&f, target).unwrap_err();
-    assert!(e.contains("more than memory holds"), "{e}");
+    assert!(
+        e.contains("with step 4294967295 needs") && e.contains("bytes of data"),
+        "{e}"
+    );
 }

@@ -15,26 +15,31 @@ use nalgebra::{Isometry3, Point3};
 use crate::model::{Crop, GatModel};
 use crate::selection::{choose, object_parts, Candidate};
 
+#[derive(Debug)]
 pub struct Segmented {
     pub chosen: AffordanceSegmentation,
     pub scores: Vec<f32>,
 }
 
-/// Full-image mask of a detection (its mask is local to its box).
+/// Full-image mask of a detection (its mask is local to its box). The mask comes from a request:
+/// where its size, step or data do not cover the box, those pixels are not the object's. Its
+/// byte offsets are added up in u64, which any u32 size and step fit.
 fn full_mask(d: &ObjectDetection, width: u32, height: u32) -> Vec<bool> {
     let mut m = vec![false; (width as usize) * (height as usize)];
     let b = &d.r#box;
+    let step = u64::from(d.mask.step);
     for r in 0..b.height.min(d.mask.height) {
         for c in 0..b.width.min(d.mask.width) {
             let (u, v) = (b.x_offset + c, b.y_offset + r);
+            let at = u64::from(r) * step + u64::from(c);
             if u < width
                 && v < height
-                && d.mask
-                    .data
-                    .get((r * d.mask.step + c) as usize)
+                && usize::try_from(at)
+                    .ok()
+                    .and_then(|at| d.mask.data.get(at))
                     .is_some_and(|x| *x != 0)
             {
-                m[(v * width + u) as usize] = true;
+                m[v as usize * width as usize + u as usize] = true;
             }
         }
     }
@@ -237,7 +242,7 @@ pub fn segment(
     let local = |m: &[bool]| -> Vec<bool> {
         (b.y_offset..b.y_offset + b.height)
             .flat_map(|v| (b.x_offset..b.x_offset + b.width).map(move |u| (u, v)))
-            .map(|(u, v)| u < w && v < h && m[(v * w + u) as usize])
+            .map(|(u, v)| u < w && v < h && m[v as usize * w as usize + u as usize])
             .collect()
     };
     let chosen = AffordanceSegmentation {

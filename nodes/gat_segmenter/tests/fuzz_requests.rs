@@ -1,0 +1,815 @@
+//! Property tests (proptest) on the segmenter's request handler (`segment`, what the node runs
+//! for every SegmentAffordances request) with a real sim frame (the detector's
+//! tests/data/knife_cake), the frame's objects as the detector reports them (a box and a mask
+//! local to it for each of the knife, the cake, the block and the bottle) and the shipped model
+//! (models/gat_mobilenetv2_sim_v5, with the depth feature injector, as the node runs it):
+//!
+//! - detections damaged: boxes with any u32 coordinates (past the image, overflowing `x + w`),
+//!   zero-size boxes, boxes moved a few pixels off their masks, masks of the wrong size, step,
+//!   encoding or length, extra, duplicate and dropped detections, empty and odd ids;
+//! - the frame damaged: colour and depth images of the wrong size, step, encoding, byte order or
+//!   length (0x0 and u32::MAX included), camera info with NaN, infinite, zero or negative
+//!   intrinsics, distortion or a size that is not the image's, depth patches of NaN, inf, 0,
+//!   negative or far readings (over any rectangle, or over the knife's handle or blade);
+//! - the request: empty, unknown and odd affordance words, handover on and off.
+//!
+//! Every request gets a well-formed answer (the chosen object is one of the candidates with its
+//! own box, its masks are mono8 images of the box's size holding 0 or 255, its scores are
+//! probabilities, its graspable and functional points are finite means of pixels of its masks
+//! that have a depth reading: never the origin of a part without depth) or an error with a
+//! message; none panics (cases per target: `affgrasp_fuzz`). Most damage is refused before the
+//! model runs, so that a case costs milliseconds; the cases that pass validation run the whole
+//! pipeline (the count of those is printed beside the harness's line).
+//!
+//! ONNX Runtime comes from `$AFFGRASP_VENV` (scripts/setup.sh) or `$ORT_DYLIB_PATH`.
+
+use std::cell::{Cell, RefCell};
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use affgrasp_cell::camera::PinholeCamera;
+use affgrasp_cell::image::depth_metres;
+use affgrasp_cell::msgs::affgrasp::{
+    ObjectDetection, ObjectDetectionArray, SegmentAffordancesRequest,
+};
+use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image, Point, RegionOfInterest, Time};
+use affgrasp_fuzz::fuzz;
+use affgrasp_fuzz::proptest::prelude::*;
+use gat_segmenter::model::{DepthMode, GatModel, GatOptions};
+use gat_segmenter::segment::{segment, Segmented};
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
+
+/// The node's defaults (config.rs).
+const CROP_MARGIN: f64 = 0.15;
+const MIN_AREA_PX: usize = 20;
+const MIN_SCORE: f32 = 0.75;
+
+fn model() -> GatModel {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/gat_mobilenetv2_sim_v5");
+    let opts = GatOptions {
+        threads: 2,
+        spinning: false,
+        depth: DepthMode::WithDepth,
+        runtime_library: None,
+    };
+    GatModel::load(&dir, &opts).unwrap_or_else(|e| {
+        panic!("{e} (run the tests through scripts/test.sh, which sets AFFGRASP_VENV)")
+    })
+}
+
+// ------------------------------------------------------------------------------------------------
+// The fixture: a sim render of the knife_cake scene (nodes/detector/tests/data, written by its
+// render_fixtures.py: 16-bit depth, RGB and instance/part label PNGs, and a JSON legend)
+
+fn data_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../detector/tests/data")
+}
+
+fn read_png(path: &Path) -> (png::OutputInfo, Vec<u8>) {
+    let file = File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut reader = png::Decoder::new(BufReader::new(file)).read_info().unwrap();
+    let mut buf = vec![0u8; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    (info, buf)
+}
+
+struct Fixture {
+    width: u32,
+    height: u32,
+    /// fx, fy, cx, cy
+    intrinsics: [f64; 4],
+    camera_in_base: Isometry3<f64>,
+    depth: Vec<f32>,
+    rgb: Vec<u8>,
+    labels: Vec<u8>,
+    meta: serde_json::Value,
+}
+
+impl Fixture {
+    fn load(name: &str) -> Fixture {
+        let dir = data_dir();
+        let meta: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap(),
+        )
+        .unwrap();
+        let f = |k: &str| meta[k].as_f64().unwrap();
+        let p: Vec<f64> = serde_json::from_value(meta["camera_position"].clone()).unwrap();
+        let q: Vec<f64> = serde_json::from_value(meta["camera_quat_wxyz"].clone()).unwrap();
+        let camera_in_base = Isometry3::from_parts(
+            Translation3::new(p[0], p[1], p[2]),
+            UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3])),
+        );
+        let unit = f("depth_unit_m") as f32;
+        let (info, raw) = read_png(&dir.join(format!("{name}_depth.png")));
+        assert_eq!(info.bit_depth, png::BitDepth::Sixteen);
+        let depth: Vec<f32> = raw
+            .chunks_exact(2)
+            .map(|b| f32::from(u16::from_be_bytes([b[0], b[1]])) * unit)
+            .collect();
+        let (_, rgb) = read_png(&dir.join(format!("{name}_rgb.png")));
+        let (_, labels) = read_png(&dir.join(format!("{name}_labels.png")));
+        let (width, height) = (f("width") as u32, f("height") as u32);
+        let n = (width * height) as usize;
+        assert_eq!((depth.len(), rgb.len(), labels.len()), (n, 3 * n, n));
+        Fixture {
+            width,
+            height,
+            intrinsics: [f("fx"), f("fy"), f("cx"), f("cy")],
+            camera_in_base,
+            depth,
+            rgb,
+            labels,
+            meta,
+        }
+    }
+
+    /// Full-image mask of the pixels whose legend entry satisfies `pred`.
+    fn mask(&self, pred: impl Fn(&serde_json::Value) -> bool) -> Vec<bool> {
+        let ids: Vec<u8> = (self.meta["labels"].as_array().unwrap().iter())
+            .enumerate()
+            .filter(|(_, l)| pred(l))
+            .map(|(i, _)| i as u8)
+            .collect();
+        self.labels.iter().map(|l| ids.contains(l)).collect()
+    }
+
+    /// Object instances in the legend, sorted.
+    fn instances(&self) -> Vec<String> {
+        let mut v: Vec<String> = (self.meta["labels"].as_array().unwrap().iter())
+            .filter_map(|l| l["instance"].as_str().map(String::from))
+            .collect();
+        v.sort();
+        v.dedup();
+        v
+    }
+}
+
+/// The bounding box (x, y, w, h) of a full-image mask.
+fn bbox(mask: &[bool], width: u32) -> (u32, u32, u32, u32) {
+    let (mut u0, mut v0, mut u1, mut v1) = (u32::MAX, u32::MAX, 0, 0);
+    for (i, _) in mask.iter().enumerate().filter(|(_, m)| **m) {
+        let (u, v) = (i as u32 % width, i as u32 / width);
+        (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
+    }
+    assert!(u1 >= u0 && v1 >= v0, "an empty mask");
+    (u0, v0, u1 - u0 + 1, v1 - v0 + 1)
+}
+
+fn mono8(header: &Header, width: u32, height: u32, data: Vec<u8>) -> Image {
+    Image {
+        header: header.clone(),
+        width,
+        height,
+        encoding: "mono8".into(),
+        step: width,
+        data,
+        ..Default::default()
+    }
+}
+
+/// One request with the frame it is answered from, as the node holds them.
+#[derive(Clone)]
+struct Request {
+    req: SegmentAffordancesRequest,
+    color: Image,
+    depth: Image,
+    info: CameraInfo,
+}
+
+/// The frame and, as detections, every object of the legend with its box and its mask local to
+/// the box (what the detector sends); the task is "cut".
+fn request(fx: &Fixture) -> Request {
+    let (w, h) = (fx.width, fx.height);
+    let header = Header {
+        stamp: Time {
+            sec: 17,
+            nanosec: 250_000_000,
+        },
+        frame_id: "camera_color_optical_frame".into(),
+    };
+    let detections = fx
+        .instances()
+        .iter()
+        .map(|id| {
+            let full = fx.mask(|l| l["instance"] == id.as_str());
+            let (x, y, bw, bh) = bbox(&full, w);
+            let local = (y..y + bh)
+                .flat_map(|v| (x..x + bw).map(move |u| (u, v)))
+                .map(|(u, v)| if full[(v * w + u) as usize] { 255 } else { 0 })
+                .collect();
+            ObjectDetection {
+                id: id.clone(),
+                label: id.trim_end_matches("_1").into(),
+                score: 0.9,
+                r#box: RegionOfInterest {
+                    x_offset: x,
+                    y_offset: y,
+                    width: bw,
+                    height: bh,
+                    do_rectify: false,
+                },
+                mask: mono8(&header, bw, bh, local),
+                ..Default::default()
+            }
+        })
+        .collect();
+    let color = Image {
+        header: header.clone(),
+        width: w,
+        height: h,
+        encoding: "rgb8".into(),
+        step: w * 3,
+        data: fx.rgb.clone(),
+        ..Default::default()
+    };
+    let depth = Image {
+        header: header.clone(),
+        width: w,
+        height: h,
+        encoding: "32FC1".into(),
+        step: w * 4,
+        data: fx.depth.iter().flat_map(|d| d.to_le_bytes()).collect(),
+        ..Default::default()
+    };
+    let [fxx, fyy, cx, cy] = fx.intrinsics;
+    let info = CameraInfo {
+        header: header.clone(),
+        width: w,
+        height: h,
+        k: [fxx, 0.0, cx, 0.0, fyy, cy, 0.0, 0.0, 1.0],
+        p: [fxx, 0.0, cx, 0.0, 0.0, fyy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.0; 5],
+        ..Default::default()
+    };
+    Request {
+        req: SegmentAffordancesRequest {
+            detections: ObjectDetectionArray {
+                header,
+                target_id: "cake_1".into(),
+                detections,
+            },
+            affordance: "cut".into(),
+            handover: false,
+        },
+        color,
+        depth,
+        info,
+    }
+}
+
+// ------------------------------------------------------------------------------------------------
+// Damage
+
+/// Any u32, with the edges and in-image values more often than chance would give them.
+fn any_u32() -> impl Strategy<Value = u32> + Clone {
+    prop_oneof![
+        any::<u32>(),
+        Just(u32::MAX),
+        Just(u32::MAX - 1),
+        Just(0u32),
+        0u32..700
+    ]
+}
+
+const AFFORDANCES: [&str; 10] = [
+    "",
+    "cut",
+    "grasp",
+    "pound",
+    "Cut",
+    "cut ",
+    "cut cake",
+    "unicorn",
+    "c\u{0}ut",
+    "\u{1F52A}",
+];
+
+const IDS: [&str; 4] = ["", "knife_1", " ", "\u{0}\u{1F52A}"];
+
+/// Parts of the knife a depth patch can cover: its handle, its blade, all of it.
+const PARTS: [&str; 3] = ["grasp", "cut", "knife"];
+
+#[derive(Debug, Clone)]
+enum Damage {
+    /// Replace detection `i % n`'s box.
+    Box(usize, u32, u32, u32, u32),
+    /// Move and resize detection `i % n`'s box by a few pixels (saturating at 0 and u32::MAX).
+    Shift(usize, i64, i64, i64, i64),
+    /// Another detection with this box and a full mask (of the box's size when it is small).
+    Extra(u32, u32, u32, u32),
+    Duplicate(usize),
+    Drop(usize),
+    Id(usize, &'static str),
+    MaskSize(usize, u32, u32),
+    MaskStep(usize, u32),
+    MaskEncoding(usize, &'static str),
+    MaskTruncated(usize, usize),
+    ColorSize(u32, u32),
+    DepthSize(u32, u32),
+    /// Colour, depth and camera info all claim this size (they agree, the data does not).
+    FrameSize(u32, u32),
+    /// As `FrameSize`, with this step for both images.
+    FrameLayout(u32, u32, u32),
+    ColorStep(u32),
+    DepthStep(u32),
+    ColorEncoding(&'static str),
+    DepthEncoding(&'static str),
+    ColorTruncated(usize),
+    DepthTruncated(usize),
+    DepthBigEndian,
+    Intrinsic(usize, f64),
+    InfoSize(u32, u32),
+    Distortion(f64),
+    /// Depth readings in a rectangle (clipped to the image) set to one value.
+    DepthPatch(u32, u32, u32, u32, f32),
+    /// Depth readings of one part of the knife (`PARTS`) set to one value.
+    PartDepth(&'static str, f32),
+    Affordance(&'static str),
+    Handover,
+}
+
+fn damage() -> impl Strategy<Value = Damage> {
+    use Damage as D;
+    let number = prop::sample::select(vec![f64::NAN, f64::INFINITY, 0.0, -1.0, 1e12, 1e-12]);
+    let reading = || {
+        prop::sample::select(vec![
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            0.0,
+            -0.5,
+            1e9,
+            f32::MIN_POSITIVE,
+        ])
+    };
+    let shift = || -50i64..50;
+    // Damage that is mostly refused before the model runs (`R`) comes R times as often as damage
+    // that mostly is not, so that most cases cost milliseconds and about 7 % run the model (the
+    // test prints how many did; 2000 cases took 38 s on the project's 2-core machine).
+    const R: u32 = 6;
+    prop_oneof![
+        // the detections
+        R => (any::<usize>(), any_u32(), any_u32(), any_u32(), any_u32())
+            .prop_map(|(i, x, y, w, h)| D::Box(i, x, y, w, h)),
+        1 => (any::<usize>(), shift(), shift(), shift(), shift())
+            .prop_map(|(i, x, y, w, h)| D::Shift(i, x, y, w, h)),
+        R => (any_u32(), any_u32(), any_u32(), any_u32())
+            .prop_map(|(x, y, w, h)| D::Extra(x, y, w, h)),
+        1 => any::<usize>().prop_map(D::Duplicate),
+        1 => any::<usize>().prop_map(D::Drop),
+        1 => (any::<usize>(), prop::sample::select(IDS.to_vec())).prop_map(|(i, s)| D::Id(i, s)),
+        1 => (any::<usize>(), 0u32..300, 0u32..300).prop_map(|(i, w, h)| D::MaskSize(i, w, h)),
+        1 => (any::<usize>(), any_u32()).prop_map(|(i, s)| D::MaskStep(i, s)),
+        1 => (
+            any::<usize>(),
+            prop::sample::select(vec!["mono16", "rgb8", "", "32FC1", "8UC1"])
+        )
+            .prop_map(|(i, e)| D::MaskEncoding(i, e)),
+        1 => (any::<usize>(), any::<usize>()).prop_map(|(i, n)| D::MaskTruncated(i, n)),
+        // the frame
+        R => (any_u32(), any_u32()).prop_map(|(w, h)| D::ColorSize(w, h)),
+        R => (any_u32(), any_u32()).prop_map(|(w, h)| D::DepthSize(w, h)),
+        R => (any_u32(), any_u32()).prop_map(|(w, h)| D::FrameSize(w, h)),
+        R => (any_u32(), any_u32(), any_u32()).prop_map(|(w, h, s)| D::FrameLayout(w, h, s)),
+        R => any_u32().prop_map(D::ColorStep),
+        R => any_u32().prop_map(D::DepthStep),
+        R => prop::sample::select(vec!["bgr8", "mono8", "rgba8", "", "32FC1", "RGB8"])
+            .prop_map(D::ColorEncoding),
+        R => prop::sample::select(vec!["16UC1", "mono16", "rgb8", "", "64FC1", "32fc1"])
+            .prop_map(D::DepthEncoding),
+        R => any::<usize>().prop_map(D::ColorTruncated),
+        R => any::<usize>().prop_map(D::DepthTruncated),
+        R => Just(D::DepthBigEndian),
+        R => (0usize..9, number.clone()).prop_map(|(i, v)| D::Intrinsic(i, v)),
+        R => (any_u32(), any_u32()).prop_map(|(w, h)| D::InfoSize(w, h)),
+        R => number.prop_map(D::Distortion),
+        1 => (0u32..700, 0u32..500, any_u32(), any_u32(), reading())
+            .prop_map(|(x, y, w, h, v)| D::DepthPatch(x, y, w, h, v)),
+        1 => (prop::sample::select(PARTS.to_vec()), reading())
+            .prop_map(|(p, v)| D::PartDepth(p, v)),
+        // the request
+        R => prop::sample::select(AFFORDANCES.to_vec()).prop_map(D::Affordance),
+        1 => Just(D::Handover),
+    ]
+}
+
+struct Base {
+    fx: Fixture,
+    request: Request,
+    /// Full-image masks of `PARTS`.
+    parts: Vec<Vec<bool>>,
+}
+
+fn base() -> Base {
+    let fx = Fixture::load("knife_cake");
+    let request = request(&fx);
+    let parts = PARTS
+        .iter()
+        .map(|p| match *p {
+            "knife" => fx.mask(|l| l["instance"] == "knife_1"),
+            part => fx.mask(|l| l["instance"] == "knife_1" && l["part"] == part),
+        })
+        .collect();
+    Base { fx, request, parts }
+}
+
+/// Sets the depth readings of `pixel`s (in the undamaged layout: rows of `step` bytes, 4 bytes a
+/// reading) to `value`, where the (damaged) buffer still has them.
+fn set_depth(
+    depth: &mut Image,
+    base: &Image,
+    pixels: impl Iterator<Item = (u64, u64)>,
+    value: f32,
+) {
+    let step = base.step as usize;
+    for (u, v) in pixels {
+        let o = v as usize * step + u as usize * 4;
+        if let Some(px) = depth.data.get_mut(o..o + 4) {
+            px.copy_from_slice(&value.to_le_bytes());
+        }
+    }
+}
+
+fn apply(b: &Base, damages: &[Damage]) -> Request {
+    let mut r = b.request.clone();
+    let shifted = |v: u32, by: i64| (i64::from(v) + by).clamp(0, i64::from(u32::MAX)) as u32;
+    let header = r.color.header.clone();
+    for d in damages {
+        let dets = &mut r.req.detections.detections;
+        let n = dets.len();
+        match *d {
+            Damage::Box(i, x, y, w, h) if n > 0 => {
+                dets[i % n].r#box = RegionOfInterest {
+                    x_offset: x,
+                    y_offset: y,
+                    width: w,
+                    height: h,
+                    do_rectify: false,
+                }
+            }
+            Damage::Shift(i, x, y, w, h) if n > 0 => {
+                let bx = &mut dets[i % n].r#box;
+                bx.x_offset = shifted(bx.x_offset, x);
+                bx.y_offset = shifted(bx.y_offset, y);
+                bx.width = shifted(bx.width, w);
+                bx.height = shifted(bx.height, h);
+            }
+            Damage::Duplicate(i) if n > 0 => {
+                let copy = dets[i % n].clone();
+                dets.push(copy);
+            }
+            Damage::Drop(i) if n > 0 => {
+                dets.remove(i % n);
+            }
+            Damage::Id(i, id) if n > 0 => dets[i % n].id = id.into(),
+            Damage::MaskSize(i, w, h) if n > 0 => {
+                (dets[i % n].mask.width, dets[i % n].mask.height) = (w, h)
+            }
+            Damage::MaskStep(i, s) if n > 0 => dets[i % n].mask.step = s,
+            Damage::MaskEncoding(i, e) if n > 0 => dets[i % n].mask.encoding = e.into(),
+            Damage::MaskTruncated(i, k) if n > 0 => {
+                let m = &mut dets[i % n].mask.data;
+                let len = m.len();
+                m.truncate(k % (len + 1));
+            }
+            Damage::Box(..)
+            | Damage::Shift(..)
+            | Damage::Duplicate(_)
+            | Damage::Drop(_)
+            | Damage::Id(..)
+            | Damage::MaskSize(..)
+            | Damage::MaskStep(..)
+            | Damage::MaskEncoding(..)
+            | Damage::MaskTruncated(..) => {}
+            Damage::Extra(x, y, w, h) => {
+                let (mw, mh) = if u64::from(w) * u64::from(h) <= 640 * 480 {
+                    (w, h)
+                } else {
+                    (1, 1)
+                };
+                dets.push(ObjectDetection {
+                    id: format!("extra_{n}"),
+                    label: "thing".into(),
+                    score: 0.5,
+                    r#box: RegionOfInterest {
+                        x_offset: x,
+                        y_offset: y,
+                        width: w,
+                        height: h,
+                        do_rectify: false,
+                    },
+                    mask: mono8(&header, mw, mh, vec![255; (mw * mh) as usize]),
+                    ..Default::default()
+                });
+            }
+            Damage::ColorSize(w, h) => (r.color.width, r.color.height) = (w, h),
+            Damage::DepthSize(w, h) => (r.depth.width, r.depth.height) = (w, h),
+            Damage::FrameSize(w, h) => {
+                (r.color.width, r.color.height) = (w, h);
+                (r.depth.width, r.depth.height) = (w, h);
+                (r.info.width, r.info.height) = (w, h);
+            }
+            Damage::FrameLayout(w, h, step) => {
+                (r.color.width, r.color.height, r.color.step) = (w, h, step);
+                (r.depth.width, r.depth.height, r.depth.step) = (w, h, step);
+                (r.info.width, r.info.height) = (w, h);
+            }
+            Damage::ColorStep(s) => r.color.step = s,
+            Damage::DepthStep(s) => r.depth.step = s,
+            Damage::ColorEncoding(e) => r.color.encoding = e.into(),
+            Damage::DepthEncoding(e) => r.depth.encoding = e.into(),
+            Damage::ColorTruncated(k) => {
+                let len = r.color.data.len();
+                r.color.data.truncate(k % (len + 1));
+            }
+            Damage::DepthTruncated(k) => {
+                let len = r.depth.data.len();
+                r.depth.data.truncate(k % (len + 1));
+            }
+            Damage::DepthBigEndian => r.depth.is_bigendian = 1,
+            Damage::Intrinsic(i, v) => r.info.k[i] = v,
+            Damage::InfoSize(w, h) => (r.info.width, r.info.height) = (w, h),
+            Damage::Distortion(v) => r.info.d[0] = v,
+            Damage::DepthPatch(x, y, w, h, value) => {
+                let (iw, ih) = (u64::from(b.fx.width), u64::from(b.fx.height));
+                let (x1, y1) = (
+                    (u64::from(x) + u64::from(w)).min(iw),
+                    (u64::from(y) + u64::from(h)).min(ih),
+                );
+                let pixels =
+                    (u64::from(y)..y1).flat_map(|v| (u64::from(x)..x1).map(move |u| (u, v)));
+                set_depth(&mut r.depth, &b.request.depth, pixels, value);
+            }
+            Damage::PartDepth(part, value) => {
+                let k = PARTS.iter().position(|p| *p == part).unwrap();
+                let w = u64::from(b.fx.width);
+                let pixels = (b.parts[k].iter().enumerate())
+                    .filter(|(_, m)| **m)
+                    .map(|(i, _)| (i as u64 % w, i as u64 / w));
+                set_depth(&mut r.depth, &b.request.depth, pixels, value);
+            }
+            Damage::Affordance(a) => r.req.affordance = a.into(),
+            Damage::Handover => r.req.handover = !r.req.handover,
+        }
+    }
+    r
+}
+
+// ------------------------------------------------------------------------------------------------
+// The property
+
+/// The mean in the base frame of the back-projected pixels of a mask local to `b` that have a
+/// depth reading (finite and positive), or None when none has one.
+fn part_mean(
+    mask: &Image,
+    b: &RegionOfInterest,
+    depth: &[f32],
+    camera: &PinholeCamera,
+    camera_in_base: &Isometry3<f64>,
+) -> Option<Point3<f64>> {
+    let w = camera.width as usize;
+    let (mut sum, mut n) = (nalgebra::Vector3::zeros(), 0usize);
+    for (k, m) in mask.data.iter().enumerate() {
+        let (c, r) = (k % b.width as usize, k / b.width as usize);
+        let (u, v) = (b.x_offset as usize + c, b.y_offset as usize + r);
+        let z = depth[v * w + u];
+        if *m != 0 && z.is_finite() && z > 0.0 {
+            let p = camera.deproject(u as f64, v as f64, f64::from(z));
+            sum += (camera_in_base * p).coords;
+            n += 1;
+        }
+    }
+    (n > 0).then(|| Point3::from(sum / n as f64))
+}
+
+/// What an answer of `segment` promises.
+fn check_answer(
+    s: &Segmented,
+    r: &Request,
+    camera_in_base: &Isometry3<f64>,
+) -> Result<(), TestCaseError> {
+    let dets = &r.req.detections.detections;
+    let used = if r.req.handover {
+        &dets[..1]
+    } else {
+        &dets[..]
+    };
+    let a = &s.chosen;
+    prop_assert_eq!(s.scores.len(), used.len());
+    prop_assert!(
+        s.scores.iter().all(|v| (0.0..=1.0).contains(v)),
+        "{:?}",
+        s.scores
+    );
+    prop_assert!(a.score >= MIN_SCORE && a.score <= 1.0, "{}", a.score);
+    prop_assert!(
+        s.scores.iter().all(|v| *v <= a.score),
+        "{} of {:?}",
+        a.score,
+        s.scores
+    );
+    // the chosen object is a candidate with its own box, and scored what the answer says
+    prop_assert!(
+        used.iter()
+            .zip(&s.scores)
+            .any(|(d, v)| d.id == a.object_id && d.r#box == a.r#box && *v == a.score),
+        "{} {:?} is not a candidate",
+        a.object_id,
+        a.r#box
+    );
+    prop_assert_eq!(&a.affordance, &r.req.affordance);
+    prop_assert_eq!(&a.header, &r.color.header);
+    let b = &a.r#box;
+    prop_assert!(b.width > 0 && b.height > 0, "{b:?}");
+    prop_assert!(
+        u64::from(b.x_offset) + u64::from(b.width) <= u64::from(r.color.width)
+            && u64::from(b.y_offset) + u64::from(b.height) <= u64::from(r.color.height),
+        "{b:?} is not inside the {}x{} image",
+        r.color.width,
+        r.color.height
+    );
+    // the masks: mono8 of the box's size, 0 or 255, the functional part at least min_area_px
+    for (what, m, least) in [
+        ("graspable", &a.graspable_mask, 1),
+        ("functional", &a.functional_mask, MIN_AREA_PX),
+    ] {
+        prop_assert_eq!((m.width, m.height), (b.width, b.height), "{}", what);
+        prop_assert_eq!(m.step, m.width);
+        prop_assert_eq!(m.encoding.as_str(), "mono8");
+        prop_assert_eq!(&m.header, &r.color.header);
+        prop_assert_eq!(
+            m.data.len() as u64,
+            u64::from(m.width) * u64::from(m.height)
+        );
+        prop_assert!(m.data.iter().all(|v| *v == 0 || *v == 255));
+        let set = m.data.iter().filter(|v| **v == 255).count();
+        prop_assert!(set >= least, "{what}: {set} pixels");
+    }
+    // the points: finite means of the masks' pixels with depth (the frame decoded as it was, since
+    // the answer says it could be)
+    let depth = depth_metres(&r.depth).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let camera =
+        PinholeCamera::from_camera_info(&r.info).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    for (what, m, p) in [
+        ("graspable", &a.graspable_mask, &a.graspable_point),
+        ("functional", &a.functional_mask, &a.functional_point),
+    ] {
+        let Point { x, y, z } = *p;
+        prop_assert!([x, y, z].iter().all(|v| v.is_finite()), "{what}: {p:?}");
+        let Some(want) = part_mean(m, b, &depth, &camera, camera_in_base) else {
+            return Err(TestCaseError::fail(format!(
+                "{what} point {p:?} of a part without depth"
+            )));
+        };
+        let err = (Point3::new(x, y, z) - want).norm();
+        prop_assert!(
+            err <= 1e-9 * (1.0 + want.coords.norm()),
+            "{what}: {p:?}, its mask's pixels with depth average {want:?}"
+        );
+    }
+    Ok(())
+}
+
+struct Segmenter {
+    base: Base,
+    model: RefCell<GatModel>,
+}
+
+impl Segmenter {
+    fn new() -> Segmenter {
+        Segmenter {
+            base: base(),
+            model: RefCell::new(model()),
+        }
+    }
+
+    fn run(&self, r: &Request) -> Result<Segmented, String> {
+        segment(
+            &r.req,
+            &r.color,
+            &r.depth,
+            &r.info,
+            &self.base.fx.camera_in_base,
+            &mut self.model.borrow_mut(),
+            CROP_MARGIN,
+            MIN_AREA_PX,
+            MIN_SCORE,
+        )
+    }
+
+    /// `run` on the request with `damages`, with the answer checked.
+    fn check(&self, damages: &[Damage]) -> Result<Result<Segmented, String>, TestCaseError> {
+        let r = apply(&self.base, damages);
+        match self.run(&r) {
+            Ok(s) => {
+                check_answer(&s, &r, &self.base.fx.camera_in_base)?;
+                Ok(Ok(s))
+            }
+            Err(e) => {
+                prop_assert!(!e.is_empty());
+                Ok(Err(e))
+            }
+        }
+    }
+}
+
+/// Errors that come after the model ran (every other error refuses the request before it).
+fn after_the_model(e: &str) -> bool {
+    e.starts_with("no object affords")
+        || e.contains("has no graspable part in view")
+        || e.contains("has no valid depth")
+}
+
+#[test]
+fn fuzz_segment_affordances_requests_with_damaged_detections_frames_and_words() {
+    let t = Segmenter::new();
+    // the undamaged request chooses the knife: the damaged ones start from a working request
+    let s = t.check(&[]).unwrap().unwrap();
+    assert_eq!(s.chosen.object_id, "knife_1");
+    let ran = Cell::new(0usize);
+    let c = fuzz(
+        "gat_segmenter requests",
+        prop::collection::vec(damage(), 1..4),
+        |damages| match t.check(&damages)? {
+            Ok(_) => {
+                ran.set(ran.get() + 1);
+                Ok(true)
+            }
+            Err(e) => {
+                if after_the_model(&e) {
+                    ran.set(ran.get() + 1);
+                }
+                Ok(false)
+            }
+        },
+    );
+    let cases = c.accepted + c.refused;
+    println!(
+        "fuzz gat_segmenter requests: {} of {cases} cases ran the model",
+        ran.get()
+    );
+    // about 7 %: at least one in fifty (when there are enough cases to tell)
+    if cases >= 100 {
+        assert!(c.accepted > 0, "no damaged request was answered: {c:?}");
+        assert!(
+            ran.get() * 50 >= cases,
+            "{} of {cases} ran the model",
+            ran.get()
+        );
+    }
+}
+
+// ------------------------------------------------------------------------------------------------
+// Regressions: crashes the fuzz target found, kept as plain tests
+
+/// A detection whose mask has a step so large that a byte offset (row x step + column) passes
+/// u32::MAX is read without overflowing: the rows past the mask's data are not the object's
+/// (found by the fuzz target: `full_mask` added up the offset in u32 and panicked; this is the
+/// input it shrank to, the block's mask with row 39 starting 21 bytes short of u32::MAX). The
+/// other objects are segmented as before: the knife is chosen.
+#[test]
+fn mask_with_a_step_past_u32_max_over_its_rows_is_read_without_overflow() {
+    let t = Segmenter::new();
+    let dets = &t.base.request.req.detections.detections;
+    assert_eq!(dets[0].id, "block_1");
+    let (w, h) = (dets[0].mask.width, dets[0].mask.height);
+    assert!(u64::from(h - 1) * 110_127_366 + u64::from(w - 1) > u64::from(u32::MAX));
+    let s = t
+        .check(&[Damage::MaskStep(0, 110_127_366)])
+        .unwrap()
+        .unwrap();
+    assert_eq!(s.chosen.object_id, "knife_1");
+}
+
+/// The same with the knife's own mask and a step of u32::MAX: only the first row of its mask is
+/// read, which cannot afford cutting; the answer is an error (or another object), not a panic.
+#[test]
+fn chosen_objects_mask_with_a_step_of_u32_max_is_read_without_overflow() {
+    let t = Segmenter::new();
+    let dets = &t.base.request.req.detections.detections;
+    let knife = dets.iter().position(|d| d.id == "knife_1").unwrap();
+    assert!(dets[knife].mask.height > 2);
+    match t.check(&[Damage::MaskStep(knife, u32::MAX)]).unwrap() {
+        Ok(s) => assert_ne!(s.chosen.object_id, "knife_1"),
+        Err(e) => assert!(e.starts_with("no object affords cut"), "{e}"),
+    }
+}
+
+/// Colour, depth and camera info that agree on a u32::MAX x u32::MAX frame with u32::MAX steps
+/// (the boxes inside it) get an error, not a panic (found by the fuzz target: the decoders' byte
+/// count overflowed; `affgrasp_cell::image` now saturates it).
+#[test]
+fn frame_whose_layout_passes_usize_max_is_refused() {
+    let t = Segmenter::new();
+    let e = t
+        .check(&[Damage::FrameLayout(u32::MAX, u32::MAX, u32::MAX)])
+        .unwrap()
+        .unwrap_err();
+    assert!(
+        e.contains("with step 4294967295 needs") && e.contains("bytes of data"),
+        "{e}"
+    );
+}
