@@ -76,6 +76,56 @@ pub struct CollisionBox {
     pub size: Vector3<f64>,
 }
 
+/// A collision shape of a link, as the URDF gives it (meshes are not read).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    /// full edge lengths
+    Box {
+        size: Vector3<f64>,
+    },
+    /// along the shape frame's z
+    Cylinder {
+        radius: f64,
+        length: f64,
+    },
+    /// a cylinder of `length` along z with hemispheres on its ends
+    Capsule {
+        radius: f64,
+        length: f64,
+    },
+    Sphere {
+        radius: f64,
+    },
+}
+
+impl Shape {
+    /// The shape's axis-aligned bounding box in the frame `pose` is given in (`pose`: the shape
+    /// frame there): exact for boxes, cylinders and spheres.
+    pub fn bounds(&self, pose: &Isometry3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let c = pose.translation.vector;
+        let r = pose.rotation.to_rotation_matrix();
+        let m = r.matrix();
+        let half = Vector3::from_fn(|i, _| match *self {
+            Shape::Box { size } => (0..3).map(|j| m[(i, j)].abs() * size[j] / 2.0).sum(),
+            Shape::Cylinder { radius, length } => {
+                let a = m[(i, 2)]; // the axis' component along i
+                a.abs() * length / 2.0 + radius * (1.0 - a * a).max(0.0).sqrt()
+            }
+            Shape::Capsule { radius, length } => m[(i, 2)].abs() * length / 2.0 + radius,
+            Shape::Sphere { radius } => radius,
+        });
+        (c - half, c + half)
+    }
+}
+
+/// A collision shape of a link, placed in the link frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CollisionShape {
+    pub link: String,
+    pub origin: Isometry3<f64>,
+    pub shape: Shape,
+}
+
 #[derive(Debug, Clone)]
 pub struct RobotModel {
     pub name: String,
@@ -83,6 +133,10 @@ pub struct RobotModel {
     pub links: Vec<String>,
     pub joints: Vec<Joint>,
     pub collision_boxes: Vec<CollisionBox>,
+    /// every box, cylinder, capsule and sphere collision shape
+    pub collision_shapes: Vec<CollisionShape>,
+    /// links with a mesh collision shape, which [`RobotModel::collision_shapes`] leaves out
+    pub mesh_collision_links: Vec<String>,
     /// link name -> index of the joint whose child it is
     parent_joint: HashMap<String, usize>,
 }
@@ -221,12 +275,52 @@ impl RobotModel {
                 })
             })
             .collect();
+        let collision_shapes = robot
+            .links
+            .iter()
+            .flat_map(|l| {
+                l.collision.iter().filter_map(move |c| {
+                    let shape = match &c.geometry {
+                        urdf_rs::Geometry::Box { size } => Shape::Box {
+                            size: Vector3::from(size.0),
+                        },
+                        urdf_rs::Geometry::Cylinder { radius, length } => Shape::Cylinder {
+                            radius: *radius,
+                            length: *length,
+                        },
+                        urdf_rs::Geometry::Capsule { radius, length } => Shape::Capsule {
+                            radius: *radius,
+                            length: *length,
+                        },
+                        urdf_rs::Geometry::Sphere { radius } => Shape::Sphere { radius: *radius },
+                        urdf_rs::Geometry::Mesh { .. } => return None,
+                    };
+                    Some(CollisionShape {
+                        link: l.name.clone(),
+                        origin: pose_to_isometry(&c.origin),
+                        shape,
+                    })
+                })
+            })
+            .collect();
+        let mesh_collision_links = robot
+            .links
+            .iter()
+            .filter(|l| {
+                l.collision
+                    .iter()
+                    .any(|c| matches!(c.geometry, urdf_rs::Geometry::Mesh { .. }))
+            })
+            .map(|l| l.name.clone())
+            .collect();
         let model = RobotModel {
             name: robot.name,
             root,
             links,
             joints,
             collision_boxes,
+            collision_shapes,
+            mesh_collision_links,
             parent_joint,
         };
         // Every link must reach the root (no cycles).
@@ -372,6 +466,26 @@ impl Chain {
         })
     }
 
+    /// The pose in the base frame of each joint's child link, in chain order; `q` as in
+    /// [`Chain::forward`] (whose result is the last of these).
+    pub fn link_poses(&self, q: &[f64]) -> Vec<Isometry3<f64>> {
+        let mut i = 0;
+        let mut acc = Isometry3::identity();
+        self.joints
+            .iter()
+            .map(|j| {
+                let v = if j.is_movable() {
+                    i += 1;
+                    q.get(i - 1).copied().unwrap_or(0.0)
+                } else {
+                    0.0
+                };
+                acc *= j.transform(v);
+                acc
+            })
+            .collect()
+    }
+
     /// Tip pose and the 6xN geometric Jacobian (linear rows first) in the base frame.
     pub fn forward_with_jacobian(&self, q: &[f64]) -> (Isometry3<f64>, nalgebra::DMatrix<f64>) {
         let n = self.dof();
@@ -427,6 +541,89 @@ mod tests {
             .unwrap();
         // The optical z axis looks down at the table.
         assert!((cam.rotation * Vector3::z()).z < -0.5);
+    }
+
+    #[test]
+    fn shape_bounds_enclose_the_shape_tightly() {
+        let pose = Isometry3::new(Vector3::new(0.1, -0.2, 0.3), Vector3::new(0.4, -0.7, 0.2));
+        let r = pose.rotation;
+        // Points on each shape's surface, in its frame.
+        let mut cyl = Vec::new();
+        let mut boxy = Vec::new();
+        for k in 0..360 {
+            let a = (k as f64).to_radians();
+            for z in [-0.1, 0.1] {
+                cyl.push(Vector3::new(0.05 * a.cos(), 0.05 * a.sin(), z));
+            }
+        }
+        for c in 0..8 {
+            let sign = |b: i32| if c & b == 0 { -1.0 } else { 1.0 };
+            boxy.push(Vector3::new(0.02 * sign(1), 0.03 * sign(2), 0.04 * sign(4)));
+        }
+        for (shape, points) in [
+            (
+                Shape::Cylinder {
+                    radius: 0.05,
+                    length: 0.2,
+                },
+                cyl,
+            ),
+            (
+                Shape::Box {
+                    size: Vector3::new(0.04, 0.06, 0.08),
+                },
+                boxy,
+            ),
+        ] {
+            let (lo, hi) = shape.bounds(&pose);
+            let world: Vec<Vector3<f64>> = points
+                .iter()
+                .map(|p| pose.translation.vector + r * p)
+                .collect();
+            for i in 0..3 {
+                let min = world.iter().map(|p| p[i]).fold(f64::INFINITY, f64::min);
+                let max = world.iter().map(|p| p[i]).fold(f64::NEG_INFINITY, f64::max);
+                assert!(
+                    (min - lo[i]).abs() < 1e-4 && (max - hi[i]).abs() < 1e-4,
+                    "{shape:?} axis {i}"
+                );
+            }
+        }
+        let (lo, hi) = Shape::Sphere { radius: 0.1 }.bounds(&pose);
+        assert!((hi - lo - Vector3::repeat(0.2)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_cell_urdf_collision_shapes_and_link_poses() {
+        let m = model();
+        assert!(m.mesh_collision_links.is_empty());
+        let upper = m
+            .collision_shapes
+            .iter()
+            .find(|s| s.link == "upper_arm_link")
+            .unwrap();
+        assert_eq!(
+            upper.shape,
+            Shape::Cylinder {
+                radius: 0.05,
+                length: 0.4
+            }
+        );
+        let arm = m.chain("base_link", "tcp").unwrap();
+        let q = [0.3, -0.4, 1.1, 0.2, 0.9, -0.5];
+        let poses = arm.link_poses(&q);
+        assert_eq!(poses.len(), arm.joints.len());
+        let names: HashMap<String, f64> = arm.joint_names().into_iter().zip(q).collect();
+        let tree = m.link_poses(&names);
+        for (j, pose) in arm.joints.iter().zip(&poses) {
+            let other = tree[&j.child];
+            assert!(
+                (pose.translation.vector - other.translation.vector).norm() < 1e-12,
+                "{}",
+                j.child
+            );
+        }
+        assert_eq!(poses.last().copied(), Some(arm.forward(&q)));
     }
 
     #[test]

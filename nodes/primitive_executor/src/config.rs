@@ -47,6 +47,18 @@ fn d_ws_min() -> [f64; 3] {
 fn d_ws_max() -> [f64; 3] {
     [0.85, 0.60, 0.90]
 }
+fn d_cell_min() -> [f64; 3] {
+    [-0.45, -0.75, 0.0]
+}
+fn d_cell_max() -> [f64; 3] {
+    [0.95, 0.75, 1.2]
+}
+fn d_arm_clearance() -> f64 {
+    0.02
+}
+fn d_gripper_clearance() -> f64 {
+    0.001
+}
 fn d_silence() -> f64 {
     1.0
 }
@@ -114,6 +126,21 @@ pub struct Config {
     pub workspace_min: [f64; 3],
     #[serde(default = "d_ws_max")]
     pub workspace_max: [f64; 3],
+    /// The box, base_link, m, that every collision shape of the arm and gripper and the held
+    /// tool stay in; its z min is the table top. Contains the workspace.
+    #[serde(default = "d_cell_min")]
+    pub cell_min: [f64; 3],
+    #[serde(default = "d_cell_max")]
+    pub cell_max: [f64; 3],
+    /// How far the arm's links stay above the table top, m.
+    #[serde(default = "d_arm_clearance")]
+    pub arm_clearance: f64,
+    /// How far the gripper's body and fingers stay above it, m.
+    #[serde(default = "d_gripper_clearance")]
+    pub gripper_clearance: f64,
+    /// How far the held tool (the corners of its perceived box) stays above it, m.
+    #[serde(default = "d_gripper_clearance")]
+    pub tool_clearance: f64,
     /// A motion stops when /joint_states is silent this long, s (wall clock).
     #[serde(default = "d_silence")]
     pub joint_states_timeout_s: f64,
@@ -168,7 +195,13 @@ impl Validate for Config {
                 self.velocity_scale
             ));
         }
-        for (name, v) in [("lift_height", self.lift_height), ("hold_s", self.hold_s)] {
+        for (name, v) in [
+            ("lift_height", self.lift_height),
+            ("hold_s", self.hold_s),
+            ("arm_clearance", self.arm_clearance),
+            ("gripper_clearance", self.gripper_clearance),
+            ("tool_clearance", self.tool_clearance),
+        ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(format!("`{name}` must be a number >= 0, got {v}"));
             }
@@ -179,6 +212,17 @@ impl Validate for Config {
         }
         if (0..3).any(|i| self.workspace_min[i] >= self.workspace_max[i]) {
             return Err("`workspace_min` must be below `workspace_max` on every axis".into());
+        }
+        if !finite(&self.cell_min) || !finite(&self.cell_max) {
+            return Err("`cell_min` and `cell_max` must be finite numbers".into());
+        }
+        if (0..3).any(|i| {
+            self.workspace_min[i] < self.cell_min[i] || self.workspace_max[i] > self.cell_max[i]
+        }) {
+            return Err(format!(
+                "the workspace {:?}..{:?} must lie inside the cell's box `cell_min`..`cell_max` {:?}..{:?}",
+                self.workspace_min, self.workspace_max, self.cell_min, self.cell_max
+            ));
         }
         Ok(())
     }
@@ -219,6 +263,11 @@ mod tests {
             ("grasp_min_effort", "0.0"),
             ("grasp_min_opening", ".nan"),
             ("goal_tolerance", ".nan"),
+            ("arm_clearance", "-0.01"),
+            ("gripper_clearance", ".nan"),
+            ("tool_clearance", ".inf"),
+            ("cell_min", "[0.0, .nan, 0.0]"),
+            ("cell_max", "[0.5, 0.5, 0.5]"),
         ] {
             let e = load(&[(key, value)]).unwrap_err();
             let name = key.split('_').next().unwrap();

@@ -2,6 +2,7 @@
 //! them in named stages. The algorithm (IK, trajectories, limit checks, stage planning, the task
 //! runner) has no DDS in it; `node` holds the ROS wiring.
 
+pub mod body;
 pub mod config;
 pub mod kinematics;
 pub mod node;

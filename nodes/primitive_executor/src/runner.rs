@@ -20,10 +20,11 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use affgrasp_cell::vocabulary::library_class;
 
+use crate::body::HeldTool;
 use crate::primitives::{plan_handover, plan_primitive, PrimitiveParams, ToolUse};
-use crate::stages::{Planner, Step};
+use crate::stages::{Planner, RefusedGoal, Step};
 use crate::status::{GoalKind, GoalState, Stage, StatusSink};
-use crate::trajectory::{Trajectory, TrajectoryPoint};
+use crate::trajectory::{check, Trajectory, TrajectoryPoint};
 
 /// One piece of work for the executor; one runs at a time.
 #[derive(Debug, Clone, PartialEq)]
@@ -239,17 +240,29 @@ where
         &self.perception
     }
 
-    /// Holds the arm where it was last measured (a one-point trajectory at those positions).
+    /// Holds the arm where it was last measured (a one-point trajectory at those positions),
+    /// if that passes the limit gate; if it does not (a measured position outside the limits,
+    /// NaN), nothing is sent and the arm ends the last trajectory it got, which passed it.
     pub fn safe_stop(&mut self) {
-        if let Some(s) = self.arm.state() {
-            let n = s.positions.len();
-            self.arm.send_arm(&Trajectory {
-                points: vec![TrajectoryPoint {
-                    time: 0.25,
-                    positions: s.positions,
-                    velocities: vec![0.0; n],
-                }],
-            });
+        let Some(s) = self.arm.state() else { return };
+        let n = s.positions.len();
+        let hold = Trajectory {
+            points: vec![TrajectoryPoint {
+                time: 0.25,
+                positions: s.positions.clone(),
+                velocities: vec![0.0; n],
+            }],
+        };
+        match check(
+            &hold,
+            &s.positions,
+            &self.planner.ik.chain,
+            &self.planner.limits,
+        ) {
+            Ok(()) => self.arm.send_arm(&hold),
+            Err(e) => tracing::error!(
+                "safe stop not sent: holding the measured position fails the limit gate: {e}"
+            ),
         }
     }
 
@@ -647,6 +660,19 @@ pub fn plan_task(
         };
         fit - 0.05 * f64::from(g.score)
     };
+    // The tool's box from the detector: what the limit gate checks of it once it is held.
+    let tool_box = perceived
+        .detections
+        .detections
+        .iter()
+        .find(|d| d.id == chosen.object_id)
+        .map(|d| (point(&d.base_centroid), vector(&d.base_size)))
+        .ok_or_else(|| {
+            format!(
+                "the chosen object `{}` is not among the detections: its shape is unknown",
+                chosen.object_id
+            )
+        })?;
     let mut order: Vec<usize> = (0..grasps.grasps.len()).collect();
     order.sort_by(|a, b| key(&grasps.grasps[*a]).total_cmp(&key(&grasps.grasps[*b])));
     let mut first_refusal = None;
@@ -664,9 +690,14 @@ pub fn plan_task(
                 };
                 let pick = planner.plan_pick(q_now, &grasp)?;
                 let q_lifted = last_arm_positions(&pick).unwrap_or_else(|| q_now.to_vec());
+                // the grasp the pick carries out (it may be `grasp` turned half a turn)
+                let carried = tool.as_held(&planner.ik.chain.forward(&q_lifted)).grasp;
+                let held = HeldTool::from_box(&carried, &tool_box.0, &tool_box.1)
+                    .ok_or(RefusedGoal::BadToolBox)?;
+                let holding = planner.holding(held);
                 let apply = match affordance {
-                    Some(a) => plan_primitive(planner, &q_lifted, a, &tool, params)?,
-                    None => plan_handover(planner, &q_lifted, &tool, params)?,
+                    Some(a) => plan_primitive(&holding, &q_lifted, a, &tool, params)?,
+                    None => plan_handover(&holding, &q_lifted, &tool, params)?,
                 };
                 Ok((pick, apply))
             });

@@ -6,6 +6,7 @@ use affgrasp_cell::robot::{JointLimits, RobotError, RobotModel};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
+use crate::body::{Body, BodyError, BodyLimits, HeldTool};
 use crate::config::Config;
 use crate::kinematics::IkSolver;
 use crate::status::Stage;
@@ -63,10 +64,21 @@ pub enum RefusedGoal {
     UnknownFrame(String),
     #[error("goal pose has a non-finite value or a zero quaternion")]
     BadPose,
+    #[error("the tool's box from the detector has a non-finite value or a negative size")]
+    BadToolBox,
     #[error("the gripper cannot open to {want:.3} m (at most {max:.3} m)")]
     GripperWidth { want: f64, max: f64 },
     #[error("there is no `{0}` primitive yet (cut and pound work)")]
     NoPrimitive(affgrasp_cell::task::Affordance),
+}
+
+/// Why a planner cannot be made for a URDF.
+#[derive(Debug, Error)]
+pub enum PlannerError {
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    #[error(transparent)]
+    Body(#[from] BodyError),
 }
 
 /// Plans primitives for the arm of one URDF.
@@ -80,7 +92,7 @@ pub struct Planner {
 }
 
 impl Planner {
-    pub fn new(robot: RobotModel, config: Config) -> Result<Self, RobotError> {
+    pub fn new(robot: RobotModel, config: Config) -> Result<Self, PlannerError> {
         let chain = robot.chain(&config.base_link, &config.tip_link)?;
         let joints = chain.limits();
         let gripper_limits = robot
@@ -98,6 +110,15 @@ impl Planner {
                 min: Point3::from(config.workspace_min),
                 max: Point3::from(config.workspace_max),
             },
+            body: Body::new(&robot, &chain, &config.gripper_joint)?,
+            body_limits: BodyLimits {
+                cell_min: Point3::from(config.cell_min),
+                cell_max: Point3::from(config.cell_max),
+                arm_clearance: config.arm_clearance,
+                gripper_clearance: config.gripper_clearance,
+                tool_clearance: config.tool_clearance,
+            },
+            held: None,
         };
         Ok(Planner {
             ik: IkSolver::new(chain),
@@ -106,6 +127,14 @@ impl Planner {
             gripper_limits,
             config,
         })
+    }
+
+    /// This planner for the arm holding `tool`: every trajectory it plans is also checked with
+    /// the tool's points.
+    pub fn holding(&self, tool: HeldTool) -> Planner {
+        let mut p = self.clone();
+        p.limits.held = Some(tool);
+        p
     }
 
     pub fn joint_names(&self) -> Vec<String> {

@@ -3,10 +3,16 @@
 //! final check that every trajectory passes before it is sent.
 
 use affgrasp_cell::robot::{Chain, JointLimits};
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3};
 use thiserror::Error;
 
+use crate::body::{Body, BodyLimits, HeldTool, ViolationKind};
 use crate::kinematics::{IkError, IkSolver};
+
+/// The gate samples the path between two points so that the tcp moves at most this far (m) ...
+const SAMPLE_TRAVEL: f64 = 0.005;
+/// ... and no joint more than this (rad) from one sample to the next.
+const SAMPLE_TURN: f64 = 0.01;
 
 /// Box the tool-centre point must stay in, in the base frame (metres).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,6 +38,11 @@ pub struct MotionLimits {
     /// rad/s^2 for every joint: what the gate lets through (the arm's hardware bound)
     pub max_acceleration: f64,
     pub workspace: Workspace,
+    /// the arm's and gripper's collision shapes, checked against the table and the cell's box
+    pub body: Body,
+    pub body_limits: BodyLimits,
+    /// the tool the gripper holds, checked with them
+    pub held: Option<HeldTool>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -82,6 +93,23 @@ pub enum PlanError {
     },
     #[error("the tool-centre point would leave the workspace at ({x:.3}, {y:.3}, {z:.3}) m")]
     Workspace { x: f64, y: f64, z: f64 },
+    #[error("{part} would come down to z = {z:.3} m, below {floor:.3} m (the table top plus its clearance) (between t={t0:.3} s and t={t1:.3} s)")]
+    BelowTable {
+        part: String,
+        z: f64,
+        floor: f64,
+        t0: f64,
+        t1: f64,
+    },
+    #[error("{part} would leave the cell's box at ({x:.3}, {y:.3}, {z:.3}) m (between t={t0:.3} s and t={t1:.3} s)")]
+    OutsideCell {
+        part: String,
+        x: f64,
+        y: f64,
+        z: f64,
+        t0: f64,
+        t1: f64,
+    },
     #[error("inverse kinematics: {0}")]
     Ik(#[from] IkError),
     #[error("the straight-line path needs a joint jump of {jump:.3} rad at {fraction:.0}% of the way (a singularity or a wrist flip)")]
@@ -240,8 +268,9 @@ pub fn cartesian_move(
 /// The gate every trajectory passes before it is sent: positions in the joint limits, speeds
 /// between points within the URDF velocity limits, the change of speed from one segment to the
 /// next within `max_acceleration` (the arm starts at rest), the tool-centre point inside the
-/// workspace (checked at every point and between points every 5 mm). `q_start` is where the arm
-/// is now.
+/// workspace, and every collision shape of the arm and gripper, and the held tool, above the
+/// table by its clearance and inside the cell's box (checked at every point and in between at
+/// least every 5 mm of the tcp and 0.01 rad of every joint). `q_start` is where the arm is now.
 pub fn check(
     traj: &Trajectory,
     q_start: &[f64],
@@ -309,18 +338,50 @@ pub fn check(
         }
         let a = chain.forward(&prev_q).translation.vector;
         let b = chain.forward(&p.positions).translation.vector;
-        let samples = (((b - a).norm() / 0.005).ceil() as usize).max(1);
+        let turn = (0..n)
+            .map(|i| (p.positions[i] - prev_q[i]).abs())
+            .fold(0.0, f64::max);
+        let samples = (((b - a).norm() / SAMPLE_TRAVEL).ceil() as usize)
+            .max((turn / SAMPLE_TURN).ceil() as usize)
+            .max(1);
         for k in 1..=samples {
             let s = k as f64 / samples as f64;
             let q: Vec<f64> = (0..n)
                 .map(|i| prev_q[i] + (p.positions[i] - prev_q[i]) * s)
                 .collect();
-            let tcp: Vector3<f64> = chain.forward(&q).translation.vector;
-            if !limits.workspace.contains(&Point3::from(tcp)) {
+            let poses = chain.link_poses(&q);
+            let tcp = poses
+                .last()
+                .map_or(Point3::origin(), |t| t.translation.vector.into());
+            if !limits.workspace.contains(&tcp) {
                 return Err(PlanError::Workspace {
                     x: tcp.x,
                     y: tcp.y,
                     z: tcp.z,
+                });
+            }
+            if let Some(v) =
+                limits
+                    .body
+                    .violation(&poses, limits.held.as_ref(), &limits.body_limits)
+            {
+                let (t0, t1) = (prev_t, p.time);
+                return Err(match v.kind {
+                    ViolationKind::BelowTable { z, floor } => PlanError::BelowTable {
+                        part: v.part,
+                        z,
+                        floor,
+                        t0,
+                        t1,
+                    },
+                    ViolationKind::OutsideCell { at } => PlanError::OutsideCell {
+                        part: v.part,
+                        x: at.x,
+                        y: at.y,
+                        z: at.z,
+                        t0,
+                        t1,
+                    },
                 });
             }
         }

@@ -1,12 +1,15 @@
 //! Property tests (proptest) on the limit gate, the last check before a command goes to the arm:
 //! - random trajectories from random start positions: whatever `check` lets through is inside
-//!   the joint limits, the speed and acceleration limits and the workspace, by an oracle written
-//!   here from the URDF's numbers;
-//! - random perception answers (grasp poses, part points and target boxes, NaN and infinities
-//!   among them) and random start positions: every motion a task plan holds passes the gate from
-//!   where the arm will be, and every gripper command is inside the finger's limits.
+//!   the joint limits, the speed and acceleration limits and the workspace, with no collision
+//!   shape of the arm below the table, by an oracle written here from the URDF's numbers;
+//! - random perception answers (grasp poses, part points, tool and target boxes, NaN and
+//!   infinities among them) and random start positions: every motion a task plan holds passes
+//!   the gate from where the arm will be, with nothing of the arm or the held tool below the
+//!   table, and every gripper command is inside the finger's limits.
 //!
 //! Cases per target: `affgrasp_fuzz`.
+
+use std::collections::HashMap;
 
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, GraspCandidate, GraspCandidateArray, ObjectDetection,
@@ -14,14 +17,17 @@ use affgrasp_cell::msgs::affgrasp::{
 };
 use affgrasp_cell::msgs::standard::{Header, Point, Pose, Quaternion, Vector3 as RosVector3};
 use affgrasp_cell::perception::{Perceived, StageTimes};
+use affgrasp_cell::robot::Shape;
 use affgrasp_cell::task::Affordance;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
+use primitive_executor::body::HeldTool;
 use primitive_executor::primitives::PrimitiveParams;
 use primitive_executor::runner::{check_gripper, plan_task};
 use primitive_executor::stages::{Planner, Step};
-use primitive_executor::trajectory::{check, Trajectory, TrajectoryPoint};
+use primitive_executor::status::Stage;
+use primitive_executor::trajectory::{check, MotionLimits, Trajectory, TrajectoryPoint};
 
 mod common;
 use common::{planner, top_grasp, HOME};
@@ -47,8 +53,69 @@ fn wild(range: std::ops::RangeInclusive<f64>) -> impl Strategy<Value = f64> {
     ]
 }
 
-/// Oracle: every point inside the limits, as the URDF and the config give them.
-fn inside_limits(p: &Planner, q0: &[f64], t: &Trajectory) -> Result<(), String> {
+/// Oracle: nothing of the arm, the gripper (fingers open or closed) or the held tool (points in
+/// the tcp frame) is below the table top (z = 0) with the arm at `q`. Every collision shape of
+/// the URDF's links but the two fixed to the base, through the whole tree's link poses: boxes by
+/// their corners, cylinders by 64 points on each rim.
+fn above_the_table(p: &Planner, q: &[f64], held: Option<&[Vector3<f64>]>) -> Result<(), String> {
+    let robot = &p.robot;
+    for finger in [p.gripper_limits.lower, p.gripper_limits.upper] {
+        let mut joints: HashMap<String, f64> =
+            p.joint_names().into_iter().zip(q.iter().copied()).collect();
+        joints.insert(p.config.gripper_joint.clone(), finger);
+        let poses = robot.link_poses(&joints);
+        for s in &robot.collision_shapes {
+            if s.link == "base_link" || s.link == "camera_link" {
+                continue;
+            }
+            let frame = poses[&s.link] * s.origin;
+            let points: Vec<Vector3<f64>> = match s.shape {
+                Shape::Box { size } => (0..8)
+                    .map(|c| {
+                        Vector3::from_fn(|i, _| {
+                            size[i] * if c & (1 << i) == 0 { -0.5 } else { 0.5 }
+                        })
+                    })
+                    .collect(),
+                Shape::Cylinder { radius, length } => (0..128)
+                    .map(|k| {
+                        let a = (k / 2) as f64 * std::f64::consts::TAU / 64.0;
+                        let z = if k % 2 == 0 {
+                            -length / 2.0
+                        } else {
+                            length / 2.0
+                        };
+                        Vector3::new(radius * a.cos(), radius * a.sin(), z)
+                    })
+                    .collect(),
+                other => return Err(format!("no oracle for {other:?}")),
+            };
+            for v in points {
+                let w = frame * Point3::from(v);
+                if w.z < -1e-4 {
+                    return Err(format!("link {} reaches z = {:.4} m", s.link, w.z));
+                }
+            }
+        }
+    }
+    let tcp = p.ik.chain.forward(q);
+    for v in held.unwrap_or(&[]) {
+        let w = tcp * Point3::from(*v);
+        if w.z < -1e-4 {
+            return Err(format!("the held tool reaches z = {:.4} m", w.z));
+        }
+    }
+    Ok(())
+}
+
+/// Oracle: every point inside the limits, as the URDF and the config give them; holding the
+/// tool whose points in the tcp frame are `held`.
+fn inside_limits(
+    p: &Planner,
+    q0: &[f64],
+    t: &Trajectory,
+    held: Option<&[Vector3<f64>]>,
+) -> Result<(), String> {
     let (mut prev_t, mut prev_q, mut prev_v) = (0.0, q0.to_vec(), vec![0.0; q0.len()]);
     for pt in &t.points {
         let dt = pt.time - prev_t;
@@ -78,6 +145,7 @@ fn inside_limits(p: &Planner, q0: &[f64], t: &Trajectory) -> Result<(), String> 
         if !p.limits.workspace.contains(&tcp) {
             return Err(format!("tcp at {tcp:?} outside the workspace"));
         }
+        above_the_table(p, &pt.positions, held)?;
         prev_t = pt.time;
         prev_q = pt.positions.clone();
     }
@@ -112,7 +180,7 @@ fn fuzz_the_gate_lets_through_only_motions_inside_the_limits() {
             }
             match check(&traj, &q0, &p.ik.chain, &p.limits) {
                 Ok(()) => {
-                    inside_limits(&p, &q0, &traj).map_err(TestCaseError::fail)?;
+                    inside_limits(&p, &q0, &traj, None).map_err(TestCaseError::fail)?;
                     Ok(true)
                 }
                 Err(e) => {
@@ -169,61 +237,78 @@ fn perceived() -> impl Strategy<Value = Perceived> {
         xyz(),
         xyz(),
         (wild(0.03..=0.2), wild(0.03..=0.2), wild(0.01..=0.1)),
+        (
+            xyz(),
+            (wild(0.02..=0.3), wild(0.01..=0.1), wild(0.003..=0.08)),
+        ),
     )
-        .prop_map(|(grasps, frame, functional, graspable, target, size)| {
-            let target = ObjectDetection {
-                id: "target_0".into(),
-                label: "cake".into(),
-                base_centroid: pt(target.0, target.1, target.2),
-                base_size: RosVector3 {
-                    x: size.0,
-                    y: size.1,
-                    z: size.2,
-                },
-                ..Default::default()
-            };
-            Perceived {
-                detections: ObjectDetectionArray {
-                    header: Header::default(),
-                    target_id: "target_0".into(),
-                    detections: vec![target.clone()],
-                },
-                target,
-                chosen: AffordanceSegmentation {
-                    object_id: "object_1".into(),
-                    affordance: "cut".into(),
-                    score: 0.9,
-                    graspable_point: pt(graspable.0, graspable.1, graspable.2),
-                    functional_point: pt(functional.0, functional.1, functional.2),
+        .prop_map(
+            |(grasps, frame, functional, graspable, target, size, tool)| {
+                let tool = ObjectDetection {
+                    id: "object_1".into(),
+                    label: "knife".into(),
+                    base_centroid: pt(tool.0 .0, tool.0 .1, tool.0 .2),
+                    base_size: RosVector3 {
+                        x: tool.1 .0,
+                        y: tool.1 .1,
+                        z: tool.1 .2,
+                    },
                     ..Default::default()
-                },
-                grasps: GraspCandidateArray {
-                    header: Header {
-                        frame_id: frame.into(),
+                };
+                let target = ObjectDetection {
+                    id: "target_0".into(),
+                    label: "cake".into(),
+                    base_centroid: pt(target.0, target.1, target.2),
+                    base_size: RosVector3 {
+                        x: size.0,
+                        y: size.1,
+                        z: size.2,
+                    },
+                    ..Default::default()
+                };
+                Perceived {
+                    detections: ObjectDetectionArray {
+                        header: Header::default(),
+                        target_id: "target_0".into(),
+                        detections: vec![target.clone(), tool],
+                    },
+                    target,
+                    chosen: AffordanceSegmentation {
+                        object_id: "object_1".into(),
+                        affordance: "cut".into(),
+                        score: 0.9,
+                        graspable_point: pt(graspable.0, graspable.1, graspable.2),
+                        functional_point: pt(functional.0, functional.1, functional.2),
                         ..Default::default()
                     },
-                    grasps: grasps
-                        .into_iter()
-                        .map(|(p, q, score)| GraspCandidate {
-                            pose: Pose {
-                                position: pt(p.0, p.1, p.2),
-                                orientation: Quaternion {
-                                    x: q.0,
-                                    y: q.1,
-                                    z: q.2,
-                                    w: q.3,
+                    grasps: GraspCandidateArray {
+                        header: Header {
+                            frame_id: frame.into(),
+                            ..Default::default()
+                        },
+                        grasps: grasps
+                            .into_iter()
+                            .map(|(p, q, score)| GraspCandidate {
+                                pose: Pose {
+                                    position: pt(p.0, p.1, p.2),
+                                    orientation: Quaternion {
+                                        x: q.0,
+                                        y: q.1,
+                                        z: q.2,
+                                        w: q.3,
+                                    },
                                 },
-                            },
-                            width: 0.02,
-                            score,
-                            object_id: "object_1".into(),
-                            part: "graspable".into(),
-                        })
-                        .collect(),
-                },
-                times: StageTimes::default(),
-            }
-        })
+                                width: 0.02,
+                                score,
+                                object_id: "object_1".into(),
+                                part: "graspable".into(),
+                            })
+                            .collect(),
+                    },
+                    times: StageTimes::default(),
+                }
+            },
+        )
 }
 
 #[test]
@@ -243,13 +328,53 @@ fn fuzz_every_planned_command_of_a_task_passes_the_gate() {
                     return Ok(false);
                 }
             };
+            // the tool's box corners in the tcp frame, as the arm holds it from the grasp on: the
+            // grasp is where the approach ended
+            let grasp_q = plan.pick.iter().find_map(|s| match s {
+                Step::Move {
+                    stage: Stage::Approach,
+                    trajectory,
+                } => trajectory.last_positions(),
+                _ => None,
+            });
+            let tool = &perceived.detections.detections[1];
+            let (c, size) = (tool.base_centroid.clone(), tool.base_size.clone());
+            let held: Option<Vec<Vector3<f64>>> = grasp_q.map(|q| {
+                let to_tcp = p.ik.chain.forward(q).inverse();
+                (0..8)
+                    .map(|k| {
+                        let sign = |b: usize| if k & b == 0 { -0.5 } else { 0.5 };
+                        let corner = Point3::new(
+                            c.x + sign(1) * size.x,
+                            c.y + sign(2) * size.y,
+                            c.z + sign(4) * size.z,
+                        );
+                        (to_tcp * corner).coords
+                    })
+                    .collect()
+            });
+            let holding_limits = MotionLimits {
+                held: held.clone().map(|points_in_tcp| HeldTool { points_in_tcp }),
+                ..p.limits.clone()
+            };
             let mut q = q0.clone();
-            for step in plan.pick.iter().chain(&plan.apply) {
+            for (k, step) in plan.pick.iter().chain(&plan.apply).enumerate() {
+                // the tool is held once the pick is over
+                let holding = if k >= plan.pick.len() {
+                    held.as_deref()
+                } else {
+                    None
+                };
                 match step {
                     Step::Move { trajectory, stage } => {
-                        check(trajectory, &q, &p.ik.chain, &p.limits)
+                        let gate = if holding.is_some() {
+                            &holding_limits
+                        } else {
+                            &p.limits
+                        };
+                        check(trajectory, &q, &p.ik.chain, gate)
                             .map_err(|e| TestCaseError::fail(format!("{stage}: {e}")))?;
-                        inside_limits(&p, &q, trajectory)
+                        inside_limits(&p, &q, trajectory, holding)
                             .map_err(|e| TestCaseError::fail(format!("{stage}: {e}")))?;
                         if let Some(last) = trajectory.last_positions() {
                             q = last.to_vec();

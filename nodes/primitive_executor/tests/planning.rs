@@ -1,5 +1,7 @@
 //! The executor's algorithm without DDS: IK, trajectories and the limit gate, on the cell URDF.
 
+use std::f64::consts::PI;
+
 use nalgebra::Isometry3;
 use primitive_executor::kinematics::pose_error;
 use primitive_executor::stages::{RefusedGoal, Step};
@@ -347,4 +349,123 @@ fn goal_poses_with_a_non_finite_value_are_refused_before_planning() {
         p.plan_place(&HOME, &pose),
         Err(RefusedGoal::BadPose)
     ));
+}
+
+/// A planner whose parameters are the defaults but `extra` (ROS parameter values as YAML).
+fn planner_with(extra: &[(&str, &str)]) -> primitive_executor::stages::Planner {
+    let mut params = vec![("urdf_path".to_string(), common::URDF.to_string())];
+    params.extend(extra.iter().map(|(k, v)| (k.to_string(), v.to_string())));
+    let args = affgrasp_cell::ros_args::RosArgs {
+        params,
+        ..Default::default()
+    };
+    let cfg: primitive_executor::config::Config =
+        affgrasp_cell::params::load_config(&args, "/primitive_executor")
+            .unwrap()
+            .0;
+    primitive_executor::stages::Planner::new(
+        affgrasp_cell::robot::RobotModel::from_file(common::URDF).unwrap(),
+        cfg,
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_gate_refuses_a_wrist_below_the_table_while_the_tcp_stays_in_the_workspace() {
+    let p = planner();
+    // from the sim's home to the wrist folded down under a gripper that points up
+    let home = [0.0, -0.073, 1.9905, 0.0, 1.2241, 0.0];
+    let folded = [0.2, 1.5, 2.2, -0.4, 2.0, 0.3];
+    for k in 0..=200 {
+        let s = k as f64 / 200.0;
+        let q: Vec<f64> = (0..6)
+            .map(|i| home[i] + (folded[i] - home[i]) * s)
+            .collect();
+        let tcp = p.ik.chain.forward(&q).translation.vector;
+        assert!(
+            p.limits.workspace.contains(&tcp.into()),
+            "tcp {tcp:?} at {s}"
+        );
+    }
+    let t = joint_move(&home, &folded, &p.limits, 0.02);
+    let e = check(&t, &home, &p.ik.chain, &p.limits).unwrap_err();
+    let PlanError::BelowTable {
+        ref part, z, floor, ..
+    } = e
+    else {
+        panic!("{e}")
+    };
+    assert!(
+        ["forearm", "wrist_1", "wrist_2", "wrist_3"]
+            .iter()
+            .any(|l| part == &format!("link `{l}_link`")),
+        "{e}"
+    );
+    assert!(z < floor && floor == 0.02, "{e}");
+    assert!(e.to_string().contains("below 0.020 m"), "{e}");
+    // only the body refuses it: with the table 1 m lower the same motion passes
+    let lower = planner_with(&[("cell_min", "[-0.45, -0.75, -1.0]")]);
+    check(&t, &home, &lower.ik.chain, &lower.limits).unwrap();
+}
+
+#[test]
+fn the_gate_refuses_a_held_tool_that_would_go_into_the_table() {
+    use nalgebra::{Point3, Vector3};
+    use primitive_executor::body::HeldTool;
+    let p = planner();
+    // a bottle 15 cm tall grasped at its top (tcp 14 cm up), lifted 10 cm, then lowered until
+    // the tcp is 10 cm above the table: the bottle's bottom would be 4 cm under the table
+    let grasp = top_grasp(0.45, 0.0, 0.14, PI);
+    let bottle = HeldTool::from_box(
+        &grasp,
+        &Point3::new(0.45, 0.0, 0.075),
+        &Vector3::new(0.06, 0.06, 0.15),
+    )
+    .unwrap();
+    let lifted = p.ik.solve(&top_grasp(0.45, 0.0, 0.24, PI), &HOME).unwrap();
+    let low = top_grasp(0.45, 0.0, 0.10, PI);
+    let holding = p.holding(bottle);
+    let e = holding
+        .line_to(Stage::Lower, &lifted, &low)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("lower: the held tool would come down to z = "),
+        "{e}"
+    );
+    // the bottle's bottom crosses the table top (z = 0.001 with the clearance) when the tcp is at
+    // 14.1 cm, 10 cm into the 14 cm lowering
+    let z: f64 = e["lower: the held tool would come down to z = ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((-0.006..0.001).contains(&z), "{e}");
+    // the same line without the bottle, and with it to 16 cm, pass
+    p.line_to(Stage::Lower, &lifted, &low).unwrap();
+    holding
+        .line_to(Stage::Lower, &lifted, &top_grasp(0.45, 0.0, 0.16, PI))
+        .unwrap();
+}
+
+#[test]
+fn the_gate_keeps_the_gripper_inside_the_cells_box() {
+    // the cell's box 1 cm beyond the workspace in +y: a tcp at the workspace's edge is allowed
+    // (it is in the workspace) but the gripper and wrist around it reach past the cell
+    let p = planner_with(&[("cell_max", "[0.95, 0.61, 1.2]")]);
+    let q0 = p.ik.solve(&top_grasp(0.30, 0.45, 0.20, PI), &HOME).unwrap();
+    let edge = top_grasp(0.30, 0.595, 0.20, PI);
+    let e = p.line_to(Stage::Approach, &q0, &edge).unwrap_err();
+    let RefusedGoal::Plan {
+        source: PlanError::OutsideCell { ref part, y, .. },
+        ..
+    } = e
+    else {
+        panic!("{e}")
+    };
+    assert!(part.starts_with("link `") && y > 0.61, "{e}");
+    assert!(e.to_string().contains("would leave the cell's box"), "{e}");
+    // with the default box the same line passes
+    planner().line_to(Stage::Approach, &q0, &edge).unwrap();
 }

@@ -230,6 +230,12 @@ fn perceived(tool: &str) -> Perceived {
     let tool_det = ObjectDetection {
         id: "object_1".into(),
         label: tool.into(),
+        base_centroid: p(0.46, -0.10, 0.01),
+        base_size: RosVector3 {
+            x: 0.24,
+            y: 0.03,
+            z: 0.02,
+        },
         ..Default::default()
     };
     let grasp = |x: f64, score: f32| GraspCandidate {
@@ -558,6 +564,11 @@ fn nan_joint_states_never_count_as_arrived() {
         "{:?}",
         finals[0]
     );
+    // the safe stop at the NaN positions fails the gate and is not sent: the arm got the
+    // pre-grasp move only, and every value it got is finite
+    assert_eq!(r.arm.sent.len(), 1, "{:?}", r.arm.sent.last());
+    let (from, t) = &r.arm.sent[0];
+    check(t, from, &r.planner.ik.chain, &r.planner.limits).unwrap();
 }
 
 #[test]
