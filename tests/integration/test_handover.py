@@ -14,7 +14,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from conftest import LAUNCH_DIR
 from test_pick import StatusLog, wait_for_robot
-from test_tool_use import TRIALS, scene_with_variant, start_task
+from test_tool_use import TRIALS, assert_no_error_lines, scene_with_variant, start_task
 
 SCENE = LAUNCH_DIR / "scenes" / "hammer_handover.yaml"
 KNIFE_SCENE = LAUNCH_DIR / "scenes" / "knife_handover.yaml"
@@ -24,7 +24,7 @@ KNIFE_SCENE = LAUNCH_DIR / "scenes" / "knife_handover.yaml"
 def test_hand_me_the_hammer_offers_the_handle_and_lets_go_when_the_hand_takes_it(
         launch, client_for, tmp_path, variant, seed):
     scene = scene_with_variant(tmp_path, SCENE.name, "hammer_1", variant)
-    c, status = start_task(launch, client_for, scene, "hand me the hammer", f"seed:={seed}")
+    c, status, l = start_task(launch, client_for, scene, "hand me the hammer", f"seed:={seed}")
 
     c.spin_until(lambda: status.find("grasped", "done") or status.failure(), 150, "the grasp")
     assert status.failure() is None, status.text()
@@ -58,6 +58,7 @@ def test_hand_me_the_hammer_offers_the_handle_and_lets_go_when_the_hand_takes_it
     after = c.trial_outcome()
     assert status.failure() is None, (status.failure().message, after["finger_contacts"], after["gripper_opening"])
     assert after["holding"] is None and after["handover"]["hand_1"]["tool"] == "hammer_1", after["handover"]
+    assert_no_error_lines(l)
 
 
 def test_pass_the_knife_lying_flat_is_refused_at_its_grasp_without_motion(launch, client_for):

@@ -6,6 +6,7 @@ task; the sim's ground truth judges."""
 from __future__ import annotations
 
 import os
+import re
 
 import pytest
 import yaml
@@ -35,7 +36,7 @@ def scene_with_variant(tmp_path, scene: str, tool: str, variant: int):
 
 def start_task(launch, client_for, scene, task: str, *arguments):
     """Launches the full cell on `scene` (launch arguments after it), publishes `task` once the
-    executor reads tasks; returns the rclpy client and the status log."""
+    executor reads tasks; returns the rclpy client, the status log and the launch."""
     extra = [f"gat_model:={os.environ['AFFGRASP_GAT_MODEL']}"] if os.environ.get("AFFGRASP_GAT_MODEL") else []
     l = launch("full_cell.yaml", f"scene:={scene}", *arguments, *extra)
     l.wait_up()
@@ -45,13 +46,22 @@ def start_task(launch, client_for, scene, task: str, *arguments):
     pub = c.node.create_publisher(String, "/affgrasp/task", 10)
     c.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the executor's task reader")
     pub.publish(String(data=task))
-    return c, status
+    return c, status, l
+
+
+ERROR_LINE = re.compile(r"\bERROR\b")
+
+
+def assert_no_error_lines(l):
+    """A task that went well logged no error: no node's line (tracing's or rclpy's) at ERROR."""
+    errors = [line for line in l.output().splitlines() if ERROR_LINE.search(line)]
+    assert not errors, "\n".join(errors[:20])
 
 
 def run_task(launch, client_for, scene, seed: int, task: str, contact_stage: str):
     """Runs `task` to its end; returns the statuses, the sim's outcome at the grasp, and the
     contacts seen while a `contact_stage` ran."""
-    c, status = start_task(launch, client_for, scene, task, f"seed:={seed}")
+    c, status, l = start_task(launch, client_for, scene, task, f"seed:={seed}")
     grasped = c.spin_until(lambda: status.find("grasped", "done") or status.failure(), 150, "the grasp")
     assert status.failure() is None, status.text()
     at_grasp = c.trial_outcome()
@@ -65,6 +75,7 @@ def run_task(launch, client_for, scene, seed: int, task: str, contact_stage: str
         return False
     c.spin_until(applied, 150, "the tool to be applied")
     assert status.failure() is None, status.text()
+    assert_no_error_lines(l)
     return status, at_grasp, touches
 
 
