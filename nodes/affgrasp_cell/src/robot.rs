@@ -68,14 +68,6 @@ impl Joint {
     }
 }
 
-/// Collision box of a link (the only collision shapes the gripper needs), in the link frame.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CollisionBox {
-    pub link: String,
-    pub origin: Isometry3<f64>,
-    pub size: Vector3<f64>,
-}
-
 /// A collision shape of a link, as the URDF gives it (meshes are not read).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Shape {
@@ -132,7 +124,6 @@ pub struct RobotModel {
     pub root: String,
     pub links: Vec<String>,
     pub joints: Vec<Joint>,
-    pub collision_boxes: Vec<CollisionBox>,
     /// every box, cylinder, capsule and sphere collision shape
     pub collision_shapes: Vec<CollisionShape>,
     /// links with a mesh collision shape, which [`RobotModel::collision_shapes`] leaves out
@@ -261,20 +252,6 @@ impl RobotModel {
             return Err(invalid(format!("expected one root link, found {roots:?}")));
         }
         let root = roots[0].clone();
-        let collision_boxes = robot
-            .links
-            .iter()
-            .flat_map(|l| {
-                l.collision.iter().filter_map(move |c| match &c.geometry {
-                    urdf_rs::Geometry::Box { size } => Some(CollisionBox {
-                        link: l.name.clone(),
-                        origin: pose_to_isometry(&c.origin),
-                        size: Vector3::from(size.0),
-                    }),
-                    _ => None,
-                })
-            })
-            .collect();
         let collision_shapes = robot
             .links
             .iter()
@@ -318,7 +295,6 @@ impl RobotModel {
             root,
             links,
             joints,
-            collision_boxes,
             collision_shapes,
             mesh_collision_links,
             parent_joint,

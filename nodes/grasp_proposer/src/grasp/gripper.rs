@@ -6,7 +6,7 @@
 // `!(x > 0.0)` is meant: a NaN parameter must fail validation too.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use affgrasp_cell::robot::{JointKind, RobotError, RobotModel};
+use affgrasp_cell::robot::{JointKind, RobotError, RobotModel, Shape};
 use nalgebra::{Isometry3, Vector3};
 
 /// Link and joint names of the gripper in the URDF.
@@ -59,6 +59,13 @@ pub enum GripperError {
     Unsupported(String),
 }
 
+/// A collision box of a link: its frame in the link's, full edge lengths.
+#[derive(Clone, Copy)]
+struct Box3 {
+    origin: Isometry3<f64>,
+    size: Vector3<f64>,
+}
+
 impl GripperGeometry {
     pub fn from_robot(robot: &RobotModel) -> Result<Self, GripperError> {
         Self::from_robot_links(robot, &GripperLinks::default())
@@ -73,12 +80,19 @@ impl GripperGeometry {
         let tcp_from_palm = palm_to_tcp.inverse();
         let single_box = |link: &str| {
             let boxes: Vec<_> = robot
-                .collision_boxes
+                .collision_shapes
                 .iter()
-                .filter(|b| b.link == link)
+                .filter(|s| s.link == link)
+                .filter_map(|s| match s.shape {
+                    Shape::Box { size } => Some(Box3 {
+                        origin: s.origin,
+                        size,
+                    }),
+                    _ => None,
+                })
                 .collect();
             match boxes.as_slice() {
-                [b] => Ok((*b).clone()),
+                [b] => Ok(*b),
                 _ => Err(bad(format!(
                     "link `{link}` needs exactly one collision box, has {}",
                     boxes.len()
