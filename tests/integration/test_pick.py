@@ -7,6 +7,8 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from conftest import LAUNCH_DIR
@@ -74,12 +76,25 @@ def test_pick_lift_and_hold_a_block(launch, client_for):
     before = c.trial_outcome()
     block = before["objects"]["block_1"]
     x, y, z = block["position"]
+    # sim time as the statuses arrive: /clock read in the same spin as the status (a trial_outcome
+    # call after it answers later by however long the call takes)
+    clock = [0.0]
+    c.node.create_subscription(Clock, "/clock", lambda m: clock.__setitem__(0, m.clock.sec + m.clock.nanosec * 1e-9),
+                               QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    at = {}
+
+    def seen(stage, state):
+        s = status.find(stage, state)
+        if s is not None:
+            at.setdefault(stage, clock[0])
+        return s
+
     send_goal(c, top_down_grasp(x, y, z, 0.0))
 
-    c.spin_until(lambda: status.find("hold", "running") or status.failure(), 120, "the hold to start")
+    c.spin_until(lambda: seen("hold", "running") or status.failure(), 120, "the hold to start")
     assert status.failure() is None, status.text()
     start = c.trial_outcome()
-    c.spin_until(lambda: status.find("all stages", "done") or status.failure(), 60, "the pick to finish")
+    c.spin_until(lambda: seen("all stages", "done") or status.failure(), 60, "the pick to finish")
     assert status.failure() is None, status.text()
     end = c.trial_outcome()
 
@@ -88,7 +103,7 @@ def test_pick_lift_and_hold_a_block(launch, client_for):
     assert end["holding"] == "block_1"
     lift = end["objects"]["block_1"]["lift_height"]
     assert 0.09 <= lift <= 0.11, f"lifted {lift:.4f} m"
-    assert end["sim_time"] - start["sim_time"] >= 1.9
+    assert at["hold"] > 0.0 and at["all stages"] - at["hold"] >= 1.9, at
     p0, p1 = start["objects"]["block_1"]["pose_in_tcp"], end["objects"]["block_1"]["pose_in_tcp"]
     slip = math.dist(p0[:3], p1[:3])
     assert slip < 0.003, f"the block slipped {slip * 1000:.1f} mm in the gripper during the hold"
