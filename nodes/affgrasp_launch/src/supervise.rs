@@ -271,7 +271,11 @@ mod tests {
             .map(|_| r.after_exit(quick).unwrap().as_secs())
             .collect();
         assert_eq!(delays, [1, 2, 4, 8, 16]);
-        assert_eq!(r.after_exit(quick), None, "given up after five quick failures");
+        assert_eq!(
+            r.after_exit(quick),
+            None,
+            "given up after five quick failures"
+        );
         // A healthy run resets the back-off.
         assert_eq!(r.after_exit(RESPAWN_STABLE), Some(Duration::from_secs(1)));
         assert_eq!(r.restarts, 6);

@@ -408,9 +408,10 @@ fn a_killed_node_with_respawn_is_started_again_after_its_delay() {
     require_detector();
     let dir = TempDir::new("respawn");
     let file = two_nodes(&dir, "");
-    let text = std::fs::read_to_string(&file)
-        .unwrap()
-        .replace("    executable: detector\n", "    executable: detector\n    respawn: true\n    respawn_delay_s: 0.5\n");
+    let text = std::fs::read_to_string(&file).unwrap().replace(
+        "    executable: detector\n",
+        "    executable: detector\n    respawn: true\n    respawn_delay_s: 0.5\n",
+    );
     std::fs::write(&file, text).unwrap();
     let mut l = Launch::start(&file, &[]);
     l.wait_for("[launch] all 2 nodes up after", Duration::from_secs(45));
@@ -434,8 +435,18 @@ fn a_killed_node_with_respawn_is_started_again_after_its_delay() {
     assert!(!alive(first) && alive(second));
     // The new detector comes up and serves: its ready line is printed a second time.
     let until = Instant::now() + Duration::from_secs(60);
-    while l.seen.iter().filter(|x| x.contains("ready: /detector/detect_objects")).count() < 2 {
-        assert!(Instant::now() < until, "no second ready line:\n{}", l.output());
+    while l
+        .seen
+        .iter()
+        .filter(|x| x.contains("ready: /detector/detect_objects"))
+        .count()
+        < 2
+    {
+        assert!(
+            Instant::now() < until,
+            "no second ready line:\n{}",
+            l.output()
+        );
         if let Ok(x) = l.lines.recv_timeout(Duration::from_millis(200)) {
             l.seen.push(x);
         }
