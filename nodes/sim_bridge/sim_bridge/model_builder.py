@@ -35,6 +35,8 @@ FLOOR_Z = -0.75
 # Contact parameters measured to make top grasps hold (shared/notes/platform.md).
 PAD_CONTACT = dict(condim=4, friction=(1.5, 0.02, 0.0001), solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001))
 OBJECT_CONTACT = dict(condim=4, friction=(1.0, 0.02, 0.0001))
+# Loose items (dried beans on ceramic or steel): their friction rules their contacts (priority).
+ITEM_CONTACT = dict(condim=4, friction=(0.4, 0.01, 0.0001), priority=2)
 
 # Collision bits: robot geoms never collide with each other, everything else collides with all.
 _ROBOT_CONTYPE, _ROBOT_CONAFF = 2, 1
@@ -253,18 +255,19 @@ def build_model(urdf_path: str | Path, placed_objects=(), config: ModelConfig | 
     # --- scene objects: one free body per instance (a kinematic one, a person's hand, is a mocap
     # body the sim moves), geoms named <instance>/<part>/<k>
     for p in placed_objects:
-        kinematic = objlib.type_info(p.type).kinematic
+        kinematic = p.spec.category != objlib.ITEM_LABEL and objlib.type_info(p.type).kinematic
         body = wb.add_body(name=p.id, pos=list(p.body_position()), quat=_yaw_quat(p.yaw), mocap=kinematic)
         if not kinematic:
             body.add_freejoint(name=f"{p.id}/free")
+        contact = ITEM_CONTACT if p.spec.category == objlib.ITEM_LABEL else OBJECT_CONTACT
         counters: dict[str, int] = {}
         for g in p.spec.geoms:
             k = counters.get(g.part, 0)
             counters[g.part] = k + 1
             body.add_geom(name=objlib.geom_name(p.id, g.part, k), type=_GEOM_TYPES[g.type],
                           size=_mj_size(g), pos=list(g.pos), quat=list(g.quat), rgba=list(g.rgba),
-                          mass=float(g.mass), condim=OBJECT_CONTACT["condim"],
-                          friction=list(OBJECT_CONTACT["friction"]),
+                          mass=float(g.mass), condim=contact["condim"], friction=list(contact["friction"]),
+                          priority=contact.get("priority", 0),
                           contype=_WORLD_CONTYPE, conaffinity=_WORLD_CONAFF)
 
     try:

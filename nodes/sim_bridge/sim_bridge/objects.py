@@ -62,9 +62,11 @@ class GeomSpec:
 class ObjectSpec:
     type: str
     variant: int
-    category: str  # tool | target | distractor
+    category: str  # tool | target | distractor | item (a loose item a scene fills into a container)
     affordance: str | None  # functional affordance of a tool, None otherwise
     geoms: tuple[GeomSpec, ...]
+    # the open inside of a container (cup, pan, ladle, bowl), body frame; None for the others
+    cavity: "Cavity | None" = None
 
     @property
     def mass(self) -> float:
@@ -97,6 +99,27 @@ class ObjectSpec:
                 for y in (lo[1], hi[1]):
                     r = max(r, math.hypot(x, y))
         return r
+
+
+@dataclass(frozen=True)
+class Cavity:
+    """The open inside of a container: a vertical cylinder of radius ``radius`` about the axis
+    through ``centre`` (x, y), from its floor's top ``floor_z`` up to its rim ``rim_z`` (body
+    frame). Loose items are filled into it, and the judge counts what lies in it."""
+    centre: tuple[float, float]
+    radius: float
+    floor_z: float
+    rim_z: float
+
+    def shifted(self, off) -> "Cavity":
+        return Cavity((self.centre[0] - float(off[0]), self.centre[1] - float(off[1])), self.radius,
+                      self.floor_z - float(off[2]), self.rim_z - float(off[2]))
+
+    def holds(self, p_body, margin: float = 0.0) -> bool:
+        """Whether a point (body frame) lies inside, ``margin`` m above the rim included."""
+        x, y, z = (float(v) for v in p_body)
+        return (math.hypot(x - self.centre[0], y - self.centre[1]) <= self.radius
+                and self.floor_z - 0.002 <= z <= self.rim_z + margin)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -209,7 +232,8 @@ def _handle_colour(variant: int, offset: int = 0):
 
 
 # ---------------------------------------------------------------------------------------------
-# Tools. Each builder takes (variant, s) where s scales lengths (1.0 nominal) and returns geoms.
+# Tools. Each builder takes (variant, s) where s scales lengths (1.0 nominal) and returns geoms,
+# or for a container (geoms, its Cavity) in the same coordinates.
 
 def _knife(v, s):
     hl, bl, bw, ht = [(0.11, 0.12, 0.025, 0.025), (0.10, 0.10, 0.021, 0.025), (0.12, 0.14, 0.030, 0.027)][v]
@@ -254,7 +278,7 @@ def _ladle(v, s):
          _bar("scoop", nl, 0.012, 0.005, 0.0, STEEL, 0.01, z0=0.01),
          _cyl("scoop", r - 0.002, 0.002, (cx, 0.0, 0.002), STEEL, 0.02)]
     g += _ring("scoop", r, 0.003, 0.0, h, 12, STEEL, 0.04, center=(cx, 0.0))
-    return g
+    return g, Cavity((cx, 0.0), r - 0.003, 0.004, h)
 
 
 def _spatula(v, s):
@@ -333,7 +357,7 @@ def _pan(v, s):
     g += _ring("contain", r, 0.004, 0.0, h, 20, metal, 0.10)
     # the handle leaves the rim at mid-height, raised above the table: easy to close fingers around
     g.append(_handle(hl * s, 0.024, 0.025, c, 0.06, x_end=-r + 0.003, z0=0.012))
-    return g
+    return g, Cavity((0.0, 0.0), r - 0.004, 0.004, h)
 
 
 def _cup(v, s):
@@ -349,7 +373,7 @@ def _cup(v, s):
           _box("grasp", (reach / 2, t / 2, t / 2), (r + reach / 2 - 0.003, 0.0, zhi), col, 0.01),
           _box("grasp", (t / 2, t / 2, (zhi - zlo) / 2 + t / 2), (r + reach - 0.003, 0.0, (zlo + zhi) / 2), col,
                0.01)]
-    return g
+    return g, Cavity((0.0, 0.0), r - 0.005, 0.006, h)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -370,7 +394,8 @@ def _bowl(v, s):
     col = [(0.90, 0.90, 0.85, 1.0), (0.30, 0.55, 0.35, 1.0), (0.75, 0.55, 0.30, 1.0)][v]
     g = [_cyl("target", r * 0.7, 0.004, (0.0, 0.0, 0.004), col, 0.1)]
     g += _ring("target", r, 0.005, 0.004, h - 0.004, 16, col, 0.2)
-    return g
+    # the floor disc is narrower than the wall: items also rest on the table between them
+    return g, Cavity((0.0, 0.0), r - 0.005, 0.0, h)
 
 
 def _board_with_nail(v, s):
@@ -474,6 +499,43 @@ _reg("bottle", "distractor", _bottle, "upright bottle")
 _reg("box", "distractor", _box_obj, "cardboard box")
 
 
+# ---------------------------------------------------------------------------------------------
+# Loose items: small free bodies a scene fills into a container (`contents`). Not in the object
+# library: the detector neither has nor needs classes for them.
+
+ITEM_LABEL = "item"
+
+
+def _bean(v, s, rng):
+    """A dried bean (a chickpea, rather): a ball 9 mm across, 1.5 g."""
+    brown = np.array([(0.55, 0.30, 0.12), (0.75, 0.15, 0.12), (0.85, 0.78, 0.62)][v])
+    if rng is not None:
+        brown = np.clip(brown + rng.uniform(-0.05, 0.05, 3), 0.0, 1.0)
+    k = 1.0 if rng is None else float(rng.uniform(0.9, 1.1))
+    return [_sph(ITEM_LABEL, 0.0045 * k, (0.0, 0.0, 0.0045 * k), (*(float(c) for c in brown), 1.0),
+                 0.0015 * k ** 3)]
+
+
+_ITEMS: dict[str, Callable] = {"bean": _bean}
+ITEM_VARIANTS = 3
+
+
+def item_types() -> list[str]:
+    return list(_ITEMS)
+
+
+def build_item(item_type: str, variant: int = 0, seed: int = 0) -> ObjectSpec:
+    """One loose item; ``seed`` (not 0) varies its size and colour a little."""
+    if item_type not in _ITEMS:
+        raise UnknownObjectType(f"unknown item type {item_type!r} (known: {', '.join(_ITEMS)})")
+    if not isinstance(variant, int) or isinstance(variant, bool) or not 0 <= variant < ITEM_VARIANTS:
+        raise ValueError(f"item type {item_type!r}: variant must be an int in 0..{ITEM_VARIANTS - 1}, "
+                         f"got {variant!r}")
+    rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, variant, 7]) if seed else None
+    geoms, _ = _normalise(_ITEMS[item_type](variant, 1.0, rng))
+    return ObjectSpec(item_type, variant, ITEM_LABEL, None, tuple(geoms))
+
+
 def types() -> list[str]:
     return list(_TYPES)
 
@@ -485,12 +547,12 @@ def type_info(obj_type: str) -> TypeInfo:
         raise UnknownObjectType(f"unknown object type {obj_type!r} (known: {', '.join(_TYPES)})") from None
 
 
-def _normalise(geoms: list[GeomSpec]) -> list[GeomSpec]:
-    """Shift geoms so the bounding box is centred on the origin."""
+def _normalise(geoms: list[GeomSpec]) -> tuple[list[GeomSpec], np.ndarray]:
+    """The geoms shifted so the bounding box is centred on the origin, and the shift taken off."""
     lo = np.min([geom_aabb(g)[0] for g in geoms], axis=0)
     hi = np.max([geom_aabb(g)[1] for g in geoms], axis=0)
     off = (lo + hi) / 2
-    return [replace(g, pos=tuple(float(v) for v in np.asarray(g.pos) - off)) for g in geoms]
+    return [replace(g, pos=tuple(float(v) for v in np.asarray(g.pos) - off)) for g in geoms], off
 
 
 def _jitter_rgba(rgba, rng):
@@ -510,10 +572,13 @@ def build_object(obj_type: str, variant: int = 0, seed: int = 0) -> ObjectSpec:
         scale = float(rng.uniform(0.92, 1.08))
     else:
         rng, scale = None, 1.0
-    geoms = info.builder(variant, scale)
+    built = info.builder(variant, scale)
+    geoms, cavity = built if isinstance(built, tuple) else (built, None)
     if rng is not None:
         geoms = [replace(g, rgba=_jitter_rgba(g.rgba, rng), mass=g.mass * scale) for g in geoms]
-    return ObjectSpec(obj_type, variant, info.category, info.affordance, tuple(_normalise(geoms)))
+    geoms, off = _normalise(geoms)
+    return ObjectSpec(obj_type, variant, info.category, info.affordance, tuple(geoms),
+                      None if cavity is None else cavity.shifted(off))
 
 
 def library() -> list[dict]:

@@ -8,6 +8,7 @@ import numpy as np
 import mujoco
 
 from .model_builder import FINGER_LINKS, BuiltModel
+from .objects import ITEM_LABEL
 
 LIFT_THRESHOLD = 0.05  # m: an object counts as lifted above this
 HOLD_FORCE = 0.5  # N: per finger, to count as touching with force
@@ -112,6 +113,26 @@ def handover_state(bm: BuiltModel, data: mujoco.MjData, hand: str) -> dict | Non
             "held_by_gripper": tool == held_object(bm, data)}
 
 
+CONTENTS_MARGIN = 0.01  # m above a cavity's rim that still counts as in it (an item heaped up)
+
+
+def contents(bm: BuiltModel, data: mujoco.MjData) -> tuple[dict[str, list[str]], list[str]]:
+    """Where the loose items are: per container with a cavity, the items whose centre lies in
+    it; and the items in none (spilled)."""
+    items = [o for o, spec in bm.object_specs.items() if spec.category == ITEM_LABEL]
+    inside: dict[str, list[str]] = {}
+    placed: set[str] = set()
+    for oid, spec in bm.object_specs.items():
+        if spec.cavity is None:
+            continue
+        b = bm.object_bodies[oid]
+        R, p = data.xmat[b].reshape(3, 3), data.xpos[b]
+        inside[oid] = [i for i in items
+                       if spec.cavity.holds(R.T @ (data.xpos[bm.object_bodies[i]] - p), CONTENTS_MARGIN)]
+        placed.update(inside[oid])
+    return inside, [i for i in items if i not in placed]
+
+
 def _pose_in(p_ref, R_ref, p, R) -> list[float]:
     p_rel = R_ref.T @ (p - p_ref)
     q = np.zeros(4)
@@ -142,6 +163,7 @@ def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[s
         if lift > LIFT_THRESHOLD:
             lifted.append(oid)
     fc = finger_contacts(bm, data)
+    inside, loose = contents(bm, data)
     return {
         "sim_time": float(data.time if sim_time is None else sim_time),
         "objects": objs,
@@ -152,4 +174,7 @@ def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[s
         "contacts": contacts(bm, data),
         "finger_contacts": {ln: sorted(g) for ln, g in fc.items()},
         "handover": {o: handover_state(bm, data, o) for o, t in bm.object_types.items() if t == "hand"},
+        # loose items: per container the ones in it, and the spilled ones
+        "contents": inside,
+        "loose_items": loose,
     }

@@ -2,6 +2,7 @@
 
     objects:
       - {id: knife_1, type: knife, variant: 0, xyz: [0.45, 0.10, 0.0], yaw: 0.3}
+      - {id: cup_1, type: cup, xyz: [0.40, 0.15, 0.0], contents: {type: bean, count: 24}}
     target: cake_1        # optional: the id of the task's target object
     seed: 0               # optional: jitters object sizes/colours (0 = nominal); the node's `seed`
                           # parameter, when not 0, overrides it
@@ -10,6 +11,8 @@
 xyz places the object in base_link: x, y of its body origin (the centre of its bounding box) and
 z = the height of its lowest point above the table top: 0 rests it on the table, z > 0 drops it from
 that height (the builder lifts the body origin by the object's rest height). yaw in rad about z.
+`contents` fills a container (cup, pan, ladle, bowl) with `count` loose items (sim_bridge.objects
+item types; optional `variant`): free bodies `<id>_<type>_<k>` dropped in layers into its cavity.
 Every problem raises :class:`SceneError` naming the file, the object and the problem; nothing is
 half-loaded.
 """
@@ -32,7 +35,11 @@ TABLE_Y = (-0.6, 0.6)
 BASE_KEEPOUT_R = 0.09
 
 SCENE_KEYS = {"objects", "target", "seed", "description"}
-OBJECT_KEYS = {"id", "type", "variant", "xyz", "yaw"}
+OBJECT_KEYS = {"id", "type", "variant", "xyz", "yaw", "contents"}
+CONTENTS_KEYS = {"type", "count", "variant"}
+MAX_CONTENTS = 120
+ITEM_SPACING = 0.013  # m between item centres in a layer, and between layers
+ITEM_LAYER = 0.009
 OBJECT_REQUIRED = {"id", "type", "xyz"}
 _ID_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
@@ -171,6 +178,12 @@ def parse_scene(data, source: str = "<scene>", seed_override: int | None = None)
                     err(f"{where}: footprint overlaps object {q.id!r}")
         placed.append(p)
         by_id[oid] = p
+        if "contents" in o:
+            for item in _fill(p, o["contents"], seed, err, where):
+                if item.id in by_id:
+                    err(f"{where}: its contents' id {item.id!r} is taken")
+                placed.append(item)
+                by_id[item.id] = item
     target = data.get("target")
     if target is not None and target not in by_id:
         err(f"target {target!r} is not the id of an object in the scene")
@@ -178,6 +191,55 @@ def parse_scene(data, source: str = "<scene>", seed_override: int | None = None)
     if not isinstance(desc, str):
         err("`description` must be a string")
     return Scene(source, tuple(placed), target, int(seed), desc, by_id)
+
+
+def _fill(container: PlacedObject, contents, seed: int, err, where: str) -> list[PlacedObject]:
+    """The loose items of `contents` in `container`'s cavity: a square grid per layer, layers from
+    the floor up, each item turned and nudged by the scene's seed. They are not checked for
+    overlap with their container: they lie in it."""
+    if not isinstance(contents, dict):
+        err(f"{where}: contents must be a mapping {{type, count, variant}}, got {contents!r}")
+    unknown = set(contents) - CONTENTS_KEYS
+    if unknown:
+        err(f"{where}: contents: unknown key(s) {sorted(unknown)} (allowed: {sorted(CONTENTS_KEYS)})")
+    cav = container.spec.cavity
+    if cav is None:
+        err(f"{where}: contents need a container, and a {container.type} has no cavity")
+    itype = contents.get("type")
+    if itype not in objlib.item_types():
+        err(f"{where}: contents: unknown item type {itype!r} (known: {', '.join(objlib.item_types())})")
+    count = contents.get("count")
+    if not isinstance(count, int) or isinstance(count, bool) or not 1 <= count <= MAX_CONTENTS:
+        err(f"{where}: contents: count must be an integer in 1..{MAX_CONTENTS}, got {count!r}")
+    variant = contents.get("variant", 0)
+    r = cav.radius - ITEM_SPACING / 2
+    n = int(r // ITEM_SPACING)
+    cells = [(i * ITEM_SPACING, j * ITEM_SPACING) for i in range(-n, n + 1) for j in range(-n, n + 1)
+             if math.hypot(i, j) * ITEM_SPACING <= r]
+    layers = -(-count // len(cells))
+    if layers * ITEM_LAYER > cav.rim_z - cav.floor_z:
+        err(f"{where}: contents: {count} {itype}s do not fit in its cavity ({len(cells)} a layer, "
+            f"{int((cav.rim_z - cav.floor_z) // ITEM_LAYER)} layers)")
+    rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, 11])
+    c, s = math.cos(container.yaw), math.sin(container.yaw)
+    items = []
+    for k in range(count):
+        layer, cell = divmod(k, len(cells))
+        dx, dy = cells[cell]
+        # the cell in the container's body frame, then on the table
+        bx = cav.centre[0] + dx + rng.uniform(-1e-3, 1e-3)
+        by = cav.centre[1] + dy + rng.uniform(-1e-3, 1e-3)
+        x = container.xyz[0] + c * bx - s * by
+        y = container.xyz[1] + s * bx + c * by
+        # z: the floor's height above the table, plus the layer and a millimetre to drop
+        z = container.xyz[2] + container.spec.rest_height + cav.floor_z + layer * ITEM_LAYER + 0.001
+        try:
+            spec = objlib.build_item(itype, variant, seed * 1000 + k if seed else 0)
+        except ValueError as e:
+            err(f"{where}: contents: {e}")
+        items.append(PlacedObject(f"{container.id}_{itype}_{k}", itype, variant, (x, y, z),
+                                  float(rng.uniform(-math.pi, math.pi)), spec))
+    return items
 
 
 def _point_rect_distance(p: np.ndarray, corners: np.ndarray) -> float:
