@@ -258,6 +258,15 @@ pub fn parse_task(text: &str) -> Result<Task, TaskError> {
         Some(i) => (&rest[..i], Some(&rest[i + 1..])),
         None => (&rest[..], None),
     };
+    // "pour the beans into the bowl": what goes in is carried by the tool; the target is where
+    // it goes
+    let target_words = match target_words
+        .iter()
+        .rposition(|w| matches!(*w, "into" | "onto"))
+    {
+        Some(i) => &target_words[i + 1..],
+        None => target_words,
+    };
     let content = |ws: &[&str]| -> Vec<String> {
         ws.iter()
             .filter(|w| !is_filler(w))
@@ -318,6 +327,8 @@ mod tests {
             ("could you flip the pancake", Affordance::Support, "pancake"),
             ("tighten the screw", Affordance::Screw, "screw"),
             ("pour water", Affordance::Contain, "water"),
+            ("pour the beans into the bowl", Affordance::Contain, "bowl"),
+            ("pour into the bowl", Affordance::Contain, "bowl"),
             ("poke the sausage", Affordance::Stick, "sausage"),
             ("cut the birthday cake", Affordance::Cut, "birthday cake"),
         ] {
