@@ -33,6 +33,9 @@ def test_perception_refusals_say_why_and_do_not_move_the_arm(launch, client_for)
     # the target is there, but neither the hammer nor the spoon affords cutting
     s = t.refusal("cut the board", timeout=60)
     assert StatusLog.value(s, "stage") == "segment" and "cut" in s.message, s.message
+    # nor does either hold anything to pour
+    s = t.refusal("pour the beans onto the board", timeout=60)
+    assert StatusLog.value(s, "stage") == "segment" and "contain" in s.message, s.message
 
     # a tool the task names is used or the task is refused, though another tool affords the verb
     for text, named in [("pound the nail with the screwdriver", "screwdriver"),

@@ -1,8 +1,9 @@
 """Task to tool use, end to end: "cut cake" in a scene with a knife, two distractors and a cake
 chooses the knife, grasps it by the handle, lifts it and touches the cake with the blade; "pound
 the nail" with a hammer, a spoon and a board with a nail chooses the hammer; "cut the cake with
-the scissors" uses the scissors though a knife lies beside them. A real rclpy client publishes the
-task; the sim's ground truth judges."""
+the scissors" uses the scissors though a knife lies beside them; "pour the beans into the bowl"
+tips a mug of beans over a bowl. A real rclpy client publishes the task; the sim's ground truth
+judges."""
 from __future__ import annotations
 
 import os
@@ -117,3 +118,31 @@ def test_cut_the_cake_with_the_scissors_uses_the_scissors_the_task_names(launch,
         assert geoms and all(g.startswith("scissors_1/grasp/") for g in geoms), (finger, geoms)
     assert tool_touches_target(touches, "scissors_1/cut/", "cake_1/"), "the blades never touched the cake"
 
+
+
+@pytest.mark.parametrize("variant,seed", TRIALS)
+def test_pour_the_beans_into_the_bowl_tips_the_mug_over_it_without_spilling_on_the_way(
+        launch, client_for, tmp_path, variant, seed):
+    scene = scene_with_variant(tmp_path, "cup_beans_bowl.yaml", "cup_1", variant)
+    c, status, l = start_task(launch, client_for, scene, "pour the beans into the bowl", f"seed:={seed}")
+    c.spin_until(lambda: status.find("grasped", "done") or status.failure(), 150, "the grasp")
+    assert status.failure() is None, status.text()
+    at_grasp = c.trial_outcome()
+    assert at_grasp["holding"] == "cup_1", (at_grasp["holding"], status.find("segmented", "done"))
+    for finger, geoms in at_grasp["finger_contacts"].items():
+        assert geoms and all(g.startswith("cup_1/grasp/") for g in geoms), (finger, geoms)
+    beans = sorted(at_grasp["contents"]["cup_1"])
+    assert len(beans) == 24 and at_grasp["loose_items"] == [], at_grasp["loose_items"]
+    c.spin_until(lambda: status.find("tip", "running") or status.failure(), 150, "the tip")
+    assert status.failure() is None, status.text()
+    before_tip = c.trial_outcome()
+    assert sorted(before_tip["contents"]["cup_1"]) == beans, f"spilled on the way: {before_tip['loose_items']}"
+    c.spin_until(lambda: status.find("all stages", "done") or status.failure(), 150, "the pour")
+    assert status.failure() is None, status.text()
+    after = c.trial_outcome()
+    in_bowl = after["contents"]["bowl_1"]
+    print(f"pour, cup variant {variant}, seed {seed}: {len(in_bowl)} of {len(beans)} beans in the bowl, "
+          f"{len(after['loose_items'])} spilled, {len(after['contents']['cup_1'])} left in the cup")
+    assert len(in_bowl) >= 0.8 * len(beans), (len(in_bowl), after["loose_items"], after["contents"]["cup_1"])
+    assert after["holding"] == "cup_1"
+    assert_no_error_lines(l)

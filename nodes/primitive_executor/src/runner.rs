@@ -333,8 +333,14 @@ where
                 (affordance, "hand".to_string(), Some(object.clone()), true)
             }
         };
-        if !handover && !matches!(affordance, Affordance::Cut | Affordance::Pound) {
-            let why = format!("there is no `{affordance}` primitive yet (cut and pound work)");
+        if !handover
+            && !matches!(
+                affordance,
+                Affordance::Cut | Affordance::Pound | Affordance::Contain
+            )
+        {
+            let why =
+                format!("there is no `{affordance}` primitive yet (cut, pound and pour work)");
             return self.say(kind, Stage::Parse, GoalState::Refused, &why);
         }
         self.say(kind, Stage::Parse, GoalState::Done, &task.to_string());
@@ -635,6 +641,11 @@ where
 /// nearest the functional part first (a grasp near a heavy head keeps the tool from turning in
 /// the fingers), the proposer's score breaking near-ties; the first for which the pick and the
 /// primitive both plan within the limits wins. Err: why none did.
+/// How far past the centroid of a container's handle, away from the container, its grasp is
+/// aimed (m): the visible handle's centroid lies toward the wall, and a 2 cm finger pad centred
+/// closer than about 1.5 cm to the wall touches it.
+const HANDLE_OUTWARD: f64 = 0.01;
+
 pub fn plan_task(
     planner: &Planner,
     params: &PrimitiveParams,
@@ -650,8 +661,15 @@ pub fn plan_task(
         let Ok(p) = planner.to_base(&grasps.header.frame_id, &g.pose.to_isometry()) else {
             return f64::INFINITY;
         };
+        let at = Point3::from(p.translation.vector);
         let fit = match affordance {
-            Some(_) => (Point3::from(p.translation.vector) - functional).norm(),
+            // A container is held by the middle of its handle, the fingers closing across it:
+            // at the handle's root, or closing along it, a finger touches the wall.
+            Some(Affordance::Contain) => {
+                let middle = point(&chosen.graspable_point) - handle_axis * HANDLE_OUTWARD;
+                (at - middle).norm() + 0.1 * (p.rotation * Vector3::y()).dot(&handle_axis).abs()
+            }
+            Some(_) => (at - functional).norm(),
             // A handover holds the tool by its functional part alone, and the handle's weight
             // turns it about the fingers' closing line: the deepest grasp (lowest tcp) encloses
             // most of the part, and fingers that close along the handle hold that turn by their

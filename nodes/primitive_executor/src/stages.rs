@@ -68,7 +68,7 @@ pub enum RefusedGoal {
     BadToolBox,
     #[error("the gripper cannot open to {want:.3} m (at most {max:.3} m)")]
     GripperWidth { want: f64, max: f64 },
-    #[error("there is no `{0}` primitive yet (cut and pound work)")]
+    #[error("there is no `{0}` primitive yet (cut, pound and pour work)")]
     NoPrimitive(affgrasp_cell::task::Affordance),
 }
 

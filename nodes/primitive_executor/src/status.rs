@@ -59,6 +59,10 @@ pub enum Stage {
     LowerOntoTarget,
     Saw,
     Strike,
+    Tip,
+    Pour,
+    Drain,
+    Untip,
     Raise,
     Applied,
     // handover
@@ -70,7 +74,7 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 32] = [
+    pub const ALL: [Stage; 36] = [
         Stage::Accept,
         Stage::Plan,
         Stage::AllStages,
@@ -96,6 +100,10 @@ impl Stage {
         Stage::LowerOntoTarget,
         Stage::Saw,
         Stage::Strike,
+        Stage::Tip,
+        Stage::Pour,
+        Stage::Drain,
+        Stage::Untip,
         Stage::Raise,
         Stage::Applied,
         Stage::MoveToHand,
@@ -132,6 +140,10 @@ impl Stage {
             Stage::LowerOntoTarget => "lower onto target",
             Stage::Saw => "saw",
             Stage::Strike => "strike",
+            Stage::Tip => "tip",
+            Stage::Pour => "pour",
+            Stage::Drain => "drain",
+            Stage::Untip => "untip",
             Stage::Raise => "raise",
             Stage::Applied => "applied",
             Stage::MoveToHand => "move to hand",

@@ -5,8 +5,8 @@
 //! lifted arm's tcp orientation says which ([`ToolUse::as_held`]).
 //!
 //! One file per primitive, each planning its own named stages after a common "move above
-//! target": [`cut`] (knife) and [`pound`] (hammer). The other affordances are refused until
-//! their primitives exist.
+//! target": [`cut`] (knife, scissors), [`pound`] (hammer) and [`pour`] (cup, pan). The other
+//! affordances are refused until their primitives exist.
 
 use affgrasp_cell::task::Affordance;
 use std::f64::consts::PI;
@@ -19,6 +19,7 @@ use crate::status::Stage;
 mod cut;
 mod handover;
 mod pound;
+mod pour;
 
 /// Where the tool and the target are, from perception, in the base frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -63,6 +64,15 @@ pub struct PrimitiveParams {
     pub touch_force: f64,
     /// handover: speed of the carry to the hand, as a fraction of the planning speed
     pub carry_speed: f64,
+    /// the lowest the tool's underside passes over the target's top on the way there (m): the
+    /// hover is raised for a tool that reaches further below its functional point (a cup)
+    pub carry_clearance: f64,
+    /// pour: how far the container is tipped (rad), and how long it is held tipped (s)
+    pub pour_angle: f64,
+    pub pour_s: f64,
+    /// pour: the lowest the tipped container's rim, which its contents run over, passes over
+    /// the target's top (m)
+    pub lip_clearance: f64,
 }
 
 impl Default for PrimitiveParams {
@@ -80,6 +90,10 @@ impl Default for PrimitiveParams {
             take_timeout_s: 30.0,
             touch_force: 1.5,
             carry_speed: 0.3,
+            carry_clearance: 0.03,
+            pour_angle: 135f64.to_radians(),
+            pour_s: 2.0,
+            lip_clearance: 0.02,
         }
     }
 }
@@ -156,10 +170,14 @@ pub fn plan_primitive(
 ) -> Result<Vec<Step>, RefusedGoal> {
     let tool = &tool.as_held(&planner.ik.chain.forward(q_now));
     let mut plan = Plan::new(planner, tool, q_now);
-    plan.joint(Stage::MoveAboveTarget, params.hover, 0.0)?;
+    let above = params
+        .hover
+        .max(tool.functional_depth() + params.carry_clearance);
+    plan.joint(Stage::MoveAboveTarget, above, 0.0)?;
     match affordance {
         Affordance::Cut => cut::plan(&mut plan, params)?,
         Affordance::Pound => pound::plan(&mut plan, params)?,
+        Affordance::Contain => pour::plan(&mut plan, params)?,
         other => return Err(RefusedGoal::NoPrimitive(other)),
     }
     Ok(plan.steps)
@@ -256,6 +274,17 @@ impl<'a> Plan<'a> {
         Ok(())
     }
 
+    /// Where the plan is now, to come back to with [`Plan::rewind`].
+    pub fn checkpoint(&self) -> (usize, Vec<f64>) {
+        (self.steps.len(), self.q.clone())
+    }
+
+    /// Drops the steps planned since `checkpoint`.
+    pub fn rewind(&mut self, checkpoint: &(usize, Vec<f64>)) {
+        self.steps.truncate(checkpoint.0);
+        self.q.clone_from(&checkpoint.1);
+    }
+
     /// A step that does not move the arm.
     pub fn step(&mut self, step: Step) {
         self.steps.push(step);
@@ -263,6 +292,11 @@ impl<'a> Plan<'a> {
 
     pub fn planner(&self) -> &Planner {
         self.planner
+    }
+
+    /// The tcp pose at the end of the plan so far.
+    pub fn tcp(&self) -> Isometry3<f64> {
+        self.planner.ik.chain.forward(&self.q)
     }
 
     fn push(&mut self, step: Step, q: Vec<f64>) {
