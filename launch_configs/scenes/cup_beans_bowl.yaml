@@ -1,9 +1,9 @@
-# Task "pour the beans into the bowl": a mug holding 24 beans, the bowl, a knife (a wrong tool) and
+# Task "pour the beans into the bowl": a mug holding 16 beans, the bowl, a knife (a wrong tool) and
 # a block.
 description: "pour the beans from the cup into the bowl"
 target: bowl_1
 objects:
-  - {id: cup_1, type: cup, variant: 0, xyz: [0.40, 0.16, 0.0], yaw: 0.0, contents: {type: bean, count: 24}}
+  - {id: cup_1, type: cup, variant: 0, xyz: [0.40, 0.16, 0.0], yaw: 0.0, contents: {type: bean, count: 16}}
   - {id: bowl_1, type: bowl, variant: 0, xyz: [0.56, -0.10, 0.0], yaw: 0.0}
   - {id: knife_1, type: knife, variant: 0, xyz: [0.30, -0.22, 0.0], yaw: -0.3}
   - {id: block_1, type: block, variant: 0, xyz: [0.62, 0.20, 0.0], yaw: 0.5}

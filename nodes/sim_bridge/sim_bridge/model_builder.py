@@ -35,8 +35,11 @@ FLOOR_Z = -0.75
 # Contact parameters measured to make top grasps hold (shared/notes/platform.md).
 PAD_CONTACT = dict(condim=4, friction=(1.5, 0.02, 0.0001), solref=(0.01, 1.0), solimp=(0.95, 0.99, 0.001))
 OBJECT_CONTACT = dict(condim=4, friction=(1.0, 0.02, 0.0001))
-# Loose items (dried beans on ceramic or steel): their friction rules their contacts (priority).
-ITEM_CONTACT = dict(condim=4, friction=(0.4, 0.01, 0.0001), priority=2)
+# Loose items (dried beans on ceramic or steel): their parameters rule their contacts (priority).
+# No torsional friction (condim 3): a bean's contacts are a cell's most, and cheaper so. Stiff
+# (time constant 4 ms, MuJoCo's default is 20): a 1.5 g bean falling 10 cm sank through a bowl's
+# 8 mm floor with the default and wedged under it.
+ITEM_CONTACT = dict(condim=3, friction=(0.4, 0.01, 0.0001), priority=2, solref=(0.004, 1.0))
 
 # Collision bits: robot geoms never collide with each other, everything else collides with all.
 _ROBOT_CONTYPE, _ROBOT_CONAFF = 2, 1
@@ -268,6 +271,7 @@ def build_model(urdf_path: str | Path, placed_objects=(), config: ModelConfig | 
                           size=_mj_size(g), pos=list(g.pos), quat=list(g.quat), rgba=list(g.rgba),
                           mass=float(g.mass), condim=contact["condim"], friction=list(contact["friction"]),
                           priority=contact.get("priority", 0),
+                          solref=list(contact.get("solref", (0.02, 1.0))),
                           contype=_WORLD_CONTYPE, conaffinity=_WORLD_CONAFF)
 
     try:

@@ -392,10 +392,11 @@ def _cake(v, s):
 def _bowl(v, s):
     r, h = [(0.07, 0.06), (0.06, 0.05), (0.08, 0.065)][v]
     col = [(0.90, 0.90, 0.85, 1.0), (0.30, 0.55, 0.35, 1.0), (0.75, 0.55, 0.30, 1.0)][v]
-    g = [_cyl("target", r * 0.7, 0.004, (0.0, 0.0, 0.004), col, 0.1)]
+    # the floor reaches the wall: what falls in stays on it (a gap at the table let a bean wedge
+    # under the floor and tip the bowl)
+    g = [_cyl("target", r - 0.004, 0.004, (0.0, 0.0, 0.004), col, 0.1)]
     g += _ring("target", r, 0.005, 0.004, h - 0.004, 16, col, 0.2)
-    # the floor disc is narrower than the wall: items also rest on the table between them
-    return g, Cavity((0.0, 0.0), r - 0.005, 0.0, h)
+    return g, Cavity((0.0, 0.0), r - 0.005, 0.008, h)
 
 
 def _board_with_nail(v, s):

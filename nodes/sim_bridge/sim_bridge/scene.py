@@ -38,8 +38,8 @@ SCENE_KEYS = {"objects", "target", "seed", "description"}
 OBJECT_KEYS = {"id", "type", "variant", "xyz", "yaw", "contents"}
 CONTENTS_KEYS = {"type", "count", "variant"}
 MAX_CONTENTS = 120
-ITEM_SPACING = 0.013  # m between item centres in a layer, and between layers
-ITEM_LAYER = 0.009
+ITEM_SPACING = 0.013  # m between item centres in a layer
+ITEM_LAYER = 0.009  # m between layers
 OBJECT_REQUIRED = {"id", "type", "xyz"}
 _ID_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 

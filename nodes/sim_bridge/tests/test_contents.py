@@ -54,7 +54,7 @@ def test_a_scripted_pour_empties_the_mug_into_the_bowl_without_spilling_on_the_w
     about the line from the handle to its axis, hold, level it: the beans end in the bowl."""
     sim = Simulator(urdf_path, load_scene(scenes_dir / "cup_beans_bowl.yaml"))
     n = len(sim.outcome()["contents"]["cup_1"])
-    assert n == 24
+    assert n == 16
     b = sim.bm.object_bodies["cup_1"]
     spec = sim.bm.object_specs["cup_1"]
     top_bar = np.array([g.pos for g in spec.geoms if g.part == "grasp"][1])
