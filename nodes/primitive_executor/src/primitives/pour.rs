@@ -5,11 +5,12 @@
 //! level again ("untip").
 //!
 //! The contents run out over the lowest point of the rim, which the tip moves sideways by up to
-//! the container's radius: the tip also shifts the container so that this point ends over the
-//! target's centre, `lip_clearance` above its top at least. The rim is taken from perception: a circle about the functional part's
-//! centroid (the container's axis, seen from above) at the top of the detector's box of the
-//! tool, its radius half the box's narrower side. Of the two ways to tip, the first that plans
-//! within the limits is taken.
+//! the container's radius: the tip and the pour also shift the container so that this point is
+//! over the target's centre, at least `lip_clearance` above its top, at the brink and at the full
+//! tip. The rim is taken from perception: a circle about the functional part's centroid (the
+//! container's axis, seen from above) at the top of the detector's box of the tool, its radius
+//! half the box's narrower side. Of the two ways to tip and the angles of [`LESS_DEG`], the first
+//! that plans within the limits is taken.
 
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 
