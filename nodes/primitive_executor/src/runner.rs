@@ -635,17 +635,18 @@ where
     }
 }
 
-/// Chooses the grasp and plans the task's motion from the arm at `q_now`: the primitive of
-/// `affordance`, or with `None` the handover of the object to the target (the hand; candidates
-/// deepest and closing along the handle first). Candidates are tried
-/// nearest the functional part first (a grasp near a heavy head keeps the tool from turning in
-/// the fingers), the proposer's score breaking near-ties; the first for which the pick and the
-/// primitive both plan within the limits wins. Err: why none did.
 /// How far past the centroid of a container's handle, away from the container, its grasp is
 /// aimed (m): the visible handle's centroid lies toward the wall, and a 2 cm finger pad centred
 /// closer than about 1.5 cm to the wall touches it.
 const HANDLE_OUTWARD: f64 = 0.01;
 
+/// Chooses the grasp and plans the task's motion from the arm at `q_now`: the primitive of
+/// `affordance`, or with `None` the handover of the object to the target (the hand; candidates
+/// deepest and closing along the handle first). Candidates are tried
+/// nearest the functional part first (a grasp near a heavy head keeps the tool from turning in
+/// the fingers; a container's: nearest a point [`HANDLE_OUTWARD`] past its handle's middle,
+/// closing across the handle), the proposer's score breaking near-ties; the first for which the
+/// pick and the primitive both plan within the limits wins. Err: why none did.
 pub fn plan_task(
     planner: &Planner,
     params: &PrimitiveParams,
@@ -663,8 +664,8 @@ pub fn plan_task(
         };
         let at = Point3::from(p.translation.vector);
         let fit = match affordance {
-            // A container is held by the middle of its handle, the fingers closing across it:
-            // at the handle's root, or closing along it, a finger touches the wall.
+            // A container is held a little outward of its handle's middle, the fingers closing
+            // across it: at the handle's root, or closing along it, a finger touches the wall.
             Some(Affordance::Contain) => {
                 let middle = point(&chosen.graspable_point) - handle_axis * HANDLE_OUTWARD;
                 (at - middle).norm() + 0.1 * (p.rotation * Vector3::y()).dot(&handle_axis).abs()
