@@ -21,7 +21,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use affgrasp_cell::vocabulary::library_class;
 
 use crate::body::HeldTool;
-use crate::primitives::{plan_handover, plan_primitive, PrimitiveParams, ToolUse};
+use crate::primitives::{has_primitive, plan_handover, plan_primitive, PrimitiveParams, ToolUse};
 use crate::stages::{Planner, RefusedGoal, Step};
 use crate::status::{GoalKind, GoalState, Stage, StatusSink};
 use crate::trajectory::{check, Trajectory, TrajectoryPoint};
@@ -333,14 +333,8 @@ where
                 (affordance, "hand".to_string(), Some(object.clone()), true)
             }
         };
-        if !handover
-            && !matches!(
-                affordance,
-                Affordance::Cut | Affordance::Pound | Affordance::Contain
-            )
-        {
-            let why =
-                format!("there is no `{affordance}` primitive yet (cut, pound and pour work)");
+        if !handover && !has_primitive(affordance) {
+            let why = RefusedGoal::NoPrimitive(affordance).to_string();
             return self.say(kind, Stage::Parse, GoalState::Refused, &why);
         }
         self.say(kind, Stage::Parse, GoalState::Done, &task.to_string());

@@ -160,6 +160,14 @@ impl ToolUse {
     }
 }
 
+/// Whether `affordance` has a primitive ([`plan_primitive`] refuses the others).
+pub fn has_primitive(affordance: Affordance) -> bool {
+    matches!(
+        affordance,
+        Affordance::Cut | Affordance::Pound | Affordance::Contain
+    )
+}
+
 /// Plans the primitive of `affordance` from the arm at `q_now` (holding the tool, lifted).
 pub fn plan_primitive(
     planner: &Planner,
