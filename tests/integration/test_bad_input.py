@@ -150,4 +150,28 @@ def test_the_executor_stops_when_joint_states_go_silent(tmp_path, launch, client
     pid = int(l.wait_for(r"started sim_bridge \(pid (\d+)\)", 5).group(1))
     os.kill(pid, signal.SIGKILL)
     failed = c.spin_until(lambda: status.failure(), 30, "the executor to notice")
-    assert "silent" in failed.message and StatusLog.value(failed, "stage") == "approach", failed.message
+    # on sim time, the simulator gone stops /clock too: the executor tells that from a stall
+    assert "/clock and /joint_states silent" in failed.message, failed.message
+    assert StatusLog.value(failed, "stage") == "approach", failed.message
+
+
+def test_a_stalled_simulator_pauses_the_motion_and_does_not_fail_it(launch, client_for):
+    """On sim time the executor measures silence on /clock: a simulator stopped for 2 s (longer than
+    the 1 s joint_states_timeout_s, shorter than the 3 s clock_timeout_s) stops the clock with the
+    arm, and the pick goes on once it runs again."""
+    l = launch("cell_sim.yaml")
+    l.wait_up()
+    c = client_for(l)
+    wait_for_robot(c)
+    status = StatusLog(c)
+    block = c.trial_outcome()["objects"]["block_1"]["position"]
+    send_goal(c, top_down_grasp(*block, 0.0))
+    c.spin_until(lambda: status.find("approach", "running"), 60, "the approach")
+    pid = int(l.wait_for(r"started sim_bridge \(pid (\d+)\)", 5).group(1))
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        c.spin_for(2.0)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    c.spin_until(lambda: status.find("all stages", "done") or status.failure(), 90, "the pick to finish")
+    assert status.failure() is None, status.failure().message

@@ -62,6 +62,9 @@ fn d_gripper_clearance() -> f64 {
 fn d_silence() -> f64 {
     1.0
 }
+fn d_clock_silence() -> f64 {
+    3.0
+}
 fn d_tolerance() -> f64 {
     0.02
 }
@@ -141,9 +144,12 @@ pub struct Config {
     /// How far the held tool (the corners of its perceived box) stays above it, m.
     #[serde(default = "d_gripper_clearance")]
     pub tool_clearance: f64,
-    /// A motion stops when /joint_states is silent this long, s (wall clock).
+    /// A motion stops when /joint_states is silent this long, s (of /clock on sim time).
     #[serde(default = "d_silence")]
     pub joint_states_timeout_s: f64,
+    /// On sim time, a motion also stops when /clock is silent this long, s (wall clock).
+    #[serde(default = "d_clock_silence")]
+    pub clock_timeout_s: f64,
     /// A move has arrived when every joint is this close to its goal, rad.
     #[serde(default = "d_tolerance")]
     pub goal_tolerance: f64,
@@ -172,6 +178,7 @@ impl Validate for Config {
             ("grip_effort", self.grip_effort),
             ("gripper_open_width", self.gripper_open_width),
             ("joint_states_timeout_s", self.joint_states_timeout_s),
+            ("clock_timeout_s", self.clock_timeout_s),
             ("goal_tolerance", self.goal_tolerance),
             ("sample_period_s", self.sample_period_s),
             ("perception_timeout_s", self.perception_timeout_s),

@@ -11,3 +11,4 @@ pub mod runner;
 pub mod stages;
 pub mod status;
 pub mod trajectory;
+pub mod watchdog;

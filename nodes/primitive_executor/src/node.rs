@@ -5,6 +5,7 @@
 //! | in | `~/pick_pose` | geometry_msgs/PoseStamped | reliable, depth 10 |
 //! | in | `~/place_pose` | geometry_msgs/PoseStamped | reliable, depth 10 |
 //! | in | `/joint_states` | sensor_msgs/JointState | reliable, depth 10 |
+//! | in | `/clock` (on sim time) | rosgraph_msgs/Clock | sensor data (best effort) |
 //! | out | `/arm_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
 //! | out | `/gripper_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
 //! | out | `/affgrasp/status` | diagnostic_msgs/DiagnosticStatus | reliable, depth 50 |
@@ -12,11 +13,11 @@
 use std::future::Future;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::msgs::standard::{
-    DiagnosticStatus, Duration as RosDuration, Header, JointState, JointTrajectory,
+    Clock, DiagnosticStatus, Duration as RosDuration, Header, JointState, JointTrajectory,
     JointTrajectoryPoint, KeyValue, PoseStamped,
 };
 use affgrasp_cell::params::load_config;
@@ -36,6 +37,7 @@ use crate::runner::{Arm, ArmState, Goal, Perception, Runner};
 use crate::stages::Planner;
 use crate::status::{GoalState, Report, Stage, StatusSink};
 use crate::trajectory::Trajectory;
+use crate::watchdog::{silence, Silence, Waiting};
 
 pub const NODE_NAME: &str = "primitive_executor";
 
@@ -96,7 +98,13 @@ struct DdsArm {
     arm: Publisher<JointTrajectory>,
     gripper: Publisher<JointTrajectory>,
     joints: watch::Receiver<Option<JointState>>,
+    /// On sim time, `/clock`: when it last came (wall) and its time (s).
+    clock: Option<watch::Receiver<Option<(Instant, f64)>>>,
+    clock_timeout: f64,
 }
+
+/// How often a wait for a joint state looks at the clocks, s.
+const WATCH_PERIOD: Duration = Duration::from_millis(50);
 
 pub fn positions_of(js: &JointState, names: &[String]) -> Option<Vec<f64>> {
     values_of(js, &js.position, names)
@@ -149,13 +157,37 @@ impl Arm for DdsArm {
         })
     }
 
-    fn next_state(&mut self, timeout: Duration) -> impl Future<Output = bool> + Send {
+    fn next_state(
+        &mut self,
+        timeout: Duration,
+    ) -> impl Future<Output = Result<(), Silence>> + Send {
         let joints = &mut self.joints;
+        let clock = self.clock.clone();
+        let (timeout, clock_timeout) = (timeout.as_secs_f64(), self.clock_timeout);
         async move {
-            matches!(
-                tokio::time::timeout(timeout, joints.changed()).await,
-                Ok(Ok(()))
-            )
+            let start = Instant::now();
+            let clock_at = |c: &watch::Receiver<Option<(Instant, f64)>>| *c.borrow();
+            let mut sim0 = clock.as_ref().and_then(clock_at).map(|(_, t)| t);
+            loop {
+                match tokio::time::timeout(WATCH_PERIOD, joints.changed()).await {
+                    Ok(Ok(())) => return Ok(()),
+                    // the subscription's task ended: nothing will come
+                    Ok(Err(_)) => return Err(Silence::JointStates(0.0)),
+                    Err(_) => {}
+                }
+                let now = Instant::now();
+                let clock = clock.as_ref().map(|c| match clock_at(c) {
+                    Some((seen, t)) => {
+                        let t0 = *sim0.get_or_insert(t);
+                        (t - t0, now.duration_since(seen.max(start)).as_secs_f64())
+                    }
+                    None => (0.0, now.duration_since(start).as_secs_f64()),
+                });
+                let waited = now.duration_since(start).as_secs_f64();
+                if let Some(s) = silence(Waiting { waited, clock }, timeout, clock_timeout) {
+                    return Err(s);
+                }
+            }
         }
     }
 
@@ -279,6 +311,14 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         arm,
         gripper,
         joints,
+        clock: match sim_time {
+            true => Some(watch_topic(
+                node.subscription::<Clock>("/clock", qos::sensor_data())?,
+                |m| (Instant::now(), m.clock.as_secs_f64()),
+            )),
+            false => None,
+        },
+        clock_timeout: planner.config.clock_timeout_s,
     };
     let mut runner = Runner::new(planner, dds_arm, perception, status);
     let worker_busy = busy.clone();

@@ -25,6 +25,7 @@ use crate::primitives::{has_primitive, plan_handover, plan_primitive, PrimitiveP
 use crate::stages::{Planner, RefusedGoal, Step};
 use crate::status::{GoalKind, GoalState, Stage, StatusSink};
 use crate::trajectory::{check, Trajectory, TrajectoryPoint};
+pub use crate::watchdog::Silence;
 
 /// One piece of work for the executor; one runs at a time.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,8 +66,10 @@ pub struct ArmState {
 pub trait Arm {
     /// The newest state, if one has come.
     fn state(&self) -> Option<ArmState>;
-    /// Waits up to `timeout` for a state newer than the last one seen; false if none came.
-    fn next_state(&mut self, timeout: Duration) -> impl Future<Output = bool> + Send;
+    /// Waits for a state newer than the last one seen; the silence that ended the wait if none
+    /// came (`timeout`: how long /joint_states may be silent, see [`crate::watchdog`]).
+    fn next_state(&mut self, timeout: Duration)
+        -> impl Future<Output = Result<(), Silence>> + Send;
     /// Sends a checked arm trajectory (starts on receipt).
     fn send_arm(&mut self, trajectory: &Trajectory);
     /// Sends the finger joint to `position` (m per finger) in `time` s with at most `effort` N.
@@ -89,8 +92,8 @@ pub trait Perception {
 /// Why a running step stopped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StepError {
-    #[error("/joint_states silent for {0:.1} s: stopped")]
-    Silent(f64),
+    #[error("{0}: stopped")]
+    Silent(Silence),
     #[error("the arm did not reach the goal within {0:.1} s")]
     NotArrived(f64),
     #[error("the gripper closed on nothing")]
@@ -272,7 +275,8 @@ where
         // A goal that arrives with the robot just starting waits a little for its first state.
         let deadline = Instant::now() + self.first_state_wait;
         while self.arm.state().is_none() && Instant::now() < deadline {
-            self.arm.next_state(Duration::from_millis(200)).await;
+            // silence here only means: look at the deadline again
+            let _ = self.arm.next_state(Duration::from_millis(200)).await;
         }
         let Some(state) = self.arm.state() else {
             let why = format!(
@@ -480,16 +484,23 @@ where
     /// Waits for the next joint state; errors when the topic has gone silent.
     async fn next_state(&mut self) -> Result<ArmState, StepError> {
         let timeout = Duration::from_secs_f64(self.planner.config.joint_states_timeout_s);
-        if !self.arm.next_state(timeout).await {
-            return Err(StepError::Silent(timeout.as_secs_f64()));
-        }
+        self.arm
+            .next_state(timeout)
+            .await
+            .map_err(StepError::Silent)?;
         self.arm
             .state()
-            .ok_or(StepError::Silent(timeout.as_secs_f64()))
+            .ok_or(StepError::Silent(Silence::JointStates(
+                timeout.as_secs_f64(),
+            )))
     }
 
     async fn run_move(&mut self, t: &Trajectory) -> Result<(), StepError> {
-        let t0 = self.arm.state().ok_or(StepError::Silent(0.0))?.stamp;
+        let t0 = self
+            .arm
+            .state()
+            .ok_or(StepError::Silent(Silence::JointStates(0.0)))?
+            .stamp;
         let goal = t.last_positions().unwrap_or(&[]).to_vec();
         self.arm.send_arm(t);
         let limit = t.duration() * 5.0 + 5.0;
@@ -572,7 +583,11 @@ where
     /// than `threshold` N for [`TOUCH_AFTER`]: something outside the arm (a person's hand)
     /// pushes on what it holds.
     async fn run_wait_for_touch(&mut self, timeout: f64, threshold: f64) -> Result<(), StepError> {
-        let t0 = self.arm.state().ok_or(StepError::Silent(0.0))?.stamp;
+        let t0 = self
+            .arm
+            .state()
+            .ok_or(StepError::Silent(Silence::JointStates(0.0)))?
+            .stamp;
         let start = Instant::now();
         let mut sum: Vec<f64> = Vec::new();
         let mut n = 0usize;
@@ -612,7 +627,11 @@ where
     }
 
     async fn run_hold(&mut self, seconds: f64, holding: bool) -> Result<(), StepError> {
-        let t0 = self.arm.state().ok_or(StepError::Silent(0.0))?.stamp;
+        let t0 = self
+            .arm
+            .state()
+            .ok_or(StepError::Silent(Silence::JointStates(0.0)))?
+            .stamp;
         let start = Instant::now();
         loop {
             let s = self.next_state().await?;

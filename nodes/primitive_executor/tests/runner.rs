@@ -15,7 +15,7 @@ use affgrasp_cell::perception::{
     Milestone, Perceived, PerceptionError, PerceptionQuery, StageTimes,
 };
 use primitive_executor::primitives::PrimitiveParams;
-use primitive_executor::runner::{plan_task, Arm, ArmState, Goal, Perception, Runner};
+use primitive_executor::runner::{plan_task, Arm, ArmState, Goal, Perception, Runner, Silence};
 use primitive_executor::status::{GoalKind, GoalState, Report, Stage, StatusSink};
 use primitive_executor::trajectory::{check, Trajectory};
 
@@ -131,12 +131,12 @@ impl Arm for KinematicArm {
         })
     }
 
-    async fn next_state(&mut self, _timeout: Duration) -> bool {
+    async fn next_state(&mut self, timeout: Duration) -> Result<(), Silence> {
         if self.silent_after.is_some_and(|t| self.stamp >= t) {
-            return false;
+            return Err(Silence::JointStates(timeout.as_secs_f64()));
         }
         self.step();
-        true
+        Ok(())
     }
 
     fn send_arm(&mut self, trajectory: &Trajectory) {
