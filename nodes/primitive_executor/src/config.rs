@@ -32,6 +32,12 @@ fn d_approach() -> f64 {
 fn d_lift() -> f64 {
     0.10
 }
+/// The most tries of a grasp a task makes.
+pub const MAX_GRASP_TRIES: u32 = 10;
+
+fn d_grasp_tries() -> u32 {
+    3
+}
 fn d_hold() -> f64 {
     2.0
 }
@@ -117,6 +123,10 @@ pub struct Config {
     /// Hold after the lift before reporting done, s (sim time).
     #[serde(default = "d_hold")]
     pub hold_s: f64,
+    /// Tries of a task's grasp: one that misses or slips on the lift is released, the arm backs
+    /// off, and the scene is perceived and grasped again, up to this many times in all.
+    #[serde(default = "d_grasp_tries")]
+    pub grasp_tries: u32,
     /// Opening before a grasp, m (between the fingers).
     #[serde(default = "d_open")]
     pub gripper_open_width: f64,
@@ -190,6 +200,12 @@ impl Validate for Config {
                 return Err(format!("`{name}` must be a positive number, got {v}"));
             }
         }
+        if !(1..=MAX_GRASP_TRIES).contains(&self.grasp_tries) {
+            return Err(format!(
+                "`grasp_tries` must be 1 to {MAX_GRASP_TRIES}, got {}",
+                self.grasp_tries
+            ));
+        }
         if self.acceleration_limit < self.acceleration {
             return Err(format!(
                 "`acceleration_limit` ({}) must be at least `acceleration` ({})",
@@ -253,6 +269,12 @@ mod tests {
     }
 
     #[test]
+    fn a_negative_count_of_grasp_tries_is_refused() {
+        let e = load(&[("grasp_tries", "-1")]).unwrap_err();
+        assert!(e.contains("-1") && e.contains("u32"), "{e}");
+    }
+
+    #[test]
     fn defaults_are_valid() {
         let c = load(&[]).unwrap();
         assert_eq!(c.grasp_min_effort, 2.0);
@@ -275,6 +297,8 @@ mod tests {
             ("tool_clearance", ".inf"),
             ("cell_min", "[0.0, .nan, 0.0]"),
             ("cell_max", "[0.5, 0.5, 0.5]"),
+            ("grasp_tries", "0"),
+            ("grasp_tries", "11"),
         ] {
             let e = load(&[(key, value)]).unwrap_err();
             let name = key.split('_').next().unwrap();

@@ -89,6 +89,13 @@ pub trait Perception {
         F: FnMut(Milestone<'_>) + Send;
 }
 
+/// A step that did not complete, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Halt {
+    pub stage: Stage,
+    pub error: StepError,
+}
+
 /// Why a running step stopped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StepError {
@@ -108,6 +115,14 @@ pub enum StepError {
     NotTaken(f64),
     #[error("/joint_states has no efforts for the arm's joints: a touch cannot be felt")]
     NoEfforts,
+}
+
+impl StepError {
+    /// A grasp that missed (the fingers closed on nothing) or did not hold on the lift: a new
+    /// try may succeed.
+    pub fn is_missed_grasp(&self) -> bool {
+        matches!(self, StepError::NothingGrasped | StepError::Slipped)
+    }
 }
 
 /// The gripper's limit gate: a finger position inside the joint's URDF limits, an effort in
@@ -305,8 +320,9 @@ where
         };
         let detail = format!("{} stages", steps.len());
         self.say(kind, Stage::Plan, GoalState::Done, &detail);
-        if self.run_steps(kind, &steps, GoalState::Failed).await {
-            self.say(kind, Stage::AllStages, GoalState::Done, "");
+        match self.run_steps(kind, &steps).await {
+            Ok(()) => self.say(kind, Stage::AllStages, GoalState::Done, ""),
+            Err(h) => self.say_halt(kind, &h, GoalState::Failed),
         }
     }
 
@@ -342,13 +358,72 @@ where
             return self.say(kind, Stage::Parse, GoalState::Refused, &why);
         }
         self.say(kind, Stage::Parse, GoalState::Done, &task.to_string());
-        let status = &self.status;
         let query = PerceptionQuery {
             target: &target,
             affordance,
             tool: tool.as_deref(),
             handover,
         };
+        let tries = self.planner.config.grasp_tries;
+        let (mut q_now, mut attempt) = (q_now, 1);
+        let apply = loop {
+            let Some(plan) = self.perceive_and_plan(query, &q_now, handover).await else {
+                return;
+            };
+            let halt = match self.run_steps(kind, &plan.pick).await {
+                Ok(()) => break plan.apply,
+                Err(h) => h,
+            };
+            if !halt.error.is_missed_grasp() || attempt == tries {
+                let mut detail = halt.error.to_string();
+                if tries > 1 {
+                    detail += &format!(" (try {attempt} of {tries})");
+                }
+                return self.say(kind, halt.stage, GoalState::Failed, &detail);
+            }
+            attempt += 1;
+            // Release, back off, then perceive the scene again: the object may have moved.
+            let next = format!("try {attempt} of {tries}");
+            let why = format!("{next} after {}: {}", halt.stage, halt.error);
+            self.say(kind, Stage::Retry, GoalState::Running, &why);
+            let Some(state) = self.arm.state() else {
+                let why = "no joint state to back off from";
+                return self.say(kind, Stage::Retry, GoalState::Failed, why);
+            };
+            let recovery = match self.planner.plan_recovery(&state.positions) {
+                Ok(steps) => steps,
+                Err(e) => return self.say(kind, Stage::Retry, GoalState::Failed, &e.to_string()),
+            };
+            if let Err(h) = self.run_steps(kind, &recovery).await {
+                return self.say_halt(kind, &h, GoalState::Failed);
+            }
+            self.say(kind, Stage::Retry, GoalState::Done, &next);
+            q_now = last_arm_positions(&recovery).unwrap_or(q_now);
+        };
+        // From here on the tool is in use: losing it stops the arm.
+        match self.run_steps(kind, &apply).await {
+            Ok(()) => {
+                if !handover {
+                    let detail = format!("{affordance} {target}");
+                    self.say(kind, Stage::Applied, GoalState::Done, &detail);
+                }
+                self.say(kind, Stage::AllStages, GoalState::Done, "");
+            }
+            Err(h) => self.say_halt(kind, &h, GoalState::Stopped),
+        }
+    }
+
+    /// Detects, segments and proposes grasps (each milestone reported), then plans the pick and
+    /// the primitive (or handover) from the arm at `q_now`; None once a failure was reported.
+    async fn perceive_and_plan(
+        &mut self,
+        query: PerceptionQuery<'_>,
+        q_now: &[f64],
+        handover: bool,
+    ) -> Option<TaskPlan> {
+        let kind = GoalKind::Task;
+        let affordance = query.affordance;
+        let status = &self.status;
         let perceived = self
             .perception
             .perceive(query, |m| match m {
@@ -378,18 +453,22 @@ where
                 } else {
                     GoalState::Failed
                 };
-                return self.say(kind, stage, state, &e.reason);
+                self.say(kind, stage, state, &e.reason);
+                return None;
             }
         };
         let plan = match plan_task(
             &self.planner,
             &self.primitive,
-            &q_now,
+            q_now,
             (!handover).then_some(affordance),
             &perceived,
         ) {
             Ok(p) => p,
-            Err(why) => return self.say(kind, Stage::ChooseGrasp, GoalState::Failed, &why),
+            Err(why) => {
+                self.say(kind, Stage::ChooseGrasp, GoalState::Failed, &why);
+                return None;
+            }
         };
         let detail = format!(
             "grasp {} (score {:.2}), {} stages",
@@ -398,22 +477,12 @@ where
             plan.pick.len() + plan.apply.len()
         );
         self.say(kind, Stage::GraspChosen, GoalState::Done, &detail);
-        if !self.run_steps(kind, &plan.pick, GoalState::Failed).await {
-            return;
-        }
-        // From here on the tool is in use: losing it stops the arm.
-        if self.run_steps(kind, &plan.apply, GoalState::Stopped).await {
-            if !handover {
-                let detail = format!("{affordance} {target}");
-                self.say(kind, Stage::Applied, GoalState::Done, &detail);
-            }
-            self.say(kind, Stage::AllStages, GoalState::Done, "");
-        }
+        Some(plan)
     }
 
-    /// Runs planned steps in order, reporting each. A step that fails holds the arm where it
-    /// is and ends the goal: `Failed`, or `on_lost` when the held object was lost.
-    async fn run_steps(&mut self, kind: GoalKind, steps: &[Step], on_lost: GoalState) -> bool {
+    /// Runs planned steps in order, reporting each as running and done (and the milestones
+    /// after them). A step that fails holds the arm where it is and is returned, unreported.
+    async fn run_steps(&mut self, kind: GoalKind, steps: &[Step]) -> Result<(), Halt> {
         for step in steps {
             self.say(kind, step.stage(), GoalState::Running, "");
             let r = match step {
@@ -435,15 +504,12 @@ where
                 self.carrying = r.is_ok() && *expect_object;
                 self.lost_since = None;
             }
-            if let Err(e) = r {
+            if let Err(error) = r {
                 self.safe_stop();
-                let state = if e == StepError::Slipped {
-                    on_lost
-                } else {
-                    GoalState::Failed
-                };
-                self.say(kind, step.stage(), state, &e.to_string());
-                return false;
+                return Err(Halt {
+                    stage: step.stage(),
+                    error,
+                });
             }
             self.say(kind, step.stage(), GoalState::Done, "");
             // Milestones a task's client follows.
@@ -462,7 +528,16 @@ where
                 _ => {}
             }
         }
-        true
+        Ok(())
+    }
+
+    /// Reports a halted step: `on_lost` when the held object was lost, else failed.
+    fn say_halt(&self, kind: GoalKind, h: &Halt, on_lost: GoalState) {
+        let state = match h.error {
+            StepError::Slipped => on_lost,
+            _ => GoalState::Failed,
+        };
+        self.say(kind, h.stage, state, &h.error.to_string());
     }
 
     fn holds(&self, s: &ArmState) -> bool {

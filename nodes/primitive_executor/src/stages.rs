@@ -335,6 +335,19 @@ impl Planner {
         Ok(steps)
     }
 
+    /// After a grasp that missed or slipped, from the arm at `q_now`: open the gripper, then
+    /// retreat back along the gripper's approach axis by `approach_distance`.
+    pub fn plan_recovery(&self, q_now: &[f64]) -> Result<Vec<Step>, RefusedGoal> {
+        let tcp = self.ik.chain.forward(q_now);
+        let back =
+            Translation3::from(-(tcp.rotation * Vector3::z()) * self.config.approach_distance);
+        let (retreat, _) = self.line_to(Stage::Retreat, q_now, &(back * tcp))?;
+        Ok(vec![
+            self.gripper(Stage::OpenGripper, self.config.gripper_open_width, false)?,
+            retreat,
+        ])
+    }
+
     /// Place: move above the place pose, lower, open gripper, retreat.
     pub fn plan_place(
         &self,

@@ -41,6 +41,8 @@ pub enum Stage {
     Segmented,
     ChooseGrasp,
     GraspChosen,
+    /// a grasp that missed or slipped: released, backed off, perceived and grasped again
+    Retry,
     // pick
     OpenGripper,
     MoveToPreGrasp,
@@ -74,7 +76,7 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 36] = [
+    pub const ALL: [Stage; 37] = [
         Stage::Accept,
         Stage::Plan,
         Stage::AllStages,
@@ -85,6 +87,7 @@ impl Stage {
         Stage::Segmented,
         Stage::ChooseGrasp,
         Stage::GraspChosen,
+        Stage::Retry,
         Stage::OpenGripper,
         Stage::MoveToPreGrasp,
         Stage::Approach,
@@ -125,6 +128,7 @@ impl Stage {
             Stage::Segmented => "segmented",
             Stage::ChooseGrasp => "choose grasp",
             Stage::GraspChosen => "grasp chosen",
+            Stage::Retry => "retry",
             Stage::OpenGripper => "open gripper",
             Stage::MoveToPreGrasp => "move to pre-grasp",
             Stage::Approach => "approach",

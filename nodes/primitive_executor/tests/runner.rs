@@ -43,6 +43,10 @@ struct KinematicArm {
     gripper_sent: Vec<(f64, f64)>,
     /// the object falls out of the gripper once this many arm trajectories were sent
     drop_after_moves: Option<usize>,
+    /// the first this many closes of the gripper find nothing between the fingers (the object
+    /// moved after it was perceived); `missing` while one of them is closed
+    misses: usize,
+    missing: bool,
     /// no more states after this stamp
     silent_after: Option<f64>,
     /// report NaN joint positions from this stamp on
@@ -71,6 +75,8 @@ impl KinematicArm {
             gripper_commands: 0,
             gripper_sent: vec![],
             drop_after_moves: None,
+            misses: 0,
+            missing: false,
             silent_after: None,
             nan_after: None,
             wrench_after: None,
@@ -90,7 +96,7 @@ impl KinematicArm {
         }
         let v = 0.1 * DT; // m/s per finger
         let mut f = self.finger + (self.finger_goal - self.finger).clamp(-v, v);
-        if let Some(w) = self.object {
+        if let Some(w) = self.object.filter(|_| !self.missing) {
             if self.finger >= w && f < w {
                 f = w;
                 self.holding = true;
@@ -147,6 +153,10 @@ impl Arm for KinematicArm {
     fn send_gripper(&mut self, position: f64, _effort: f64, time: f64) {
         self.gripper_commands += 1;
         self.gripper_sent.push((position, time));
+        if position < self.finger {
+            self.missing = self.misses > 0;
+            self.misses = self.misses.saturating_sub(1);
+        }
         self.finger_goal = position;
     }
 }
@@ -465,22 +475,105 @@ fn grasps_that_cannot_be_carried_out_are_refused_before_any_motion() {
 }
 
 #[test]
-fn a_grasp_that_closes_on_nothing_fails_and_the_arm_holds_where_it_is() {
+fn a_grasp_that_closes_on_nothing_every_try_fails_and_the_arm_holds_where_it_is() {
     let mut r = runner(KinematicArm::new(None), Ok(perceived("knife")));
     run(&mut r, Goal::Task("cut cake".into()));
     let finals = r.status().finals();
+    let lines = r.status().lines();
     assert_eq!(
         (finals[0].stage, finals[0].state),
         (Stage::CloseGripper, GoalState::Failed),
-        "{:?}",
-        r.status().lines()
+        "{lines:#?}"
     );
-    assert!(finals[0].detail.contains("closed on nothing"));
+    assert_eq!(
+        finals[0].detail,
+        "the gripper closed on nothing (try 3 of 3)"
+    );
+    // each try perceived the scene again and was announced
+    assert_eq!(r.perception().calls.load(Ordering::SeqCst), 3);
+    assert_eq!(r.status().count(Stage::Retry, GoalState::Running), 2);
     // the last arm command holds the measured positions; no lift was sent
     let (q0, last) = r.arm.sent.last().unwrap();
     assert_eq!(last.points.len(), 1);
     assert_eq!(&last.points[0].positions, q0);
     assert_eq!(r.status().count(Stage::Lift, GoalState::Running), 0);
+    assert_all_gated(&r);
+}
+
+#[test]
+fn a_missed_grasp_is_released_backed_off_perceived_again_and_the_next_try_succeeds() {
+    let mut arm = KinematicArm::new(Some(0.01));
+    arm.misses = 1;
+    let mut r = runner(arm, Ok(perceived("knife")));
+    run(&mut r, Goal::Task("cut cake".into()));
+    let lines = r.status().lines();
+    let finals = r.status().finals();
+    assert_eq!(finals.len(), 1, "{lines:#?}");
+    assert_eq!(finals[0].stage, Stage::AllStages, "{lines:#?}");
+    let retry = lines
+        .iter()
+        .position(|l| l.starts_with("task: retry: running"))
+        .unwrap();
+    assert_eq!(
+        lines[retry],
+        "task: retry: running: try 2 of 3 after close gripper: the gripper closed on nothing"
+    );
+    // then: open, back off, a new perception and grasp, and the pick again
+    let after: Vec<&str> = lines[retry + 1..]
+        .iter()
+        .filter(|l| l.ends_with(": done") || l.contains(": done: "))
+        .map(|l| l.split(": done").next().unwrap())
+        .take(6)
+        .collect();
+    assert_eq!(
+        after,
+        [
+            "task: open gripper",
+            "task: retreat",
+            "task: retry",
+            "task: detected",
+            "task: segmented",
+            "task: grasp chosen"
+        ],
+        "{lines:#?}"
+    );
+    assert_eq!(r.perception().calls.load(Ordering::SeqCst), 2);
+    assert_eq!(r.status().count(Stage::Grasped, GoalState::Done), 1);
+    // the retreat went up, away from the table (the approach is top-down)
+    let planner = &r.planner;
+    let retreat = r
+        .arm
+        .sent
+        .iter()
+        .map(|(q0, t)| {
+            (
+                planner.ik.chain.forward(q0),
+                planner.ik.chain.forward(t.last_positions().unwrap()),
+            )
+        })
+        .find(|(a, b)| b.translation.z - a.translation.z > 0.9 * planner.config.approach_distance)
+        .is_some();
+    assert!(retreat, "no move backed off by the approach distance");
+    assert_all_gated(&r);
+}
+
+#[test]
+fn with_one_grasp_try_a_miss_fails_at_once() {
+    let mut arm = KinematicArm::new(Some(0.01));
+    arm.misses = 1;
+    let mut r = runner(arm, Ok(perceived("knife")));
+    r.planner.config.grasp_tries = 1;
+    run(&mut r, Goal::Task("cut cake".into()));
+    let finals = r.status().finals();
+    assert_eq!(
+        (finals[0].stage, finals[0].state, finals[0].detail.as_str()),
+        (
+            Stage::CloseGripper,
+            GoalState::Failed,
+            "the gripper closed on nothing"
+        )
+    );
+    assert_eq!(r.perception().calls.load(Ordering::SeqCst), 1);
 }
 
 #[test]
@@ -507,10 +600,24 @@ fn a_tool_lost_while_in_use_stops_the_arm_and_nothing_more_is_struck() {
 }
 
 #[test]
-fn an_object_lost_during_the_pick_fails_the_goal() {
-    let mut arm = KinematicArm::new(Some(0.01));
-    arm.drop_after_moves = Some(3); // during the lift
-    let mut r = runner(arm, Ok(perceived("knife")));
+fn an_object_lost_during_the_pick_is_tried_again_and_with_one_try_fails_the_goal() {
+    let lost_on_lift = || {
+        let mut arm = KinematicArm::new(Some(0.01));
+        arm.drop_after_moves = Some(3); // during the lift; gone for good
+        arm
+    };
+    let mut r = runner(lost_on_lift(), Ok(perceived("knife")));
+    run(&mut r, Goal::Task("cut cake".into()));
+    let lines = r.status().lines();
+    assert!(
+        lines.contains(
+            &"task: retry: running: try 2 of 3 after lift: the object slipped out of the gripper"
+                .to_string()
+        ),
+        "{lines:#?}"
+    );
+    let mut r = runner(lost_on_lift(), Ok(perceived("knife")));
+    r.planner.config.grasp_tries = 1;
     run(&mut r, Goal::Task("cut cake".into()));
     let finals = r.status().finals();
     assert_eq!(
