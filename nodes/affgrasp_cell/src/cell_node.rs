@@ -106,6 +106,12 @@ impl CellNode {
         })
     }
 
+    /// The node's clock, s: on sim time the time of the last `/clock` message (0 before the
+    /// first), else the system clock.
+    pub fn clock_now(&self) -> f64 {
+        self.node.time_now().to_nanos() as f64 * 1e-9
+    }
+
     pub fn name(&self) -> &str {
         &self.name
     }

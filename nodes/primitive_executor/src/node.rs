@@ -5,7 +5,6 @@
 //! | in | `~/pick_pose` | geometry_msgs/PoseStamped | reliable, depth 10 |
 //! | in | `~/place_pose` | geometry_msgs/PoseStamped | reliable, depth 10 |
 //! | in | `/joint_states` | sensor_msgs/JointState | reliable, depth 10 |
-//! | in | `/clock` (on sim time) | rosgraph_msgs/Clock | sensor data (best effort) |
 //! | out | `/arm_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
 //! | out | `/gripper_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
 //! | out | `/affgrasp/status` | diagnostic_msgs/DiagnosticStatus | reliable, depth 50 |
@@ -17,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::msgs::standard::{
-    Clock, DiagnosticStatus, Duration as RosDuration, Header, JointState, JointTrajectory,
+    DiagnosticStatus, Duration as RosDuration, Header, JointState, JointTrajectory,
     JointTrajectoryPoint, KeyValue, PoseStamped,
 };
 use affgrasp_cell::params::load_config;
@@ -98,8 +97,9 @@ struct DdsArm {
     arm: Publisher<JointTrajectory>,
     gripper: Publisher<JointTrajectory>,
     joints: watch::Receiver<Option<JointState>>,
-    /// On sim time, `/clock`: when it last came (wall) and its time (s).
-    clock: Option<watch::Receiver<Option<(Instant, f64)>>>,
+    /// On sim time, the node whose clock follows `/clock`, and that clock's last reading (s)
+    /// with when (wall) it last changed.
+    clock: Option<(Arc<CellNode>, f64, Instant)>,
     clock_timeout: f64,
 }
 
@@ -161,13 +161,12 @@ impl Arm for DdsArm {
         &mut self,
         timeout: Duration,
     ) -> impl Future<Output = Result<(), Silence>> + Send {
-        let joints = &mut self.joints;
-        let clock = self.clock.clone();
         let (timeout, clock_timeout) = (timeout.as_secs_f64(), self.clock_timeout);
+        let joints = &mut self.joints;
+        let clock = &mut self.clock;
         async move {
             let start = Instant::now();
-            let clock_at = |c: &watch::Receiver<Option<(Instant, f64)>>| *c.borrow();
-            let mut sim0 = clock.as_ref().and_then(clock_at).map(|(_, t)| t);
+            let sim0 = clock.as_ref().map(|(node, _, _)| node.clock_now());
             loop {
                 match tokio::time::timeout(WATCH_PERIOD, joints.changed()).await {
                     Ok(Ok(())) => return Ok(()),
@@ -176,13 +175,17 @@ impl Arm for DdsArm {
                     Err(_) => {}
                 }
                 let now = Instant::now();
-                let clock = clock.as_ref().map(|c| match clock_at(c) {
-                    Some((seen, t)) => {
-                        let t0 = *sim0.get_or_insert(t);
-                        (t - t0, now.duration_since(seen.max(start)).as_secs_f64())
-                    }
-                    None => (0.0, now.duration_since(start).as_secs_f64()),
-                });
+                let clock = clock
+                    .as_mut()
+                    .zip(sim0)
+                    .map(|((node, last, changed), sim0)| {
+                        let t = node.clock_now();
+                        if t != *last {
+                            (*last, *changed) = (t, now);
+                        }
+                        let quiet = now.duration_since((*changed).max(start));
+                        (t - sim0, quiet.as_secs_f64())
+                    });
                 let waited = now.duration_since(start).as_secs_f64();
                 if let Some(s) = silence(Waiting { waited, clock }, timeout, clock_timeout) {
                     return Err(s);
@@ -305,19 +308,15 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         running: None,
         ended: AtomicBool::new(false),
     };
+    // Every endpoint is made: the node is shared from here on (its clock, for the arm's waits).
+    let node = Arc::new(node);
     let dds_arm = DdsArm {
         joint_names: planner.joint_names(),
         gripper_joint: planner.config.gripper_joint.clone(),
         arm,
         gripper,
         joints,
-        clock: match sim_time {
-            true => Some(watch_topic(
-                node.subscription::<Clock>("/clock", qos::sensor_data())?,
-                |m| (Instant::now(), m.clock.as_secs_f64()),
-            )),
-            false => None,
-        },
+        clock: sim_time.then(|| (node.clone(), 0.0, Instant::now())),
         clock_timeout: planner.config.clock_timeout_s,
     };
     let mut runner = Runner::new(planner, dds_arm, perception, status);

@@ -300,6 +300,9 @@ class SimBridgeNode(Node):
                 try:
                     req = _to_request(msg)
                     if kind == "arm":
+                        moved = self.sim.disturb_once()
+                        if moved:
+                            self.log.warn(moved)
                         self.sim.command_arm(req)
                     else:
                         self.sim.command_gripper(req)

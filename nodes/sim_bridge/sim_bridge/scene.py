@@ -7,12 +7,16 @@
     seed: 0               # optional: jitters object sizes/colours (0 = nominal); the node's `seed`
                           # parameter, when not 0, overrides it
     description: "..."    # optional free text
+    disturb: {object: knife_1, by: [0.02, -0.08, 0.0]}  # optional: a test of grasp recovery
 
 xyz places the object in base_link: x, y of its body origin (the centre of its bounding box) and
 z = the height of its lowest point above the table top: 0 rests it on the table, z > 0 drops it from
 that height (the builder lifts the body origin by the object's rest height). yaw in rad about z.
 `contents` fills a container (cup, pan, ladle, bowl) with `count` loose items (sim_bridge.objects
 item types; optional `variant`): free bodies `<id>_<type>_<k>` dropped in layers into its cavity.
+`disturb` moves one object by `by` (m, base_link; |by| <= 0.3, z >= 0) the moment the first arm
+trajectory arrives: after the cell perceived the scene and before its grasp closes, so the first
+grasp finds nothing where the object was seen.
 Every problem raises :class:`SceneError` naming the file, the object and the problem; nothing is
 half-loaded.
 """
@@ -34,7 +38,9 @@ TABLE_Y = (-0.6, 0.6)
 # The robot's base cylinder (radius 0.07 m at the origin) plus clearance: no object there.
 BASE_KEEPOUT_R = 0.09
 
-SCENE_KEYS = {"objects", "target", "seed", "description"}
+SCENE_KEYS = {"objects", "target", "seed", "description", "disturb"}
+DISTURB_KEYS = {"object", "by"}
+MAX_DISTURB = 0.3
 OBJECT_KEYS = {"id", "type", "variant", "xyz", "yaw", "contents"}
 CONTENTS_KEYS = {"type", "count", "variant"}
 MAX_CONTENTS = 120
@@ -83,6 +89,8 @@ class Scene:
     seed: int = 0
     description: str = ""
     by_id: dict = field(default_factory=dict, compare=False)
+    # (object id, its move in base_link, m) at the first arm trajectory
+    disturb: tuple[str, tuple[float, float, float]] | None = None
 
     def get(self, obj_id: str) -> PlacedObject:
         return self.by_id[obj_id]
@@ -190,7 +198,23 @@ def parse_scene(data, source: str = "<scene>", seed_override: int | None = None)
     desc = data.get("description", "")
     if not isinstance(desc, str):
         err("`description` must be a string")
-    return Scene(source, tuple(placed), target, int(seed), desc, by_id)
+    disturb = _disturb(data.get("disturb"), by_id, err) if "disturb" in data else None
+    return Scene(source, tuple(placed), target, int(seed), desc, by_id, disturb)
+
+
+def _disturb(d, by_id: dict, err) -> tuple[str, tuple[float, float, float]]:
+    if not isinstance(d, dict) or set(d) != DISTURB_KEYS:
+        err(f"`disturb` must be a mapping with exactly {sorted(DISTURB_KEYS)}, got {d!r}")
+    oid, by = d["object"], d["by"]
+    if oid not in by_id or by_id[oid].spec.category == objlib.ITEM_LABEL:
+        err(f"disturb: {oid!r} is not the id of an object in the scene")
+    if objlib.type_info(by_id[oid].type).kinematic:
+        err(f"disturb: {oid!r} is a {by_id[oid].type}, which moves by itself")
+    if not (isinstance(by, list) and len(by) == 3 and all(_num(v) for v in by)):
+        err(f"disturb: by must be a list of 3 numbers (m), got {by!r}")
+    if math.hypot(*by) > MAX_DISTURB or by[2] < 0:
+        err(f"disturb: by {by} must be at most {MAX_DISTURB} m long, with z >= 0")
+    return oid, (float(by[0]), float(by[1]), float(by[2]))
 
 
 def _fill(container: PlacedObject, contents, seed: int, err, where: str) -> list[PlacedObject]:

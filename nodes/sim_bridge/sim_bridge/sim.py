@@ -103,6 +103,7 @@ class Simulator:
         self._fk_data, self._moving_links = fk_data, moving
         self.people = [Person(bm, o) for o, t in bm.object_types.items() if t == "hand"]
         self._steps = 0
+        self._disturb = scene.disturb
         mujoco.mj_forward(bm.model, data)
         self.step_for(SETTLE_S)
         self.initial_positions = {oid: data.xpos[b].copy() for oid, b in bm.object_bodies.items()}
@@ -141,6 +142,21 @@ class Simulator:
         self.step(max(0, int(round(seconds / self.timestep))))
 
     # ------------------------------------------------------------------ commands
+    def disturb_once(self) -> str | None:
+        """The scene's `disturb`, done once (at the first arm trajectory): moves the object, at
+        rest, by its offset. Returns what it did, or None."""
+        if self._disturb is None:
+            return None
+        oid, by = self._disturb
+        self._disturb = None
+        m, d = self.bm.model, self.data
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{oid}/free")
+        qa, da = self.bm.object_qadr[oid], m.jnt_dofadr[j]
+        d.qpos[qa:qa + 3] += np.asarray(by)
+        d.qvel[da:da + 6] = 0.0
+        mujoco.mj_forward(m, d)
+        return f"disturb: moved {oid} by {list(by)} m at the first arm trajectory"
+
     def command_arm(self, req: TrajectoryRequest) -> None:
         """Raises TrajectoryError when rejected: by the joint limits and speeds, or because the
         tcp would leave the workspace box or a moving link origin go below the table (MuJoCo

@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 import yaml
 
@@ -68,3 +69,31 @@ def test_seed_jitters_reproducibly():
     c = parse_scene(doc).objects[0].spec
     assert a == b
     assert a != c
+
+
+@pytest.mark.parametrize("disturb, pattern", [
+    ({"object": "knife_9", "by": [0.0, 0.05, 0.0]}, r"disturb: 'knife_9' is not the id"),
+    ({"object": "knife_1", "by": [0.0, 0.05]}, r"disturb: by must be a list of 3 numbers"),
+    ({"object": "knife_1", "by": [0.0, 0.5, 0.0]}, r"at most 0.3 m long"),
+    ({"object": "knife_1", "by": [0.0, 0.0, -0.01]}, r"z >= 0"),
+    ({"object": "knife_1"}, r"`disturb` must be a mapping with exactly \['by', 'object'\]"),
+    ("knife_1", r"`disturb` must be a mapping"),
+])
+def test_a_bad_disturbance_is_refused_naming_the_problem(tmp_path, disturb, pattern):
+    with pytest.raises(SceneError, match=pattern):
+        load_scene(_write(tmp_path, {"objects": [_obj()], "disturb": disturb}))
+
+
+def test_a_disturbance_moves_its_object_once_at_the_first_arm_trajectory(urdf_path, tmp_path):
+    from sim_bridge.sim import Simulator
+    sc = load_scene(_write(tmp_path, {"objects": [_obj()], "disturb": {"object": "knife_1", "by": [0.02, -0.08, 0.0]}}))
+    sim = Simulator(urdf_path, sc)
+    p0 = sim.outcome()["objects"]["knife_1"]["position"]
+    assert "moved knife_1" in sim.disturb_once()
+    sim.step_for(0.5)
+    p1 = sim.outcome()["objects"]["knife_1"]["position"]
+    assert np.allclose(np.subtract(p1, p0), [0.02, -0.08, 0.0], atol=2e-3), (p0, p1)
+    assert sim.disturb_once() is None
+    # a reload (reset_scene) arms it again
+    sim.load(sc)
+    assert sim.disturb_once() is not None
