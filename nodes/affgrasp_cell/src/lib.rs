@@ -8,6 +8,8 @@
 //!   remapping and [`qos`] presets.
 //! - [`robot`]: the URDF as the one description of the robot, with forward kinematics.
 //! - [`camera`]: the pinhole camera model from sensor_msgs/CameraInfo.
+//! - [`rgbd_crop`]: pixel boxes and square RGB-D crops around them (the detector's and the
+//!   segmenter's model inputs), mapped back to full-image pixels.
 //! - [`launch_file`]: launch files (`launch_configs/*.yaml`).
 //! - [`logging`]: one `tracing` set-up for every node.
 //! - [`onnx_runtime`]: where the ONNX Runtime shared library is.
@@ -25,6 +27,7 @@ pub mod onnx_runtime;
 pub mod params;
 pub mod perception;
 pub mod qos;
+pub mod rgbd_crop;
 pub mod robot;
 pub mod ros_args;
 pub mod startup;

@@ -6,7 +6,7 @@ mod common;
 
 use std::time::Instant;
 
-use detector::crops::{crop_rgbd, CropParams};
+use affgrasp_cell::rgbd_crop::{crop_rgbd, CropParams};
 use detector::proposals::{propose, ProposalParams, RansacParams, SupportPlane};
 
 fn stats(mut t: Vec<f64>) -> (f64, f64, f64, f64) {

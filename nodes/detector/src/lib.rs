@@ -1,9 +1,8 @@
-//! detector: class-agnostic object proposals from depth (`proposals`), crops (`crops`), target
+//! detector: class-agnostic object proposals from depth (`proposals`), target
 //! recognition by name (`recognition`), one request answered from one RGB-D frame with no DDS
 //! (`detect`), and the ROS wiring (`node`).
 
 pub mod config;
-pub mod crops;
 pub mod detect;
 pub mod node;
 pub mod proposals;

@@ -15,28 +15,10 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use affgrasp_cell::camera::PinholeCamera;
+use affgrasp_cell::rgbd_crop::PixelBox;
 use nalgebra::{
     Isometry3, Matrix3, Point3, SymmetricEigen, Translation3, Unit, UnitQuaternion, Vector3,
 };
-
-/// An axis-aligned pixel rectangle: columns `x .. x + w`, rows `y .. y + h`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub struct PixelBox {
-    pub x: u32,
-    pub y: u32,
-    pub w: u32,
-    pub h: u32,
-}
-
-impl PixelBox {
-    pub fn area(&self) -> u64 {
-        u64::from(self.w) * u64::from(self.h)
-    }
-
-    pub fn contains(&self, u: u32, v: u32) -> bool {
-        u >= self.x && v >= self.y && u < self.x + self.w && v < self.y + self.h
-    }
-}
 
 /// A plane `normal . p + offset = 0` in base_link; `normal` points up, away from the support.
 #[derive(Debug, Clone, Copy, PartialEq)]

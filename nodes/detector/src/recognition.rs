@@ -31,8 +31,7 @@ use serde::Deserialize;
 
 use affgrasp_cell::vocabulary::{normalise_words, resolve_class};
 
-use crate::crops::{crop_rgbd, Crop, CropError, CropParams};
-use crate::proposals::PixelBox;
+use affgrasp_cell::rgbd_crop::{crop_rgbd, Crop, CropError, CropParams, PixelBox};
 
 /// The ONNX Runtime release the `ort` binding targets (`api-31`), as the PyPI wheel names its library.
 pub use affgrasp_cell::onnx_runtime::ONNX_RUNTIME_LIBRARY_NAME;

@@ -22,11 +22,12 @@ use std::path::{Path, PathBuf};
 
 use affgrasp_cell::msgs::affgrasp::ObjectDetectionArray;
 use affgrasp_cell::msgs::standard::{CameraInfo, Image};
+use affgrasp_cell::rgbd_crop::PixelBox;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
 use common::Fixture;
 use detector::detect::detect;
-use detector::proposals::{propose, Aabb, PixelBox, ProposalParams};
+use detector::proposals::{propose, Aabb, ProposalParams};
 use detector::recognition::{
     box_iou, onnx_runtime_library, OpenVocabDetector, Precision, RecognitionError, RgbImage,
     TargetDetector, TargetMatch, TargetRecognizer,

@@ -7,9 +7,9 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
+use affgrasp_cell::rgbd_crop::{crop_rgbd, PixelBox};
 use common::{iou, Fixture};
-use detector::crops::crop_rgbd;
-use detector::proposals::{propose, PixelBox, ProposalParams};
+use detector::proposals::{propose, ProposalParams};
 use detector::recognition::{
     onnx_runtime_library, OpenVocabDetector, Precision, RecognitionError, RgbImage, TargetDetector,
     TargetRecognizer,

@@ -8,8 +8,7 @@ use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, ObjectDetection, SegmentAffordancesRequest,
 };
 use affgrasp_cell::msgs::standard::{CameraInfo, Image, Point};
-use detector::crops::{crop_rgbd, CropParams, CropWindow};
-use detector::proposals::PixelBox;
+use affgrasp_cell::rgbd_crop::{crop_rgbd, CropParams, CropWindow, PixelBox};
 use nalgebra::{Isometry3, Point3};
 
 use crate::model::{Crop, GatModel};

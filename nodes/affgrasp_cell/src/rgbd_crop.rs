@@ -1,4 +1,4 @@
-//! Square RGB(-D) crops around a proposal, resized to a model's input size, and the mapping back
+//! Pixel boxes, and square RGB(-D) crops around one (a detector's proposal, a segmenter's object), resized to a model's input size, and the mapping back
 //! to full-image pixels (to paste per-crop masks into full-image masks).
 //!
 //! Pixel coordinates are pixel centres (pixel (i, j) covers i - 0.5 .. i + 0.5). A crop window is
@@ -8,7 +8,24 @@
 // `!(x > 0.0)` is meant: a NaN parameter must fail validation too.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::proposals::PixelBox;
+/// An axis-aligned pixel rectangle: columns `x .. x + w`, rows `y .. y + h`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct PixelBox {
+    pub x: u32,
+    pub y: u32,
+    pub w: u32,
+    pub h: u32,
+}
+
+impl PixelBox {
+    pub fn area(&self) -> u64 {
+        u64::from(self.w) * u64::from(self.h)
+    }
+
+    pub fn contains(&self, u: u32, v: u32) -> bool {
+        u >= self.x && v >= self.y && u < self.x + self.w && v < self.y + self.h
+    }
+}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CropParams {
