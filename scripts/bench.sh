@@ -1,5 +1,8 @@
 #!/usr/bin/env bash
 #   scripts/bench.sh [transport] [ARGS]   the image-transport benchmark (below)
+#   scripts/bench.sh trials SPEC [ARGS]   seeded whole-task trials judged from ground truth
+#                                         (tests/bench/trials.py: out/trials/<spec>/trials.jsonl,
+#                                         report.{md,json,png}; resumable; --jobs N --limit-s S)
 #   scripts/bench.sh task [ARGS]          task-to-grasp latency (tests/bench/task_latency.py: per-stage
 #                                         p50/p99, task to first arm motion, GAT with and without the
 #                                         depth injector, ort 1 and 2 threads, node peak memory; out/bench/
@@ -22,7 +25,7 @@
 set -euo pipefail
 mode=transport
 case "${1:-}" in
-    transport|task) mode="$1"; shift ;;
+    transport|task|trials) mode="$1"; shift ;;
 esac
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
@@ -39,6 +42,10 @@ if [ "${AFFGRASP_SETUP:-1}" = "0" ]; then
     cargo build --quiet --workspace --bins
 else
     source scripts/setup.sh
+fi
+if [ "$mode" = trials ]; then
+    # each trial runs in a network namespace of its own (the runner itself speaks no DDS)
+    exec "$AFFGRASP_PYTHON" tests/bench/trials.py "$@"
 fi
 if [ "$mode" = task ]; then
     exec scripts/netns.sh "$AFFGRASP_PYTHON" tests/bench/task_latency.py "$@"

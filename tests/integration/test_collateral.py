@@ -3,38 +3,16 @@ the tool and its target moves more than 2 cm or tips over (its up axis more than
 from where it started)."""
 from __future__ import annotations
 
-import math
 import os
 
-import numpy as np
 import pytest
 
 from conftest import LAUNCH_DIR
+from judge import collateral
 from test_pick import StatusLog
 from test_tool_use import start_task
 
 SEEDS = [int(s) for s in os.environ.get("AFFGRASP_COLLATERAL_SEEDS", "0,1").split(",") if s]
-MOVED_M = 0.02
-TIPPED_DEG = 20.0
-
-
-def up_axis(q) -> np.ndarray:
-    w, x, y, z = q
-    return np.array([2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y)])
-
-
-def collateral(before: dict, after: dict, spared: set[str]) -> dict[str, str]:
-    """Objects other than `spared` that moved more than MOVED_M or tipped more than TIPPED_DEG."""
-    hit = {}
-    for oid, b in before["objects"].items():
-        if oid in spared or oid not in after["objects"]:
-            continue
-        a = after["objects"][oid]
-        moved = float(np.linalg.norm(np.subtract(a["position"], b["position"])))
-        tilt = math.degrees(math.acos(float(np.clip(np.dot(up_axis(a["quaternion"]), up_axis(b["quaternion"])), -1, 1))))
-        if moved > MOVED_M or tilt > TIPPED_DEG:
-            hit[oid] = f"moved {moved * 100:.1f} cm, tilted {tilt:.0f} deg"
-    return hit
 
 
 @pytest.mark.parametrize("scene", ["knife_cake.yaml", "knife_cake_clutter.yaml"])

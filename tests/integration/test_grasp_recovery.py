@@ -6,7 +6,8 @@ from __future__ import annotations
 
 from conftest import LAUNCH_DIR
 from test_pick import StatusLog
-from test_tool_use import run_task, tool_touches_target
+from judge import touched
+from test_tool_use import run_task
 
 SCENE = LAUNCH_DIR / "scenes" / "knife_cake_moved.yaml"
 
@@ -26,6 +27,6 @@ def test_a_grasp_that_closes_on_nothing_is_tried_again_on_the_object_where_it_no
     moved = at_grasp["objects"]["knife_1"]
     for finger, geoms in at_grasp["finger_contacts"].items():
         assert geoms and all(g.startswith("knife_1/grasp/") for g in geoms), (finger, geoms)
-    assert tool_touches_target(touches, "knife_1/cut/", "cake_1/"), "the blade never touched the cake"
+    assert touched(touches, "knife_1/cut/", "cake_1/"), "the blade never touched the cake"
     assert StatusLog.value(status.items[-1], "stage") == "all stages", lines
     print("recovered:", *retries, f"knife at {moved['position']}", sep="\n  ")

@@ -14,6 +14,7 @@ import yaml
 from std_msgs.msg import String
 
 from conftest import LAUNCH_DIR
+from judge import touched
 from test_pick import StatusLog, wait_for_robot
 
 SEEDS = [int(s) for s in os.environ.get("AFFGRASP_TOOL_SEEDS", "1,2").split(",")]
@@ -80,12 +81,6 @@ def run_task(launch, client_for, scene, seed: int, task: str, contact_stage: str
     return status, at_grasp, touches
 
 
-def tool_touches_target(touches, tool_part: str, target: str) -> bool:
-    return any((tool_part in k["geom1"] and k["geom2"].startswith(target)) or
-               (tool_part in k["geom2"] and k["geom1"].startswith(target))
-               for contacts in touches for k in contacts)
-
-
 @pytest.mark.parametrize("variant,seed", TRIALS)
 def test_cut_cake_uses_the_knife_by_its_handle_on_the_cake(launch, client_for, tmp_path, variant, seed):
     scene = scene_with_variant(tmp_path, "knife_cake.yaml", "knife_1", variant)
@@ -93,7 +88,7 @@ def test_cut_cake_uses_the_knife_by_its_handle_on_the_cake(launch, client_for, t
     assert at_grasp["holding"] == "knife_1", at_grasp["holding"]
     for finger, geoms in at_grasp["finger_contacts"].items():
         assert geoms and all(g.startswith("knife_1/grasp/") for g in geoms), (finger, geoms)
-    assert tool_touches_target(touches, "knife_1/cut/", "cake_1/"), "the blade never touched the cake"
+    assert touched(touches, "knife_1/cut/", "cake_1/"), "the blade never touched the cake"
 
 
 @pytest.mark.parametrize("variant,seed", TRIALS)
@@ -105,7 +100,7 @@ def test_pound_the_nail_uses_the_hammer(launch, client_for, tmp_path, variant, s
         assert geoms and all(g.startswith("hammer_1/grasp/") for g in geoms), (finger, geoms)
     # the board's geoms in sim_bridge/objects.py's order: 0 the board, 1 the nail's shank, 2 its head
     nail = ("board_1/target/1", "board_1/target/2")
-    assert any(tool_touches_target(touches, "hammer_1/pound/", g) for g in nail), "the head never struck the nail"
+    assert any(touched(touches, "hammer_1/pound/", g) for g in nail), "the head never struck the nail"
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -116,7 +111,7 @@ def test_cut_the_cake_with_the_scissors_uses_the_scissors_the_task_names(launch,
     assert at_grasp["holding"] == "scissors_1", (at_grasp["holding"], chosen.message)
     for finger, geoms in at_grasp["finger_contacts"].items():
         assert geoms and all(g.startswith("scissors_1/grasp/") for g in geoms), (finger, geoms)
-    assert tool_touches_target(touches, "scissors_1/cut/", "cake_1/"), "the blades never touched the cake"
+    assert touched(touches, "scissors_1/cut/", "cake_1/"), "the blades never touched the cake"
 
 
 

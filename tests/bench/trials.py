@@ -1,0 +1,458 @@
+"""The trial runner (not a test): seeded trials of whole tasks from a spec file, each judged from the
+sim's ground truth, as the paper's robot evaluations count them.
+
+    scripts/bench.sh trials launch_configs/trials/smoke.yaml [--jobs N] [--out DIR] [--limit-s S]
+
+A spec lists entries; each entry is a task on a scene over seeds and tool variants:
+
+    trials:
+      - {task: "cut cake", scene: knife_cake.yaml, affordance: cut, seeds: [1, 2], variants: {knife_1: [1, 2]}}
+
+`scene` is a file of launch_configs/scenes (or a path); `affordance` is the verb's, which names the
+right tools (every scene object whose library type affords it); `seeds` run with the scene's own
+variants, and each variant of `variants` runs with the first seed. Every trial is a launch of the
+whole cell (full_cell.yaml) in a network namespace and on a DDS domain of its own
+(scripts/netns.sh), a real rclpy client publishing the task; up to `--jobs` run at once. A trial
+past `--limit-s` is killed and counted as failed with the cause "timeout".
+
+Each trial writes one JSON line to DIR/trials.jsonl: its id, task, scene, seed, variant, the held
+object, each stage's last state, the counts below and the failure cause. A run that is killed picks
+up from that file: trials already in it are not run again. At the end the run writes
+DIR/report.md, DIR/report.json and DIR/report.png.
+
+Counted per trial (ground truth only):
+- right tool: the object held after the pick is one the task's affordance names (the paper's
+  "correct affordance" also asks the predicted parts' IoU; the judge has no part masks yet);
+- grasp: the right tool is held after the lift and the hold, with every finger contact on its
+  graspable part;
+- interaction: every stage done and the task's criterion: cut and pound, the tool's functional part
+  touched the target while the primitive ran; pour, >= 80 % of the container's items in the target
+  and none spilled before the tip;
+- collateral: another object than the tool and the target moved > 2 cm or tipped > 20 degrees.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "integration"))
+from judge import collateral, touched  # noqa: E402
+from task_latency import LAUNCH, READY_NODES, REPO, Launch  # noqa: E402
+
+SCENES = LAUNCH / "scenes"
+ENTRY_KEYS = {"task", "scene", "affordance", "seeds", "variants"}
+AFFORDANCES = {"cut", "pound", "contain", "scoop", "support", "screw", "stick"}
+# the stages while which the tool is on the target, per affordance
+CONTACT_STAGES = {"cut": {"saw"}, "pound": {"strike"}, "contain": {"pour", "drain"}}
+POURED = 0.8
+# the geoms of a target type that the tool must touch (`<id>/<these>`); any of its geoms otherwise
+TARGET_GEOMS = {"board_with_nail": ("target/1", "target/2")}  # the nail's shank and head
+
+
+class SpecError(Exception):
+    pass
+
+
+def log(msg: str):
+    print(f"[trials] {msg}", file=sys.stderr, flush=True)
+
+
+# ------------------------------------------------------------------------------------ the spec
+def load_spec(path: Path) -> list[dict]:
+    """The trials of a spec file, each a dict; SpecError naming the file and line of a bad entry.
+    Scenes are loaded (object types, ids, placement) before any trial starts."""
+    from sim_bridge.scene import SceneError, load_scene
+
+    try:
+        text = path.read_text()
+        root = yaml.compose(text)
+    except (OSError, yaml.YAMLError) as e:
+        raise SpecError(f"{path}: {e}") from e
+    doc = yaml.safe_load(text)
+    if not isinstance(doc, dict) or not isinstance(doc.get("trials"), list) or not doc["trials"]:
+        raise SpecError(f"{path}: the top level must be a mapping with a non-empty `trials` list")
+    nodes = next(v for k, v in root.value if k.value == "trials").value
+    trials, seen = [], set()
+    for entry, node in zip(doc["trials"], nodes):
+        where = f"{path}:{node.start_mark.line + 1}"
+
+        def err(msg):
+            raise SpecError(f"{where}: {msg}")
+
+        if not isinstance(entry, dict):
+            err("an entry must be a mapping")
+        unknown = set(entry) - ENTRY_KEYS
+        if unknown:
+            err(f"unknown key(s) {sorted(unknown)} (allowed: {sorted(ENTRY_KEYS)})")
+        for k in ("task", "scene", "affordance"):
+            if not isinstance(entry.get(k), str) or not entry[k].strip():
+                err(f"`{k}` must be a non-empty string")
+        if entry["affordance"] not in AFFORDANCES:
+            err(f"unknown affordance {entry['affordance']!r} (known: {', '.join(sorted(AFFORDANCES))})")
+        scene_path = Path(entry["scene"]) if "/" in entry["scene"] else SCENES / entry["scene"]
+        try:
+            scene = load_scene(scene_path)
+        except SceneError as e:
+            err(str(e))
+        seeds = entry.get("seeds", [0])
+        if not (isinstance(seeds, list) and seeds and all(isinstance(s, int) and not isinstance(s, bool)
+                                                          for s in seeds)):
+            err(f"`seeds` must be a non-empty list of integers, got {seeds!r}")
+        variants = entry.get("variants", {}) or {}
+        if not isinstance(variants, dict):
+            err("`variants` must map an object id to a list of variants")
+        for oid, vs in variants.items():
+            if oid not in scene.by_id:
+                err(f"variants: {oid!r} is not an object of {scene_path.name}")
+            if not (isinstance(vs, list) and all(isinstance(v, int) and 0 <= v <= 2 for v in vs)):
+                err(f"variants of {oid!r} must be a list of 0, 1 or 2, got {vs!r}")
+        runs = [(s, None, None) for s in seeds] + [(seeds[0], oid, v) for oid, vs in variants.items() for v in vs]
+        for seed, oid, v in runs:
+            tid = f"{entry['task']}|{scene_path.name}|seed {seed}" + (f"|{oid} v{v}" if oid else "")
+            if tid in seen:
+                err(f"trial {tid!r} is listed twice")
+            seen.add(tid)
+            trials.append({"id": tid, "task": entry["task"], "scene": str(scene_path), "target": scene.target,
+                           "affordance": entry["affordance"], "seed": seed, "variant": [oid, v] if oid else None})
+    return trials
+
+
+# ------------------------------------------------------------------------------------ one trial
+def scene_file(trial: dict, tmp: Path) -> Path:
+    """The trial's scene, with its tool variant applied."""
+    if not trial["variant"]:
+        return Path(trial["scene"])
+    oid, v = trial["variant"]
+    doc = yaml.safe_load(Path(trial["scene"]).read_text())
+    for o in doc["objects"]:
+        if o["id"] == oid:
+            o["variant"] = v
+    out = tmp / "scene.yaml"
+    out.write_text(yaml.safe_dump(doc))
+    return out
+
+
+def right_tools(outcome: dict, affordance: str) -> set[str]:
+    from sim_bridge import objects as objlib
+
+    tools = {t for t in objlib.types() if objlib.type_info(t).category == "tool"
+             and objlib.type_info(t).affordance == affordance}
+    return {oid for oid, o in outcome["objects"].items() if o["type"] in tools}
+
+
+def run_one(trial: dict, domain: int, limit_s: float) -> dict:
+    """One launch of the whole cell, the task published once, judged from ground truth."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
+
+    t_start = time.monotonic()
+    tmp = Path(tempfile.mkdtemp(prefix="trial_"))
+    l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={scene_file(trial, tmp)}", f"seed:={trial['seed']}"], domain)
+    ctx = rclpy.Context()
+    stages: dict[str, str] = {}
+    statuses: list[str] = []
+    final: dict = {}
+    try:
+        l.wait_up()
+        rclpy.init(context=ctx, domain_id=domain)
+        node = rclpy.create_node("trial_runner", context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        outcome_cli = node.create_client(Trigger, "/sim_bridge/trial_outcome")
+
+        def on_status(s):
+            kv = {k.key: k.value for k in s.values}
+            if kv.get("goal") != "task":
+                return
+            statuses.append(s.message)
+            stages[kv["stage"]] = kv["state"]
+            if kv["state"] in ("failed", "refused", "stopped") or (kv["stage"], kv["state"]) == ("all stages", "done"):
+                final.setdefault("stage", kv["stage"])
+                final.setdefault("state", kv["state"])
+                final.setdefault("detail", kv.get("detail", ""))
+
+        node.create_subscription(DiagnosticStatus, "/affgrasp/status", on_status, 50)
+        pub = node.create_publisher(String, "/affgrasp/task", 10)
+
+        def spin_until(pred, timeout):
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.02)
+                if pred():
+                    return True
+            return False
+
+        def outcome() -> dict:
+            fut = outcome_cli.call_async(Trigger.Request())
+            if not spin_until(fut.done, 20) or not fut.result().success:
+                raise RuntimeError("no trial outcome from the sim")
+            return json.loads(fut.result().message)
+
+        if not spin_until(lambda: pub.get_subscription_count() > 0 and outcome_cli.service_is_ready(), 60):
+            raise RuntimeError("the executor's task reader or the sim's outcome service did not appear")
+        l.wait_ready(READY_NODES)
+        before = outcome()
+        pub.publish(String(data=trial["task"]))
+        deadline = t_start + limit_s
+        at_grasp, at_tip, touches = None, None, []
+        contact_stages = CONTACT_STAGES.get(trial["affordance"], set())
+        while not final and time.monotonic() < deadline:
+            spin_until(lambda: bool(final), 0.2)
+            if at_grasp is None and stages.get("hold") == "done":
+                at_grasp = outcome()
+            if at_tip is None and stages.get("tip") == "running":
+                at_tip = outcome()
+            if any(stages.get(s) == "running" for s in contact_stages):
+                touches.append(outcome()["contacts"])
+        timed_out = not final
+        after = outcome()
+        node.destroy_node()
+    finally:
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)
+        l.stop()
+    return judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_out, statuses,
+                 time.monotonic() - t_start)
+
+
+def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_out, statuses, seconds) -> dict:
+    right = right_tools(before, trial["affordance"])
+    held = (at_grasp or {}).get("holding")
+    target = trial["target"]
+    right_tool = held in right
+    grasp = bool(right_tool and at_grasp and at_grasp["finger_contacts"]
+                 and all(geoms and all(g.startswith(f"{held}/grasp/") for g in geoms)
+                         for geoms in at_grasp["finger_contacts"].values()))
+    done = final.get("stage") == "all stages" and final.get("state") == "done"
+    detail = {}
+    if trial["affordance"] == "contain":
+        # >= 80 % of the items end in the target, none spilled on the way (before the tip)
+        n0 = len(before["contents"].get(held, [])) if held else 0
+        poured = len(after["contents"].get(target, [])) if target else 0
+        spilled_on_way = len(at_tip["loose_items"]) if at_tip else None
+        detail = {"items": n0, "in_target": poured, "spilled_on_the_way": spilled_on_way,
+                  "spilled": len(after["loose_items"])}
+        on_target = n0 > 0 and poured >= POURED * n0 and spilled_on_way == 0
+    else:
+        ttype = before["objects"].get(target, {}).get("type") if target else None
+        geoms = TARGET_GEOMS.get(ttype, ("",))
+        on_target = bool(held and target) and any(
+            touched(touches, f"{held}/{trial['affordance']}/", f"{target}/{g}") for g in geoms)
+    interaction = done and grasp and on_target
+    hit = collateral(before, after, {held or "", target or ""})
+    if timed_out:
+        cause = "timeout"
+    elif final.get("state") in ("failed", "refused", "stopped"):
+        cause = f"{final['stage']}: {final['detail']}"
+    elif not right_tool:
+        cause = "wrong object"
+    elif not grasp:
+        cause = "grasp off the graspable part"
+    elif not on_target:
+        cause = "primitive missed the target"
+    elif hit:
+        cause = "collateral"
+    else:
+        cause = None
+    return {**trial, "held": held, "right_tool": right_tool, "grasp": grasp, "interaction": interaction,
+            "collateral": hit, "detail": detail, "stages": stages, "cause": cause, "seconds": round(seconds, 1),
+            "statuses": statuses[-3:]}
+
+
+def run_in_netns(trial: dict, domain: int, limit_s: float) -> dict:
+    """run_one in a network namespace of its own (this script again, under scripts/netns.sh); killed
+    at the time limit (plus start-up and shut-down slack) and then counted as a timeout."""
+    env = {k: v for k, v in os.environ.items() if k != "AFFGRASP_NETNS"}
+    cmd = [str(REPO / "scripts" / "netns.sh"), sys.executable, __file__, "--one",
+           json.dumps({"trial": trial, "domain": domain, "limit_s": limit_s})]
+    t0 = time.monotonic()
+    try:
+        p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=limit_s + 90,
+                           start_new_session=True)
+    except subprocess.TimeoutExpired:
+        return {**trial, "held": None, "right_tool": False, "grasp": False, "interaction": False,
+                "collateral": {}, "stages": {}, "cause": "timeout", "seconds": round(time.monotonic() - t0, 1)}
+    lines = p.stdout.strip().splitlines()
+    if p.returncode != 0 or not lines:
+        tail = (p.stdout + p.stderr)[-1500:]
+        return {**trial, "held": None, "right_tool": False, "grasp": False, "interaction": False,
+                "collateral": {}, "stages": {}, "cause": f"trial crashed (exit {p.returncode}): {tail}",
+                "seconds": round(time.monotonic() - t0, 1)}
+    return json.loads(lines[-1])
+
+
+# ------------------------------------------------------------------------------------ the report
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of k successes in n trials."""
+    if n == 0:
+        return (0.0, 0.0)
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+COUNTS = [("right_tool", "right tool"), ("grasp", "grasp"), ("interaction", "interaction")]
+
+
+def summarise(results: list[dict]) -> dict:
+    def counts(rs):
+        n = len(rs)
+        row = {"trials": n}
+        for key, _ in COUNTS:
+            k = sum(bool(r[key]) for r in rs)
+            row[key] = {"k": k, "pct": 100.0 * k / n if n else 0.0, "ci95": [100 * x for x in wilson(k, n)]}
+        k = sum(not r["collateral"] for r in rs)
+        row["no_collateral"] = {"k": k, "pct": 100.0 * k / n if n else 0.0, "ci95": [100 * x for x in wilson(k, n)]}
+        return row
+
+    tasks = sorted({r["task"] for r in results})
+    causes: dict[str, int] = {}
+    for r in results:
+        if r["cause"]:
+            key = r["cause"] if r["cause"] in ("timeout", "wrong object", "collateral") else r["cause"].split(": ")[0]
+            causes[key] = causes.get(key, 0) + 1
+    secs = sorted(r["seconds"] for r in results)
+    return {"all": counts(results), "per_task": {t: counts([r for r in results if r["task"] == t]) for t in tasks},
+            "causes": causes, "seconds_p50": secs[len(secs) // 2] if secs else None}
+
+
+def report_md(name: str, s: dict, meta: dict) -> str:
+    def cells(row):
+        out = [str(row["trials"])]
+        for key in [k for k, _ in COUNTS] + ["no_collateral"]:
+            c = row[key]
+            out.append(f"{c['k']} ({c['pct']:.0f} %, {c['ci95'][0]:.0f}-{c['ci95'][1]:.0f})")
+        return " | ".join(out)
+
+    lines = [f"# Trials: {name}", "",
+             f"{meta['date']}, `{meta['command']}`, {meta['machine']}, {meta['duration_min']:.1f} min; "
+             "counts with their percentage and 95 % Wilson interval.", "",
+             "| tasks | trials | right tool | grasp | interaction | no collateral |", "|---|---|---|---|---|---|",
+             f"| all | {cells(s['all'])} |"]
+    lines += [f"| \"{t}\" | {cells(row)} |" for t, row in s["per_task"].items()]
+    lines += ["", "Failures by cause: " + (", ".join(f"{c} {n}" for c, n in sorted(s["causes"].items())) or "none") + ".",
+              f"Time per trial: {s['seconds_p50']} s p50.", ""]
+    return "\n".join(lines)
+
+
+def report_png(s: dict, path: Path):
+    """Bars of the three counts and no-collateral per task, with their 95 % intervals."""
+    from PIL import Image, ImageDraw
+
+    rows = list(s["per_task"].items()) + [("all", s["all"])]
+    keys = [k for k, _ in COUNTS] + ["no_collateral"]
+    colours = [(70, 130, 180), (60, 160, 90), (220, 140, 40), (150, 150, 150)]
+    w, h, left, top, bar = 160 * len(rows) + 80, 360, 60, 30, 28
+    img = Image.new("RGB", (w, h), "white")
+    d = ImageDraw.Draw(img)
+    y = lambda pct: top + (h - top - 60) * (1 - pct / 100)
+    for pct in (0, 50, 100):
+        d.line([(left, y(pct)), (w - 10, y(pct))], fill=(220, 220, 220))
+        d.text((10, y(pct) - 6), f"{pct} %", fill="black")
+    for i, (name, row) in enumerate(rows):
+        x0 = left + 10 + i * 160
+        for j, key in enumerate(keys):
+            c = row[key]
+            x = x0 + j * (bar + 4)
+            d.rectangle([x, y(c["pct"]), x + bar, y(0)], fill=colours[j])
+            lo, hi = c["ci95"]
+            d.line([(x + bar / 2, y(lo)), (x + bar / 2, y(hi))], fill="black", width=2)
+        d.text((x0, h - 50), name[:24], fill="black")
+    for j, (key, label) in enumerate(COUNTS + [("no_collateral", "no collateral")]):
+        d.rectangle([left + j * 130, 8, left + j * 130 + 10, 18], fill=colours[j])
+        d.text((left + j * 130 + 14, 7), label, fill="black")
+    img.save(path)
+
+
+# ------------------------------------------------------------------------------------ main
+def progress(done: int, total: int, t0: float):
+    el = time.monotonic() - t0
+    eta = el / done * (total - done) if done else 0.0
+    filled = int(30 * done / total) if total else 30
+    print(f"\r[trials] {done}/{total} [{'=' * filled}{' ' * (30 - filled)}] {el / 60:.1f} min, "
+          f"ETA {eta / 60:.1f} min", end="" if done < total else "\n", file=sys.stderr, flush=True)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("spec", nargs="?", type=Path)
+    ap.add_argument("--out", type=Path)
+    ap.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2) // 2))
+    ap.add_argument("--limit-s", type=float, default=300.0)
+    ap.add_argument("--one", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.one:
+        job = json.loads(a.one)
+        print(json.dumps(run_one(job["trial"], job["domain"], job["limit_s"])))
+        return 0
+    if a.spec is None:
+        ap.error("a spec file is needed")
+    try:
+        trials = load_spec(a.spec)
+    except SpecError as e:
+        log(f"error: {e}")
+        return 2
+    out = a.out or REPO / "out" / "trials" / a.spec.stem
+    out.mkdir(parents=True, exist_ok=True)
+    results_file = out / "trials.jsonl"
+    done = {}
+    if results_file.exists():
+        for line in results_file.read_text().splitlines():
+            r = json.loads(line)
+            done[r["id"]] = r
+    todo = [t for t in trials if t["id"] not in done]
+    log(f"{len(trials)} trials in {a.spec}; {len(done)} already in {results_file}; {len(todo)} to run, "
+        f"{a.jobs} at a time")
+    t0, lock, finished = time.monotonic(), threading.Lock(), [len(trials) - len(todo)]
+
+    def work(k_trial):
+        k, trial = k_trial
+        r = run_in_netns(trial, 1 + k % 200, a.limit_s)
+        with lock:
+            with results_file.open("a") as f:
+                f.write(json.dumps(r) + "\n")
+            done[r["id"]] = r
+            finished[0] += 1
+            if r["cause"]:
+                print(file=sys.stderr)
+                log(f"{r['id']}: {r['cause'][:200]}")
+            progress(finished[0], len(trials), t0)
+
+    progress(finished[0], len(trials), t0)
+    with ThreadPoolExecutor(max_workers=a.jobs) as pool:
+        list(pool.map(work, enumerate(todo)))
+    results = [done[t["id"]] for t in trials]
+    s = summarise(results)
+    meta = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            "command": f"scripts/bench.sh trials {a.spec} --jobs {a.jobs}",
+            "machine": f"{os.cpu_count()} cores, {Path('/proc/cpuinfo').read_text().split('model name')[1].split(':')[1].splitlines()[0].strip()}"
+            if Path("/proc/cpuinfo").exists() else "unknown",
+            "duration_min": (time.monotonic() - t0) / 60}
+    (out / "report.json").write_text(json.dumps({"meta": meta, "summary": s, "trials": results}, indent=1))
+    md = report_md(a.spec.stem, s, meta)
+    (out / "report.md").write_text(md)
+    report_png(s, out / "report.png")
+    print(md)
+    log(f"wrote {out}/report.md, report.json, report.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,70 @@
+"""The trial runner (tests/bench/trials.py, `scripts/bench.sh trials`) through its command line:
+bad spec files are refused naming file and line with no trial started; the smoke set's 10 whole
+tasks run, each in a network namespace of its own, judged from ground truth, and a second run
+resumes from the results file without running any trial again."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+
+RUNNER = REPO / "tests" / "bench" / "trials.py"
+SMOKE = REPO / "launch_configs" / "trials" / "smoke.yaml"
+
+
+def runner(*args, timeout=60):
+    env = dict(os.environ)
+    return subprocess.run([sys.executable, str(RUNNER), *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+@pytest.mark.parametrize("entry,message", [
+    ('{task: "cut cake", scene: knife_cake.yaml, affordance: slice}', "unknown affordance 'slice'"),
+    ('{task: "cut cake", scene: knife_cake.yaml, affordance: cut, variants: {spoon_9: [1]}}',
+     "variants: 'spoon_9' is not an object of knife_cake.yaml"),
+    ('{task: "cut cake", scene: knife_cake.yaml, affordance: cut, seeds: [1, 1]}', "is listed twice"),
+    ('{task: "cut cake", scene: nowhere.yaml, affordance: cut}', "file not found"),
+    ('{task: "cut cake", scene: knife_cake.yaml, affordance: cut, colour: red}', "unknown key(s) ['colour']"),
+    ('{task: "", scene: knife_cake.yaml, affordance: cut}', "`task` must be a non-empty string"),
+])
+def test_a_bad_spec_names_its_line_and_starts_no_trial(tmp_path, entry, message):
+    spec = tmp_path / "bad.yaml"
+    spec.write_text("# a spec\ntrials:\n  - {task: \"cut cake\", scene: knife_cake.yaml, affordance: cut}\n"
+                    f"  - {entry}\n")
+    r = runner(spec, "--out", tmp_path / "out")
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"{spec}:4: " in r.stderr and message in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists(), "a trial started"
+
+
+def test_the_smoke_set_runs_judged_by_ground_truth_and_resumes(tmp_path):
+    out = tmp_path / "smoke"
+    r = runner(SMOKE, "--out", out, timeout=3600)
+    print(r.stdout, r.stderr[-3000:], sep="\n")
+    assert r.returncode == 0, r.stderr[-3000:]
+    trials = [json.loads(l) for l in (out / "trials.jsonl").read_text().splitlines()]
+    assert len(trials) == 10
+    for t in trials:
+        assert t["right_tool"] and t["grasp"] and t["interaction"] and not t["collateral"], t
+    report = json.loads((out / "report.json").read_text())["summary"]["all"]
+    assert report["trials"] == 10 and report["interaction"]["k"] == 10, report
+    assert (out / "report.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # a second run finds every trial in the results file and runs none
+    again = runner(SMOKE, "--out", out, timeout=120)
+    assert again.returncode == 0 and "10 already in" in again.stderr and "0 to run" in again.stderr, again.stderr
+    assert len((out / "trials.jsonl").read_text().splitlines()) == 10
+
+
+def test_a_trial_past_its_time_limit_is_killed_and_counted_as_a_timeout(tmp_path):
+    spec = tmp_path / "one.yaml"
+    spec.write_text('trials:\n  - {task: "cut cake", scene: knife_cake.yaml, affordance: cut}\n')
+    r = runner(spec, "--out", tmp_path / "out", "--limit-s", "15", timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    (t,) = [json.loads(l) for l in (tmp_path / "out" / "trials.jsonl").read_text().splitlines()]
+    assert t["cause"] == "timeout" and not t["interaction"], t
