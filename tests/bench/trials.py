@@ -9,7 +9,8 @@ A spec lists entries; each entry is a task on a scene over seeds and tool varian
       - {task: "cut cake", scene: knife_cake.yaml, affordance: cut, seeds: [1, 2], variants: {knife_1: [1, 2]}}
 
 `scene` is a file of launch_configs/scenes (or a path); `affordance` is the verb's, which names the
-right tools (every scene object whose library type affords it); `seeds` run with the scene's own
+right tools (every scene object whose library type affords it), or `tool` names the one right tool
+(a task that names its tool: "cut the cake with the scissors"); `seeds` run with the scene's own
 variants, and each variant of `variants` runs with the first seed. Every trial is a launch of the
 whole cell (full_cell.yaml) in a network namespace and on a DDS domain of its own
 (scripts/netns.sh), a real rclpy client publishing the task; up to `--jobs` run at once. A trial
@@ -52,7 +53,7 @@ from judge import collateral, touched  # noqa: E402
 from task_latency import LAUNCH, READY_NODES, REPO, Launch  # noqa: E402
 
 SCENES = LAUNCH / "scenes"
-ENTRY_KEYS = {"task", "scene", "affordance", "seeds", "variants"}
+ENTRY_KEYS = {"task", "scene", "affordance", "tool", "seeds", "variants"}
 AFFORDANCES = {"cut", "pound", "contain", "scoop", "support", "screw", "stick"}
 # the stages while which the tool is on the target, per affordance
 CONTACT_STAGES = {"cut": {"saw"}, "pound": {"strike"}, "contain": {"pour", "drain"}}
@@ -106,6 +107,9 @@ def load_spec(path: Path) -> list[dict]:
             scene = load_scene(scene_path)
         except SceneError as e:
             err(str(e))
+        tool = entry.get("tool")
+        if tool is not None and (tool not in scene.by_id or scene.by_id[tool].spec.category != "tool"):
+            err(f"tool: {tool!r} is not a tool of {scene_path.name}")
         seeds = entry.get("seeds", [0])
         if not (isinstance(seeds, list) and seeds and all(isinstance(s, int) and not isinstance(s, bool)
                                                           for s in seeds)):
@@ -125,6 +129,7 @@ def load_spec(path: Path) -> list[dict]:
                 err(f"trial {tid!r} is listed twice")
             seen.add(tid)
             trials.append({"id": tid, "task": entry["task"], "scene": str(scene_path), "target": scene.target,
+                           "tool": tool,
                            "affordance": entry["affordance"], "seed": seed, "variant": [oid, v] if oid else None})
     return trials
 
@@ -231,7 +236,7 @@ def run_one(trial: dict, domain: int, limit_s: float) -> dict:
 
 
 def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_out, statuses, seconds) -> dict:
-    right = right_tools(before, trial["affordance"])
+    right = {trial["tool"]} if trial.get("tool") else right_tools(before, trial["affordance"])
     held = (at_grasp or {}).get("holding")
     target = trial["target"]
     right_tool = held in right
