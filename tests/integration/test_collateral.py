@@ -9,7 +9,6 @@ import pytest
 
 from conftest import LAUNCH_DIR
 from judge import collateral
-from test_pick import StatusLog
 from test_tool_use import start_task
 
 SEEDS = [int(s) for s in os.environ.get("AFFGRASP_COLLATERAL_SEEDS", "0,1").split(",") if s]
