@@ -114,16 +114,23 @@ def test_a_goal_while_another_runs_is_refused_and_the_first_completes(launch, cl
     assert status.find("all stages", "done"), status.text()
 
 
-def test_killing_the_sim_mid_pick_stops_the_launch_non_zero(launch, client_for):
-    l = launch("cell_sim.yaml")
+def pick_the_block_until(launch, client_for, launch_file, stage: str):
+    """Launches `launch_file`, sends a top-down pick of the scene's block and waits until `stage`
+    runs; returns the launch, the client, the status log and the sim bridge's pid."""
+    l = launch(launch_file)
     l.wait_up()
     c = client_for(l)
     wait_for_robot(c)
     status = StatusLog(c)
     block = c.trial_outcome()["objects"]["block_1"]["position"]
     send_goal(c, top_down_grasp(*block, 0.0))
-    c.spin_until(lambda: status.find("move to pre-grasp", "running"), 60, "the pick to start")
+    c.spin_until(lambda: status.find(stage, "running"), 60, f"{stage} to start")
     pid = int(l.wait_for(r"started sim_bridge \(pid (\d+)\)", 5).group(1))
+    return l, c, status, pid
+
+
+def test_killing_the_sim_mid_pick_stops_the_launch_non_zero(launch, client_for):
+    l, c, status, pid = pick_the_block_until(launch, client_for, "cell_sim.yaml", "move to pre-grasp")
     os.kill(pid, signal.SIGKILL)
     rc = l.wait_exit(60)
     out = l.output()
@@ -139,15 +146,7 @@ def test_the_executor_stops_when_joint_states_go_silent(tmp_path, launch, client
     text = text.replace("$(dirname)", str(LAUNCH_DIR))
     lf = tmp_path / "cell_sim_optional.yaml"
     lf.write_text(text)
-    l = launch(lf)
-    l.wait_up()
-    c = client_for(l)
-    wait_for_robot(c)
-    status = StatusLog(c)
-    block = c.trial_outcome()["objects"]["block_1"]["position"]
-    send_goal(c, top_down_grasp(*block, 0.0))
-    c.spin_until(lambda: status.find("approach", "running"), 60, "the approach")
-    pid = int(l.wait_for(r"started sim_bridge \(pid (\d+)\)", 5).group(1))
+    l, c, status, pid = pick_the_block_until(launch, client_for, lf, "approach")
     os.kill(pid, signal.SIGKILL)
     failed = c.spin_until(lambda: status.failure(), 30, "the executor to notice")
     # on sim time, the simulator gone stops /clock too: the executor tells that from a stall
@@ -159,15 +158,7 @@ def test_a_stalled_simulator_pauses_the_motion_and_does_not_fail_it(launch, clie
     """On sim time the executor measures silence on /clock: a simulator stopped for 2 s (longer than
     the 1 s joint_states_timeout_s, shorter than the 3 s clock_timeout_s) stops the clock with the
     arm, and the pick goes on once it runs again."""
-    l = launch("cell_sim.yaml")
-    l.wait_up()
-    c = client_for(l)
-    wait_for_robot(c)
-    status = StatusLog(c)
-    block = c.trial_outcome()["objects"]["block_1"]["position"]
-    send_goal(c, top_down_grasp(*block, 0.0))
-    c.spin_until(lambda: status.find("approach", "running"), 60, "the approach")
-    pid = int(l.wait_for(r"started sim_bridge \(pid (\d+)\)", 5).group(1))
+    l, c, status, pid = pick_the_block_until(launch, client_for, "cell_sim.yaml", "approach")
     os.kill(pid, signal.SIGSTOP)
     try:
         c.spin_for(2.0)
