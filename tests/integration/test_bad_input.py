@@ -155,14 +155,16 @@ def test_the_executor_stops_when_joint_states_go_silent(tmp_path, launch, client
 
 
 def test_a_stalled_simulator_pauses_the_motion_and_does_not_fail_it(launch, client_for):
-    """On sim time the executor measures silence on /clock: a simulator stopped for 2 s (longer than
-    the 1 s joint_states_timeout_s, shorter than the 3 s clock_timeout_s) stops the clock with the
+    """On sim time the executor measures silence on /clock: a simulator stopped for 4 s (longer than
+    the 1 s joint_states_timeout_s, shorter than the 10 s clock_timeout_s) stops the clock with the
     arm, and the pick goes on once it runs again."""
     l, c, status, pid = pick_the_block_until(launch, client_for, "cell_sim.yaml", "approach")
     os.kill(pid, signal.SIGSTOP)
     try:
-        c.spin_for(2.0)
+        c.spin_for(4.0)
     finally:
         os.kill(pid, signal.SIGCONT)
     c.spin_until(lambda: status.find("all stages", "done") or status.failure(), 90, "the pick to finish")
     assert status.failure() is None, status.failure().message
+    # the sim bridge says where the stalled iteration of its physics loop spent its time
+    assert "physics loop stalled" in l.output(), l.output()[-3000:]

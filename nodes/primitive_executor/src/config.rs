@@ -69,7 +69,7 @@ fn d_silence() -> f64 {
     1.0
 }
 fn d_clock_silence() -> f64 {
-    3.0
+    10.0
 }
 fn d_tolerance() -> f64 {
     0.02
@@ -157,7 +157,9 @@ pub struct Config {
     /// A motion stops when /joint_states is silent this long, s (of /clock on sim time).
     #[serde(default = "d_silence")]
     pub joint_states_timeout_s: f64,
-    /// On sim time, a motion also stops when /clock is silent this long, s (wall clock).
+    /// On sim time, a motion also stops when /clock is silent this long, s (wall clock): the
+    /// simulator gone. A simulator paused or stalled for less (an overloaded 2-core CI machine
+    /// stalled the MuJoCo bridge for 6.6 s) only pauses the motion, as a paused Gazebo does.
     #[serde(default = "d_clock_silence")]
     pub clock_timeout_s: f64,
     /// A move has arrived when every joint is this close to its goal, rad.

@@ -46,6 +46,7 @@ CLOCK_PERIOD = 0.005  # s of sim time: the most between two /clock messages
 JOINT_STATE_PERIOD = 0.01  # 100 Hz sim time
 HOLDING_PERIOD = 1.0 / 30.0  # 30 Hz sim time
 RTF_LOG_PERIOD = 5.0  # s wall
+SLOW_LAP = 1.0  # s: a loop iteration longer than this is logged with where its time went
 MAX_LAG = 0.25  # s: further behind the wall clock than this, the sim stops trying to catch up
 
 # QoS: commands and state RELIABLE; camera streams sensor-data (BEST_EFFORT, depth 1) since
@@ -342,7 +343,9 @@ class SimBridgeNode(Node):
         rtf_wall, rtf_sim = wall0, t
         rtf_prev = None
         while not self.stop.is_set():
+            lap = _Lap()
             self._handle_jobs()
+            lap.mark("jobs")
             p_rtf = self.get_parameter("real_time_factor").value
             if rtf_prev is None or p_rtf != rtf_prev or self._reanchor:
                 wall0, sim0, rtf_prev, self._reanchor = time.monotonic(), sim.time, p_rtf, False
@@ -372,17 +375,22 @@ class SimBridgeNode(Node):
                 if t >= next_hold - 1e-9:
                     self.pub_holding.publish(Bool(data=sim.holding()))
                     next_hold = max(next_hold + HOLDING_PERIOD, t)
+            lap.mark(f"{n} steps")
             if t >= next_cam - 1e-9:
                 rate = self.get_parameter("camera_rate_hz").value
                 if self.get_parameter("camera_enabled").value:
                     self._publish_camera(t)
+                    lap.mark("camera")
                 next_cam = max(next_cam + 1.0 / rate, t)
             every = self.get_parameter("save_frames_every_s").value
             if every > 0 and t >= next_save - 1e-9:
                 self._save_frame(fresh=False)
+                lap.mark("frame saved")
                 next_save = max(next_save + every, t)
             elif every <= 0:
                 next_save = t
+            if lap.wall() > SLOW_LAP:
+                self.log.warn(f"physics loop stalled: {lap}")
             now = time.monotonic()
             if now - rtf_wall >= RTF_LOG_PERIOD:
                 self.log.info(f"real-time factor {(t - rtf_sim) / (now - rtf_wall):.2f} "
@@ -440,6 +448,27 @@ class SimBridgeNode(Node):
         msg.pose.orientation.w, msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z = (
             float(v) for v in quat)
         self.pub_cam_pose.publish(msg)
+
+
+class _Lap:
+    """Where one iteration of the physics loop spent its time: wall and this thread's CPU time
+    per part (CPU far below wall: the thread waited, for the GIL, a lock or the scheduler)."""
+
+    def __init__(self):
+        self._t0 = self._t = time.monotonic()
+        self._c = time.thread_time()
+        self._parts: list[str] = []
+
+    def mark(self, what: str) -> None:
+        t, c = time.monotonic(), time.thread_time()
+        self._parts.append(f"{what} {t - self._t:.2f} s (cpu {c - self._c:.2f} s)")
+        self._t, self._c = t, c
+
+    def wall(self) -> float:
+        return time.monotonic() - self._t0
+
+    def __str__(self) -> str:
+        return f"{self.wall():.2f} s in all: " + ", ".join(self._parts)
 
 
 def main(argv=None) -> int:
