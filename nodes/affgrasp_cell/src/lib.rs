@@ -19,6 +19,7 @@
 
 pub mod camera;
 pub mod cell_node;
+pub mod height_map;
 pub mod image;
 pub mod launch_file;
 pub mod logging;

@@ -7,6 +7,8 @@ use affgrasp_cell::robot::{Chain, JointKind, RobotModel, Shape};
 use nalgebra::{Isometry3, Point3, Vector3};
 use thiserror::Error;
 
+use crate::scene::{box_spheres, shape_spheres, Scene, Sphere};
+
 /// What a part of the body is, for its clearance above the table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Part {
@@ -79,6 +81,9 @@ pub enum ViolationKind {
     BelowTable { z: f64, floor: f64 },
     /// a point of it would be at `at`, outside the cell's box
     OutsideCell { at: Vector3<f64> },
+    /// it would come within the scene's margin of what the depth camera saw: an obstacle whose
+    /// top is at `top`
+    HitsScene { at: Point3<f64>, top: Point3<f64> },
 }
 
 /// The held tool: points of it fixed in the tcp frame.
@@ -114,6 +119,20 @@ impl HeldTool {
             })
             .collect();
         Some(HeldTool { points_in_tcp })
+    }
+
+    /// Spheres that cover the tool's box with the tcp at `tcp`.
+    pub fn spheres(&self, tcp: &Isometry3<f64>) -> Vec<Sphere> {
+        let w: Vec<Point3<f64>> = self
+            .points_in_tcp
+            .iter()
+            .map(|p| tcp * Point3::from(*p))
+            .collect();
+        if w.len() != 8 {
+            return w.into_iter().map(|p| (p, 0.0)).collect();
+        }
+        let centre = Point3::from(w.iter().map(|p| p.coords).sum::<Vector3<f64>>() / 8.0);
+        box_spheres(&centre, [1, 2, 4].map(|c| (w[c] - w[0]) / 2.0))
     }
 }
 
@@ -207,14 +226,33 @@ impl Body {
         out
     }
 
-    /// The first part that is below its floor or out of the cell with the chain's links at
-    /// `link_poses` ([`Chain::link_poses`]; the last is the tcp) holding `held`.
+    /// Spheres that cover every shape with the chain's links at `link_poses`.
+    pub fn spheres(&self, link_poses: &[Isometry3<f64>]) -> Vec<Sphere> {
+        self.shapes
+            .iter()
+            .flat_map(|s| shape_spheres(&s.shape, &(link_poses[s.chain_link] * s.offset)))
+            .collect()
+    }
+
+    /// The first part that is below its floor, out of the cell, or (with a `scene`) within its
+    /// margin of an obstacle, with the chain's links at `link_poses` ([`Chain::link_poses`]; the
+    /// last is the tcp) holding `held`.
     pub fn violation(
         &self,
         link_poses: &[Isometry3<f64>],
         held: Option<&HeldTool>,
         limits: &BodyLimits,
+        scene: Option<&Scene>,
     ) -> Option<Violation> {
+        let hit = |spheres: Vec<Sphere>| {
+            let scene = scene?;
+            spheres.iter().find_map(|(c, r)| {
+                scene.hit(c, *r).map(|top| ViolationKind::HitsScene {
+                    at: c - Vector3::z() * *r,
+                    top,
+                })
+            })
+        };
         let outside = |lo: &Vector3<f64>, hi: &Vector3<f64>| {
             (0..3).find_map(|i| {
                 if lo[i] < limits.cell_min[i] {
@@ -242,10 +280,22 @@ impl Body {
                     kind: ViolationKind::OutsideCell { at },
                 });
             }
+            if let Some(kind) = hit(shape_spheres(
+                &s.shape,
+                &(link_poses[s.chain_link] * s.offset),
+            )) {
+                return Some(Violation { part: part(), kind });
+            }
         }
         let (Some(tool), Some(tcp)) = (held, link_poses.last()) else {
             return None;
         };
+        if let Some(kind) = hit(tool.spheres(tcp)) {
+            return Some(Violation {
+                part: "the held tool".into(),
+                kind,
+            });
+        }
         let floor = limits.floor(Part::Tool);
         for p in &tool.points_in_tcp {
             let w = (tcp * Point3::from(*p)).coords;
@@ -328,8 +378,8 @@ mod tests {
             chain.link_poses(&q)
         };
         // tcp 16 mm up: the fingertips 1 mm above the table, at the gripper's floor
-        assert_eq!(body.violation(&at(0.0165), None, &limits()), None);
-        let v = body.violation(&at(0.0155), None, &limits()).unwrap();
+        assert_eq!(body.violation(&at(0.0165), None, &limits(), None), None);
+        let v = body.violation(&at(0.0155), None, &limits(), None).unwrap();
         assert!(v.part.ends_with("finger_link`"), "{v:?}");
         let ViolationKind::BelowTable { z, floor } = v.kind else {
             panic!("{v:?}")
@@ -350,15 +400,22 @@ mod tests {
         .unwrap();
         let body = Body { shapes: Vec::new() };
         let lifted = Translation3::new(0.0, 0.0, 0.05) * grasp;
-        assert_eq!(body.violation(&[lifted], Some(&tool), &limits()), None);
+        assert_eq!(
+            body.violation(&[lifted], Some(&tool), &limits(), None),
+            None
+        );
         // tipped 29 degrees about y: the far end (15 cm from the tcp) dips below the table
         let tipped = lifted * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -0.5);
-        let v = body.violation(&[tipped], Some(&tool), &limits()).unwrap();
+        let v = body
+            .violation(&[tipped], Some(&tool), &limits(), None)
+            .unwrap();
         assert_eq!(v.part, "the held tool");
         assert!(matches!(v.kind, ViolationKind::BelowTable { .. }), "{v:?}");
         // out of the cell in +x
         let far = Translation3::new(0.45, 0.0, 0.0) * lifted;
-        let v = body.violation(&[far], Some(&tool), &limits()).unwrap();
+        let v = body
+            .violation(&[far], Some(&tool), &limits(), None)
+            .unwrap();
         assert!(
             matches!(v.kind, ViolationKind::OutsideCell { at } if at.x > 0.95),
             "{v:?}"

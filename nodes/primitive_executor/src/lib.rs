@@ -4,10 +4,12 @@
 
 pub mod body;
 pub mod config;
+pub mod detour;
 pub mod kinematics;
 pub mod node;
 pub mod primitives;
 pub mod runner;
+pub mod scene;
 pub mod stages;
 pub mod status;
 pub mod trajectory;

@@ -9,10 +9,10 @@ use thiserror::Error;
 use crate::body::{Body, BodyError, BodyLimits, HeldTool};
 use crate::config::Config;
 use crate::kinematics::IkSolver;
+use crate::scene::Scene;
 use crate::status::Stage;
 use crate::trajectory::{
-    cartesian_move, check, joint_move, MotionLimits, PlanError, Trajectory, TrajectoryPoint,
-    Workspace,
+    cartesian_move, check, MotionLimits, PlanError, Trajectory, TrajectoryPoint, Workspace,
 };
 
 #[derive(Debug, Clone, PartialEq)]
@@ -119,6 +119,7 @@ impl Planner {
                 tool_clearance: config.tool_clearance,
             },
             held: None,
+            scene: None,
         };
         Ok(Planner {
             ik: IkSolver::new(chain),
@@ -134,6 +135,14 @@ impl Planner {
     pub fn holding(&self, tool: HeldTool) -> Planner {
         let mut p = self.clone();
         p.limits.held = Some(tool);
+        p
+    }
+
+    /// This planner among `scene`: every trajectory it plans keeps clear of it, going over it
+    /// where a joint move would not ([`crate::detour`]).
+    pub fn among(&self, scene: Option<Scene>) -> Planner {
+        let mut p = self.clone();
+        p.limits.scene = scene;
         p
     }
 
@@ -182,8 +191,8 @@ impl Planner {
             stage,
             source: e.into(),
         })?;
-        let t = joint_move(q0, &q1, &self.limits, self.config.sample_period_s);
-        Ok((self.checked(stage, q0, t)?, q1))
+        let (trajectory, q1) = self.joint_move_clear(stage, q0, &q1, target, &self.limits)?;
+        Ok((Step::Move { stage, trajectory }, q1))
     }
 
     /// [`Planner::joint_to`] at `speed` (0, 1] of the planning velocity and acceleration: a
@@ -204,8 +213,8 @@ impl Planner {
             acceleration: self.limits.acceleration * speed.clamp(1e-3, 1.0),
             ..self.limits.clone()
         };
-        let t = joint_move(q0, &q1, &slow, self.config.sample_period_s);
-        Ok((self.checked(stage, q0, t)?, q1))
+        let (trajectory, q1) = self.joint_move_clear(stage, q0, &q1, target, &slow)?;
+        Ok((Step::Move { stage, trajectory }, q1))
     }
 
     pub fn line_to(

@@ -8,6 +8,7 @@ use thiserror::Error;
 
 use crate::body::{Body, BodyLimits, HeldTool, ViolationKind};
 use crate::kinematics::{IkError, IkSolver};
+use crate::scene::Scene;
 
 /// The gate samples the path between two points so that the tcp moves at most this far (m) ...
 const SAMPLE_TRAVEL: f64 = 0.005;
@@ -43,6 +44,8 @@ pub struct MotionLimits {
     pub body_limits: BodyLimits,
     /// the tool the gripper holds, checked with them
     pub held: Option<HeldTool>,
+    /// what the depth camera saw around the arm, which every part keeps clear of
+    pub scene: Option<Scene>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -107,6 +110,17 @@ pub enum PlanError {
         x: f64,
         y: f64,
         z: f64,
+        t0: f64,
+        t1: f64,
+    },
+    #[error("{part} would come within {margin:.3} m of an obstacle the camera saw, its top at ({top_x:.3}, {top_y:.3}, {top_z:.3}) m, reaching down to z = {z:.3} m (between t={t0:.3} s and t={t1:.3} s)")]
+    HitsScene {
+        part: String,
+        z: f64,
+        top_x: f64,
+        top_y: f64,
+        top_z: f64,
+        margin: f64,
         t0: f64,
         t1: f64,
     },
@@ -360,11 +374,12 @@ pub fn check(
                     z: tcp.z,
                 });
             }
-            if let Some(v) =
-                limits
-                    .body
-                    .violation(&poses, limits.held.as_ref(), &limits.body_limits)
-            {
+            if let Some(v) = limits.body.violation(
+                &poses,
+                limits.held.as_ref(),
+                &limits.body_limits,
+                limits.scene.as_ref(),
+            ) {
                 let (t0, t1) = (prev_t, p.time);
                 return Err(match v.kind {
                     ViolationKind::BelowTable { z, floor } => PlanError::BelowTable {
@@ -379,6 +394,16 @@ pub fn check(
                         x: at.x,
                         y: at.y,
                         z: at.z,
+                        t0,
+                        t1,
+                    },
+                    ViolationKind::HitsScene { at, top } => PlanError::HitsScene {
+                        part: v.part,
+                        z: at.z,
+                        top_x: top.x,
+                        top_y: top.y,
+                        top_z: top.z,
+                        margin: limits.scene.as_ref().map_or(0.0, |s| s.margin),
                         t0,
                         t1,
                     },

@@ -1,0 +1,269 @@
+//! A height map of the scene in the base frame (REP-103: z up), the collision model motions are
+//! checked against: for each cell of a grid over the table, the highest point the depth camera
+//! saw there. It is built from one depth image, with the points a caller leaves out (the object
+//! to be grasped, the arm's own body) and the table itself not in it.
+//!
+//! What the camera cannot see (below an overhang, the far side of a tall object) is not in it:
+//! a cell is as high as its highest seen point.
+
+use nalgebra::{Isometry3, Point3};
+
+use crate::camera::PinholeCamera;
+
+/// The grid: cells of `resolution` m over `min`..`max` (x, y in the base frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridSpec {
+    pub min: [f64; 2],
+    pub max: [f64; 2],
+    pub resolution: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HeightMapError {
+    #[error("height map grid {min:?}..{max:?} at {resolution} m: the corners must be finite with min < max, and the resolution a positive number giving at most 4 million cells")]
+    BadGrid {
+        min: [f64; 2],
+        max: [f64; 2],
+        resolution: f64,
+    },
+    #[error("depth image has {got} values, its camera info says {width} x {height}")]
+    DepthSize { got: usize, width: u32, height: u32 },
+}
+
+/// The highest point seen in each cell; `f32::NEG_INFINITY` where none was.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeightMap {
+    spec: GridSpec,
+    nx: usize,
+    ny: usize,
+    top: Vec<f32>,
+}
+
+impl HeightMap {
+    /// An empty map: nothing above the table.
+    pub fn new(spec: GridSpec) -> Result<HeightMap, HeightMapError> {
+        let bad = || HeightMapError::BadGrid {
+            min: spec.min,
+            max: spec.max,
+            resolution: spec.resolution,
+        };
+        let finite = spec.min.iter().chain(&spec.max).all(|v| v.is_finite());
+        if !finite || !(spec.resolution > 0.0 && spec.resolution.is_finite()) {
+            return Err(bad());
+        }
+        let cells = |i: usize| ((spec.max[i] - spec.min[i]) / spec.resolution).ceil();
+        let (fx, fy) = (cells(0), cells(1));
+        if !(fx >= 1.0 && fy >= 1.0 && fx * fy <= 4e6) {
+            return Err(bad());
+        }
+        let (nx, ny) = (fx as usize, fy as usize);
+        Ok(HeightMap {
+            spec,
+            nx,
+            ny,
+            top: vec![f32::NEG_INFINITY; nx * ny],
+        })
+    }
+
+    /// The map of a depth image (m along the optical axis, row-major, 0 or not finite: no
+    /// reading), every `stride`-th pixel each way: its points in the base frame above `floor` (the
+    /// table top plus a tolerance) and for which `keep` is true.
+    pub fn from_depth(
+        spec: GridSpec,
+        depth: &[f32],
+        camera: &PinholeCamera,
+        camera_in_base: &Isometry3<f64>,
+        stride: usize,
+        floor: f64,
+        keep: impl Fn(&Point3<f64>) -> bool,
+    ) -> Result<HeightMap, HeightMapError> {
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        if depth.len() != w * h {
+            return Err(HeightMapError::DepthSize {
+                got: depth.len(),
+                width: camera.width,
+                height: camera.height,
+            });
+        }
+        let mut map = HeightMap::new(spec)?;
+        let stride = stride.max(1);
+        for v in (0..h).step_by(stride) {
+            for u in (0..w).step_by(stride) {
+                let z = depth[v * w + u];
+                if !(z > 0.0 && z.is_finite()) {
+                    continue;
+                }
+                let p = camera_in_base * camera.deproject(u as f64, v as f64, f64::from(z));
+                if p.z > floor && keep(&p) {
+                    map.add(&p);
+                }
+            }
+        }
+        Ok(map)
+    }
+
+    pub fn spec(&self) -> &GridSpec {
+        &self.spec
+    }
+
+    fn cell(&self, x: f64, y: f64) -> Option<(usize, usize)> {
+        let i = ((x - self.spec.min[0]) / self.spec.resolution).floor();
+        let j = ((y - self.spec.min[1]) / self.spec.resolution).floor();
+        (i >= 0.0 && j >= 0.0 && (i as usize) < self.nx && (j as usize) < self.ny)
+            .then(|| (i as usize, j as usize))
+    }
+
+    /// Raises the cell under `p` to `p.z` (points outside the grid are not kept).
+    pub fn add(&mut self, p: &Point3<f64>) {
+        if let Some((i, j)) = self.cell(p.x, p.y) {
+            let t = &mut self.top[j * self.nx + i];
+            *t = t.max(p.z as f32);
+        }
+    }
+
+    /// Raises every cell that overlaps the rectangle `lo`..`hi` to `z`: a box standing there.
+    pub fn add_box(&mut self, lo: [f64; 2], hi: [f64; 2], z: f64) {
+        for (i, j) in self.cells_in(lo, hi) {
+            let t = &mut self.top[j * self.nx + i];
+            *t = t.max(z as f32);
+        }
+    }
+
+    /// The cells that overlap the rectangle `lo`..`hi`, clipped to the grid.
+    fn cells_in(&self, lo: [f64; 2], hi: [f64; 2]) -> impl Iterator<Item = (usize, usize)> {
+        let r = self.spec.resolution;
+        let range = |a: usize, lo: f64, hi: f64, n: usize| {
+            let first = ((lo - self.spec.min[a]) / r).floor();
+            let last = ((hi - self.spec.min[a]) / r).floor();
+            if first.is_nan() || last.is_nan() || last < first || last < 0.0 || first >= n as f64 {
+                0..0
+            } else {
+                let (first, last) = (first.max(0.0), last.min(n as f64 - 1.0));
+                first as usize..last as usize + 1
+            }
+        };
+        let xs = range(0, lo[0], hi[0], self.nx);
+        let ys = range(1, lo[1], hi[1], self.ny);
+        ys.flat_map(move |j| xs.clone().map(move |i| (i, j)))
+    }
+
+    /// The highest point seen over the rectangle `lo`..`hi` (x, y), with the centre of its cell;
+    /// None where nothing was seen.
+    pub fn highest_in(&self, lo: [f64; 2], hi: [f64; 2]) -> Option<Point3<f64>> {
+        let r = self.spec.resolution;
+        self.cells_in(lo, hi)
+            .map(|(i, j)| (i, j, self.top[j * self.nx + i]))
+            .filter(|(_, _, t)| t.is_finite())
+            .max_by(|a, b| a.2.total_cmp(&b.2))
+            .map(|(i, j, t)| {
+                Point3::new(
+                    self.spec.min[0] + (i as f64 + 0.5) * r,
+                    self.spec.min[1] + (j as f64 + 0.5) * r,
+                    f64::from(t),
+                )
+            })
+    }
+
+    /// How many cells hold a point.
+    pub fn occupied(&self) -> usize {
+        self.top.iter().filter(|t| t.is_finite()).count()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+
+    fn spec() -> GridSpec {
+        GridSpec {
+            min: [0.0, -0.5],
+            max: [1.0, 0.5],
+            resolution: 0.01,
+        }
+    }
+
+    #[test]
+    fn a_box_raises_the_cells_it_covers_and_no_others() {
+        let mut m = HeightMap::new(spec()).unwrap();
+        assert_eq!(m.highest_in([0.0, -0.5], [1.0, 0.5]), None);
+        m.add_box([0.405, 0.105], [0.445, 0.145], 0.2);
+        assert_eq!(m.occupied(), 25);
+        let top = m.highest_in([0.3, 0.0], [0.5, 0.2]).unwrap();
+        assert!(
+            (top.z - 0.2).abs() < 1e-6 && (0.40..0.45).contains(&top.x),
+            "{top}"
+        );
+        assert_eq!(m.highest_in([0.46, 0.0], [0.6, 0.2]), None);
+        // a rectangle wholly outside the grid sees nothing; one that is not finite too
+        assert_eq!(m.highest_in([2.0, 2.0], [3.0, 3.0]), None);
+        assert_eq!(m.highest_in([f64::NAN, 0.0], [1.0, 0.2]), None);
+    }
+
+    #[test]
+    fn bad_grids_are_refused() {
+        for (min, max, r) in [
+            ([0.0, 0.0], [1.0, 1.0], 0.0),
+            ([0.0, 0.0], [1.0, 1.0], f64::NAN),
+            ([1.0, 0.0], [0.0, 1.0], 0.01),
+            ([0.0, 0.0], [f64::INFINITY, 1.0], 0.01),
+            ([0.0, 0.0], [100.0, 100.0], 0.001),
+        ] {
+            let s = GridSpec {
+                min,
+                max,
+                resolution: r,
+            };
+            assert!(
+                matches!(HeightMap::new(s), Err(HeightMapError::BadGrid { .. })),
+                "{s:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_camera_looking_down_sees_a_block_and_not_the_table_or_what_is_left_out() {
+        // 1 m above the table at (0.5, 0), looking straight down: optical z = -base z
+        let cam = PinholeCamera {
+            width: 64,
+            height: 48,
+            fx: 60.0,
+            fy: 60.0,
+            cx: 32.0,
+            cy: 24.0,
+        };
+        let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+        let camera_in_base = Isometry3::from_parts(Translation3::new(0.5, 0.0, 1.0), down);
+        // the table at 1 m, a 10 cm block under the central 8 x 8 pixels
+        let mut depth = vec![1.0f32; 64 * 48];
+        for v in 20..28 {
+            for u in 28..36 {
+                depth[v * 64 + u] = 0.9;
+            }
+        }
+        depth[0] = f32::NAN;
+        depth[1] = 0.0;
+        let map = HeightMap::from_depth(spec(), &depth, &cam, &camera_in_base, 1, 0.01, |_| true)
+            .unwrap();
+        let top = map.highest_in([0.0, -0.5], [1.0, 0.5]).unwrap();
+        assert!((top.z - 0.1).abs() < 1e-5, "{top}");
+        assert!((top.x - 0.5).abs() < 0.07 && top.y.abs() < 0.07, "{top}");
+        // each of the 8 x 8 pixels is 1.5 cm wide at 0.9 m: a cell each
+        assert_eq!(map.occupied(), 64);
+        let none = HeightMap::from_depth(spec(), &depth, &cam, &camera_in_base, 1, 0.01, |p| {
+            p.z < 0.05
+        })
+        .unwrap();
+        assert_eq!(none.occupied(), 0);
+        assert_eq!(
+            HeightMap::from_depth(spec(), &depth[1..], &cam, &camera_in_base, 1, 0.01, |_| {
+                true
+            }),
+            Err(HeightMapError::DepthSize {
+                got: 64 * 48 - 1,
+                width: 64,
+                height: 48
+            })
+        );
+    }
+}
