@@ -164,6 +164,23 @@ impl HeightMap {
             })
     }
 
+    /// The occupied cells that overlap the rectangle `lo`..`hi`: each cell's lower and upper
+    /// corner (x, y) and its top.
+    pub fn columns_in(
+        &self,
+        lo: [f64; 2],
+        hi: [f64; 2],
+    ) -> impl Iterator<Item = ([f64; 2], [f64; 2], f64)> + '_ {
+        let r = self.spec.resolution;
+        self.cells_in(lo, hi).filter_map(move |(i, j)| {
+            let t = self.top[j * self.nx + i];
+            let x = self.spec.min[0] + i as f64 * r;
+            let y = self.spec.min[1] + j as f64 * r;
+            t.is_finite()
+                .then_some(([x, y], [x + r, y + r], f64::from(t)))
+        })
+    }
+
     /// How many cells hold a point.
     pub fn occupied(&self) -> usize {
         self.top.iter().filter(|t| t.is_finite()).count()

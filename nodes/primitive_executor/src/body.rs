@@ -101,21 +101,33 @@ impl HeldTool {
         centre: &Point3<f64>,
         size: &Vector3<f64>,
     ) -> Option<HeldTool> {
+        HeldTool::from_oriented_box(grasp, centre, 0.0, size)
+    }
+
+    /// [`HeldTool::from_box`] for a box turned by `yaw` (rad) about the base's z.
+    pub fn from_oriented_box(
+        grasp: &Isometry3<f64>,
+        centre: &Point3<f64>,
+        yaw: f64,
+        size: &Vector3<f64>,
+    ) -> Option<HeldTool> {
         let finite = grasp.translation.vector.iter().all(|v| v.is_finite())
             && grasp.rotation.coords.iter().all(|v| v.is_finite())
             && centre.iter().all(|v| v.is_finite())
+            && yaw.is_finite()
             && size.iter().all(|v| v.is_finite() && *v >= 0.0);
         if !finite {
             return None;
         }
+        let turn = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), yaw);
         let to_tcp = grasp.inverse();
         let points_in_tcp = (0..8)
             .map(|c| {
-                let corner = Vector3::from_fn(|i, _| {
+                let half = Vector3::from_fn(|i, _| {
                     let sign = if c & (1 << i) == 0 { -0.5 } else { 0.5 };
-                    centre[i] + sign * size[i]
+                    sign * size[i]
                 });
-                (to_tcp * Point3::from(corner)).coords
+                (to_tcp * (centre + turn * half)).coords
             })
             .collect();
         Some(HeldTool { points_in_tcp })

@@ -71,6 +71,9 @@ fn d_silence() -> f64 {
 fn d_clock_silence() -> f64 {
     10.0
 }
+fn d_scene_margin() -> f64 {
+    0.015
+}
 fn d_tolerance() -> f64 {
     0.02
 }
@@ -154,6 +157,10 @@ pub struct Config {
     /// How far the held tool (the corners of its perceived box) stays above it, m.
     #[serde(default = "d_gripper_clearance")]
     pub tool_clearance: f64,
+    /// How far every part of the arm, gripper and held tool stays from what the depth camera saw
+    /// (the scene's height map), m.
+    #[serde(default = "d_scene_margin")]
+    pub scene_margin: f64,
     /// A motion stops when /joint_states is silent this long, s (of /clock on sim time).
     #[serde(default = "d_silence")]
     pub joint_states_timeout_s: f64,
@@ -191,6 +198,7 @@ impl Validate for Config {
             ("gripper_open_width", self.gripper_open_width),
             ("joint_states_timeout_s", self.joint_states_timeout_s),
             ("clock_timeout_s", self.clock_timeout_s),
+            ("scene_margin", self.scene_margin),
             ("goal_tolerance", self.goal_tolerance),
             ("sample_period_s", self.sample_period_s),
             ("perception_timeout_s", self.perception_timeout_s),

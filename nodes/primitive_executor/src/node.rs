@@ -5,6 +5,7 @@
 //! | in | `~/pick_pose` | geometry_msgs/PoseStamped | reliable, depth 10 |
 //! | in | `~/place_pose` | geometry_msgs/PoseStamped | reliable, depth 10 |
 //! | in | `/joint_states` | sensor_msgs/JointState | reliable, depth 10 |
+//! | in | `/camera/depth/image_raw`, `/camera/depth/camera_info` | sensor_msgs/Image, CameraInfo | sensor data (best effort, depth 1), read when a task perceives |
 //! | out | `/arm_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
 //! | out | `/gripper_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
 //! | out | `/affgrasp/status` | diagnostic_msgs/DiagnosticStatus | reliable, depth 50 |
@@ -14,10 +15,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use affgrasp_cell::camera::PinholeCamera;
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
+use affgrasp_cell::image::depth_metres;
 use affgrasp_cell::msgs::standard::{
-    DiagnosticStatus, Duration as RosDuration, Header, JointState, JointTrajectory,
-    JointTrajectoryPoint, KeyValue, PoseStamped,
+    CameraInfo, DiagnosticStatus, Duration as RosDuration, Header, Image, JointState,
+    JointTrajectory, JointTrajectoryPoint, KeyValue, PoseStamped,
 };
 use affgrasp_cell::params::load_config;
 use affgrasp_cell::perception::{
@@ -25,7 +28,7 @@ use affgrasp_cell::perception::{
 };
 use affgrasp_cell::qos;
 use affgrasp_cell::robot::RobotModel;
-use affgrasp_cell::ros2_client::{MessageInfo, Publisher};
+use affgrasp_cell::ros2_client::{MessageInfo, Publisher, Subscription};
 use affgrasp_cell::ros_args::RosArgs;
 use anyhow::Context as _;
 use futures::StreamExt;
@@ -33,6 +36,7 @@ use tokio::sync::{mpsc, watch};
 
 use crate::config::Config;
 use crate::runner::{Arm, ArmState, Goal, Perception, Runner};
+use crate::scene::DepthView;
 use crate::stages::Planner;
 use crate::status::{GoalState, Report, Stage, StatusSink};
 use crate::trajectory::Trajectory;
@@ -218,7 +222,32 @@ impl Arm for DdsArm {
     }
 }
 
-impl Perception for PerceptionClients {
+/// The perception services, and the depth camera the scene's collision model is built from.
+/// The camera's frames are decoded only when a task asks for the scene: the readers keep the
+/// newest (sensor-data QoS, depth 1), and the last one taken stands in until a newer one comes.
+struct CellPerception {
+    clients: PerceptionClients,
+    depth: Subscription<Image>,
+    info: Subscription<CameraInfo>,
+    last: std::sync::Mutex<(Option<Image>, Option<CameraInfo>)>,
+}
+
+/// The newest message a reader holds, if one came since the last take.
+fn newest<M: 'static + serde::de::DeserializeOwned>(sub: &Subscription<M>) -> Option<M> {
+    let mut last = None;
+    loop {
+        match sub.take() {
+            Ok(Some((m, _))) => last = Some(m),
+            Ok(None) => return last,
+            Err(e) => {
+                tracing::warn!("camera message dropped: {e:?}");
+                return last;
+            }
+        }
+    }
+}
+
+impl Perception for CellPerception {
     fn perceive<F>(
         &self,
         query: PerceptionQuery<'_>,
@@ -227,7 +256,30 @@ impl Perception for PerceptionClients {
     where
         F: FnMut(Milestone<'_>) + Send,
     {
-        PerceptionClients::perceive(self, query, on_milestone)
+        self.clients.perceive(query, on_milestone)
+    }
+
+    fn depth(&self) -> Option<DepthView> {
+        let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(d) = newest(&self.depth) {
+            last.0 = Some(d);
+        }
+        if let Some(i) = newest(&self.info) {
+            last.1 = Some(i);
+        }
+        let (Some(image), Some(info)) = (&last.0, &last.1) else {
+            return None;
+        };
+        let read = || -> Result<DepthView, String> {
+            Ok(DepthView {
+                camera: PinholeCamera::from_camera_info(info).map_err(|e| e.to_string())?,
+                depth: depth_metres(image).map_err(|e| e.to_string())?,
+                frame: image.header.frame_id.clone(),
+            })
+        };
+        read()
+            .inspect_err(|e| tracing::warn!("depth image not usable for the collision model: {e}"))
+            .ok()
     }
 }
 
@@ -296,10 +348,15 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     // a message both deliver is taken once (same publisher and sequence number).
     let task_latched = node.subscription::<String>("/affgrasp/task", qos::transient_local(10))?;
     let task_volatile = node.subscription::<String>("/affgrasp/task", qos::reliable(10))?;
-    let perception = PerceptionClients::new(
-        &mut node,
-        Duration::from_secs_f64(planner.config.perception_timeout_s),
-    )?;
+    let perception = CellPerception {
+        clients: PerceptionClients::new(
+            &mut node,
+            Duration::from_secs_f64(planner.config.perception_timeout_s),
+        )?,
+        depth: node.subscription::<Image>("/camera/depth/image_raw", qos::sensor_data())?,
+        info: node.subscription::<CameraInfo>("/camera/depth/camera_info", qos::sensor_data())?,
+        last: Default::default(),
+    };
 
     let (job_tx, mut job_rx) = mpsc::channel::<Goal>(1);
     let refusals = Status {

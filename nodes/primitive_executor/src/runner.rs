@@ -22,6 +22,7 @@ use affgrasp_cell::vocabulary::library_class;
 
 use crate::body::HeldTool;
 use crate::primitives::{has_primitive, plan_handover, plan_primitive, PrimitiveParams, ToolUse};
+use crate::scene::{DepthView, TaskScene};
 use crate::stages::{Planner, RefusedGoal, Step};
 use crate::status::{GoalKind, GoalState, Stage, StatusSink};
 use crate::trajectory::{check, Trajectory, TrajectoryPoint};
@@ -87,6 +88,12 @@ pub trait Perception {
     ) -> impl Future<Output = Result<Perceived, PerceptionError>> + Send
     where
         F: FnMut(Milestone<'_>) + Send;
+
+    /// The newest depth image with its camera, for the scene's collision model; None where there
+    /// is none.
+    fn depth(&self) -> Option<DepthView> {
+        None
+    }
 }
 
 /// A step that did not complete, and why.
@@ -457,12 +464,14 @@ where
                 return None;
             }
         };
+        let scene = self.scene_of(&perceived, q_now);
         let plan = match plan_task(
             &self.planner,
             &self.primitive,
             q_now,
             (!handover).then_some(affordance),
             &perceived,
+            &scene,
         ) {
             Ok(p) => p,
             Err(why) => {
@@ -478,6 +487,41 @@ where
         );
         self.say(kind, Stage::GraspChosen, GoalState::Done, &detail);
         Some(plan)
+    }
+
+    /// The collision model of the scene perception saw, with the arm at `q_now`, the chosen
+    /// object left out (and the target, for the tool's use); none without a depth image.
+    fn scene_of(&self, perceived: &Perceived, q_now: &[f64]) -> TaskScene {
+        let Some(view) = self.perception.depth() else {
+            tracing::warn!("no depth image: the motions are checked against the table only");
+            return TaskScene::default();
+        };
+        let boxed = |id: &str| {
+            perceived
+                .detections
+                .detections
+                .iter()
+                .find(|d| d.id == id)
+                .map(|d| (point(&d.base_centroid), vector(&d.base_size)))
+        };
+        let target = (
+            point(&perceived.target.base_centroid),
+            vector(&perceived.target.base_size),
+        );
+        let Some(tool) = boxed(&perceived.chosen.object_id) else {
+            return TaskScene::default(); // plan_task refuses it, naming why
+        };
+        match TaskScene::build(&self.planner, &view, q_now, tool, target) {
+            Ok(scene) => {
+                let cells = scene.pick.as_ref().map_or(0, |s| s.map.occupied());
+                tracing::info!("collision model: {cells} cells of 1 cm above the table, the chosen object left out");
+                scene
+            }
+            Err(e) => {
+                tracing::warn!("no collision model of the scene: {e}");
+                TaskScene::default()
+            }
+        }
     }
 
     /// Runs planned steps in order, reporting each as running and done (and the milestones
@@ -741,7 +785,9 @@ pub fn plan_task(
     q_now: &[f64],
     affordance: Option<Affordance>,
     perceived: &Perceived,
+    scene: &TaskScene,
 ) -> Result<TaskPlan, String> {
+    let picking = planner.among(scene.pick.clone());
     let chosen = &perceived.chosen;
     let grasps = &perceived.grasps;
     let functional = point(&chosen.functional_point);
@@ -795,13 +841,16 @@ pub fn plan_task(
                     target_centre: point(&perceived.target.base_centroid),
                     target_size: vector(&perceived.target.base_size),
                 };
-                let pick = planner.plan_pick(q_now, &grasp)?;
+                let pick = picking.plan_pick(q_now, &grasp)?;
                 let q_lifted = last_arm_positions(&pick).unwrap_or_else(|| q_now.to_vec());
                 // the grasp the pick carries out (it may be `grasp` turned half a turn)
                 let carried = tool.as_held(&planner.ik.chain.forward(&q_lifted)).grasp;
-                let held = HeldTool::from_box(&carried, &tool_box.0, &tool_box.1)
-                    .ok_or(RefusedGoal::BadToolBox)?;
-                let holding = planner.holding(held);
+                let held = match &scene.tool {
+                    Some(b) => HeldTool::from_oriented_box(&carried, &b.centre, b.yaw, &b.size),
+                    None => HeldTool::from_box(&carried, &tool_box.0, &tool_box.1),
+                }
+                .ok_or(RefusedGoal::BadToolBox)?;
+                let holding = planner.holding(held).among(scene.apply.clone());
                 let apply = match affordance {
                     Some(a) => plan_primitive(&holding, &q_lifted, a, &tool, params)?,
                     None => plan_handover(&holding, &q_lifted, &tool, params)?,

@@ -2,10 +2,232 @@
 //! to be grasped and the arm itself left out), and the margin every part keeps from it. Parts are
 //! checked as chains of spheres that cover their collision shapes.
 
-use affgrasp_cell::height_map::HeightMap;
+use affgrasp_cell::camera::PinholeCamera;
+use affgrasp_cell::height_map::{GridSpec, HeightMap, HeightMapError};
 use affgrasp_cell::robot::Shape;
 use nalgebra::{Isometry3, Point3, Vector3};
 use std::sync::Arc;
+
+use crate::stages::Planner;
+
+/// The size of a height map cell, m.
+pub const RESOLUTION: f64 = 0.01;
+/// Points this close above the table top are the table, m.
+pub const TABLE_TOLERANCE: f64 = 0.01;
+/// How far around a left-out object's box its points are left out too, m.
+pub const LEAVE_OUT_MARGIN: f64 = 0.02;
+/// How far around the arm's own shapes its points are left out (the arm in view), m.
+pub const SELF_MARGIN: f64 = 0.03;
+/// Every `STRIDE`-th pixel of the depth image each way goes into the map.
+pub const STRIDE: usize = 2;
+
+/// The scenes a task's motions are checked against: the pick's leaves the object to be grasped
+/// out; the primitive's (or handover's) also leaves out its target, which the tool is meant to
+/// touch. None: no depth image, motions are checked against the table and the cell's box only.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TaskScene {
+    pub pick: Option<Scene>,
+    pub apply: Option<Scene>,
+    /// the box the object to be grasped fills, fitted to its points in the depth image: what the
+    /// held tool is checked as (None: the detector's axis-aligned box)
+    pub tool: Option<ToolBox>,
+}
+
+/// A box standing on the table, turned about z: centre, yaw (rad), edge lengths (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolBox {
+    pub centre: Point3<f64>,
+    pub yaw: f64,
+    pub size: Vector3<f64>,
+}
+
+/// The box, turned about z along the points' main direction in x, y, from the table (`floor`) up
+/// to the highest, that holds `points`; None for fewer than 10.
+pub fn fit_box(points: &[Point3<f64>], floor: f64) -> Option<ToolBox> {
+    if points.len() < 10 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mean = points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let (dx, dy) = (p.x - mean.x, p.y - mean.y);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    let yaw = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let (c, s) = (yaw.cos(), yaw.sin());
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    let mut top = f64::MIN;
+    for p in points {
+        let (dx, dy) = (p.x - mean.x, p.y - mean.y);
+        let (a, b) = (c * dx + s * dy, -s * dx + c * dy);
+        lo = [lo[0].min(a), lo[1].min(b)];
+        hi = [hi[0].max(a), hi[1].max(b)];
+        top = top.max(p.z);
+    }
+    let (ma, mb) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
+    let centre = Point3::new(
+        mean.x + c * ma - s * mb,
+        mean.y + s * ma + c * mb,
+        (floor + top) / 2.0,
+    );
+    Some(ToolBox {
+        centre,
+        yaw,
+        size: Vector3::new(hi[0] - lo[0], hi[1] - lo[1], (top - floor).max(0.0)),
+    })
+}
+
+impl TaskScene {
+    /// Both scenes of a task that grasps the object in box `tool` to apply it to the one in box
+    /// `target` (centre and edge lengths, base frame).
+    pub fn build(
+        planner: &Planner,
+        view: &DepthView,
+        q_now: &[f64],
+        tool: (Point3<f64>, Vector3<f64>),
+        target: (Point3<f64>, Vector3<f64>),
+    ) -> Result<TaskScene, SceneError> {
+        let floor = planner.config.cell_min[2];
+        let points = points_in_box(planner, view, tool)?;
+        Ok(TaskScene {
+            pick: Some(build(planner, view, q_now, &[tool])?),
+            apply: Some(build(planner, view, q_now, &[tool, target])?),
+            tool: fit_box(&points, floor),
+        })
+    }
+}
+
+/// One depth image with its camera: what the scene is built from.
+#[derive(Debug, Clone)]
+pub struct DepthView {
+    /// metres along the optical axis, row-major
+    pub depth: Vec<f32>,
+    pub camera: PinholeCamera,
+    /// the optical frame the image is in (fixed to the base in the URDF)
+    pub frame: String,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    #[error("the depth image's frame `{0}` is not fixed to the base in the URDF")]
+    UnknownFrame(String),
+    #[error(transparent)]
+    Map(#[from] HeightMapError),
+}
+
+/// The points of `view` above the table in the box `of` (centre, edge lengths, base frame), or
+/// within [`LEAVE_OUT_MARGIN`] of it.
+fn points_in_box(
+    planner: &Planner,
+    view: &DepthView,
+    of: (Point3<f64>, Vector3<f64>),
+) -> Result<Vec<Point3<f64>>, SceneError> {
+    let cfg = &planner.config;
+    let camera_in_base = planner
+        .robot
+        .fixed_transform(&cfg.base_link, &view.frame)
+        .map_err(|_| SceneError::UnknownFrame(view.frame.clone()))?;
+    let (w, h) = (view.camera.width as usize, view.camera.height as usize);
+    if view.depth.len() != w * h {
+        return Err(HeightMapError::DepthSize {
+            got: view.depth.len(),
+            width: view.camera.width,
+            height: view.camera.height,
+        }
+        .into());
+    }
+    let floor = cfg.cell_min[2] + TABLE_TOLERANCE;
+    let mut out = Vec::new();
+    for v in (0..h).step_by(STRIDE) {
+        for u in (0..w).step_by(STRIDE) {
+            let z = view.depth[v * w + u];
+            if !(z > 0.0 && z.is_finite()) {
+                continue;
+            }
+            let p = camera_in_base * view.camera.deproject(u as f64, v as f64, f64::from(z));
+            let inside = (0..3).all(|i| (p[i] - of.0[i]).abs() <= of.1[i] / 2.0 + LEAVE_OUT_MARGIN);
+            if p.z > floor && inside {
+                out.push(p);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Spheres that cover every collision shape of the robot, its base included, with the arm at
+/// `q_now` and the gripper at either end of its travel.
+fn robot_spheres(planner: &Planner, q_now: &[f64]) -> Vec<Sphere> {
+    let robot = &planner.robot;
+    let arm = planner.joint_names().into_iter().zip(q_now.iter().copied());
+    let gripper = &planner.config.gripper_joint;
+    let ends = [planner.gripper_limits.lower, planner.gripper_limits.upper];
+    ends.iter()
+        .flat_map(|&g| {
+            let q = arm.clone().chain([(gripper.clone(), g)]).collect();
+            let poses = robot.link_poses(&q);
+            // link_poses are in the URDF's root frame; the scene is in the base frame
+            let to_base = poses
+                .get(&planner.config.base_link)
+                .map_or(Isometry3::identity(), |b| b.inverse());
+            robot
+                .collision_shapes
+                .iter()
+                .filter_map(move |s| {
+                    Some(shape_spheres(
+                        &s.shape,
+                        &(to_base * poses.get(&s.link)? * s.origin),
+                    ))
+                })
+                .flatten()
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// The scene seen in `view` with the arm at `q_now`: every point above the table, but those of
+/// the arm itself and of the boxes `leave_out` (base frame, axis-aligned: centre and edge
+/// lengths; the object to be grasped, the target a tool is applied to).
+pub fn build(
+    planner: &Planner,
+    view: &DepthView,
+    q_now: &[f64],
+    leave_out: &[(Point3<f64>, Vector3<f64>)],
+) -> Result<Scene, SceneError> {
+    let cfg = &planner.config;
+    let camera_in_base = planner
+        .robot
+        .fixed_transform(&cfg.base_link, &view.frame)
+        .map_err(|_| SceneError::UnknownFrame(view.frame.clone()))?;
+    let arm = robot_spheres(planner, q_now);
+    let left_out = |p: &Point3<f64>| {
+        leave_out.iter().any(|(c, size)| {
+            (0..3).all(|i| (p[i] - c[i]).abs() <= size[i] / 2.0 + LEAVE_OUT_MARGIN)
+        }) || arm
+            .iter()
+            .any(|(c, r)| (p - c).norm_squared() <= (r + SELF_MARGIN).powi(2))
+    };
+    let spec = GridSpec {
+        min: [cfg.cell_min[0], cfg.cell_min[1]],
+        max: [cfg.cell_max[0], cfg.cell_max[1]],
+        resolution: RESOLUTION,
+    };
+    let map = HeightMap::from_depth(
+        spec,
+        &view.depth,
+        &view.camera,
+        &camera_in_base,
+        STRIDE,
+        cfg.cell_min[2] + TABLE_TOLERANCE,
+        |p| !left_out(p),
+    )?;
+    Ok(Scene {
+        map: Arc::new(map),
+        margin: cfg.scene_margin,
+    })
+}
 
 /// The collision model of the scene around the arm.
 #[derive(Debug, Clone, PartialEq)]
@@ -16,13 +238,18 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// The top of what a sphere at `centre` of `radius` would touch (within the margin), if any.
+    /// The top of what a sphere at `centre` of `radius` would touch (within the margin), if any:
+    /// each cell of the map is a column from the table up to its top.
     pub fn hit(&self, centre: &Point3<f64>, radius: f64) -> Option<Point3<f64>> {
         let r = radius + self.margin;
-        let top = self
-            .map
-            .highest_in([centre.x - r, centre.y - r], [centre.x + r, centre.y + r])?;
-        (top.z > centre.z - r).then_some(top)
+        let (lo, hi) = ([centre.x - r, centre.y - r], [centre.x + r, centre.y + r]);
+        self.map.columns_in(lo, hi).find_map(|(a, b, top)| {
+            let dx = (a[0] - centre.x).max(centre.x - b[0]).max(0.0);
+            let dy = (a[1] - centre.y).max(centre.y - b[1]).max(0.0);
+            let dz = (centre.z - top).max(0.0);
+            (dx * dx + dy * dy + dz * dz < r * r)
+                .then(|| Point3::new((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0, top))
+        })
     }
 }
 
@@ -98,7 +325,36 @@ mod tests {
         assert!(s.hit(&Point3::new(0.55, 0.0, 0.25), 0.04).is_some()); // 1 cm inside the margin
         assert!(s.hit(&Point3::new(0.55, 0.0, 0.26), 0.04).is_none());
         assert!(s.hit(&Point3::new(0.40, 0.0, 0.1), 0.04).is_none()); // beside it, 5 cm clear
-        assert!(s.hit(&Point3::new(0.45, 0.0, 0.1), 0.04).is_some());
+        assert!(s.hit(&Point3::new(0.46, 0.0, 0.1), 0.04).is_some()); // 4 cm beside it
+                                                                      // over its edge, but diagonally off its corner by more than radius and margin
+        assert!(s.hit(&Point3::new(0.46, 0.09, 0.22), 0.04).is_none());
+        assert!(s.hit(&Point3::new(0.48, 0.07, 0.21), 0.04).is_some());
+    }
+
+    #[test]
+    fn a_box_fitted_to_a_diagonal_tool_is_turned_with_it() {
+        // a 24 x 3 cm tool, 2 cm high, lying at 30 degrees: its axis-aligned box is 22 x 15 cm
+        let yaw: f64 = 30f64.to_radians();
+        let (c, s) = (yaw.cos(), yaw.sin());
+        let mut points = Vec::new();
+        for i in 0..=24 {
+            for j in 0..=3 {
+                let (a, b) = (-0.12 + 0.01 * i as f64, -0.015 + 0.01 * j as f64);
+                points.push(Point3::new(0.4 + c * a - s * b, 0.1 + s * a + c * b, 0.02));
+            }
+        }
+        let b = fit_box(&points, 0.0).unwrap();
+        assert!((b.yaw - yaw).abs() < 1e-6, "{b:?}");
+        assert!(
+            (b.size.x - 0.24).abs() < 1e-6 && (b.size.y - 0.03).abs() < 1e-6,
+            "{b:?}"
+        );
+        assert!((b.size.z - 0.02).abs() < 1e-9 && (b.centre.z - 0.01).abs() < 1e-9);
+        assert!(
+            (b.centre - Point3::new(0.4, 0.1, 0.01)).norm() < 1e-6,
+            "{b:?}"
+        );
+        assert_eq!(fit_box(&points[..9], 0.0), None);
     }
 
     #[test]

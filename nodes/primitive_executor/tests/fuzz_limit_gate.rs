@@ -25,6 +25,7 @@ use nalgebra::{Point3, Vector3};
 use primitive_executor::body::HeldTool;
 use primitive_executor::primitives::PrimitiveParams;
 use primitive_executor::runner::{check_gripper, plan_task};
+use primitive_executor::scene::TaskScene;
 use primitive_executor::stages::{Planner, Step};
 use primitive_executor::status::Stage;
 use primitive_executor::trajectory::{check, MotionLimits, Trajectory, TrajectoryPoint};
@@ -321,7 +322,7 @@ fn fuzz_every_planned_command_of_a_task_passes_the_gate() {
         "task plans (random perception)",
         strategy,
         |(q0, task, perceived)| {
-            let plan = match plan_task(&p, &params, &q0, task, &perceived) {
+            let plan = match plan_task(&p, &params, &q0, task, &perceived, &TaskScene::default()) {
                 Ok(plan) => plan,
                 Err(e) => {
                     prop_assert!(!e.is_empty());

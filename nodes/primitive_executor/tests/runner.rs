@@ -16,6 +16,7 @@ use affgrasp_cell::perception::{
 };
 use primitive_executor::primitives::PrimitiveParams;
 use primitive_executor::runner::{plan_task, Arm, ArmState, Goal, Perception, Runner, Silence};
+use primitive_executor::scene::TaskScene;
 use primitive_executor::status::{GoalKind, GoalState, Report, Stage, StatusSink};
 use primitive_executor::trajectory::{check, Trajectory};
 
@@ -820,7 +821,7 @@ fn a_handover_takes_the_deepest_grasp_whose_fingers_close_along_the_handle() {
     p.grasps.grasps = vec![head(0.50, 0.03, 0.0, 0.9), head(0.52, 0.03, along, 0.6)];
     let params = PrimitiveParams::default();
     let plan = |p: &Perceived| {
-        plan_task(&planner(), &params, &HOME, None, p)
+        plan_task(&planner(), &params, &HOME, None, p, &TaskScene::default())
             .unwrap()
             .grasp
     };

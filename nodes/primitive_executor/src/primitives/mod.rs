@@ -142,6 +142,20 @@ impl ToolUse {
         ToolUse { grasp, ..*self }
     }
 
+    /// This tool use with the held tool turned by `yaw` (rad) about the vertical through its
+    /// functional point: the same primitive, the handle pointing another way.
+    pub fn turned(&self, yaw: f64) -> ToolUse {
+        let f = self.functional_point;
+        let turn = Translation3::from(f.coords)
+            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+            * Translation3::from(-f.coords);
+        ToolUse {
+            grasp: turn * self.grasp,
+            graspable_point: turn * self.graspable_point,
+            ..*self
+        }
+    }
+
     /// Horizontal unit vector from the handle to the functional part (the blade's axis).
     pub(crate) fn tool_axis(&self) -> Vector3<f64> {
         Self::axis_between(self.graspable_point, self.functional_point)
@@ -176,20 +190,39 @@ pub fn plan_primitive(
     tool: &ToolUse,
     params: &PrimitiveParams,
 ) -> Result<Vec<Step>, RefusedGoal> {
-    let tool = &tool.as_held(&planner.ik.chain.forward(q_now));
-    let mut plan = Plan::new(planner, tool, q_now);
-    let above = params
-        .hover
-        .max(tool.functional_depth() + params.carry_clearance);
-    plan.joint(Stage::MoveAboveTarget, above, 0.0)?;
-    match affordance {
-        Affordance::Cut => cut::plan(&mut plan, params)?,
-        Affordance::Pound => pound::plan(&mut plan, params)?,
-        Affordance::Contain => pour::plan(&mut plan, params)?,
-        other => return Err(RefusedGoal::NoPrimitive(other)),
+    if !has_primitive(affordance) {
+        return Err(RefusedGoal::NoPrimitive(affordance));
     }
-    Ok(plan.steps)
+    let held = tool.as_held(&planner.ik.chain.forward(q_now));
+    let mut first_refusal = None;
+    for turn in TURNS {
+        let tool = held.turned(turn.to_radians());
+        let mut plan = Plan::new(planner, &tool, q_now);
+        let above = params
+            .hover
+            .max(tool.functional_depth() + params.carry_clearance);
+        let planned =
+            plan.joint(Stage::MoveAboveTarget, above, 0.0)
+                .and_then(|()| match affordance {
+                    Affordance::Cut => cut::plan(&mut plan, params),
+                    Affordance::Pound => pound::plan(&mut plan, params),
+                    Affordance::Contain => pour::plan(&mut plan, params),
+                    other => Err(RefusedGoal::NoPrimitive(other)),
+                });
+        match planned {
+            Ok(()) => return Ok(plan.steps),
+            Err(e) => {
+                first_refusal.get_or_insert(e);
+            }
+        }
+    }
+    Err(first_refusal.unwrap_or(RefusedGoal::BadPose))
 }
+
+/// Turns of the held tool about the vertical through its functional point that a primitive is
+/// tried with, in order, degrees: the tool as it lay first, then its handle pointing further and
+/// further round (away from an obstacle beside the target, or into the arm's reach).
+pub const TURNS: [f64; 9] = [0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0, 135.0, -135.0];
 
 /// Plans the handover of the held tool to the hand at `tool.target_centre`, from the arm at
 /// `q_now` (holding the tool by its functional part, lifted).
