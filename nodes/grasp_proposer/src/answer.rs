@@ -9,6 +9,34 @@ use nalgebra::Isometry3;
 use crate::antipodal::{propose_grasps, GraspInput, GraspParams};
 use crate::grasp::gripper::GripperGeometry;
 
+/// How far (pixels) the object's segmented parts are widened to count as its own.
+pub const OWN_MARGIN_PX: usize = 1;
+
+/// `mask` with every pixel within `r` pixels (a square) of a set one set.
+fn widen(mask: &[bool], w: usize, h: usize, r: usize) -> Vec<bool> {
+    let mut rows = vec![false; mask.len()];
+    for v in 0..h {
+        for u in 0..w {
+            if mask[v * w + u] {
+                for uu in u.saturating_sub(r)..=(u + r).min(w - 1) {
+                    rows[v * w + uu] = true;
+                }
+            }
+        }
+    }
+    let mut out = vec![false; mask.len()];
+    for v in 0..h {
+        for u in 0..w {
+            if rows[v * w + u] {
+                for vv in v.saturating_sub(r)..=(v + r).min(h - 1) {
+                    out[vv * w + u] = true;
+                }
+            }
+        }
+    }
+    out
+}
+
 /// Grasps for the requested part in `base_frame`, best first, or why there are none.
 pub fn answer(
     req: &ProposeGraspsRequest,
@@ -35,18 +63,29 @@ pub fn answer(
         depth.height,
     )
     .map_err(|e| format!("the {part} mask does not fit its box: {e}"))?;
-    // Obstacles: everything in view. The segmentation has the object's box, not its exact
-    // outline, so the box outside the part counts as the object's own (its other part: the
-    // handle next to a hammer's head), which the gripper must not hit but which is not another
-    // object between the fingers.
-    let (w, h) = (depth.width, depth.height);
-    let in_box = |i: usize| {
-        let (u, v) = (i as u32 % w, i as u32 / w);
-        u >= b.x_offset && u < b.x_offset + b.width && v >= b.y_offset && v < b.y_offset + b.height
+    // Obstacles: everything in view. The object's own pixels are those of its two segmented parts
+    // (widened by OWN_MARGIN_PX for their edges): the other part (the handle next to a hammer's
+    // head) must not be hit, but it is not another object between the fingers. Everything else
+    // in the object's box is another object: a neighbour that reaches into the box is checked
+    // as every other one is.
+    let other = if req.handover {
+        &seg.graspable_mask
+    } else {
+        &seg.functional_mask
     };
-    let n = (w * h) as usize;
-    let scene: Vec<bool> = (0..n).map(|i| !in_box(i)).collect();
-    let own: Vec<bool> = (0..n).map(|i| in_box(i) && !mask[i]).collect();
+    let other = mask_in_image(
+        other,
+        (b.x_offset, b.y_offset, b.width, b.height),
+        depth.width,
+        depth.height,
+    )
+    .map_err(|e| format!("the other part's mask does not fit its box: {e}"))?;
+    let (w, h) = (depth.width as usize, depth.height as usize);
+    let object: Vec<bool> = mask.iter().zip(&other).map(|(a, b)| *a || *b).collect();
+    let object = widen(&object, w, h, OWN_MARGIN_PX);
+    let n = w * h;
+    let scene: Vec<bool> = (0..n).map(|i| !object[i]).collect();
+    let own: Vec<bool> = (0..n).map(|i| object[i] && !mask[i]).collect();
     let input = GraspInput {
         depth: &depth_m,
         camera: &camera,

@@ -29,6 +29,25 @@ def contacts(bm: BuiltModel, data: mujoco.MjData) -> list[dict]:
     return out
 
 
+def geom_owners(bm: BuiltModel) -> list[str]:
+    """Per geom id, what it belongs to: an object's instance id, else its body's name (a robot
+    link, or "world" for the table)."""
+    m = bm.model
+    return [bm.geom_part[g][0] if g in bm.geom_part else bm.body_name(int(m.geom_bodyid[g]))
+            for g in range(m.ngeom)]
+
+
+def touching(owners: list[str], data: mujoco.MjData) -> set[tuple[str, str]]:
+    """The pairs of owners (sorted) in contact now, two parts of one owner not counted."""
+    out = set()
+    for i in range(data.ncon):
+        c = data.contact[i]
+        a, b = owners[int(c.geom1)], owners[int(c.geom2)]
+        if a != b:
+            out.add((a, b) if a < b else (b, a))
+    return out
+
+
 def finger_contacts(bm: BuiltModel, data: mujoco.MjData) -> dict[str, dict[str, float]]:
     """Per finger link: geom touched -> normal force (N), over active contacts."""
     res: dict[str, dict[str, float]] = {ln: {} for ln in FINGER_LINKS}
@@ -141,8 +160,9 @@ def _pose_in(p_ref, R_ref, p, R) -> list[float]:
 
 
 def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[str, np.ndarray],
-                  sim_time: float | None = None) -> dict:
-    """The JSON-able outcome: objects, lifted ids, contacts, finger contacts, holding."""
+                  sim_time: float | None = None, touched: set[tuple[str, str]] | None = None) -> dict:
+    """The JSON-able outcome: objects, lifted ids, contacts, finger contacts, holding, and every
+    pair of things that touched since the scene was loaded ("a|b")."""
     p_tcp = data.xpos[bm.tcp_body].copy()
     R_tcp = data.xmat[bm.tcp_body].reshape(3, 3).copy()
     objs = {}
@@ -172,6 +192,7 @@ def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[s
         "gripper_opening": float(2.0 * data.qpos[bm.finger_qadr]),
         "tcp_pose": [float(v) for v in p_tcp] + [float(v) for v in data.xquat[bm.tcp_body]],
         "contacts": contacts(bm, data),
+        "touched": sorted(f"{a}|{b}" for a, b in (touched or set())),
         "finger_contacts": {ln: sorted(g) for ln, g in fc.items()},
         "handover": {o: handover_state(bm, data, o) for o, t in bm.object_types.items() if t == "hand"},
         # loose items: per container the ones in it, and the spilled ones

@@ -21,6 +21,7 @@ from .trajectory import (TABLE_TOP_Z, JointLimits, TrajectoryFollower, Trajector
 HOME_POSITIONS = (0.0, -0.073, 1.9905, 0.0, 1.2241, 0.0)
 SETTLE_S = 0.25  # physics run after a scene load so objects rest before initial poses are taken
 PERSON_EVERY = 10  # physics steps between updates of the scene's people
+TOUCH_EVERY = 5  # physics steps between looks at the contacts, for the record of what touched what
 
 
 def _moving_link_bodies(bm: BuiltModel) -> dict[str, int]:
@@ -103,6 +104,8 @@ class Simulator:
         self._fk_data, self._moving_links = fk_data, moving
         self.people = [Person(bm, o) for o, t in bm.object_types.items() if t == "hand"]
         self._steps = 0
+        self._owners = outcome.geom_owners(bm)
+        self.touched: set[tuple[str, str]] = set()
         self._disturb = scene.disturb
         mujoco.mj_forward(bm.model, data)
         self.step_for(SETTLE_S)
@@ -134,6 +137,8 @@ class Simulator:
             self._apply_controls()
             mujoco.mj_step(m, d)
             self._steps += 1
+            if self._steps % TOUCH_EVERY == 0 and d.ncon:
+                self.touched |= outcome.touching(self._owners, d)
             if self.people and self._steps % PERSON_EVERY == 0:
                 for p in self.people:
                     p.update(self.bm, d)
@@ -190,7 +195,7 @@ class Simulator:
         return outcome.held_object(self.bm, self.data) is not None
 
     def outcome(self) -> dict:
-        return outcome.trial_outcome(self.bm, self.data, self.initial_positions)
+        return outcome.trial_outcome(self.bm, self.data, self.initial_positions, touched=self.touched)
 
     def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Optical frame pose in base_link (= world): position, quaternion (w, x, y, z)."""

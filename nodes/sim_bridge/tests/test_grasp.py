@@ -50,6 +50,22 @@ def test_knife_top_grasp_holds_through_lift_and_hold(urdf_path, scenes_dir):
         assert np.linalg.norm(np.array(o["position"]) - np.array(o["initial_position"])) < 0.002
 
 
+def test_the_record_of_touches_holds_every_pair_that_touched_since_the_load(urdf_path, scenes_dir):
+    """`touched` keeps the finger-on-handle contact after the knife is let go, and never pairs
+    the arm with an object it did not reach."""
+    sim = Simulator(urdf_path, load_scene(scenes_dir / "knife_cake.yaml"))
+    at_rest = set(sim.outcome()["touched"])
+    assert {"cake_1|world", "knife_1|world"} <= at_rest, at_rest
+    assert not any("finger" in t for t in at_rest), at_rest
+    _grasp_and_lift(sim, "knife_1", 0.02)
+    scripted.gripper(sim, 0.04, 0.6, settle=1.0)
+    after = sim.outcome()
+    assert after["holding"] is None
+    touched = set(after["touched"])
+    assert {"knife_1|left_finger_link", "knife_1|right_finger_link"} <= touched, touched
+    assert not any(t.startswith(("bottle_1|", "block_1|")) and "link" in t for t in touched), touched
+
+
 def test_block_pick_at_its_reported_position(urdf_path, scenes_dir):
     """The tcp at the block's reported position (its centre) grasps it: fingertips 15 mm below."""
     sim = Simulator(urdf_path, load_scene(scenes_dir / "pick_block.yaml"))

@@ -32,3 +32,5 @@ pub fn top_grasp(x: f64, y: f64, z: f64, yaw: f64) -> Isometry3<f64> {
             * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
     )
 }
+
+pub mod fixture;
