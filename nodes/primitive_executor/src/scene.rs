@@ -257,15 +257,18 @@ impl Scene {
 pub type Sphere = (Point3<f64>, f64);
 
 /// Spheres that cover `shape` with its frame at `pose`: along its longest axis, at most half a
-/// radius apart.
+/// radius apart. The end spheres of a box or a cylinder sit half a radius inside its flat ends,
+/// so that they do not reach a whole radius past them (they leave its end corners uncovered by
+/// at most 12 % of the radius, which the scene's margin covers); a capsule's are on its ends.
 pub fn shape_spheres(shape: &Shape, pose: &Isometry3<f64>) -> Vec<Sphere> {
     let axis = |i: usize, half: f64| pose.rotation * (Vector3::ith(i, 1.0) * half);
     let c = Point3::from(pose.translation.vector);
     match *shape {
         Shape::Sphere { radius } => vec![(c, radius)],
-        Shape::Cylinder { radius, length } | Shape::Capsule { radius, length } => {
-            along(&c, &axis(2, length / 2.0), radius)
+        Shape::Cylinder { radius, length } => {
+            along(&c, &axis(2, inset(length / 2.0, radius)), radius)
         }
+        Shape::Capsule { radius, length } => along(&c, &axis(2, length / 2.0), radius),
         Shape::Box { size } => box_spheres(
             &c,
             [
@@ -281,7 +284,19 @@ pub fn shape_spheres(shape: &Shape, pose: &Isometry3<f64>) -> Vec<Sphere> {
 pub fn box_spheres(centre: &Point3<f64>, mut half: [Vector3<f64>; 3]) -> Vec<Sphere> {
     half.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
     let radius = (half[1].norm_squared() + half[2].norm_squared()).sqrt();
-    along(centre, &half[0], radius)
+    let long = half[0].norm();
+    let axis = if long > 0.0 {
+        half[0] * (inset(long, radius) / long)
+    } else {
+        half[0]
+    };
+    along(centre, &axis, radius)
+}
+
+/// A half-length less half of `radius` (not below 0): where the end spheres of a flat-ended
+/// shape sit.
+fn inset(half_length: f64, radius: f64) -> f64 {
+    (half_length - radius / 2.0).max(0.0)
 }
 
 /// Spheres of `radius` from `centre - half` to `centre + half`, at most `radius / 2` apart.
@@ -368,7 +383,8 @@ mod tests {
             &pose,
         );
         let zs: Vec<f64> = spheres.iter().map(|(c, _)| c.z).collect();
-        assert!((zs[0] - 0.35).abs() < 1e-9 && (zs[zs.len() - 1] - 0.65).abs() < 1e-9);
+        // the end spheres half a radius (2 cm) inside the flat ends at 0.35 and 0.65
+        assert!((zs[0] - 0.37).abs() < 1e-9 && (zs[zs.len() - 1] - 0.63).abs() < 1e-9);
         assert!(zs.windows(2).all(|w| (w[1] - w[0]).abs() <= 0.02 + 1e-9));
         // a box 20 x 4 x 2 cm: spheres along x of the half-diagonal of its 4 x 2 cm section
         let b = shape_spheres(
@@ -377,7 +393,9 @@ mod tests {
             },
             &pose,
         );
-        assert!((b[0].1 - (0.02f64 * 0.02 + 0.01 * 0.01).sqrt()).abs() < 1e-9);
-        assert!((b[0].0.x - 0.2).abs() < 1e-9 && (b[b.len() - 1].0.x - 0.4).abs() < 1e-9);
+        let r = (0.02f64 * 0.02 + 0.01 * 0.01).sqrt();
+        assert!((b[0].1 - r).abs() < 1e-9);
+        assert!((b[0].0.x - (0.2 + r / 2.0)).abs() < 1e-9);
+        assert!((b[b.len() - 1].0.x - (0.4 - r / 2.0)).abs() < 1e-9);
     }
 }
