@@ -167,6 +167,17 @@ pub fn grasp_held(state: &ArmState, min_opening: f64, min_effort: f64) -> bool {
     }
 }
 
+/// Whether a step that may take `limit` s of the robot's clock from `t0` is overdue at `stamp`.
+/// A loaded machine slows a simulator (real-time factors of 0.3 on CI), so steps are timed on its
+/// clock; the wall clock only backs that up, [`WALL_SLACK`] times longer plus 30 s, for a
+/// robot clock that stops while states keep coming. (A silent one is the watchdog's.)
+fn overdue(stamp: f64, t0: f64, limit: f64, wall_start: Instant) -> bool {
+    stamp > t0 + limit || wall_start.elapsed().as_secs_f64() > limit * WALL_SLACK + 30.0
+}
+
+/// How much longer than its limit on the robot's clock a step may take on the wall's.
+const WALL_SLACK: f64 = 10.0;
+
 /// How long the grasp must read as lost before a step says so (s of the robot's clock), so that
 /// one jolted sample does not stop a primitive.
 const GRASP_LOST_AFTER: f64 = 0.05;
@@ -638,9 +649,7 @@ where
             if s.stamp >= t0 + t.duration() && arrived {
                 return Ok(());
             }
-            // The limit on the robot's clock as well as the wall's: a sim faster than real time
-            // reaches it sooner.
-            if s.stamp > t0 + limit || start.elapsed().as_secs_f64() > limit {
+            if overdue(s.stamp, t0, limit, start) {
                 return Err(StepError::NotArrived(limit));
             }
         }
@@ -665,10 +674,14 @@ where
         self.arm.send_gripper(target, effort, time);
         self.gripper_setpoint = Some(target);
         let start = Instant::now();
+        let mut t0 = self.arm.state().map_or(f64::NAN, |s| s.stamp);
         let limit = time * 3.0 + 3.0;
         let mut still_since: Option<(f64, f64)> = None; // (finger position, stamp)
         loop {
             let s = self.next_state().await?;
+            if t0.is_nan() {
+                t0 = s.stamp;
+            }
             let Some(f) = s.finger else { continue };
             if !expect_object && (f - target).abs() < 0.0015 {
                 return Ok(());
@@ -691,7 +704,7 @@ where
                     _ => still_since = Some((f, s.stamp)),
                 }
             }
-            if start.elapsed().as_secs_f64() > limit {
+            if overdue(s.stamp, t0, limit, start) {
                 return Err(StepError::GripperStuck(width));
             }
         }
@@ -739,7 +752,7 @@ where
                     touched_since = None;
                 }
             }
-            if s.stamp > t0 + timeout || start.elapsed().as_secs_f64() > timeout * 2.0 + 5.0 {
+            if overdue(s.stamp, t0, timeout, start) {
                 return Err(StepError::NotTaken(timeout));
             }
         }
@@ -760,7 +773,7 @@ where
             if s.stamp >= t0 + seconds {
                 return Ok(());
             }
-            if start.elapsed().as_secs_f64() > seconds * 5.0 + 5.0 {
+            if overdue(s.stamp, t0, seconds * 5.0 + 5.0, start) {
                 return Err(StepError::NotArrived(seconds));
             }
         }
