@@ -376,6 +376,8 @@ class SimBridgeNode(Node):
                     self.pub_holding.publish(Bool(data=sim.holding()))
                     next_hold = max(next_hold + HOLDING_PERIOD, t)
             lap.mark(f"{n} steps")
+            for event in sim.take_events():
+                self.log.warn(event)
             if t >= next_cam - 1e-9:
                 rate = self.get_parameter("camera_rate_hz").value
                 if self.get_parameter("camera_enabled").value:

@@ -8,6 +8,7 @@
                           # parameter, when not 0, overrides it
     description: "..."    # optional free text
     disturb: {object: knife_1, by: [0.02, -0.08, 0.0]}  # optional: a test of grasp recovery
+    slip: {object: hammer_1, after_held_s: 4.0, by: [0.0, 0.05, 0.0]}  # optional: a test of regrasp
 
 xyz places the object in base_link: x, y of its body origin (the centre of its bounding box) and
 z = the height of its lowest point above the table top: 0 rests it on the table, z > 0 drops it from
@@ -17,6 +18,10 @@ item types; optional `variant`): free bodies `<id>_<type>_<k>` dropped in layers
 `disturb` moves one object by `by` (m, base_link; |by| <= 0.3, z >= 0) the moment the first arm
 trajectory arrives: after the cell perceived the scene and before its grasp closes, so the first
 grasp finds nothing where the object was seen.
+`slip` takes one object out of the gripper once it has been held for `after_held_s` s of sim time
+(by the sim's ground truth, 0 < after_held_s <= 60): it lands at rest where it lay at the start,
+moved by `by` (as `disturb`'s), and the fingers close on nothing, as they do when a tool slips out
+in use. It happens once.
 Every problem raises :class:`SceneError` naming the file, the object and the problem; nothing is
 half-loaded.
 """
@@ -38,9 +43,11 @@ TABLE_Y = (-0.6, 0.6)
 # The robot's base cylinder (radius 0.07 m at the origin) plus clearance: no object there.
 BASE_KEEPOUT_R = 0.09
 
-SCENE_KEYS = {"objects", "target", "seed", "description", "disturb"}
+SCENE_KEYS = {"objects", "target", "seed", "description", "disturb", "slip"}
 DISTURB_KEYS = {"object", "by"}
+SLIP_KEYS = {"object", "after_held_s", "by"}
 MAX_DISTURB = 0.3
+MAX_SLIP_AFTER = 60.0
 OBJECT_KEYS = {"id", "type", "variant", "xyz", "yaw", "contents"}
 CONTENTS_KEYS = {"type", "count", "variant"}
 MAX_CONTENTS = 120
@@ -91,6 +98,8 @@ class Scene:
     by_id: dict = field(default_factory=dict, compare=False)
     # (object id, its move in base_link, m) at the first arm trajectory
     disturb: tuple[str, tuple[float, float, float]] | None = None
+    # (object id, s held before it slips out, its move from where it lay at the start, m)
+    slip: tuple[str, float, tuple[float, float, float]] | None = None
 
     def get(self, obj_id: str) -> PlacedObject:
         return self.by_id[obj_id]
@@ -199,22 +208,36 @@ def parse_scene(data, source: str = "<scene>", seed_override: int | None = None)
     if not isinstance(desc, str):
         err("`description` must be a string")
     disturb = _disturb(data.get("disturb"), by_id, err) if "disturb" in data else None
-    return Scene(source, tuple(placed), target, int(seed), desc, by_id, disturb)
+    slip = _slip(data.get("slip"), by_id, err) if "slip" in data else None
+    return Scene(source, tuple(placed), target, int(seed), desc, by_id, disturb, slip)
+
+
+def _moved_object(key: str, d, keys: set, by_id: dict, err) -> tuple[str, tuple[float, float, float]]:
+    """The object and its move `by` of a `disturb` or `slip` mapping with exactly `keys`."""
+    if not isinstance(d, dict) or set(d) != keys:
+        err(f"`{key}` must be a mapping with exactly {sorted(keys)}, got {d!r}")
+    oid, by = d["object"], d["by"]
+    if oid not in by_id or by_id[oid].spec.category == objlib.ITEM_LABEL:
+        err(f"{key}: {oid!r} is not the id of an object in the scene")
+    if objlib.type_info(by_id[oid].type).kinematic:
+        err(f"{key}: {oid!r} is a {by_id[oid].type}, which moves by itself")
+    if not (isinstance(by, list) and len(by) == 3 and all(_num(v) for v in by)):
+        err(f"{key}: by must be a list of 3 numbers (m), got {by!r}")
+    if math.hypot(*by) > MAX_DISTURB or by[2] < 0:
+        err(f"{key}: by {by} must be at most {MAX_DISTURB} m long, with z >= 0")
+    return oid, (float(by[0]), float(by[1]), float(by[2]))
 
 
 def _disturb(d, by_id: dict, err) -> tuple[str, tuple[float, float, float]]:
-    if not isinstance(d, dict) or set(d) != DISTURB_KEYS:
-        err(f"`disturb` must be a mapping with exactly {sorted(DISTURB_KEYS)}, got {d!r}")
-    oid, by = d["object"], d["by"]
-    if oid not in by_id or by_id[oid].spec.category == objlib.ITEM_LABEL:
-        err(f"disturb: {oid!r} is not the id of an object in the scene")
-    if objlib.type_info(by_id[oid].type).kinematic:
-        err(f"disturb: {oid!r} is a {by_id[oid].type}, which moves by itself")
-    if not (isinstance(by, list) and len(by) == 3 and all(_num(v) for v in by)):
-        err(f"disturb: by must be a list of 3 numbers (m), got {by!r}")
-    if math.hypot(*by) > MAX_DISTURB or by[2] < 0:
-        err(f"disturb: by {by} must be at most {MAX_DISTURB} m long, with z >= 0")
-    return oid, (float(by[0]), float(by[1]), float(by[2]))
+    return _moved_object("disturb", d, DISTURB_KEYS, by_id, err)
+
+
+def _slip(d, by_id: dict, err) -> tuple[str, float, tuple[float, float, float]]:
+    oid, by = _moved_object("slip", d, SLIP_KEYS, by_id, err)
+    after = d["after_held_s"]
+    if not (_num(after) and 0 < after <= MAX_SLIP_AFTER):
+        err(f"slip: after_held_s must be a number of s in (0, {MAX_SLIP_AFTER:g}], got {after!r}")
+    return oid, float(after), by
 
 
 def _fill(container: PlacedObject, contents, seed: int, err, where: str) -> list[PlacedObject]:

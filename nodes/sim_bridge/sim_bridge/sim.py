@@ -22,6 +22,7 @@ HOME_POSITIONS = (0.0, -0.073, 1.9905, 0.0, 1.2241, 0.0)
 SETTLE_S = 0.25  # physics run after a scene load so objects rest before initial poses are taken
 PERSON_EVERY = 10  # physics steps between updates of the scene's people
 TOUCH_EVERY = 5  # physics steps between looks at the contacts, for the record of what touched what
+SLIP_EVERY = 5  # physics steps between looks at what the gripper holds, for a scene's `slip`
 
 
 def _moving_link_bodies(bm: BuiltModel) -> dict[str, int]:
@@ -107,9 +108,13 @@ class Simulator:
         self._owners = outcome.geom_owners(bm)
         self.touched: set[tuple[str, str]] = set()
         self._disturb = scene.disturb
+        self._slip = scene.slip
+        self._held_since: float | None = None
+        self.events: list[str] = []  # what a scene's faults did, for the node's log
         mujoco.mj_forward(bm.model, data)
         self.step_for(SETTLE_S)
         self.initial_positions = {oid: data.xpos[b].copy() for oid, b in bm.object_bodies.items()}
+        self._initial_qpos = {oid: data.qpos[qa:qa + 7].copy() for oid, qa in bm.object_qadr.items()}
 
     # ------------------------------------------------------------------ physics
     @property
@@ -142,6 +147,8 @@ class Simulator:
             if self.people and self._steps % PERSON_EVERY == 0:
                 for p in self.people:
                     p.update(self.bm, d)
+            if self._slip is not None and self._steps % SLIP_EVERY == 0:
+                self._slip_when_due()
 
     def step_for(self, seconds: float) -> None:
         self.step(max(0, int(round(seconds / self.timestep))))
@@ -161,6 +168,35 @@ class Simulator:
         d.qvel[da:da + 6] = 0.0
         mujoco.mj_forward(m, d)
         return f"disturb: moved {oid} by {list(by)} m at the first arm trajectory"
+
+    def _slip_when_due(self) -> None:
+        """The scene's `slip`: once its object has been held (ground truth) for its time, takes it
+        out of the fingers and lays it at rest where it lay at the start, moved by its offset."""
+        oid, after, by = self._slip
+        if outcome.held_object(self.bm, self.data) != oid:
+            self._held_since = None
+            return
+        since = self._held_since = self.time if self._held_since is None else self._held_since
+        if self.time - since < after:
+            return
+        self._slip = None
+        self._place_at_start(oid, by)
+        self.events.append(f"slip: took {oid} out of the gripper after {after:g} s held; "
+                           f"laid it where it lay at the start, moved by {list(by)} m")
+
+    def _place_at_start(self, oid: str, by) -> None:
+        m, d = self.bm.model, self.data
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{oid}/free")
+        qa, da = self.bm.object_qadr[oid], m.jnt_dofadr[j]
+        d.qpos[qa:qa + 7] = self._initial_qpos[oid]
+        d.qpos[qa:qa + 3] += np.asarray(by)
+        d.qvel[da:da + 6] = 0.0
+        mujoco.mj_forward(m, d)
+
+    def take_events(self) -> list[str]:
+        """What the scene's faults did since the last call."""
+        events, self.events = self.events, []
+        return events
 
     def command_arm(self, req: TrajectoryRequest) -> None:
         """Raises TrajectoryError when rejected: by the joint limits and speeds, or because the

@@ -119,3 +119,30 @@ def test_every_tool_lifts_by_its_handle(urdf_path, tool):
     assert slip < 0.005, f"{tool}: slip {slip * 1000:.1f} mm"
     for finger, geoms in after["finger_contacts"].items():
         assert geoms and all(x.startswith("t_1/grasp/") for x in geoms), (finger, geoms)
+
+
+def test_a_scene_slip_takes_the_held_tool_out_once_it_was_held_long_enough(urdf_path, scenes_dir, tmp_path):
+    """`slip` waits until its object has been held (ground truth) for its time, then lays it at
+    rest where it lay at the start, moved by its offset; the fingers then close on nothing."""
+    import yaml
+    doc = yaml.safe_load((scenes_dir / "knife_cake.yaml").read_text())
+    doc["slip"] = {"object": "knife_1", "after_held_s": 5.0, "by": [0.0, 0.05, 0.0]}
+    path = tmp_path / "slip.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    sim = Simulator(urdf_path, load_scene(path))
+    start = np.array(sim.outcome()["objects"]["knife_1"]["position"])
+    before, after = _grasp_and_lift(sim, "knife_1", 0.02)  # held for about 4 s by its end
+    assert before["holding"] == "knife_1" and after["holding"] == "knife_1"
+    assert sim.take_events() == []
+    sim.step_for(2.0)
+    events = sim.take_events()
+    assert len(events) == 1 and "took knife_1 out of the gripper" in events[0], events
+    sim.step_for(1.0)
+    out = sim.outcome()
+    assert out["holding"] is None
+    assert sim.joint_state().position[-2] < 0.002, "the fingers did not close on nothing"
+    p = np.array(out["objects"]["knife_1"]["position"])
+    assert np.allclose(p - start, [0.0, 0.05, 0.0], atol=3e-3), (start, p)
+    # once only
+    sim.step_for(0.5)
+    assert sim.take_events() == []

@@ -97,3 +97,22 @@ def test_a_disturbance_moves_its_object_once_at_the_first_arm_trajectory(urdf_pa
     # a reload (reset_scene) arms it again
     sim.load(sc)
     assert sim.disturb_once() is not None
+
+
+@pytest.mark.parametrize("slip, pattern", [
+    ({"object": "knife_9", "after_held_s": 2.0, "by": [0.0, 0.0, 0.0]}, r"slip: 'knife_9' is not the id"),
+    ({"object": "knife_1", "after_held_s": 0.0, "by": [0.0, 0.0, 0.0]}, r"after_held_s must be a number of s in \(0, 60\]"),
+    ({"object": "knife_1", "after_held_s": float("nan"), "by": [0.0, 0.0, 0.0]}, r"after_held_s must be"),
+    ({"object": "knife_1", "after_held_s": "soon", "by": [0.0, 0.0, 0.0]}, r"after_held_s must be"),
+    ({"object": "knife_1", "after_held_s": 2.0, "by": [0.0, 0.4, 0.0]}, r"at most 0.3 m long"),
+    ({"object": "knife_1", "by": [0.0, 0.0, 0.0]}, r"`slip` must be a mapping with exactly \['after_held_s', 'by', 'object'\]"),
+])
+def test_a_bad_slip_is_refused_naming_the_problem(tmp_path, slip, pattern):
+    with pytest.raises(SceneError, match=pattern):
+        load_scene(_write(tmp_path, {"objects": [_obj()], "slip": slip}))
+
+
+def test_a_slip_is_read_with_its_object_time_and_offset(tmp_path):
+    sc = load_scene(_write(tmp_path, {"objects": [_obj()],
+                                      "slip": {"object": "knife_1", "after_held_s": 4, "by": [0.0, 0.05, 0.0]}}))
+    assert sc.slip == ("knife_1", 4.0, (0.0, 0.05, 0.0))
