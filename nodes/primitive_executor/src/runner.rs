@@ -101,6 +101,8 @@ pub trait Perception {
 pub struct Halt {
     pub stage: Stage,
     pub error: StepError,
+    /// how many of the steps run before it completed
+    pub done: usize,
 }
 
 /// Why a running step stopped.
@@ -122,6 +124,8 @@ pub enum StepError {
     NotTaken(f64),
     #[error("/joint_states has no efforts for the arm's joints: a touch cannot be felt")]
     NoEfforts,
+    #[error("no safe pose to back off to: {0}")]
+    NoSafePose(String),
 }
 
 impl StepError {
@@ -181,6 +185,10 @@ const WALL_SLACK: f64 = 10.0;
 /// How long the grasp must read as lost before a step says so (s of the robot's clock), so that
 /// one jolted sample does not stop a primitive.
 const GRASP_LOST_AFTER: f64 = 0.05;
+
+/// How long the fingers must keep still to count as stopped (s), and the longest wait for that.
+const FINGERS_STILL: f64 = 0.2;
+const FINGERS_SETTLE_MAX: f64 = 2.0;
 
 /// A wait for a touch takes the arm's efforts over its first this many s as the untouched ones.
 const TOUCH_BASELINE: f64 = 0.3;
@@ -384,51 +392,144 @@ where
         };
         let tries = self.planner.config.grasp_tries;
         let (mut q_now, mut attempt) = (q_now, 1);
-        let apply = loop {
-            let Some(plan) = self.perceive_and_plan(query, &q_now, handover).await else {
+        // what is left of the primitive: all of it, until the tool slips out in use
+        let mut params = self.primitive;
+        loop {
+            let Some(plan) = self
+                .pick_with_tries(query, q_now, handover, &params, &mut attempt)
+                .await
+            else {
                 return;
             };
-            let halt = match self.run_steps(kind, &plan.pick).await {
-                Ok(()) => break plan.apply,
+            // From here on the tool is in use: losing it stops the arm, and it is put down (or
+            // the arm backs off), grasped again and the primitive resumed.
+            let halt = match self.run_steps(kind, &plan.apply).await {
+                Ok(()) => {
+                    if !handover {
+                        let detail = format!("{affordance} {target}");
+                        self.say(kind, Stage::Applied, GoalState::Done, &detail);
+                    }
+                    return self.say(kind, Stage::AllStages, GoalState::Done, "");
+                }
                 Err(h) => h,
             };
-            if !halt.error.is_missed_grasp() || attempt == tries {
+            if halt.error != StepError::Slipped {
+                return self.say_halt(kind, &halt, GoalState::Failed);
+            }
+            let grasp = grasp_tcp(&self.planner, &plan.pick);
+            if attempt == tries {
+                // No try left: the arm goes to a safe pose, then stops with the reason.
                 let mut detail = halt.error.to_string();
                 if tries > 1 {
                     detail += &format!(" (try {attempt} of {tries})");
                 }
-                return self.say(kind, halt.stage, GoalState::Failed, &detail);
+                if let Err(h) = self.put_down(grasp).await {
+                    return self.say_halt(kind, &h, GoalState::Stopped);
+                }
+                detail += "; the arm backed off";
+                return self.say(kind, halt.stage, GoalState::Stopped, &detail);
             }
             attempt += 1;
+            let done: Vec<Stage> = plan.apply[..halt.done].iter().map(Step::stage).collect();
+            params = params.resumed(&done);
+            let next = format!("try {attempt} of {tries}");
+            let why = format!("{next} after {}: {}", halt.stage, halt.error);
+            self.say(kind, Stage::Retry, GoalState::Running, &why);
+            q_now = match self.put_down(grasp).await {
+                Ok(q) => q,
+                Err(h) => return self.say_halt(kind, &h, GoalState::Stopped),
+            };
+            let left = what_is_left((!handover).then_some(affordance), &params);
+            self.say(kind, Stage::Retry, GoalState::Done, &format!("{next}: {left}"));
+        }
+    }
+
+    /// Perceives, plans and picks from the arm at `q_now`, trying again after a grasp that
+    /// missed or slipped on the lift while tries are left (`attempt`: this try's number, counted
+    /// on). The plan whose pick succeeded, or None once a failure was reported.
+    async fn pick_with_tries(
+        &mut self,
+        query: PerceptionQuery<'_>,
+        mut q_now: Vec<f64>,
+        handover: bool,
+        params: &PrimitiveParams,
+        attempt: &mut u32,
+    ) -> Option<TaskPlan> {
+        let kind = GoalKind::Task;
+        let tries = self.planner.config.grasp_tries;
+        loop {
+            let plan = self
+                .perceive_and_plan(query, &q_now, handover, params)
+                .await?;
+            let halt = match self.run_steps(kind, &plan.pick).await {
+                Ok(()) => return Some(plan),
+                Err(h) => h,
+            };
+            if !halt.error.is_missed_grasp() || *attempt == tries {
+                let mut detail = halt.error.to_string();
+                if tries > 1 {
+                    detail += &format!(" (try {attempt} of {tries})");
+                }
+                self.say(kind, halt.stage, GoalState::Failed, &detail);
+                return None;
+            }
+            *attempt += 1;
             // Release, back off, then perceive the scene again: the object may have moved.
             let next = format!("try {attempt} of {tries}");
             let why = format!("{next} after {}: {}", halt.stage, halt.error);
             self.say(kind, Stage::Retry, GoalState::Running, &why);
             let Some(state) = self.arm.state() else {
                 let why = "no joint state to back off from";
-                return self.say(kind, Stage::Retry, GoalState::Failed, why);
+                self.say(kind, Stage::Retry, GoalState::Failed, why);
+                return None;
             };
             let recovery = match self.planner.plan_recovery(&state.positions) {
                 Ok(steps) => steps,
-                Err(e) => return self.say(kind, Stage::Retry, GoalState::Failed, &e.to_string()),
+                Err(e) => {
+                    self.say(kind, Stage::Retry, GoalState::Failed, &e.to_string());
+                    return None;
+                }
             };
             if let Err(h) = self.run_steps(kind, &recovery).await {
-                return self.say_halt(kind, &h, GoalState::Failed);
+                self.say_halt(kind, &h, GoalState::Failed);
+                return None;
             }
             self.say(kind, Stage::Retry, GoalState::Done, &next);
             q_now = last_arm_positions(&recovery).unwrap_or(q_now);
-        };
-        // From here on the tool is in use: losing it stops the arm.
-        match self.run_steps(kind, &apply).await {
-            Ok(()) => {
-                if !handover {
-                    let detail = format!("{affordance} {target}");
-                    self.say(kind, Stage::Applied, GoalState::Done, &detail);
-                }
-                self.say(kind, Stage::AllStages, GoalState::Done, "");
-            }
-            Err(h) => self.say_halt(kind, &h, GoalState::Stopped),
         }
+    }
+
+    /// After the tool slipped in use: a tool still between the fingers (they stopped short of
+    /// closing) is put down where it was grasped (`grasp`, the tcp there) and let go; fingers
+    /// that closed on nothing open. Then the arm backs off, up from a top grasp. The arm's
+    /// positions at the end, or the halted step.
+    async fn put_down(&mut self, grasp: Option<Isometry3<f64>>) -> Result<Vec<f64>, Halt> {
+        let kind = GoalKind::Task;
+        // the grasp reads as lost: nothing is carried, whatever is still between the fingers
+        self.carrying = false;
+        self.lost_since = None;
+        let state = self.fingers_settled().await.map_err(|error| Halt {
+            stage: Stage::Retreat,
+            error,
+            done: 0,
+        })?;
+        let in_fingers = state
+            .finger
+            .is_some_and(|f| f > self.planner.config.grasp_min_opening);
+        let planned = match grasp {
+            Some(g) if in_fingers => self.planner.plan_place(&state.positions, &g),
+            _ => self.planner.plan_recovery(&state.positions),
+        };
+        let steps = planned.map_err(|e| {
+            tracing::error!("no way to put the tool down or back off: {e}");
+            Halt {
+                stage: Stage::Retreat,
+                error: StepError::NoSafePose(e.to_string()),
+                done: 0,
+            }
+        })?;
+        self.run_steps(kind, &steps).await?;
+        Ok(last_arm_positions(&steps).unwrap_or(state.positions))
     }
 
     /// Detects, segments and proposes grasps (each milestone reported), then plans the pick and
@@ -438,6 +539,7 @@ where
         query: PerceptionQuery<'_>,
         q_now: &[f64],
         handover: bool,
+        params: &PrimitiveParams,
     ) -> Option<TaskPlan> {
         let kind = GoalKind::Task;
         let affordance = query.affordance;
@@ -478,7 +580,7 @@ where
         let scene = self.scene_of(&perceived, q_now);
         let plan = match plan_task(
             &self.planner,
-            &self.primitive,
+            params,
             q_now,
             (!handover).then_some(affordance),
             &perceived,
@@ -538,7 +640,7 @@ where
     /// Runs planned steps in order, reporting each as running and done (and the milestones
     /// after them). A step that fails holds the arm where it is and is returned, unreported.
     async fn run_steps(&mut self, kind: GoalKind, steps: &[Step]) -> Result<(), Halt> {
-        for step in steps {
+        for (done, step) in steps.iter().enumerate() {
             self.say(kind, step.stage(), GoalState::Running, "");
             let r = match step {
                 Step::Move { trajectory, .. } => self.run_move(trajectory).await,
@@ -564,6 +666,7 @@ where
                 return Err(Halt {
                     stage: step.stage(),
                     error,
+                    done,
                 });
             }
             self.say(kind, step.stage(), GoalState::Done, "");
@@ -609,6 +712,33 @@ where
         }
         let since = *self.lost_since.get_or_insert(s.stamp);
         s.stamp - since >= GRASP_LOST_AFTER
+    }
+
+    /// Waits until the fingers closed or stopped (still for [`FINGERS_STILL`] s, at most
+    /// [`FINGERS_SETTLE_MAX`] s of the robot's clock): fingers that closed on an object that
+    /// slipped out are still closing when the lost grasp is read. The state then.
+    async fn fingers_settled(&mut self) -> Result<ArmState, StepError> {
+        let min = self.planner.config.grasp_min_opening;
+        let mut s = self.next_state().await?;
+        let (t0, start) = (s.stamp, Instant::now());
+        let mut still_since = (s.finger, s.stamp);
+        loop {
+            let closed = s.finger.is_none_or(|f| f <= min);
+            let moved = match (s.finger, still_since.0) {
+                (Some(a), Some(b)) => (a - b).abs() >= 2e-4,
+                _ => false,
+            };
+            if moved {
+                still_since = (s.finger, s.stamp);
+            }
+            if closed
+                || s.stamp - still_since.1 >= FINGERS_STILL
+                || overdue(s.stamp, t0, FINGERS_SETTLE_MAX, start)
+            {
+                return Ok(s);
+            }
+            s = self.next_state().await?;
+        }
     }
 
     /// Waits for the next joint state; errors when the topic has gone silent.
@@ -889,6 +1019,27 @@ pub fn plan_task(
         grasps.grasps.len(),
         first_refusal.unwrap_or_else(|| "no grasps".into())
     ))
+}
+
+/// What a resumed primitive (`None`: the handover) still does, for the status.
+fn what_is_left(affordance: Option<Affordance>, params: &PrimitiveParams) -> String {
+    match affordance {
+        Some(Affordance::Pound) => format!("pound resumes, {} strikes left", params.strikes),
+        Some(Affordance::Cut) => format!("cut resumes, {} strokes left", params.strokes),
+        Some(a) => format!("{a} starts over"),
+        None => "the handover starts over".into(),
+    }
+}
+
+/// The tcp pose at the end of a pick's approach: where the object was grasped.
+fn grasp_tcp(planner: &Planner, pick: &[Step]) -> Option<Isometry3<f64>> {
+    pick.iter().find_map(|s| match s {
+        Step::Move {
+            stage: Stage::Approach,
+            trajectory,
+        } => trajectory.last_positions().map(|q| planner.ik.chain.forward(q)),
+        _ => None,
+    })
 }
 
 fn last_arm_positions(steps: &[Step]) -> Option<Vec<f64>> {

@@ -42,8 +42,15 @@ struct KinematicArm {
     gripper_commands: usize,
     /// every gripper command: position, time
     gripper_sent: Vec<(f64, f64)>,
-    /// the object falls out of the gripper once this many arm trajectories were sent
+    /// the object falls out of the gripper once this many arm trajectories were sent: gone for
+    /// good, or with `regain`, lying where the next close finds it (it was perceived again)
     drop_after_moves: Option<usize>,
+    regain: bool,
+    dropped: Option<f64>,
+    /// the grasp loosens once this many arm trajectories were sent: the object stays between
+    /// the fingers, which no longer squeeze it (`loose`), until they open
+    loosen_after_moves: Option<usize>,
+    loose: bool,
     /// the first this many closes of the gripper find nothing between the fingers (the object
     /// moved after it was perceived); `missing` while one of them is closed
     misses: usize,
@@ -76,6 +83,10 @@ impl KinematicArm {
             gripper_commands: 0,
             gripper_sent: vec![],
             drop_after_moves: None,
+            regain: false,
+            dropped: None,
+            loosen_after_moves: None,
+            loose: false,
             misses: 0,
             missing: false,
             silent_after: None,
@@ -109,7 +120,14 @@ impl KinematicArm {
         self.finger = f;
         if self.drop_after_moves.is_some_and(|n| self.sent.len() >= n) {
             self.holding = false;
-            self.object = None;
+            self.dropped = self.object.take();
+            if self.regain {
+                self.drop_after_moves = None;
+            }
+        }
+        if self.loosen_after_moves.is_some_and(|n| self.sent.len() >= n) {
+            self.loose = true;
+            self.loosen_after_moves = None;
         }
     }
 }
@@ -133,7 +151,11 @@ impl Arm for KinematicArm {
             }),
             finger: Some(self.finger),
             // a position servo squeezing the object; nothing when free
-            finger_effort: Some(if self.holding { -15.0 } else { 0.0 }),
+            finger_effort: Some(if self.holding && !self.loose {
+                -15.0
+            } else {
+                0.0
+            }),
             stamp: self.stamp,
         })
     }
@@ -157,6 +179,11 @@ impl Arm for KinematicArm {
         if position < self.finger {
             self.missing = self.misses > 0;
             self.misses = self.misses.saturating_sub(1);
+            if self.regain && self.object.is_none() {
+                self.object = self.dropped.take();
+            }
+        } else {
+            self.loose = false;
         }
         self.finger_goal = position;
     }
@@ -577,27 +604,139 @@ fn with_one_grasp_try_a_miss_fails_at_once() {
     assert_eq!(r.perception().calls.load(Ordering::SeqCst), 1);
 }
 
+/// The stages of the lines from `from` on that were reported done, in order.
+fn done_stages(lines: &[String], from: usize) -> Vec<&str> {
+    lines[from..]
+        .iter()
+        .filter(|l| l.ends_with(": done") || l.contains(": done: "))
+        .map(|l| l.split(": done").next().unwrap())
+        .collect()
+}
+
 #[test]
-fn a_tool_lost_while_in_use_stops_the_arm_and_nothing_more_is_struck() {
+fn a_tool_lost_in_use_with_no_try_left_backs_off_and_stops_and_nothing_more_is_struck() {
     let mut arm = KinematicArm::new(Some(0.01));
     // pre-grasp, approach, lift, move above target, then the first strike: lost during it
     arm.drop_after_moves = Some(5);
     let mut r = runner(arm, Ok(perceived("hammer")));
+    r.planner.config.grasp_tries = 1;
     run(&mut r, Goal::Task("pound the nail".into()));
     let lines = r.status().lines();
     let finals = r.status().finals();
     assert_eq!(finals.len(), 1, "{lines:#?}");
     assert_eq!(
-        (finals[0].stage, finals[0].state),
-        (Stage::Strike, GoalState::Stopped),
+        (finals[0].stage, finals[0].state, finals[0].detail.as_str()),
+        (
+            Stage::Strike,
+            GoalState::Stopped,
+            "the object slipped out of the gripper; the arm backed off"
+        ),
         "{lines:#?}"
     );
-    assert!(finals[0].detail.contains("slipped"), "{lines:#?}");
     assert_eq!(r.status().count(Stage::Strike, GoalState::Running), 1);
     assert_eq!(r.status().count(Stage::Applied, GoalState::Done), 0);
-    // after the strike that lost the tool only the hold went out
-    assert_eq!(r.arm.sent.len(), 6);
+    // after the strike that lost the tool: a hold where the arm was, then the back-off, up
+    assert_eq!(r.arm.sent.len(), 7, "{lines:#?}");
     assert_eq!(r.arm.sent[5].1.points.len(), 1);
+    let (q0, back) = &r.arm.sent[6];
+    let fk = |q: &[f64]| r.planner.ik.chain.forward(q).translation.z;
+    let up = fk(back.last_positions().unwrap()) - fk(q0);
+    assert!(up > 0.9 * r.planner.config.approach_distance, "backed off {up} m up");
+    assert_all_gated(&r);
+}
+
+#[test]
+fn a_tool_lost_in_use_is_grasped_again_and_the_primitive_resumes_with_the_strikes_left() {
+    let mut arm = KinematicArm::new(Some(0.01));
+    // pre-grasp, approach, lift, move above target, strike, raise, then the second strike
+    arm.drop_after_moves = Some(7);
+    arm.regain = true;
+    let mut r = runner(arm, Ok(perceived("hammer")));
+    run(&mut r, Goal::Task("pound the nail".into()));
+    let lines = r.status().lines();
+    let finals = r.status().finals();
+    assert_eq!(finals.len(), 1, "{lines:#?}");
+    assert_eq!(finals[0].stage, Stage::AllStages, "{lines:#?}");
+    let retry = lines
+        .iter()
+        .position(|l| l.starts_with("task: retry: running"))
+        .unwrap();
+    assert_eq!(
+        lines[retry],
+        "task: retry: running: try 2 of 3 after strike: the object slipped out of the gripper"
+    );
+    // the fingers closed on nothing: open, back off, look again, grasp and resume
+    let after = done_stages(&lines, retry + 1);
+    assert_eq!(
+        after[..8],
+        [
+            "task: open gripper",
+            "task: retreat",
+            "task: retry",
+            "task: detected",
+            "task: segmented",
+            "task: grasp chosen",
+            "task: open gripper",
+            "task: move to pre-grasp"
+        ],
+        "{lines:#?}"
+    );
+    assert!(
+        lines.contains(&"task: retry: done: try 2 of 3: pound resumes, 2 strikes left".into()),
+        "{lines:#?}"
+    );
+    // 1 strike before the slip, the one it cut short, then the 2 left
+    assert_eq!(r.status().count(Stage::Strike, GoalState::Running), 4);
+    assert_eq!(r.status().count(Stage::Strike, GoalState::Done), 3);
+    assert_eq!(r.status().count(Stage::Grasped, GoalState::Done), 2);
+    assert_eq!(r.perception().calls.load(Ordering::SeqCst), 2);
+    assert_all_gated(&r);
+}
+
+#[test]
+fn a_tool_still_in_the_fingers_when_its_grasp_loosens_is_put_down_where_it_was_grasped() {
+    let mut arm = KinematicArm::new(Some(0.01));
+    // loosens during the first strike: the fingers stay open on it, squeezing nothing
+    arm.loosen_after_moves = Some(5);
+    let mut r = runner(arm, Ok(perceived("hammer")));
+    run(&mut r, Goal::Task("pound the nail".into()));
+    let lines = r.status().lines();
+    let finals = r.status().finals();
+    assert_eq!(finals[0].stage, Stage::AllStages, "{lines:#?}");
+    let retry = lines
+        .iter()
+        .position(|l| l.starts_with("task: retry: running"))
+        .unwrap();
+    assert_eq!(
+        done_stages(&lines, retry + 1)[..5],
+        [
+            "task: move above place",
+            "task: lower",
+            "task: open gripper",
+            "task: retreat",
+            "task: retry"
+        ],
+        "{lines:#?}"
+    );
+    // lowered to where the approach ended: the tool lies where it was grasped
+    let approach_end = r.arm.sent[1].1.last_positions().unwrap().to_vec();
+    let lower = r
+        .arm
+        .sent
+        .iter()
+        .skip(6)
+        .map(|(_, t)| t.last_positions().unwrap().to_vec())
+        .nth(1)
+        .unwrap();
+    let at = |q: &[f64]| r.planner.ik.chain.forward(q).translation.vector;
+    assert!(
+        (at(&lower) - at(&approach_end)).norm() < 1e-3,
+        "{:?} vs {:?}",
+        at(&lower),
+        at(&approach_end)
+    );
+    assert_eq!(r.status().count(Stage::Strike, GoalState::Done), 3);
+    assert_all_gated(&r);
 }
 
 #[test]

@@ -98,6 +98,21 @@ impl Default for PrimitiveParams {
     }
 }
 
+impl PrimitiveParams {
+    /// What is left of a primitive once the stages `done` of it were carried out (then the tool
+    /// was lost and grasped again): the strikes and sawing strokes not yet made, at least one of
+    /// each, so that the resumed primitive still does its work. A pour or a handover starts over.
+    pub fn resumed(&self, done: &[Stage]) -> PrimitiveParams {
+        let made = |stage: Stage| done.iter().filter(|s| **s == stage).count();
+        PrimitiveParams {
+            strikes: self.strikes.saturating_sub(made(Stage::Strike)).max(1),
+            // a stroke saws there and back: two stages
+            strokes: self.strokes.saturating_sub(made(Stage::Saw) / 2).max(1),
+            ..*self
+        }
+    }
+}
+
 impl ToolUse {
     /// The functional point in the tcp frame (fixed once grasped).
     pub fn functional_in_tcp(&self) -> Vector3<f64> {
@@ -403,6 +418,24 @@ pub(crate) mod test_support {
 mod tests {
     use super::test_support::*;
     use super::*;
+
+    #[test]
+    fn a_resumed_primitive_makes_the_strikes_and_strokes_not_yet_made_and_at_least_one() {
+        let p = PrimitiveParams::default();
+        let (strike, saw, raise) = (Stage::Strike, Stage::Saw, Stage::Raise);
+        assert_eq!(p.resumed(&[]), p);
+        let r = p.resumed(&[Stage::MoveAboveTarget, strike, raise, strike]);
+        assert_eq!((r.strikes, r.strokes), (p.strikes - 2, p.strokes));
+        // a stroke is there and back: half of one is not made
+        let r = p.resumed(&[Stage::LowerOntoTarget, saw, saw, saw]);
+        assert_eq!((r.strikes, r.strokes), (p.strikes, p.strokes - 1));
+        let all = vec![strike; p.strikes + 2];
+        assert_eq!(p.resumed(&all).strikes, 1);
+        assert_eq!(p.resumed(&vec![saw; 2 * p.strokes]).strokes, 1);
+        // nothing else changes
+        let r = p.resumed(&[strike]);
+        assert_eq!(PrimitiveParams { strikes: p.strikes, ..r }, p);
+    }
 
     #[test]
     fn the_held_grasp_is_the_one_the_arm_has() {
