@@ -1,7 +1,9 @@
 """Grasp recovery, judged by the sim's ground truth. In `knife_cake_moved.yaml` the sim moves the
 knife 8 cm across its handle when the first arm trajectory arrives: after the cell perceived it,
 before the grasp closes. The first grasp closes on nothing; the executor releases, backs off,
-perceives again and grasps the knife where it now lies, then cuts the cake."""
+perceives again and grasps the knife where it now lies, then cuts the cake. In
+`hammer_nail_slip.yaml` the hammer slips out in the middle of the strikes: the cell grasps it
+again and makes the strikes left."""
 from __future__ import annotations
 
 import re
