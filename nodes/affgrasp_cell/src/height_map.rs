@@ -30,6 +30,41 @@ pub enum HeightMapError {
     DepthSize { got: usize, width: u32, height: u32 },
 }
 
+/// The points of a depth image (m along the optical axis, row-major; 0 or not finite: no
+/// reading) in the base frame, every `stride`-th pixel each way, above `floor` (the table top
+/// plus a tolerance).
+pub fn depth_points(
+    depth: &[f32],
+    camera: &PinholeCamera,
+    camera_in_base: &Isometry3<f64>,
+    stride: usize,
+    floor: f64,
+) -> Result<Vec<Point3<f64>>, HeightMapError> {
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    if depth.len() != w * h {
+        return Err(HeightMapError::DepthSize {
+            got: depth.len(),
+            width: camera.width,
+            height: camera.height,
+        });
+    }
+    let stride = stride.max(1);
+    let mut out = Vec::new();
+    for v in (0..h).step_by(stride) {
+        for u in (0..w).step_by(stride) {
+            let z = depth[v * w + u];
+            if !(z > 0.0 && z.is_finite()) {
+                continue;
+            }
+            let p = camera_in_base * camera.deproject(u as f64, v as f64, f64::from(z));
+            if p.z > floor {
+                out.push(p);
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// The highest point seen in each cell; `f32::NEG_INFINITY` where none was.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeightMap {
@@ -65,39 +100,14 @@ impl HeightMap {
         })
     }
 
-    /// The map of a depth image (m along the optical axis, row-major, 0 or not finite: no
-    /// reading), every `stride`-th pixel each way: its points in the base frame above `floor` (the
-    /// table top plus a tolerance) and for which `keep` is true.
-    pub fn from_depth(
+    /// The map of `points` (base frame): each cell as high as the highest point over it.
+    pub fn from_points<'a>(
         spec: GridSpec,
-        depth: &[f32],
-        camera: &PinholeCamera,
-        camera_in_base: &Isometry3<f64>,
-        stride: usize,
-        floor: f64,
-        keep: impl Fn(&Point3<f64>) -> bool,
+        points: impl IntoIterator<Item = &'a Point3<f64>>,
     ) -> Result<HeightMap, HeightMapError> {
-        let (w, h) = (camera.width as usize, camera.height as usize);
-        if depth.len() != w * h {
-            return Err(HeightMapError::DepthSize {
-                got: depth.len(),
-                width: camera.width,
-                height: camera.height,
-            });
-        }
         let mut map = HeightMap::new(spec)?;
-        let stride = stride.max(1);
-        for v in (0..h).step_by(stride) {
-            for u in (0..w).step_by(stride) {
-                let z = depth[v * w + u];
-                if !(z > 0.0 && z.is_finite()) {
-                    continue;
-                }
-                let p = camera_in_base * camera.deproject(u as f64, v as f64, f64::from(z));
-                if p.z > floor && keep(&p) {
-                    map.add(&p);
-                }
-            }
+        for p in points {
+            map.add(p);
         }
         Ok(map)
     }
@@ -260,22 +270,24 @@ mod tests {
         }
         depth[0] = f32::NAN;
         depth[1] = 0.0;
-        let map = HeightMap::from_depth(spec(), &depth, &cam, &camera_in_base, 1, 0.01, |_| true)
-            .unwrap();
+        let points = depth_points(&depth, &cam, &camera_in_base, 1, 0.01).unwrap();
+        // the table (at 0 m) is below the floor; NaN and 0 are no readings
+        assert_eq!(points.len(), 64);
+        let map = HeightMap::from_points(spec(), &points).unwrap();
         let top = map.highest_in([0.0, -0.5], [1.0, 0.5]).unwrap();
         assert!((top.z - 0.1).abs() < 1e-5, "{top}");
         assert!((top.x - 0.5).abs() < 0.07 && top.y.abs() < 0.07, "{top}");
         // each of the 8 x 8 pixels is 1.5 cm wide at 0.9 m: a cell each
         assert_eq!(map.occupied(), 64);
-        let none = HeightMap::from_depth(spec(), &depth, &cam, &camera_in_base, 1, 0.01, |p| {
-            p.z < 0.05
-        })
-        .unwrap();
+        let none = HeightMap::from_points(spec(), points.iter().filter(|p| p.z < 0.05)).unwrap();
         assert_eq!(none.occupied(), 0);
+        // every other pixel each way
         assert_eq!(
-            HeightMap::from_depth(spec(), &depth[1..], &cam, &camera_in_base, 1, 0.01, |_| {
-                true
-            }),
+            depth_points(&depth, &cam, &camera_in_base, 2, 0.01).unwrap().len(),
+            16
+        );
+        assert_eq!(
+            depth_points(&depth[1..], &cam, &camera_in_base, 1, 0.01),
             Err(HeightMapError::DepthSize {
                 got: 64 * 48 - 1,
                 width: 64,

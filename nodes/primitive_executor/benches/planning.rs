@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use common::fixture::{Fixture, SIM_HOME};
 use common::{planner, top_grasp};
-use primitive_executor::scene::build;
+use primitive_executor::scene::{build, view_points};
 use primitive_executor::stages::{Planner, Step};
 use primitive_executor::status::Stage;
 use primitive_executor::trajectory::{check, joint_move};
@@ -106,13 +106,15 @@ fn main() {
         let mut build_ms: Vec<f64> = (0..10)
             .map(|_| {
                 let t = Instant::now();
-                let s = build(&blind, &fx.view, &SIM_HOME, &[knife]).unwrap();
+                let points = view_points(&blind, &fx.view).unwrap();
+                let s = build(&blind, &points, &SIM_HOME, &[knife]).unwrap();
                 std::hint::black_box(s);
                 t.elapsed().as_secs_f64() * 1e3
             })
             .collect();
         build_ms.sort_by(f64::total_cmp);
-        let scene = build(&blind, &fx.view, &SIM_HOME, &[knife]).unwrap();
+        let points = view_points(&blind, &fx.view).unwrap();
+        let scene = build(&blind, &points, &SIM_HOME, &[knife]).unwrap();
         let cells = scene.map.occupied();
         println!(
             "{name}: collision model built in {:.1} ms (p50 of 10)",

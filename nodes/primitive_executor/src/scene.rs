@@ -3,7 +3,7 @@
 //! checked as chains of spheres that cover their collision shapes.
 
 use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::height_map::{GridSpec, HeightMap, HeightMapError};
+use affgrasp_cell::height_map::{depth_points, GridSpec, HeightMap, HeightMapError};
 use affgrasp_cell::robot::Shape;
 use nalgebra::{Isometry3, Point3, Vector3};
 use std::sync::Arc;
@@ -91,11 +91,11 @@ impl TaskScene {
         target: (Point3<f64>, Vector3<f64>),
     ) -> Result<TaskScene, SceneError> {
         let floor = planner.config.cell_min[2];
-        let points = points_in_box(planner, view, tool)?;
+        let points = view_points(planner, view)?;
         Ok(TaskScene {
-            pick: Some(build(planner, view, q_now, &[tool])?),
-            apply: Some(build(planner, view, q_now, &[tool, target])?),
-            tool: fit_box(&points, floor),
+            pick: Some(build(planner, &points, q_now, &[tool])?),
+            apply: Some(build(planner, &points, q_now, &[tool, target])?),
+            tool: fit_box(&points_in_box(&points, tool), floor),
         })
     }
 }
@@ -118,43 +118,32 @@ pub enum SceneError {
     Map(#[from] HeightMapError),
 }
 
-/// The points of `view` above the table in the box `of` (centre, edge lengths, base frame), or
-/// within [`LEAVE_OUT_MARGIN`] of it.
-fn points_in_box(
-    planner: &Planner,
-    view: &DepthView,
-    of: (Point3<f64>, Vector3<f64>),
-) -> Result<Vec<Point3<f64>>, SceneError> {
+/// The points `view` saw above the table, in the base frame: every [`STRIDE`]-th pixel each way.
+pub fn view_points(planner: &Planner, view: &DepthView) -> Result<Vec<Point3<f64>>, SceneError> {
     let cfg = &planner.config;
     let camera_in_base = planner
         .robot
         .fixed_transform(&cfg.base_link, &view.frame)
         .map_err(|_| SceneError::UnknownFrame(view.frame.clone()))?;
-    let (w, h) = (view.camera.width as usize, view.camera.height as usize);
-    if view.depth.len() != w * h {
-        return Err(HeightMapError::DepthSize {
-            got: view.depth.len(),
-            width: view.camera.width,
-            height: view.camera.height,
-        }
-        .into());
-    }
     let floor = cfg.cell_min[2] + TABLE_TOLERANCE;
-    let mut out = Vec::new();
-    for v in (0..h).step_by(STRIDE) {
-        for u in (0..w).step_by(STRIDE) {
-            let z = view.depth[v * w + u];
-            if !(z > 0.0 && z.is_finite()) {
-                continue;
-            }
-            let p = camera_in_base * view.camera.deproject(u as f64, v as f64, f64::from(z));
-            let inside = (0..3).all(|i| (p[i] - of.0[i]).abs() <= of.1[i] / 2.0 + LEAVE_OUT_MARGIN);
-            if p.z > floor && inside {
-                out.push(p);
-            }
-        }
-    }
-    Ok(out)
+    Ok(depth_points(
+        &view.depth,
+        &view.camera,
+        &camera_in_base,
+        STRIDE,
+        floor,
+    )?)
+}
+
+/// Whether `p` lies in the box `of` (centre, edge lengths, base frame) or within
+/// [`LEAVE_OUT_MARGIN`] of it.
+fn in_box(p: &Point3<f64>, of: &(Point3<f64>, Vector3<f64>)) -> bool {
+    (0..3).all(|i| (p[i] - of.0[i]).abs() <= of.1[i] / 2.0 + LEAVE_OUT_MARGIN)
+}
+
+/// The `points` in the box `of`, or within [`LEAVE_OUT_MARGIN`] of it.
+fn points_in_box(points: &[Point3<f64>], of: (Point3<f64>, Vector3<f64>)) -> Vec<Point3<f64>> {
+    points.iter().filter(|p| in_box(p, &of)).copied().collect()
 }
 
 /// Spheres that cover every collision shape of the robot, its base included, with the arm at
@@ -187,42 +176,30 @@ fn robot_spheres(planner: &Planner, q_now: &[f64]) -> Vec<Sphere> {
         .collect()
 }
 
-/// The scene seen in `view` with the arm at `q_now`: every point above the table, but those of
-/// the arm itself and of the boxes `leave_out` (base frame, axis-aligned: centre and edge
-/// lengths; the object to be grasped, the target a tool is applied to).
+/// The scene of `points` (above the table, base frame: [`view_points`]) with the arm at `q_now`:
+/// all of them but those of the arm itself and of the boxes `leave_out` (base frame,
+/// axis-aligned: centre and edge lengths; the object to be grasped, the target a tool is applied
+/// to).
 pub fn build(
     planner: &Planner,
-    view: &DepthView,
+    points: &[Point3<f64>],
     q_now: &[f64],
     leave_out: &[(Point3<f64>, Vector3<f64>)],
 ) -> Result<Scene, SceneError> {
     let cfg = &planner.config;
-    let camera_in_base = planner
-        .robot
-        .fixed_transform(&cfg.base_link, &view.frame)
-        .map_err(|_| SceneError::UnknownFrame(view.frame.clone()))?;
     let arm = robot_spheres(planner, q_now);
     let left_out = |p: &Point3<f64>| {
-        leave_out.iter().any(|(c, size)| {
-            (0..3).all(|i| (p[i] - c[i]).abs() <= size[i] / 2.0 + LEAVE_OUT_MARGIN)
-        }) || arm
-            .iter()
-            .any(|(c, r)| (p - c).norm_squared() <= (r + SELF_MARGIN).powi(2))
+        leave_out.iter().any(|b| in_box(p, b))
+            || arm
+                .iter()
+                .any(|(c, r)| (p - c).norm_squared() <= (r + SELF_MARGIN).powi(2))
     };
     let spec = GridSpec {
         min: [cfg.cell_min[0], cfg.cell_min[1]],
         max: [cfg.cell_max[0], cfg.cell_max[1]],
         resolution: RESOLUTION,
     };
-    let map = HeightMap::from_depth(
-        spec,
-        &view.depth,
-        &view.camera,
-        &camera_in_base,
-        STRIDE,
-        cfg.cell_min[2] + TABLE_TOLERANCE,
-        |p| !left_out(p),
-    )?;
+    let map = HeightMap::from_points(spec, points.iter().filter(|p| !left_out(p)))?;
     Ok(Scene {
         map: Arc::new(map),
         margin: cfg.scene_margin,

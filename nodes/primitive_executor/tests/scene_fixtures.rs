@@ -2,7 +2,7 @@
 //! and the pick planned around a tall bottle that stands between the arm and the knife.
 
 use nalgebra::Point3;
-use primitive_executor::scene::{build, Scene};
+use primitive_executor::scene::{build, view_points, Scene};
 use primitive_executor::stages::{Planner, Step};
 use primitive_executor::trajectory::{check, PlanError};
 
@@ -12,7 +12,7 @@ use common::{planner, top_grasp};
 
 fn scene_without(p: &Planner, fx: &Fixture, left_out: &[&str]) -> Scene {
     let boxes: Vec<_> = left_out.iter().map(|o| fx.object_box(o)).collect();
-    build(p, &fx.view, &HOME, &boxes).unwrap()
+    build(p, &view_points(p, &fx.view).unwrap(), &HOME, &boxes).unwrap()
 }
 
 /// Grasps across the knife's handle in knife_cake_tall.yaml, from above: every 1.5 cm along it
