@@ -1,8 +1,6 @@
 //! Object proposals on a 640x480 sim frame (clutter.yaml, 7 objects): `cargo bench -p detector`.
 //! Prints one table row per configuration (times in ms over repeated runs).
 
-#[path = "../tests/common/mod.rs"]
-mod common;
 
 use std::time::Instant;
 
@@ -27,7 +25,7 @@ fn time(n: usize, mut f: impl FnMut()) -> Vec<f64> {
 }
 
 fn main() {
-    let fx = common::Fixture::load("clutter");
+    let fx = affgrasp_fixtures::Fixture::load("clutter");
     let robot = fx.robot_mask();
     let known = ProposalParams::default();
     let fit = ProposalParams {

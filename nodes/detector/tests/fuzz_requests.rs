@@ -1,5 +1,5 @@
 //! Property tests (proptest) on the detector's request handlers with a real sim frame
-//! (tests/data/knife_cake) and the shipped target classifier (int8, as the node runs it):
+//! (tests/data/frames/knife_cake) and the shipped target classifier (int8, as the node runs it):
 //!
 //! - `detect` (what the node runs for every DetectObjects request) with colour and depth images
 //!   of the wrong size, step, encoding, byte order or length (0x0 and u32::MAX included), camera
@@ -16,7 +16,6 @@
 //!
 //! ONNX Runtime comes from `$AFFGRASP_VENV` (scripts/setup.sh) or `$ORT_DYLIB_PATH`.
 
-mod common;
 
 use std::path::{Path, PathBuf};
 
@@ -25,7 +24,7 @@ use affgrasp_cell::msgs::standard::{CameraInfo, Image};
 use affgrasp_cell::rgbd_crop::PixelBox;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
-use common::Fixture;
+use affgrasp_fixtures::Fixture;
 use detector::detect::detect;
 use detector::proposals::{propose, Aabb, ProposalParams};
 use detector::recognition::{
@@ -43,7 +42,7 @@ fn classifier() -> TargetRecognizer {
 }
 
 fn open_vocab_dir() -> PathBuf {
-    common::data_dir().join("open_vocab_tiny")
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/open_vocab_tiny")
 }
 
 /// The node's proposal parameters with its default configuration (config.rs).

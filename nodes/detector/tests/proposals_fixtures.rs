@@ -1,8 +1,7 @@
 //! Proposals on sim-rendered scenes against the renderer's per-pixel object labels.
 
-mod common;
 
-use common::{iou, Fixture};
+use affgrasp_fixtures::{iou, Fixture};
 use detector::proposals::{propose, ProposalError, ProposalParams, RansacParams, SupportPlane};
 
 fn check_scene(name: &str, expected_objects: usize, params: &ProposalParams) {

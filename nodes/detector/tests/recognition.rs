@@ -3,12 +3,11 @@
 //!
 //! ONNX Runtime comes from `$AFFGRASP_VENV` (scripts/test.sh sets it) or `$ORT_DYLIB_PATH`.
 
-mod common;
 
 use std::path::{Path, PathBuf};
 
 use affgrasp_cell::rgbd_crop::{crop_rgbd, PixelBox};
-use common::{iou, Fixture};
+use affgrasp_fixtures::{iou, Fixture};
 use detector::proposals::{propose, ProposalParams};
 use detector::recognition::{
     onnx_runtime_library, OpenVocabDetector, Precision, RecognitionError, RgbImage, TargetDetector,
@@ -22,7 +21,7 @@ fn model_dir() -> PathBuf {
 }
 
 fn open_vocab_dir() -> PathBuf {
-    common::data_dir().join("open_vocab_tiny")
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/open_vocab_tiny")
 }
 
 fn require_runtime() {

@@ -1,7 +1,7 @@
 //! Property tests (proptest) on the segmenter's request handler (`segment`, what the node runs
-//! for every SegmentAffordances request) with a real sim frame (the detector's
-//! tests/data/knife_cake), the frame's objects as the detector reports them (a box and a mask
-//! local to it for each of the knife, the cake, the block and the bottle) and the shipped model
+//! for every SegmentAffordances request) with a real sim frame (tests/data/frames/knife_cake),
+//! the frame's objects as the detector reports them (a box and a mask local to it for each of the
+//! knife, the cake, the block and the bottle) and the shipped model
 //! (models/gat_mobilenetv2_sim_v5, with the depth feature injector, as the node runs it):
 //!
 //! - detections damaged: boxes with any u32 coordinates (past the image, overflowing `x + w`),
@@ -24,9 +24,7 @@
 //! ONNX Runtime comes from `$AFFGRASP_VENV` (scripts/setup.sh) or `$ORT_DYLIB_PATH`.
 
 use std::cell::{Cell, RefCell};
-use std::fs::File;
-use std::io::BufReader;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use affgrasp_cell::camera::PinholeCamera;
 use affgrasp_cell::image::depth_metres;
@@ -34,11 +32,12 @@ use affgrasp_cell::msgs::affgrasp::{
     ObjectDetection, ObjectDetectionArray, SegmentAffordancesRequest,
 };
 use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image, Point, RegionOfInterest, Time};
+use affgrasp_fixtures::Fixture;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
 use gat_segmenter::model::{DepthMode, GatModel, GatOptions};
 use gat_segmenter::segment::{segment, Segmented};
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Point3};
 
 /// The node's defaults (config.rs).
 const CROP_MARGIN: f64 = 0.15;
@@ -59,92 +58,8 @@ fn model() -> GatModel {
 }
 
 // ------------------------------------------------------------------------------------------------
-// The fixture: a sim render of the knife_cake scene (nodes/detector/tests/data, written by its
-// render_fixtures.py: 16-bit depth, RGB and instance/part label PNGs, and a JSON legend)
-
-fn data_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../detector/tests/data")
-}
-
-fn read_png(path: &Path) -> (png::OutputInfo, Vec<u8>) {
-    let file = File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut reader = png::Decoder::new(BufReader::new(file)).read_info().unwrap();
-    let mut buf = vec![0u8; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    buf.truncate(info.buffer_size());
-    (info, buf)
-}
-
-struct Fixture {
-    width: u32,
-    height: u32,
-    /// fx, fy, cx, cy
-    intrinsics: [f64; 4],
-    camera_in_base: Isometry3<f64>,
-    depth: Vec<f32>,
-    rgb: Vec<u8>,
-    labels: Vec<u8>,
-    meta: serde_json::Value,
-}
-
-impl Fixture {
-    fn load(name: &str) -> Fixture {
-        let dir = data_dir();
-        let meta: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap(),
-        )
-        .unwrap();
-        let f = |k: &str| meta[k].as_f64().unwrap();
-        let p: Vec<f64> = serde_json::from_value(meta["camera_position"].clone()).unwrap();
-        let q: Vec<f64> = serde_json::from_value(meta["camera_quat_wxyz"].clone()).unwrap();
-        let camera_in_base = Isometry3::from_parts(
-            Translation3::new(p[0], p[1], p[2]),
-            UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3])),
-        );
-        let unit = f("depth_unit_m") as f32;
-        let (info, raw) = read_png(&dir.join(format!("{name}_depth.png")));
-        assert_eq!(info.bit_depth, png::BitDepth::Sixteen);
-        let depth: Vec<f32> = raw
-            .chunks_exact(2)
-            .map(|b| f32::from(u16::from_be_bytes([b[0], b[1]])) * unit)
-            .collect();
-        let (_, rgb) = read_png(&dir.join(format!("{name}_rgb.png")));
-        let (_, labels) = read_png(&dir.join(format!("{name}_labels.png")));
-        let (width, height) = (f("width") as u32, f("height") as u32);
-        let n = (width * height) as usize;
-        assert_eq!((depth.len(), rgb.len(), labels.len()), (n, 3 * n, n));
-        Fixture {
-            width,
-            height,
-            intrinsics: [f("fx"), f("fy"), f("cx"), f("cy")],
-            camera_in_base,
-            depth,
-            rgb,
-            labels,
-            meta,
-        }
-    }
-
-    /// Full-image mask of the pixels whose legend entry satisfies `pred`.
-    fn mask(&self, pred: impl Fn(&serde_json::Value) -> bool) -> Vec<bool> {
-        let ids: Vec<u8> = (self.meta["labels"].as_array().unwrap().iter())
-            .enumerate()
-            .filter(|(_, l)| pred(l))
-            .map(|(i, _)| i as u8)
-            .collect();
-        self.labels.iter().map(|l| ids.contains(l)).collect()
-    }
-
-    /// Object instances in the legend, sorted.
-    fn instances(&self) -> Vec<String> {
-        let mut v: Vec<String> = (self.meta["labels"].as_array().unwrap().iter())
-            .filter_map(|l| l["instance"].as_str().map(String::from))
-            .collect();
-        v.sort();
-        v.dedup();
-        v
-    }
-}
+// The fixture: a sim render of the knife_cake scene (affgrasp_fixtures, tests/data/frames: 16-bit
+// depth, RGB and instance/part label PNGs, and a JSON legend)
 
 /// The bounding box (x, y, w, h) of a full-image mask.
 fn bbox(mask: &[bool], width: u32) -> (u32, u32, u32, u32) {
@@ -181,7 +96,7 @@ struct Request {
 /// The frame and, as detections, every object of the legend with its box and its mask local to
 /// the box (what the detector sends); the task is "cut".
 fn request(fx: &Fixture) -> Request {
-    let (w, h) = (fx.width, fx.height);
+    let (w, h) = (fx.camera.width, fx.camera.height);
     let header = Header {
         stamp: Time {
             sec: 17,
@@ -233,7 +148,7 @@ fn request(fx: &Fixture) -> Request {
         data: fx.depth.iter().flat_map(|d| d.to_le_bytes()).collect(),
         ..Default::default()
     };
-    let [fxx, fyy, cx, cy] = fx.intrinsics;
+    let [fxx, fyy, cx, cy] = [fx.camera.fx, fx.camera.fy, fx.camera.cx, fx.camera.cy];
     let info = CameraInfo {
         header: header.clone(),
         width: w,
@@ -534,7 +449,7 @@ fn apply(b: &Base, damages: &[Damage]) -> Request {
             Damage::InfoSize(w, h) => (r.info.width, r.info.height) = (w, h),
             Damage::Distortion(v) => r.info.d[0] = v,
             Damage::DepthPatch(x, y, w, h, value) => {
-                let (iw, ih) = (u64::from(b.fx.width), u64::from(b.fx.height));
+                let (iw, ih) = (u64::from(b.fx.camera.width), u64::from(b.fx.camera.height));
                 let (x1, y1) = (
                     (u64::from(x) + u64::from(w)).min(iw),
                     (u64::from(y) + u64::from(h)).min(ih),
@@ -545,7 +460,7 @@ fn apply(b: &Base, damages: &[Damage]) -> Request {
             }
             Damage::PartDepth(part, value) => {
                 let k = PARTS.iter().position(|p| *p == part).unwrap();
-                let w = u64::from(b.fx.width);
+                let w = u64::from(b.fx.camera.width);
                 let pixels = (b.parts[k].iter().enumerate())
                     .filter(|(_, m)| **m)
                     .map(|(i, _)| (i as u64 % w, i as u64 / w));

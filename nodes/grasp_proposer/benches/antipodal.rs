@@ -1,8 +1,6 @@
 //! Grasp proposal time for one object on a 640x480 sim frame: `cargo bench -p grasp_proposer`.
 //! Prints one table row per case (times in ms over repeated runs).
 
-#[path = "../tests/common/mod.rs"]
-mod common;
 
 use std::time::Instant;
 
@@ -32,7 +30,7 @@ fn main() {
         ("knife_cake", "knife_1", 400, true),
         ("hammer_nail", "hammer_1", 160, true),
     ] {
-        let fx = common::Fixture::load(scene);
+        let fx = affgrasp_fixtures::Fixture::load(scene);
         let part = fx.part_mask(inst, "grasp");
         let objects = fx.mask_of(&fx.label_ids(|l| l["kind"] == "object"));
         let input = GraspInput {

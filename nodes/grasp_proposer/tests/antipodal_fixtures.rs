@@ -1,9 +1,8 @@
 //! Grasps on sim-rendered scenes, checked against the renderer's ground-truth geometry.
 
-mod common;
 
 use affgrasp_cell::robot::RobotModel;
-use common::Fixture;
+use affgrasp_fixtures::Fixture;
 use grasp_proposer::antipodal::{
     propose_grasps, Grasp, GraspError, GraspInput, GraspParams, GripperGeometry, TcpBox,
 };

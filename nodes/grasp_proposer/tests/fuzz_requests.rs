@@ -1,19 +1,18 @@
 //! Property tests (proptest) on the grasp proposer's request handler (`answer`, what the node
-//! runs for every ProposeGrasps request) with a real sim frame (tests/data/knife_cake) and the
+//! runs for every ProposeGrasps request) with a real sim frame (tests/data/frames/knife_cake) and the
 //! knife's handle as the part, then random boxes (any u32, past the image, overflowing sums),
 //! masks of the wrong size, encoding or length, camera info with NaN, zero or mismatched
 //! intrinsics, and depth images of the wrong size or encoding. Every request gets grasps or a
 //! clear error; none panics; every grasp is finite and fits the gripper (cases per target:
 //! `affgrasp_fuzz`).
 
-mod common;
 
 use affgrasp_cell::msgs::affgrasp::{AffordanceSegmentation, ProposeGraspsRequest};
 use affgrasp_cell::msgs::standard::{CameraInfo, Image, RegionOfInterest};
 use affgrasp_cell::robot::RobotModel;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
-use common::Fixture;
+use affgrasp_fixtures::Fixture;
 use grasp_proposer::answer::answer;
 use grasp_proposer::antipodal::{GraspParams, GripperGeometry};
 

@@ -1,16 +1,15 @@
-//! A neighbour that reaches into the grasped object's box (tests/data/knife_cake with a 6 cm
+//! A neighbour that reaches into the grasped object's box (tests/data/frames/knife_cake with a 6 cm
 //! block pasted into the depth image 3 mm beside the knife's handle): `answer` treats it as
 //! another object, so no grasp closes on the handle and the block together; without the block,
 //! the handle is grasped there.
 
-mod common;
 
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, GraspCandidateArray, ProposeGraspsRequest,
 };
 use affgrasp_cell::msgs::standard::{CameraInfo, Image, RegionOfInterest};
 use affgrasp_cell::robot::RobotModel;
-use common::Fixture;
+use affgrasp_fixtures::Fixture;
 use grasp_proposer::answer::answer;
 use grasp_proposer::antipodal::{GraspParams, GripperGeometry};
 use nalgebra::{Point3, Vector3};

@@ -1,5 +1,5 @@
 //! Planning time among the scene, on sim-rendered depth frames of the clutter scenes
-//! (tests/data): `cargo bench -p primitive_executor --bench planning`.
+//! (tests/data/frames): `cargo bench -p primitive_executor --bench planning`.
 //!
 //! Per scene: the time to build the collision model from the frame, then joint moves from the
 //! sim's home to seeded random pre-grasp poses over the table (tcp 12 cm up, pointing down, any
@@ -12,7 +12,7 @@ mod common;
 
 use std::time::Instant;
 
-use common::fixture::{Fixture, SIM_HOME};
+use common::fixture::{depth_view, Fixture, SIM_HOME};
 use common::{planner, top_grasp};
 use primitive_executor::scene::{build, view_points};
 use primitive_executor::stages::{Planner, Step};
@@ -106,14 +106,14 @@ fn main() {
         let mut build_ms: Vec<f64> = (0..10)
             .map(|_| {
                 let t = Instant::now();
-                let points = view_points(&blind, &fx.view).unwrap();
+                let points = view_points(&blind, &depth_view(&fx)).unwrap();
                 let s = build(&blind, &points, &SIM_HOME, &[knife]).unwrap();
                 std::hint::black_box(s);
                 t.elapsed().as_secs_f64() * 1e3
             })
             .collect();
         build_ms.sort_by(f64::total_cmp);
-        let points = view_points(&blind, &fx.view).unwrap();
+        let points = view_points(&blind, &depth_view(&fx)).unwrap();
         let scene = build(&blind, &points, &SIM_HOME, &[knife]).unwrap();
         let cells = scene.map.occupied();
         println!(

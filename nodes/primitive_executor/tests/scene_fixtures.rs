@@ -1,4 +1,4 @@
-//! The collision model on sim-rendered depth frames (tests/data): what goes into the height map,
+//! The collision model on sim-rendered depth frames (tests/data/frames): what goes into the height map,
 //! and the pick planned around a tall bottle that stands between the arm and the knife.
 
 use nalgebra::Point3;
@@ -7,12 +7,12 @@ use primitive_executor::stages::{Planner, Step};
 use primitive_executor::trajectory::{check, PlanError};
 
 mod common;
-use common::fixture::{Fixture, CAMERA_FRAME, SIM_HOME as HOME};
+use common::fixture::{depth_view, Fixture, CAMERA_FRAME, SIM_HOME as HOME};
 use common::{planner, top_grasp};
 
 fn scene_without(p: &Planner, fx: &Fixture, left_out: &[&str]) -> Scene {
     let boxes: Vec<_> = left_out.iter().map(|o| fx.object_box(o)).collect();
-    build(p, &view_points(p, &fx.view).unwrap(), &HOME, &boxes).unwrap()
+    build(p, &view_points(p, &depth_view(fx)).unwrap(), &HOME, &boxes).unwrap()
 }
 
 /// Grasps across the knife's handle in knife_cake_tall.yaml, from above: every 1.5 cm along it

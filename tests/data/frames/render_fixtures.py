@@ -1,4 +1,4 @@
-"""Render the detector / grasp_proposer test fixtures from the sim bridge (no DDS).
+"""Render the sim frames the Rust crates' tests share (affgrasp_fixtures) from the sim bridge (no DDS).
 
 Per scene NAME it writes, into --out:
   NAME_depth.png   16-bit grey, depth along the optical axis in units of 0.1 mm (0 = no data)
@@ -7,11 +7,11 @@ Per scene NAME it writes, into --out:
   NAME.json        intrinsics, camera pose in base_link, the label legend, and every object
                    geom's pose and size in base_link (ground-truth geometry)
 
-Usage (from the repository root):
-  MUJOCO_GL=osmesa /root/.cache/affgrasp-venv-probe/bin/python \
-      nodes/detector/tests/data/render_fixtures.py --out nodes/detector/tests/data \
-      knife_cake clutter hammer_nail empty
-The scene name `empty` is the bare table.
+Usage (from the repository root, in the sim bridge's venv, which scripts/setup.sh makes):
+  MUJOCO_GL=osmesa "$AFFGRASP_PYTHON" tests/data/frames/render_fixtures.py \
+      knife_cake clutter hammer_nail empty knife_cake_clutter knife_cake_tall
+Each NAME is a scene of launch_configs/scenes; `empty` is the bare table. --out defaults to this
+script's folder.
 """
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
-REPO = Path(__file__).resolve().parents[4]
+REPO = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(REPO / "nodes" / "sim_bridge"))
 
 import mujoco  # noqa: E402
@@ -107,7 +107,7 @@ def render(name: str, out: Path) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent)
     ap.add_argument("scenes", nargs="+")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
