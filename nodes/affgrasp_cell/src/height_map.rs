@@ -283,7 +283,9 @@ mod tests {
         assert_eq!(none.occupied(), 0);
         // every other pixel each way
         assert_eq!(
-            depth_points(&depth, &cam, &camera_in_base, 2, 0.01).unwrap().len(),
+            depth_points(&depth, &cam, &camera_in_base, 2, 0.01)
+                .unwrap()
+                .len(),
             16
         );
         assert_eq!(

@@ -50,8 +50,8 @@ impl Fixture {
         let legend = dir.join(format!("{name}.json"));
         let text = std::fs::read_to_string(&legend)
             .unwrap_or_else(|e| panic!("{}: {e}", legend.display()));
-        let meta: serde_json::Value = serde_json::from_str(&text)
-            .unwrap_or_else(|e| panic!("{}: {e}", legend.display()));
+        let meta: serde_json::Value =
+            serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", legend.display()));
         let f = |k: &str| {
             meta[k]
                 .as_f64()

@@ -1,7 +1,6 @@
 //! Object proposals on a 640x480 sim frame (clutter.yaml, 7 objects): `cargo bench -p detector`.
 //! Prints one table row per configuration (times in ms over repeated runs).
 
-
 use std::time::Instant;
 
 use affgrasp_cell::rgbd_crop::{crop_rgbd, CropParams};

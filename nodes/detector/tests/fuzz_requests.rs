@@ -16,15 +16,14 @@
 //!
 //! ONNX Runtime comes from `$AFFGRASP_VENV` (scripts/setup.sh) or `$ORT_DYLIB_PATH`.
 
-
 use std::path::{Path, PathBuf};
 
 use affgrasp_cell::msgs::affgrasp::ObjectDetectionArray;
 use affgrasp_cell::msgs::standard::{CameraInfo, Image};
 use affgrasp_cell::rgbd_crop::PixelBox;
+use affgrasp_fixtures::Fixture;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
-use affgrasp_fixtures::Fixture;
 use detector::detect::detect;
 use detector::proposals::{propose, Aabb, ProposalParams};
 use detector::recognition::{

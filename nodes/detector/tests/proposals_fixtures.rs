@@ -1,6 +1,5 @@
 //! Proposals on sim-rendered scenes against the renderer's per-pixel object labels.
 
-
 use affgrasp_fixtures::{iou, Fixture};
 use detector::proposals::{propose, ProposalError, ProposalParams, RansacParams, SupportPlane};
 

@@ -3,7 +3,6 @@
 //!
 //! ONNX Runtime comes from `$AFFGRASP_VENV` (scripts/test.sh sets it) or `$ORT_DYLIB_PATH`.
 
-
 use std::path::{Path, PathBuf};
 
 use affgrasp_cell::rgbd_crop::{crop_rgbd, PixelBox};

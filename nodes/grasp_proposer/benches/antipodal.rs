@@ -1,7 +1,6 @@
 //! Grasp proposal time for one object on a 640x480 sim frame: `cargo bench -p grasp_proposer`.
 //! Prints one table row per case (times in ms over repeated runs).
 
-
 use std::time::Instant;
 
 use affgrasp_cell::robot::RobotModel;

@@ -6,13 +6,12 @@
 //! clear error; none panics; every grasp is finite and fits the gripper (cases per target:
 //! `affgrasp_fuzz`).
 
-
 use affgrasp_cell::msgs::affgrasp::{AffordanceSegmentation, ProposeGraspsRequest};
 use affgrasp_cell::msgs::standard::{CameraInfo, Image, RegionOfInterest};
 use affgrasp_cell::robot::RobotModel;
+use affgrasp_fixtures::Fixture;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
-use affgrasp_fixtures::Fixture;
 use grasp_proposer::answer::answer;
 use grasp_proposer::antipodal::{GraspParams, GripperGeometry};
 

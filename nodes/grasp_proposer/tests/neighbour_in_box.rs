@@ -3,7 +3,6 @@
 //! another object, so no grasp closes on the handle and the block together; without the block,
 //! the handle is grasped there.
 
-
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, GraspCandidateArray, ProposeGraspsRequest,
 };

@@ -440,7 +440,12 @@ where
                 Err(h) => return self.say_halt(kind, &h, GoalState::Stopped),
             };
             let left = what_is_left((!handover).then_some(affordance), &params);
-            self.say(kind, Stage::Retry, GoalState::Done, &format!("{next}: {left}"));
+            self.say(
+                kind,
+                Stage::Retry,
+                GoalState::Done,
+                &format!("{next}: {left}"),
+            );
         }
     }
 
@@ -1037,7 +1042,9 @@ fn grasp_tcp(planner: &Planner, pick: &[Step]) -> Option<Isometry3<f64>> {
         Step::Move {
             stage: Stage::Approach,
             trajectory,
-        } => trajectory.last_positions().map(|q| planner.ik.chain.forward(q)),
+        } => trajectory
+            .last_positions()
+            .map(|q| planner.ik.chain.forward(q)),
         _ => None,
     })
 }

@@ -125,7 +125,10 @@ impl KinematicArm {
                 self.drop_after_moves = None;
             }
         }
-        if self.loosen_after_moves.is_some_and(|n| self.sent.len() >= n) {
+        if self
+            .loosen_after_moves
+            .is_some_and(|n| self.sent.len() >= n)
+        {
             self.loose = true;
             self.loosen_after_moves = None;
         }
@@ -641,7 +644,10 @@ fn a_tool_lost_in_use_with_no_try_left_backs_off_and_stops_and_nothing_more_is_s
     let (q0, back) = &r.arm.sent[6];
     let fk = |q: &[f64]| r.planner.ik.chain.forward(q).translation.z;
     let up = fk(back.last_positions().unwrap()) - fk(q0);
-    assert!(up > 0.9 * r.planner.config.approach_distance, "backed off {up} m up");
+    assert!(
+        up > 0.9 * r.planner.config.approach_distance,
+        "backed off {up} m up"
+    );
     assert_all_gated(&r);
 }
 

@@ -434,7 +434,13 @@ mod tests {
         assert_eq!(p.resumed(&vec![saw; 2 * p.strokes]).strokes, 1);
         // nothing else changes
         let r = p.resumed(&[strike]);
-        assert_eq!(PrimitiveParams { strikes: p.strikes, ..r }, p);
+        assert_eq!(
+            PrimitiveParams {
+                strikes: p.strikes,
+                ..r
+            },
+            p
+        );
     }
 
     #[test]
