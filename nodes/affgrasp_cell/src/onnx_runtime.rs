@@ -2,6 +2,7 @@
 //! (`scripts/setup.sh`), or `ORT_DYLIB_PATH`. Every crate that loads ONNX Runtime (`ort` with
 //! `load-dynamic`) finds it here.
 
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
 /// The ONNX Runtime release the `ort` binding targets (`api-31`), as the PyPI wheel names its library.
@@ -21,8 +22,16 @@ pub struct NotFound {
 /// onnxruntime/capi/libonnxruntime.so.1.31.1` (the onnxruntime wheel of the cell venv), else
 /// `$ORT_DYLIB_PATH`, else [`NotFound`] saying what was tried.
 pub fn onnx_runtime_library() -> Result<PathBuf, NotFound> {
+    find_library(
+        std::env::var_os("AFFGRASP_VENV").as_deref(),
+        std::env::var_os("ORT_DYLIB_PATH").as_deref(),
+    )
+}
+
+/// [`onnx_runtime_library`] with the two variables' values.
+fn find_library(venv: Option<&OsStr>, dylib: Option<&OsStr>) -> Result<PathBuf, NotFound> {
     let mut tried = Vec::new();
-    match std::env::var_os("AFFGRASP_VENV") {
+    match venv {
         Some(venv) => {
             let venv = PathBuf::from(venv);
             if let Some(p) = library_in_venv(&venv) {
@@ -35,7 +44,7 @@ pub fn onnx_runtime_library() -> Result<PathBuf, NotFound> {
         }
         None => tried.push("AFFGRASP_VENV is not set".to_string()),
     }
-    match std::env::var_os("ORT_DYLIB_PATH") {
+    match dylib {
         Some(p) => {
             let p = PathBuf::from(p);
             if p.is_file() {
@@ -78,14 +87,50 @@ fn library_in_venv(venv: &Path) -> Option<PathBuf> {
 mod tests {
     use super::*;
 
+    /// The tests run with the cell venv (scripts/test.sh sets AFFGRASP_VENV): the runtime is
+    /// there, and a run without it fails here rather than passing every ONNX test unrun.
+    #[test]
+    fn the_cell_venv_has_the_runtime() {
+        let p = onnx_runtime_library().unwrap_or_else(|e| {
+            panic!("{e} (run the tests through scripts/test.sh, which sets AFFGRASP_VENV)")
+        });
+        assert!(p.ends_with(ONNX_RUNTIME_LIBRARY_NAME), "{}", p.display());
+    }
+
     #[test]
     fn lookup_names_what_it_tried() {
-        if let Err(e) = onnx_runtime_library() {
-            let msg = e.to_string();
-            assert!(
-                msg.contains("AFFGRASP_VENV") && msg.contains("ORT_DYLIB_PATH"),
-                "{msg}"
-            );
-        }
+        let msg = find_library(None, None).unwrap_err().to_string();
+        assert!(
+            msg.contains("AFFGRASP_VENV is not set") && msg.contains("ORT_DYLIB_PATH is not set"),
+            "{msg}"
+        );
+        let missing = OsStr::new("/nonexistent/affgrasp");
+        let msg = find_library(Some(missing), Some(missing))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("under /nonexistent/affgrasp/lib/python3*")
+                && msg.contains("ORT_DYLIB_PATH=/nonexistent/affgrasp is not a file"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn a_venv_with_the_wheel_wins_over_ort_dylib_path() {
+        let venv = std::env::temp_dir().join(format!("affgrasp-ort-{}", std::process::id()));
+        let capi = venv.join("lib/python3.12/site-packages/onnxruntime/capi");
+        std::fs::create_dir_all(&capi).unwrap();
+        let lib = capi.join(ONNX_RUNTIME_LIBRARY_NAME);
+        std::fs::write(&lib, b"").unwrap();
+        let other = OsStr::new("/nonexistent/libonnxruntime.so");
+        assert_eq!(find_library(Some(venv.as_os_str()), Some(other)), Ok(lib.clone()));
+        // no wheel in the venv: ORT_DYLIB_PATH, when it is a file
+        let empty = venv.join("empty");
+        std::fs::create_dir_all(empty.join("lib")).unwrap();
+        assert_eq!(
+            find_library(Some(empty.as_os_str()), Some(lib.as_os_str())),
+            Ok(lib.clone())
+        );
+        std::fs::remove_dir_all(&venv).unwrap();
     }
 }

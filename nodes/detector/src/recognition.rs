@@ -1108,14 +1108,11 @@ mod tests {
     }
 
     #[test]
-    fn runtime_lookup_names_what_it_tried() {
-        // whatever the environment, the error (if any) is explicit
-        if let Err(e) = onnx_runtime_library() {
-            let msg = e.to_string();
-            assert!(
-                msg.contains("AFFGRASP_VENV") && msg.contains("ORT_DYLIB_PATH"),
-                "{msg}"
-            );
-        }
+    fn the_runtime_is_found() {
+        // the tests run with the cell venv (scripts/test.sh): a run without it fails here; what
+        // a missing runtime says is affgrasp_cell::onnx_runtime's test
+        onnx_runtime_library().unwrap_or_else(|e| {
+            panic!("{e} (run the tests through scripts/test.sh, which sets AFFGRASP_VENV)")
+        });
     }
 }

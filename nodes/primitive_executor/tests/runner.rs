@@ -867,6 +867,32 @@ fn the_gripper_gate_refuses_commands_outside_the_urdf_limits() {
     }
 }
 
+/// Every gripper command the runner sends passes the gate: with the finger's lower limit raised
+/// above the close's target (0 m), the open goes out, the close is refused and never sent.
+#[test]
+fn a_gripper_command_outside_the_limits_is_never_sent_and_fails_its_stage() {
+    let mut r = runner(KinematicArm::new(Some(0.01)), Ok(perceived("knife")));
+    r.planner.gripper_limits.lower = 0.005;
+    run(&mut r, Goal::Task("cut cake".into()));
+    let finals = r.status().finals();
+    assert_eq!(
+        (finals[0].stage, finals[0].state),
+        (Stage::CloseGripper, GoalState::Failed),
+        "{:#?}",
+        r.status().lines()
+    );
+    assert!(
+        finals[0]
+            .detail
+            .starts_with("gripper command refused: finger position 0 outside [0.005,"),
+        "{}",
+        finals[0].detail
+    );
+    let lower = r.planner.gripper_limits.lower;
+    assert_eq!(r.arm.gripper_commands, 1, "{:?}", r.arm.gripper_sent);
+    assert!(r.arm.gripper_sent.iter().all(|(p, _)| *p >= lower));
+}
+
 /// A handover's perception: the hand as the target at (0.50, -0.30), the hammer's grasps on its
 /// head (the functional part).
 fn perceived_handover() -> Perceived {

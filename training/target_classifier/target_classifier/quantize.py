@@ -2,14 +2,14 @@
 detection: 5 crops through MobileNetV2 at 224).
 
 ONNX Runtime static quantisation (QDQ; weights uint8 per output channel, activations uint8) of every
-convolution but the first and the depthwise ones (cheap, and where MobileNetV2 loses most in int8:
-on 400 held-out crops all-int8 kept 94.5 % accuracy, this 96.0 %, fp32 97.25 %), calibrated on
-freshly rendered crops of the training variants. Weights are uint8 (U8U8), not int8: ONNX
-Runtime's u8s8 kernels on x86 CPUs with AVX2 but no VNNI saturate 16-bit sums (vpmaddubsw); the
-int8-weight file that kept 96.0 % on the Intel Xeon it was made on kept 89.75 % on an AMD EPYC
-without VNNI (U8U8: 96.0 % there, reduce_range: 94.0 %). Then fp32 and int8 are both scored on
-another fresh set of the held-out variants, and the int8 file is added to the model directory
-with its own golden logits (the fp32 goldens stay: `model` is still the fp32 file):
+convolution but the first and the depthwise ones (cheap, and where MobileNetV2 loses most in int8),
+calibrated on freshly rendered crops of the training variants. Weights are uint8 (U8U8), not
+int8: ONNX Runtime's u8s8 kernels on x86 CPUs with AVX2 but no VNNI saturate 16-bit sums
+(vpmaddubsw). Then fp32 and int8 are both scored on fresh renders of variant 2, and the int8 file
+is added to the model directory with its own golden logits (the fp32 goldens stay: `model` is
+still the fp32 file). The exported head was trained on every variant, so that score compares the
+two precisions; it is not a held-out accuracy (that is `held_out_variants`, from a head trained
+on variants 0-1 only). Figures: the package README.
 
     metadata.json  "int8": {"model": "target_classifier_int8.onnx", "golden": [...],
                             "golden_tolerance": ..., "accuracy": {...}, "calibration": {...}}
@@ -89,7 +89,8 @@ def quantize(work: Path, model_dir: Path, calib_per_class: int = 6, test_per_cla
     p32, p8 = l32.argmax(1), l8.argmax(1)
     acc = {
         "n": int(len(y)),
-        "variants": "held-out variants (2), rendered with seed %d" % (seed + 1),
+        "variants": ("variant 2, fresh renders (seed %d) of a variant the exported head was trained "
+                     "on: fp32 against int8, not a held-out accuracy (that is held_out_variants)") % (seed + 1),
         "fp32": float((p32 == y).mean()),
         "int8": float((p8 == y).mean()),
         "argmax_agreement": float((p32 == p8).mean()),

@@ -44,8 +44,8 @@ def test_export_parity(tmp_path: Path):
     assert np.abs(ort_logits(p, x) - ref).max() < 1e-4
 
 
-@pytest.mark.skipif(not (MODEL_DIR / "metadata.json").is_file(), reason="no exported model")
 def test_shipped_model_reproduces_its_golden_pairs():
+    # the shipped model is committed: missing, this fails rather than passing unrun
     from PIL import Image
 
     from target_classifier.export import ort_logits
