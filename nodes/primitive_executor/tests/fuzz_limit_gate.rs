@@ -1,7 +1,9 @@
 //! Property tests (proptest) on the limit gate, the last check before a command goes to the arm:
-//! - random trajectories from random start positions: whatever `check` lets through is inside
-//!   the joint limits, the speed and acceleration limits and the workspace, with no collision
-//!   shape of the arm below the table, by an oracle written here from the URDF's numbers;
+//! - random trajectories from random start positions (some outside the joint limits or NaN, as a
+//!   bad /joint_states reads), holding a random tool or none: whatever `check` lets through is
+//!   inside the joint limits, the speed and acceleration limits and the workspace, with no
+//!   collision shape of the arm and no point of the held tool below the table or outside the
+//!   cell's box, by an oracle written here from the URDF's and the config's numbers;
 //! - random perception answers (grasp poses, part points, tool and target boxes, NaN and
 //!   infinities among them) and random start positions: every motion a task plan holds passes
 //!   the gate from where the arm will be, with nothing of the arm or the held tool below the
@@ -33,17 +35,45 @@ use primitive_executor::trajectory::{check, MotionLimits, Trajectory, Trajectory
 mod common;
 use common::{planner, top_grasp, HOME};
 
-/// Start positions: anywhere inside the joint limits, or near the home pose.
+/// Start positions: anywhere inside the joint limits, or near the home pose; one in eight with
+/// a joint past its limit or NaN (a measurement the gate must not trust).
 fn start(p: &Planner) -> impl Strategy<Value = Vec<f64>> {
     let anywhere: Vec<_> = p.limits.joints.iter().map(|l| l.lower..=l.upper).collect();
     let near_home: Vec<_> = HOME.iter().map(|q| (q - 0.3)..=(q + 0.3)).collect();
     let limits = p.limits.joints.clone();
-    prop_oneof![1 => anywhere, 3 => near_home].prop_map(move |q: Vec<f64>| {
+    let inside = prop_oneof![1 => anywhere, 3 => near_home].prop_map(move |q: Vec<f64>| {
         q.iter()
             .zip(&limits)
             .map(|(v, l)| v.clamp(l.lower, l.upper))
-            .collect()
-    })
+            .collect::<Vec<f64>>()
+    });
+    let limits = p.limits.joints.clone();
+    let bad = prop::sample::select(vec![f64::NAN, 0.05, 0.5, -0.05, -0.5]);
+    let n = limits.len();
+    prop_oneof![
+        7 => inside.clone().prop_map(|q| q),
+        1 => (inside, 0..n, bad).prop_map(move |(mut q, i, by)| {
+            let l = &limits[i];
+            q[i] = if by.is_nan() {
+                by
+            } else if by > 0.0 {
+                l.upper + by
+            } else {
+                l.lower + by
+            };
+            q
+        }),
+    ]
+}
+
+/// A held tool as points in the tcp frame (a box's corners, or any points), or none.
+fn held_tool() -> impl Strategy<Value = Option<Vec<Vector3<f64>>>> {
+    let point = (-0.15f64..0.15, -0.15f64..0.15, -0.05f64..0.25)
+        .prop_map(|(x, y, z)| Vector3::new(x, y, z));
+    prop_oneof![
+        1 => Just(None),
+        2 => prop::collection::vec(point, 1..9).prop_map(Some),
+    ]
 }
 
 /// A number that is mostly in `range` and sometimes NaN, an infinity or huge.
@@ -55,11 +85,19 @@ fn wild(range: std::ops::RangeInclusive<f64>) -> impl Strategy<Value = f64> {
 }
 
 /// Oracle: nothing of the arm, the gripper (fingers open or closed) or the held tool (points in
-/// the tcp frame) is below the table top (z = 0) with the arm at `q`. Every collision shape of
+/// the tcp frame) is below the table top (z = 0) or outside the cell's box with the arm at `q`. Every collision shape of
 /// the URDF's links but the two fixed to the base, through the whole tree's link poses: boxes by
 /// their corners, cylinders by 64 points on each rim.
 fn above_the_table(p: &Planner, q: &[f64], held: Option<&[Vector3<f64>]>) -> Result<(), String> {
     let robot = &p.robot;
+    let (lo, hi) = (p.config.cell_min, p.config.cell_max);
+    let in_cell = |w: &Point3<f64>, what: &str| {
+        if (0..2).all(|i| w[i] >= lo[i] - 1e-4 && w[i] <= hi[i] + 1e-4) && w.z <= hi[2] + 1e-4 {
+            Ok(())
+        } else {
+            Err(format!("{what} reaches {w:?}, outside the cell {lo:?}..{hi:?}"))
+        }
+    };
     for finger in [p.gripper_limits.lower, p.gripper_limits.upper] {
         let mut joints: HashMap<String, f64> =
             p.joint_names().into_iter().zip(q.iter().copied()).collect();
@@ -93,18 +131,20 @@ fn above_the_table(p: &Planner, q: &[f64], held: Option<&[Vector3<f64>]>) -> Res
             };
             for v in points {
                 let w = frame * Point3::from(v);
-                if w.z < -1e-4 {
+                if !(w.z >= -1e-4) {
                     return Err(format!("link {} reaches z = {:.4} m", s.link, w.z));
                 }
+                in_cell(&w, &format!("link {}", s.link))?;
             }
         }
     }
     let tcp = p.ik.chain.forward(q);
     for v in held.unwrap_or(&[]) {
         let w = tcp * Point3::from(*v);
-        if w.z < -1e-4 {
+        if !(w.z >= -1e-4) {
             return Err(format!("the held tool reaches z = {:.4} m", w.z));
         }
+        in_cell(&w, "the held tool")?;
     }
     Ok(())
 }
@@ -130,11 +170,11 @@ fn inside_limits(
             }
             if dt > 0.0 {
                 let vel = (v - prev_q[i]) / dt;
-                if vel.abs() > l.velocity * (1.0 + 1e-6) {
+                if !(vel.abs() <= l.velocity * (1.0 + 1e-6)) {
                     return Err(format!("joint {i} at {vel} rad/s, limit {}", l.velocity));
                 }
                 let acc = (vel - prev_v[i]).abs() / dt;
-                if acc > p.limits.max_acceleration * (1.0 + 1e-6) {
+                if !(acc <= p.limits.max_acceleration * (1.0 + 1e-6)) {
                     return Err(format!("joint {i} at {acc} rad/s²"));
                 }
                 prev_v[i] = vel;
@@ -158,11 +198,11 @@ fn fuzz_the_gate_lets_through_only_motions_inside_the_limits() {
     let p = planner();
     let n = p.limits.joints.len();
     let point = (0.001f64..2.0, prop::collection::vec(wild(-0.5..=0.5), n));
-    let strategy = (start(&p), prop::collection::vec(point, 1..6));
+    let strategy = (start(&p), prop::collection::vec(point, 1..6), held_tool());
     fuzz(
         "limit gate (random trajectories)",
         strategy,
-        |(q0, steps)| {
+        |(q0, steps, held)| {
             // each point moves every joint by a random step in a random time
             let (mut t, mut q) = (0.0, q0.clone());
             let mut traj = Trajectory { points: Vec::new() };
@@ -179,9 +219,13 @@ fn fuzz_the_gate_lets_through_only_motions_inside_the_limits() {
                     velocities: vec![0.0; n],
                 });
             }
-            match check(&traj, &q0, &p.ik.chain, &p.limits) {
+            let limits = MotionLimits {
+                held: held.clone().map(|points_in_tcp| HeldTool { points_in_tcp }),
+                ..p.limits.clone()
+            };
+            match check(&traj, &q0, &p.ik.chain, &limits) {
                 Ok(()) => {
-                    inside_limits(&p, &q0, &traj, None).map_err(TestCaseError::fail)?;
+                    inside_limits(&p, &q0, &traj, held.as_deref()).map_err(TestCaseError::fail)?;
                     Ok(true)
                 }
                 Err(e) => {
