@@ -150,7 +150,7 @@ def test_the_executor_stops_when_joint_states_go_silent(tmp_path, launch, client
     os.kill(pid, signal.SIGKILL)
     failed = c.spin_until(lambda: status.failure(), 30, "the executor to notice")
     # on sim time, the simulator gone stops /clock too: the executor tells that from a stall
-    assert "/clock and /joint_states silent" in failed.message, failed.message
+    assert "simulator lost: /clock and /joint_states silent" in failed.message, failed.message
     assert StatusLog.value(failed, "stage") == "approach", failed.message
 
 

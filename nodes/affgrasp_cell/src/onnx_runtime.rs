@@ -123,7 +123,10 @@ mod tests {
         let lib = capi.join(ONNX_RUNTIME_LIBRARY_NAME);
         std::fs::write(&lib, b"").unwrap();
         let other = OsStr::new("/nonexistent/libonnxruntime.so");
-        assert_eq!(find_library(Some(venv.as_os_str()), Some(other)), Ok(lib.clone()));
+        assert_eq!(
+            find_library(Some(venv.as_os_str()), Some(other)),
+            Ok(lib.clone())
+        );
         // no wheel in the venv: ORT_DYLIB_PATH, when it is a file
         let empty = venv.join("empty");
         std::fs::create_dir_all(empty.join("lib")).unwrap();

@@ -9,11 +9,11 @@
 /// Why no joint state came.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum Silence {
-    /// No joint state for this long, s of the cell's clock.
-    #[error("/joint_states silent for {0:.1} s")]
+    /// No joint state for this long, s of the cell's clock: the arm's driver is gone.
+    #[error("arm driver lost: /joint_states silent for {0:.1} s")]
     JointStates(f64),
-    /// On sim time, `/clock` did not move for this long, s of wall time.
-    #[error("/clock and /joint_states silent for {0:.1} s of wall time")]
+    /// On sim time, `/clock` did not move for this long, s of wall time: the simulator is gone.
+    #[error("simulator lost: /clock and /joint_states silent for {0:.1} s of wall time")]
     Clock(f64),
 }
 
@@ -75,7 +75,7 @@ mod tests {
         );
         assert_eq!(
             Silence::Clock(3.0).to_string(),
-            "/clock and /joint_states silent for 3.0 s of wall time"
+            "simulator lost: /clock and /joint_states silent for 3.0 s of wall time"
         );
     }
 }

@@ -95,7 +95,9 @@ fn above_the_table(p: &Planner, q: &[f64], held: Option<&[Vector3<f64>]>) -> Res
         if (0..2).all(|i| w[i] >= lo[i] - 1e-4 && w[i] <= hi[i] + 1e-4) && w.z <= hi[2] + 1e-4 {
             Ok(())
         } else {
-            Err(format!("{what} reaches {w:?}, outside the cell {lo:?}..{hi:?}"))
+            Err(format!(
+                "{what} reaches {w:?}, outside the cell {lo:?}..{hi:?}"
+            ))
         }
     };
     for finger in [p.gripper_limits.lower, p.gripper_limits.upper] {

@@ -789,7 +789,13 @@ fn silent_joint_states_fail_the_running_stage() {
     );
     let finals = r.status().finals();
     assert_eq!(finals[0].state, GoalState::Failed);
-    assert!(finals[0].detail.contains("silent"), "{:?}", finals[0]);
+    assert!(
+        finals[0]
+            .detail
+            .starts_with("arm driver lost: /joint_states silent for"),
+        "{:?}",
+        finals[0]
+    );
     assert_eq!(finals[0].goal, GoalKind::Pick);
 }
 
