@@ -5,8 +5,11 @@
 //!
 //! A task: parse, detect, segment, choose a grasp (the first candidate for which the pick and
 //! the tool's primitive both plan within the limits), then pick, lift, and apply the tool. The
-//! grasp is watched from the grasp onwards: lost during the pick, the goal fails; lost while the
-//! tool is in use, the runner stops the arm (`stopped`) so that nothing more is struck or cut.
+//! grasp is watched from the grasp onwards. A grasp that misses or is lost during the pick is
+//! released and tried again on a new perception; a tool lost while in use is put down (or let
+//! go), grasped again and its primitive resumed with what was not yet done. With no try left the
+//! goal fails (in the pick) or the arm backs off and stops (`stopped`, in use), so that nothing
+//! more is struck or cut.
 
 use std::future::Future;
 use std::time::{Duration, Instant};
