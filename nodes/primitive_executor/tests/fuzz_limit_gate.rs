@@ -51,7 +51,7 @@ fn start(p: &Planner) -> impl Strategy<Value = Vec<f64>> {
     let bad = prop::sample::select(vec![f64::NAN, 0.05, 0.5, -0.05, -0.5]);
     let n = limits.len();
     prop_oneof![
-        7 => inside.clone().prop_map(|q| q),
+        7 => inside.clone(),
         1 => (inside, 0..n, bad).prop_map(move |(mut q, i, by)| {
             let l = &limits[i];
             q[i] = if by.is_nan() {
