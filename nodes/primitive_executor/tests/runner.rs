@@ -531,6 +531,23 @@ fn a_grasp_that_closes_on_nothing_every_try_fails_and_the_arm_holds_where_it_is(
     assert_all_gated(&r);
 }
 
+/// The stages of the lines from `from` on that were reported done, in order.
+fn done_stages(lines: &[String], from: usize) -> Vec<&str> {
+    lines[from..]
+        .iter()
+        .filter(|l| l.ends_with(": done") || l.contains(": done: "))
+        .map(|l| l.split(": done").next().unwrap())
+        .collect()
+}
+
+/// The index of the first `retry: running` line.
+fn first_retry(lines: &[String]) -> usize {
+    lines
+        .iter()
+        .position(|l| l.starts_with("task: retry: running"))
+        .unwrap_or_else(|| panic!("no retry: {lines:#?}"))
+}
+
 #[test]
 fn a_missed_grasp_is_released_backed_off_perceived_again_and_the_next_try_succeeds() {
     let mut arm = KinematicArm::new(Some(0.01));
@@ -541,23 +558,14 @@ fn a_missed_grasp_is_released_backed_off_perceived_again_and_the_next_try_succee
     let finals = r.status().finals();
     assert_eq!(finals.len(), 1, "{lines:#?}");
     assert_eq!(finals[0].stage, Stage::AllStages, "{lines:#?}");
-    let retry = lines
-        .iter()
-        .position(|l| l.starts_with("task: retry: running"))
-        .unwrap();
+    let retry = first_retry(&lines);
     assert_eq!(
         lines[retry],
         "task: retry: running: try 2 of 3 after close gripper: the gripper closed on nothing"
     );
     // then: open, back off, a new perception and grasp, and the pick again
-    let after: Vec<&str> = lines[retry + 1..]
-        .iter()
-        .filter(|l| l.ends_with(": done") || l.contains(": done: "))
-        .map(|l| l.split(": done").next().unwrap())
-        .take(6)
-        .collect();
     assert_eq!(
-        after,
+        done_stages(&lines, retry + 1)[..6],
         [
             "task: open gripper",
             "task: retreat",
@@ -607,15 +615,6 @@ fn with_one_grasp_try_a_miss_fails_at_once() {
     assert_eq!(r.perception().calls.load(Ordering::SeqCst), 1);
 }
 
-/// The stages of the lines from `from` on that were reported done, in order.
-fn done_stages(lines: &[String], from: usize) -> Vec<&str> {
-    lines[from..]
-        .iter()
-        .filter(|l| l.ends_with(": done") || l.contains(": done: "))
-        .map(|l| l.split(": done").next().unwrap())
-        .collect()
-}
-
 #[test]
 fn a_tool_lost_in_use_with_no_try_left_backs_off_and_stops_and_nothing_more_is_struck() {
     let mut arm = KinematicArm::new(Some(0.01));
@@ -663,10 +662,7 @@ fn a_tool_lost_in_use_is_grasped_again_and_the_primitive_resumes_with_the_strike
     let finals = r.status().finals();
     assert_eq!(finals.len(), 1, "{lines:#?}");
     assert_eq!(finals[0].stage, Stage::AllStages, "{lines:#?}");
-    let retry = lines
-        .iter()
-        .position(|l| l.starts_with("task: retry: running"))
-        .unwrap();
+    let retry = first_retry(&lines);
     assert_eq!(
         lines[retry],
         "task: retry: running: try 2 of 3 after strike: the object slipped out of the gripper"
@@ -709,10 +705,7 @@ fn a_tool_still_in_the_fingers_when_its_grasp_loosens_is_put_down_where_it_was_g
     let lines = r.status().lines();
     let finals = r.status().finals();
     assert_eq!(finals[0].stage, Stage::AllStages, "{lines:#?}");
-    let retry = lines
-        .iter()
-        .position(|l| l.starts_with("task: retry: running"))
-        .unwrap();
+    let retry = first_retry(&lines);
     assert_eq!(
         done_stages(&lines, retry + 1)[..5],
         [
