@@ -6,6 +6,7 @@
 # Environment it reads:
 #   AFFGRASP_CACHE  where the venv (and, on CI, the cargo target dir) are kept; default ~/.cache/affgrasp
 #   CI=true         keep cargo's build outside the checkout, in $AFFGRASP_CACHE/target
+#   AFFGRASP_MIN_FREE_GB  free disk space the build needs before it starts; default 8
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cache="${AFFGRASP_CACHE:-$HOME/.cache/affgrasp}"
@@ -64,6 +65,16 @@ if [ "${CI:-}" = "true" ] && [ -z "${CARGO_TARGET_DIR:-}" ]; then
 fi
 target="${CARGO_TARGET_DIR:-$repo/target}"
 export AFFGRASP_BIN_DIR="$target/debug"
+# A cold build of the workspace and its tests takes about 6 GB; cargo never removes stale
+# artefacts, so a target dir shared by many checkouts only grows. Stop here with the numbers
+# rather than fail later, mid-build or mid-test, on a full disk.
+mkdir -p "$target"
+free_gb="$(df -Pk "$target" | awk 'NR==2 {print int($4 / 1048576)}')"
+if [ "$free_gb" -lt "${AFFGRASP_MIN_FREE_GB:-8}" ]; then
+    log "only ${free_gb} GB free on the disk of $target (${AFFGRASP_MIN_FREE_GB:-8} GB needed);"
+    log "its size: $(du -sh "$target" 2>/dev/null | cut -f1). Free space, e.g. 'rm -rf $target/debug', and run this again."
+    exit 1
+fi
 if ! command -v cargo >/dev/null 2>&1; then
     log "cargo is missing: install Rust (rustup, or Debian's cargo >= 1.88) and run this again"
     exit 1
