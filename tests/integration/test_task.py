@@ -64,6 +64,9 @@ def test_malformed_unknown_and_unsupported_tasks_are_refused_without_motion(laun
         "cut": "needs a target",
         "cut and scoop the cake": "ambiguous",
         "cut <cake>; rm -rf /": "characters",
+        "don't cut the cake": "negated",
+        "cut\x07cake": "control character (U+0007)",
+        "cut the cake " * 16: "characters long",
         "scoop the soup": "no `scoop` primitive",
         "hand me the lightsaber": "not a tool the cell knows",
     }

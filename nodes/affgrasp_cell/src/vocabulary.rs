@@ -12,6 +12,13 @@ const SYNONYMS: &[(&str, &str)] = &[
     ("soup", "bowl"),
     ("soup_bowl", "bowl"),
     ("cereal", "bowl"),
+    // what a bowl holds: "scoop the beans" scoops from the bowl they are in
+    ("bean", "bowl"),
+    ("rice", "bowl"),
+    ("sugar", "bowl"),
+    ("flour", "bowl"),
+    ("pea", "bowl"),
+    ("lentil", "bowl"),
     ("board_with_nail", "board_with_nail"),
     ("board_with_a_nail", "board_with_nail"),
     ("nail", "board_with_nail"),
@@ -57,6 +64,23 @@ const SYNONYMS: &[(&str, &str)] = &[
     ("box", "box"),
     ("carton", "box"),
 ];
+
+/// What a container holds rather than what it is: a task's "the beans" names the bowl they lie
+/// in as a target to scoop from, never a tool or a place to pour into.
+const CONTENTS: &[&str] = &[
+    "bean", "beans", "rice", "soup", "cereal", "sugar", "flour", "water", "pea", "peas",
+    "lentil", "lentils", "contents", "it", "them",
+];
+
+/// Whether every word of `phrase` (a task's words, fillers taken out) names contents
+/// ("beans", "some rice").
+pub fn is_contents(phrase: &str) -> bool {
+    let words = normalise_words(phrase);
+    !words.is_empty()
+        && words
+            .iter()
+            .all(|w| CONTENTS.contains(&w.as_str()) || STOP_WORDS.contains(&w.as_str()))
+}
 
 const STOP_WORDS: &[&str] = &["the", "a", "an", "me", "my", "please", "this", "that"];
 
