@@ -132,6 +132,17 @@ pub fn resolve_class(target: &str, classes: &[String]) -> Option<String> {
     None
 }
 
+/// Every object type a word of the vocabulary names, each once.
+pub fn known_types() -> Vec<&'static str> {
+    let mut out: Vec<&'static str> = Vec::new();
+    for (_, c) in SYNONYMS {
+        if !out.contains(c) {
+            out.push(c);
+        }
+    }
+    out
+}
+
 /// The object type of the library a word or phrase names, by [`resolve_class`] over every type
 /// the vocabulary knows ("the shears": `scissors`).
 pub fn library_class(text: &str) -> Option<&'static str> {

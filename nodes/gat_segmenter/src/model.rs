@@ -26,9 +26,7 @@ use serde::Deserialize;
 pub const METADATA_FILE: &str = "metadata.json";
 pub const METADATA_SCHEMA: &str = "affgrasp-gat-model/1";
 /// The affordance vocabulary of the paper's release, in model-output order.
-pub const AFFORDANCES: [&str; 8] = [
-    "grasp", "cut", "scoop", "pound", "support", "screw", "contain", "stick",
-];
+pub const AFFORDANCES: [&str; 8] = affgrasp_cell::task::Affordance::NAMES;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {

@@ -1,19 +1,20 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
+import yaml
 
 from sim_bridge import model_builder as mb, objects as ol
 from sim_bridge.scene import parse_scene
 
-TOOLS = ["fork", "hammer", "knife", "scissors", "pan", "cup", "spoon", "ladle", "spatula", "shovel", "trowel",
-         "screwdriver"]
-EXPECTED_AFFORDANCE = {"knife": "cut", "scissors": "cut", "spoon": "scoop", "ladle": "scoop", "fork": "stick",
-                       "hammer": "pound", "spatula": "support", "shovel": "support", "trowel": "support",
-                       "screwdriver": "screw", "pan": "contain", "cup": "contain"}
+# The cell's one vocabulary: the library must be it.
+VOCABULARY = yaml.safe_load((Path(__file__).resolve().parents[3] / "msgs" / "vocabulary.yaml").read_text())
+EXPECTED_AFFORDANCE = dict(VOCABULARY["tools"])
+TOOLS = list(EXPECTED_AFFORDANCE)
 GRIPPER_MAX_OPENING = 0.09
 FINGER_LENGTH = 0.055
 
@@ -24,11 +25,18 @@ def test_library_lists_all_types():
         assert lib[t]["category"] == "tool"
         assert lib[t]["affordance"] == EXPECTED_AFFORDANCE[t]
         assert lib[t]["parts"] == ["grasp", EXPECTED_AFFORDANCE[t]]
-    for t in ("cake", "bowl", "board_with_nail", "loaf"):
+    for t in VOCABULARY["targets"]:
         assert lib[t]["category"] == "target" and lib[t]["parts"] == ["target"]
-    for t in ("block", "ball", "bottle", "box"):
+    for t in VOCABULARY["distractors"]:
         assert lib[t]["category"] == "distractor" and lib[t]["parts"] == ["distractor"]
     assert all(e["n_variants"] >= 3 for e in lib.values())
+
+
+def test_the_library_is_the_cells_vocabulary():
+    assert list(ol.AFFORDANCES) == VOCABULARY["affordances"]
+    assert ol.TOOL_AFFORDANCE == EXPECTED_AFFORDANCE
+    # in the vocabulary's order, which the target classifier's classes follow
+    assert ol.types() == TOOLS + VOCABULARY["targets"] + VOCABULARY["distractors"]
 
 
 @pytest.mark.parametrize("obj_type", ol.types())

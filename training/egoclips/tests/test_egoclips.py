@@ -15,7 +15,15 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT.parents[1] / "nodes" / "sim_bridge"))
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
+import egoclips  # noqa: E402
+import yaml  # noqa: E402
 from egoclips.generate import NARRATION_COLUMNS, Noise, generate  # noqa: E402
+
+
+def test_the_vocabulary_is_the_cells():
+    v = yaml.safe_load((ROOT.parents[1] / "msgs" / "vocabulary.yaml").read_text())
+    assert list(egoclips.AFFORDANCES) == v["affordances"]
+    assert sorted(egoclips.TOOLS) == sorted(t for t, _ in v["tools"])
 
 
 @pytest.fixture(scope="module")

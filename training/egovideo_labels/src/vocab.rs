@@ -1,26 +1,11 @@
-//! The vocabulary of the paper's release: objects, affordances, the object -> affordance
-//! relation, and the narration verbs that mean "take" and "use for affordance X".
+//! The vocabulary of the paper's release as the pipeline reads it: the affordances and the
+//! object -> affordance relation (affgrasp_cell's, the cell's one vocabulary), and the narration
+//! verbs that mean "take" and "use for affordance X".
+
+use affgrasp_cell::task::Affordance;
 
 /// Affordance classes in label order: label k = `AFFORDANCES[k - 1]`, 0 = background.
-pub const AFFORDANCES: [&str; 8] = [
-    "grasp", "cut", "scoop", "pound", "support", "screw", "contain", "stick",
-];
-
-/// Object -> functional affordance (every object also has `grasp`).
-pub const OBJECT_AFFORDANCE: [(&str, &str); 12] = [
-    ("knife", "cut"),
-    ("scissors", "cut"),
-    ("spoon", "scoop"),
-    ("ladle", "scoop"),
-    ("fork", "stick"),
-    ("hammer", "pound"),
-    ("spatula", "support"),
-    ("shovel", "support"),
-    ("trowel", "support"),
-    ("screwdriver", "screw"),
-    ("pan", "contain"),
-    ("cup", "contain"),
-];
+pub const AFFORDANCES: [&str; 8] = Affordance::NAMES;
 
 /// Verbs of hand-object interaction clips (EPIC-KITCHENS-100 verb words).
 pub const TAKE_VERBS: [&str; 6] = ["take", "hold", "grab", "pick-up", "pick", "get"];
@@ -40,10 +25,7 @@ pub const USE_VERBS: [(&str, &[&str]); 7] = [
 /// "knife:butter": the part before it is the object).
 pub fn object_affordance(noun: &str) -> Option<&'static str> {
     let base = noun.split(':').next().unwrap_or(noun).trim();
-    OBJECT_AFFORDANCE
-        .iter()
-        .find(|(o, _)| *o == base)
-        .map(|(_, a)| *a)
+    Affordance::of_tool(base).map(Affordance::name)
 }
 
 pub fn is_take_verb(verb: &str) -> bool {

@@ -42,17 +42,15 @@ impl Affordance {
         Affordance::Stick,
     ];
 
+    /// The names, in [`Affordance::ALL`]'s order: the label order of the models' outputs and
+    /// label images (label k = `NAMES[k - 1]`, 0 = background). msgs/vocabulary.yaml holds the
+    /// same list for the Python side, and a test checks the two agree.
+    pub const NAMES: [&'static str; 8] = [
+        "grasp", "cut", "scoop", "pound", "support", "screw", "contain", "stick",
+    ];
+
     pub fn name(self) -> &'static str {
-        match self {
-            Affordance::Grasp => "grasp",
-            Affordance::Cut => "cut",
-            Affordance::Scoop => "scoop",
-            Affordance::Pound => "pound",
-            Affordance::Support => "support",
-            Affordance::Screw => "screw",
-            Affordance::Contain => "contain",
-            Affordance::Stick => "stick",
-        }
+        Self::NAMES[self as usize]
     }
 
     pub fn from_name(s: &str) -> Option<Self> {
