@@ -103,10 +103,15 @@ def test_pound_the_nail_uses_the_hammer(launch, client_for, tmp_path, variant, s
     assert any(touched(touches, "hammer_1/pound/", g) for g in nail), "the head never struck the nail"
 
 
+# The tool named after the target and before the verb, in turn over the seeds.
+SCISSORS_TASKS = ("use the scissors to cut the cake", "cut the cake with the scissors")
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_cut_the_cake_with_the_scissors_uses_the_scissors_the_task_names(launch, client_for, seed):
     scene = LAUNCH_DIR / "scenes" / "scissors_knife_cake.yaml"
-    status, at_grasp, touches = run_task(launch, client_for, scene, seed, "cut the cake with the scissors", "saw")
+    task = SCISSORS_TASKS[seed % 2]
+    status, at_grasp, touches = run_task(launch, client_for, scene, seed, task, "saw")
     chosen = status.find("segmented", "done")
     assert at_grasp["holding"] == "scissors_1", (at_grasp["holding"], chosen.message)
     for finger, geoms in at_grasp["finger_contacts"].items():
