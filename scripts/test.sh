@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The test suite, as CI runs it (.ci/run): sets up what is missing (scripts/setup.sh), then runs,
-# inside a private network namespace with only loopback (DDS stays on this machine):
+# first the format check (cargo fmt --check) and the training package's tests, then, inside a
+# private network namespace with only loopback (DDS stays on this machine):
 #   1. cargo test --workspace          Rust unit tests, message-definition and kinematics checks,
 #                                      launcher tests with real nodes; then the fuzz tests
 #                                      (tests/fuzz_*.rs, AFFGRASP_FUZZ_CASES cases each, 2000)
@@ -12,6 +13,12 @@ set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
 source scripts/setup.sh
+echo "== format check (cargo fmt --check)"
+if cargo fmt --version >/dev/null 2>&1; then
+    cargo fmt --all --check
+else
+    echo "[test] rustfmt is missing, so the format check is skipped: rustup component add rustfmt" >&2
+fi
 # The GAT training package's tests (training/tests): its own PyTorch venv, built by train.sh when
 # missing and cached under $AFFGRASP_CACHE (outside the checkout); pip needs the network and the
 # tests need no DDS, so this runs before the private namespace. A few minutes once the venv exists.

@@ -18,8 +18,8 @@ fn strings() -> Vec<String> {
             let path = dir.join(format!("{split}.yaml"));
             let text = std::fs::read_to_string(&path)
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            let entries: Vec<(String, String)> = serde_yaml::from_str(&text)
-                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let entries: Vec<(String, String)> =
+                serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             entries.into_iter().map(|(t, _)| t)
         })
         .collect()

@@ -68,8 +68,8 @@ const SYNONYMS: &[(&str, &str)] = &[
 /// What a container holds rather than what it is: a task's "the beans" names the bowl they lie
 /// in as a target to scoop from, never a tool or a place to pour into.
 const CONTENTS: &[&str] = &[
-    "bean", "beans", "rice", "soup", "cereal", "sugar", "flour", "water", "pea", "peas",
-    "lentil", "lentils", "contents", "it", "them",
+    "bean", "beans", "rice", "soup", "cereal", "sugar", "flour", "water", "pea", "peas", "lentil",
+    "lentils", "contents", "it", "them",
 ];
 
 /// Whether every word of `phrase` (a task's words, fillers taken out) names contents

@@ -12,8 +12,7 @@ fn load(split: &str) -> Vec<(String, String)> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../tests/data/phrasings")
         .join(format!("{split}.yaml"));
-    let text = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let entries: Vec<(String, String)> =
         serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert!(!entries.is_empty(), "{}: no entries", path.display());
@@ -92,12 +91,22 @@ fn the_dev_split_is_read_and_its_misreadings_listed() {
     let s = score("dev");
     // the dev split is what the parser was tuned on: it must stay at least as good as the test
     // split's floor
-    assert!(s.right * 100 >= s.total * 95, "dev: {} of {}", s.right, s.total);
+    assert!(
+        s.right * 100 >= s.total * 95,
+        "dev: {} of {}",
+        s.right,
+        s.total
+    );
 }
 
 #[test]
 fn the_test_split_reads_95_percent_right_and_refuses_every_string_it_must() {
     let s = score("test");
-    assert!(s.right * 100 >= s.total * 95, "test: {} of {}", s.right, s.total);
+    assert!(
+        s.right * 100 >= s.total * 95,
+        "test: {} of {}",
+        s.right,
+        s.total
+    );
     assert_eq!(s.refused, s.to_refuse, "test: strings that must be refused");
 }

@@ -39,7 +39,11 @@ fn strings(v: &serde_json::Value, what: &str) -> Vec<String> {
     v.as_array()
         .unwrap_or_else(|| panic!("{what}: not a list"))
         .iter()
-        .map(|s| s.as_str().unwrap_or_else(|| panic!("{what}: {s}")).to_string())
+        .map(|s| {
+            s.as_str()
+                .unwrap_or_else(|| panic!("{what}: {s}"))
+                .to_string()
+        })
         .collect()
 }
 
@@ -98,7 +102,12 @@ fn the_shipped_models_use_the_vocabulary() {
         let meta = dir.unwrap().path().join("metadata.json");
         if meta.is_file() {
             let gat = json(meta.strip_prefix(repo()).unwrap().to_str().unwrap());
-            assert_eq!(strings(&gat["classes"], "GAT classes"), v.affordances, "{}", meta.display());
+            assert_eq!(
+                strings(&gat["classes"], "GAT classes"),
+                v.affordances,
+                "{}",
+                meta.display()
+            );
             gats += 1;
         }
     }

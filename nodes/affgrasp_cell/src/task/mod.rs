@@ -400,7 +400,9 @@ fn use_of(words: &[String], text: &str, named: Option<String>) -> Result<Task, T
         // the target is where the contents go; the container poured from is the tool
         Affordance::Contain => {
             if tool.is_none() {
-                tool = from_tool.map(|_| p.from.join(" ")).or(object_tool.map(|_| p.object.join(" ")));
+                tool = from_tool
+                    .map(|_| p.from.join(" "))
+                    .or(object_tool.map(|_| p.object.join(" ")));
             }
             joined(&p.to).or_else(|| {
                 (object_tool.is_none() && !is_contents(&p.object.join(" ")))
@@ -433,15 +435,12 @@ fn use_of(words: &[String], text: &str, named: Option<String>) -> Result<Task, T
             verb: verb.to_string(),
         })?;
     // "turn the pancake over" turns it over; "turn the screw" screws
-    let affordance = if verb == "turn"
-        && !target
-            .split(' ')
-            .any(|w| TURNED_BY_SCREWING.contains(&w))
-    {
-        Affordance::Support
-    } else {
-        affordance
-    };
+    let affordance =
+        if verb == "turn" && !target.split(' ').any(|w| TURNED_BY_SCREWING.contains(&w)) {
+            Affordance::Support
+        } else {
+            affordance
+        };
     Ok(Task::Use {
         affordance,
         verb: verb.to_string(),
@@ -516,7 +515,11 @@ mod tests {
             "take the knife and cut the cake",
             "cut the cake w/ the knife",
         ] {
-            assert_eq!(tool_of(s), (Affordance::Cut, "cake".into(), knife.clone()), "{s}");
+            assert_eq!(
+                tool_of(s),
+                (Affordance::Cut, "cake".into(), knife.clone()),
+                "{s}"
+            );
         }
         assert_eq!(
             tool_of("pour the beans from the cup into the bowl"),
@@ -602,7 +605,11 @@ mod tests {
             parse_task(&"cut cake ".repeat(30)),
             Err(TaskError::TooLong { max: MAX_CHARS, .. })
         ));
-        for s in ["don't cut the cake", "Do NOT pour the beans", "never hammer the nail"] {
+        for s in [
+            "don't cut the cake",
+            "Do NOT pour the beans",
+            "never hammer the nail",
+        ] {
             assert!(matches!(parse_task(s), Err(TaskError::Negated(_))), "{s}");
         }
         for s in ["pour the beans", "pound it", "dig with the trowel"] {

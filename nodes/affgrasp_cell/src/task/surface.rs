@@ -79,7 +79,10 @@ mod tests {
         assert_eq!(w("“Cut the cake…”"), ["cut", "the", "cake"]);
         assert_eq!(w("'slice the bread'"), ["slice", "the", "bread"]);
         assert_eq!(w("Don’t cut-the-cake!"), ["don't", "cut", "the", "cake"]);
-        assert_eq!(w("cut the cake w/ the knife"), ["cut", "the", "cake", "with", "the", "knife"]);
+        assert_eq!(
+            w("cut the cake w/ the knife"),
+            ["cut", "the", "cake", "with", "the", "knife"]
+        );
         assert_eq!(w("  cut\tcake\n"), ["cut", "cake"]);
         assert_eq!(w("?!? ..."), Vec::<String>::new());
     }
@@ -104,6 +107,9 @@ mod tests {
         );
         assert!(words(&"a".repeat(MAX_CHARS)).is_ok());
         assert!(matches!(words("cut <cake>"), Err(TaskError::Malformed(_))));
-        assert!(matches!(words("cut cake; rm -rf"), Err(TaskError::Malformed(_))));
+        assert!(matches!(
+            words("cut cake; rm -rf"),
+            Err(TaskError::Malformed(_))
+        ));
     }
 }
