@@ -79,11 +79,14 @@ if ! command -v cargo >/dev/null 2>&1; then
     log "cargo is missing: install Rust (rustup, or Debian's cargo >= 1.88) and run this again"
     exit 1
 fi
-# rustfmt: the test command's format check (a rustup toolchain ships it as a component).
-if ! cargo fmt --version >/dev/null 2>&1 && command -v rustup >/dev/null 2>&1; then
-    log "adding rustfmt to the Rust toolchain (rustup component add rustfmt)"
-    rustup component add rustfmt >/dev/null
-fi
+# rustfmt and clippy: the test command's format check and lint (rustup ships them as components).
+for component in rustfmt clippy; do
+    sub="${component/rustfmt/fmt}"
+    if ! cargo "$sub" --version >/dev/null 2>&1 && command -v rustup >/dev/null 2>&1; then
+        log "adding $component to the Rust toolchain (rustup component add $component)"
+        rustup component add "$component" >/dev/null
+    fi
+done
 # Every crate that any target needs (the tests' and benchmarks' dev-dependencies too) is
 # downloaded here, on the network: the tests build inside the private network namespace, which has
 # none, and cargo runs offline there (scripts/netns.sh sets CARGO_NET_OFFLINE).

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test suite, as CI runs it (.ci/run): sets up what is missing (scripts/setup.sh), then runs,
-# first the format check (cargo fmt --check) and the training package's tests, then, inside a
-# private network namespace with only loopback (DDS stays on this machine):
+# first the format check and the lint (cargo fmt --check, cargo clippy) and the training
+# package's tests, then, inside a private network namespace with only loopback (DDS stays on
+# this machine):
 #   1. cargo test --workspace          Rust unit tests, message-definition and kinematics checks,
 #                                      launcher tests with real nodes; then the fuzz tests
 #                                      (tests/fuzz_*.rs, AFFGRASP_FUZZ_CASES cases each, 2000)
@@ -13,11 +14,18 @@ set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
 source scripts/setup.sh
-echo "== format check (cargo fmt --check)"
+echo "== format and lint (cargo fmt --check, cargo clippy -D warnings)"
 if cargo fmt --version >/dev/null 2>&1; then
     cargo fmt --all --check
 else
     echo "[test] rustfmt is missing, so the format check is skipped: rustup component add rustfmt" >&2
+fi
+# `!(x > 0.0)` is how the nodes refuse NaN along with the out-of-range values, on purpose: the
+# lint that asks for partial_cmp there is off.
+if cargo clippy --version >/dev/null 2>&1; then
+    cargo clippy --workspace --all-targets --quiet -- -D warnings -A clippy::neg_cmp_op_on_partial_ord
+else
+    echo "[test] clippy is missing, so the lint is skipped: rustup component add clippy" >&2
 fi
 # The GAT training package's tests (training/tests): its own PyTorch venv, built by train.sh when
 # missing and cached under $AFFGRASP_CACHE (outside the checkout); pip needs the network and the

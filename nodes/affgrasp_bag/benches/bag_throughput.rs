@@ -26,7 +26,7 @@ struct Msg {
 }
 
 fn cdr_string(out: &mut Vec<u8>, s: &str) {
-    while out.len() % 4 != 0 {
+    while !out.len().is_multiple_of(4) {
         out.push(0);
     }
     out.extend_from_slice(&(s.len() as u32 + 1).to_le_bytes());
@@ -36,7 +36,7 @@ fn cdr_string(out: &mut Vec<u8>, s: &str) {
 
 fn align4(out: &mut Vec<u8>) {
     // Alignment counts from after the 4-byte encapsulation header.
-    while (out.len() - 4) % 4 != 0 {
+    while !(out.len() - 4).is_multiple_of(4) {
         out.push(0);
     }
 }

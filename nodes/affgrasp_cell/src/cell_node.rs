@@ -265,24 +265,6 @@ pub async fn shutdown_signal() {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn domain_id_comes_from_the_environment() {
-        // One test touches the variable, so there is no race with other tests.
-        std::env::set_var("ROS_DOMAIN_ID", "17");
-        assert_eq!(domain_id_from_env().unwrap(), 17);
-        std::env::set_var("ROS_DOMAIN_ID", "seventeen");
-        assert!(matches!(domain_id_from_env(), Err(StartError::DomainId(_))));
-        std::env::set_var("ROS_DOMAIN_ID", "400");
-        assert!(domain_id_from_env().is_err());
-        std::env::remove_var("ROS_DOMAIN_ID");
-        assert_eq!(domain_id_from_env().unwrap(), 0);
-    }
-}
-
 /// The whole `main` of a node: logging, `--ros-args`, a tokio runtime, and one clear error line
 /// (and exit code 1) when start-up or the node fails.
 pub fn run_main<F, Fut>(node_name: &str, run: F) -> std::process::ExitCode
@@ -318,5 +300,23 @@ where
             tracing::error!("{e:#}");
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn domain_id_comes_from_the_environment() {
+        // One test touches the variable, so there is no race with other tests.
+        std::env::set_var("ROS_DOMAIN_ID", "17");
+        assert_eq!(domain_id_from_env().unwrap(), 17);
+        std::env::set_var("ROS_DOMAIN_ID", "seventeen");
+        assert!(matches!(domain_id_from_env(), Err(StartError::DomainId(_))));
+        std::env::set_var("ROS_DOMAIN_ID", "400");
+        assert!(domain_id_from_env().is_err());
+        std::env::remove_var("ROS_DOMAIN_ID");
+        assert_eq!(domain_id_from_env().unwrap(), 0);
     }
 }

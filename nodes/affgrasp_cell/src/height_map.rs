@@ -83,7 +83,7 @@ impl HeightMap {
             resolution: spec.resolution,
         };
         let finite = spec.min.iter().chain(&spec.max).all(|v| v.is_finite());
-        if !finite || !(spec.resolution > 0.0 && spec.resolution.is_finite()) {
+        if !(finite && spec.resolution > 0.0 && spec.resolution.is_finite()) {
             return Err(bad());
         }
         let cells = |i: usize| ((spec.max[i] - spec.min[i]) / spec.resolution).ceil();
@@ -120,7 +120,7 @@ impl HeightMap {
         let i = ((x - self.spec.min[0]) / self.spec.resolution).floor();
         let j = ((y - self.spec.min[1]) / self.spec.resolution).floor();
         (i >= 0.0 && j >= 0.0 && (i as usize) < self.nx && (j as usize) < self.ny)
-            .then(|| (i as usize, j as usize))
+            .then_some((i as usize, j as usize))
     }
 
     /// Raises the cell under `p` to `p.z` (points outside the grid are not kept).

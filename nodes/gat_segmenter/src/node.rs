@@ -107,53 +107,6 @@ fn keep<T>(q: &mut VecDeque<T>, item: T) {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use affgrasp_cell::msgs::standard::Time;
-
-    fn image(sec: i32) -> Image {
-        let mut im = Image::default();
-        im.header.stamp = Time { sec, nanosec: 0 };
-        im
-    }
-
-    fn frames(depth: &[i32], color: &[i32]) -> Frames {
-        Frames {
-            color: color.iter().map(|s| image(*s)).collect(),
-            depth: depth.iter().map(|s| (image(*s), Instant::now())).collect(),
-            info: Some(CameraInfo::default()),
-        }
-    }
-
-    fn request(sec: i32) -> SegmentAffordancesRequest {
-        let mut r = SegmentAffordancesRequest::default();
-        r.detections.header.stamp = Time { sec, nanosec: 0 };
-        r
-    }
-
-    #[test]
-    fn the_detections_frame_else_the_newest_complete_pair() {
-        // the newest depth image (3) has no colour image yet, and frame 4 lost its depth image
-        let f = frames(&[1, 2, 3], &[1, 2, 4]);
-        let stamp = |r: &SegmentAffordancesRequest| {
-            let (c, d, _) = f.for_request(r, 10.0).unwrap();
-            assert_eq!(c.header.stamp, d.header.stamp);
-            d.header.stamp.sec
-        };
-        assert_eq!(stamp(&request(1)), 1);
-        assert_eq!(stamp(&request(3)), 2);
-        assert_eq!(stamp(&request(4)), 2);
-        assert_eq!(stamp(&request(9)), 2);
-        let e = frames(&[3], &[4])
-            .for_request(&request(3), 10.0)
-            .unwrap_err();
-        assert!(e.contains("same stamp"), "{e}");
-        let e = frames(&[], &[]).for_request(&request(3), 10.0).unwrap_err();
-        assert!(e.contains("no depth image received"), "{e}");
-    }
-}
-
 pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let (cfg, sim_time) = load_config::<Config>(&args, &args.node_fqn(NODE_NAME))?;
     let robot = RobotModel::from_file(&cfg.urdf_path).context("loading the robot description")?;
@@ -274,5 +227,52 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
                 tracing::warn!("response not sent: {e:?}");
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use affgrasp_cell::msgs::standard::Time;
+
+    fn image(sec: i32) -> Image {
+        let mut im = Image::default();
+        im.header.stamp = Time { sec, nanosec: 0 };
+        im
+    }
+
+    fn frames(depth: &[i32], color: &[i32]) -> Frames {
+        Frames {
+            color: color.iter().map(|s| image(*s)).collect(),
+            depth: depth.iter().map(|s| (image(*s), Instant::now())).collect(),
+            info: Some(CameraInfo::default()),
+        }
+    }
+
+    fn request(sec: i32) -> SegmentAffordancesRequest {
+        let mut r = SegmentAffordancesRequest::default();
+        r.detections.header.stamp = Time { sec, nanosec: 0 };
+        r
+    }
+
+    #[test]
+    fn the_detections_frame_else_the_newest_complete_pair() {
+        // the newest depth image (3) has no colour image yet, and frame 4 lost its depth image
+        let f = frames(&[1, 2, 3], &[1, 2, 4]);
+        let stamp = |r: &SegmentAffordancesRequest| {
+            let (c, d, _) = f.for_request(r, 10.0).unwrap();
+            assert_eq!(c.header.stamp, d.header.stamp);
+            d.header.stamp.sec
+        };
+        assert_eq!(stamp(&request(1)), 1);
+        assert_eq!(stamp(&request(3)), 2);
+        assert_eq!(stamp(&request(4)), 2);
+        assert_eq!(stamp(&request(9)), 2);
+        let e = frames(&[3], &[4])
+            .for_request(&request(3), 10.0)
+            .unwrap_err();
+        assert!(e.contains("same stamp"), "{e}");
+        let e = frames(&[], &[]).for_request(&request(3), 10.0).unwrap_err();
+        assert!(e.contains("no depth image received"), "{e}");
     }
 }

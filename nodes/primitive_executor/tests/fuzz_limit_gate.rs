@@ -385,7 +385,7 @@ fn fuzz_every_planned_command_of_a_task_passes_the_gate() {
                 _ => None,
             });
             let tool = &perceived.detections.detections[1];
-            let (c, size) = (tool.base_centroid.clone(), tool.base_size.clone());
+            let (c, size) = (tool.base_centroid, tool.base_size);
             let held: Option<Vec<Vector3<f64>>> = grasp_q.map(|q| {
                 let to_tcp = p.ik.chain.forward(q).inverse();
                 (0..8)

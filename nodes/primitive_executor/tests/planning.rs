@@ -60,6 +60,7 @@ fn joint_moves_respect_velocity_and_acceleration_limits() {
     for pt in &t.points {
         let dt = pt.time - prev.0;
         let v: Vec<f64> = (0..6).map(|i| (pt.positions[i] - prev.1[i]) / dt).collect();
+        #[allow(clippy::needless_range_loop)] // i indexes this point's and the last one's
         for i in 0..6 {
             let a = (v[i] - prev.2[i]).abs() / dt;
             assert!(

@@ -300,7 +300,7 @@ pub fn box_correspondence(
     if t.empty() || (opencv::core::count_non_zero(&inl)? as usize) < min_inliers {
         return Ok(None);
     }
-    let g = |r: i32, c: i32| t.at_2d::<f64>(r, c).map(|v| *v);
+    let g = |r: i32, c: i32| t.at_2d::<f64>(r, c).copied();
     let (x, y) = (pt.x as f64, pt.y as f64);
     let q = Pt::new(
         (g(0, 0)? * x + g(0, 1)? * y + g(0, 2)?) as f32,

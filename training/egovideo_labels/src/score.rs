@@ -129,6 +129,7 @@ pub fn score(crops: &Path, gt: &Path, gt_crops_out: Option<&Path>) -> Result<Sco
     }
     let (ig, ifn) = (iou(&conf3, 1), iou(&conf3, 2));
     let mut per_class = Vec::new();
+    #[allow(clippy::needless_range_loop)] // k indexes rows and columns of the confusion matrix
     for k in 1..9 {
         let gt_k: u64 = conf9[k].iter().sum();
         if gt_k == 0 {

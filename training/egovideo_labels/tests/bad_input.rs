@@ -22,12 +22,10 @@ fn write_frame(dir: &Path, n: u32) {
     let m = Mat::new_rows_cols_with_default(60, 80, CV_8UC3, Scalar::new(90.0, 120.0, 150.0, 0.0))
         .unwrap();
     std::fs::create_dir_all(dir).unwrap();
-    assert!(opencv::imgcodecs::imwrite(
-        &dir.join(format!("frame_{n:010}.jpg")),
-        &m,
-        &Vector::new()
-    )
-    .unwrap());
+    assert!(
+        opencv::imgcodecs::imwrite(dir.join(format!("frame_{n:010}.jpg")), &m, &Vector::new())
+            .unwrap()
+    );
 }
 
 fn det_line(video: &str, n: u32, contact: bool) -> String {

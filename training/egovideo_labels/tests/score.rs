@@ -41,8 +41,7 @@ fn ground_truth_labels_score_100_and_a_swap_scores_0() {
     std::fs::create_dir_all(&gdir).unwrap();
     let gm = labels_to_mat(&gt, w, h).unwrap();
     assert!(
-        opencv::imgcodecs::imwrite(&gdir.join("frame_0000000007.png"), &gm, &Vector::new())
-            .unwrap()
+        opencv::imgcodecs::imwrite(gdir.join("frame_0000000007.png"), &gm, &Vector::new()).unwrap()
     );
     let frame =
         Mat::new_rows_cols_with_default(h as i32, w as i32, CV_8UC3, Scalar::all(80.0)).unwrap();

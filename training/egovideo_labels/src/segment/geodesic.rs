@@ -178,7 +178,7 @@ mod tests {
         for x in 0..10 {
             obj.set(x, 0, true);
         }
-        let d = geodesic_distance(&vec![0; 90], &obj, &[Pt::new(0.5, 0.5)], 1.0);
+        let d = geodesic_distance(&[0; 90], &obj, &[Pt::new(0.5, 0.5)], 1.0);
         assert_eq!(d[9], 9.0);
         assert!(d[10].is_infinite());
     }
