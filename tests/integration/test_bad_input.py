@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 from pathlib import Path
@@ -166,5 +167,7 @@ def test_a_stalled_simulator_pauses_the_motion_and_does_not_fail_it(launch, clie
         os.kill(pid, signal.SIGCONT)
     c.spin_until(lambda: status.find("all stages", "done") or status.failure(), 90, "the pick to finish")
     assert status.failure() is None, status.failure().message
-    # the sim bridge says where the stalled iteration of its physics loop spent its time
-    assert "physics loop stalled" in l.output(), l.output()[-3000:]
+    # the sim bridge says how far behind the wall clock the stop left its physics (whether the
+    # stop landed inside an iteration, which it then also logs as stalled, or in a sleep between)
+    lags = [float(m) for m in re.findall(r"physics ([0-9.]+) s behind the wall clock", l.output())]
+    assert lags and max(lags) >= 3.5, l.output()[-3000:]
