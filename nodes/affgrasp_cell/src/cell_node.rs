@@ -6,9 +6,14 @@ use ros2_client::{
     Client, Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions,
     ParameterValue, Publisher, QosProfile, Server, ServiceMapping, ServiceTypeName, Subscription,
 };
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+use futures::StreamExt;
 use serde::{de::DeserializeOwned, Serialize};
 use thiserror::Error;
 
+use crate::msgs::standard::Clock;
 use crate::msgs::{RosMessage, RosService};
 use crate::ros_args::{qualify, RosArgs};
 
@@ -58,6 +63,8 @@ pub struct CellNode {
     name: String,
     namespace: String,
     remaps: Vec<(String, String)>,
+    /// On sim time, the last `/clock` reading (f64 bits, s; 0 before the first).
+    sim_clock: Option<Arc<AtomicU64>>,
 }
 
 impl CellNode {
@@ -97,19 +104,46 @@ impl CellNode {
                 )
             })
             .collect();
-        Ok(CellNode {
+        let mut cell = CellNode {
             node,
             context,
             name,
             namespace,
             remaps,
-        })
+            sim_clock: None,
+        };
+        if use_sim_time {
+            cell.follow_clock()?;
+        }
+        Ok(cell)
+    }
+
+    /// Reads `/clock` (rosgraph_msgs/Clock) into the node's clock. ros2-client's own sim time
+    /// subscribes to `/clock` as builtin_interfaces/Time, which no ROS 2 simulator publishes, and
+    /// stays at 0.
+    fn follow_clock(&mut self) -> Result<(), StartError> {
+        let sub = self.subscription::<Clock>("/clock", crate::qos::sensor_data())?;
+        let reading = Arc::new(AtomicU64::new(0f64.to_bits()));
+        self.sim_clock = Some(reading.clone());
+        tokio::spawn(async move {
+            let clocks = sub.async_stream();
+            futures::pin_mut!(clocks);
+            while let Some(c) = clocks.next().await {
+                if let Ok((c, _)) = c {
+                    reading.store(c.clock.as_secs_f64().to_bits(), Ordering::Relaxed);
+                }
+            }
+        });
+        Ok(())
     }
 
     /// The node's clock, s: on sim time the time of the last `/clock` message (0 before the
     /// first), else the system clock.
     pub fn clock_now(&self) -> f64 {
-        self.node.time_now().to_nanos() as f64 * 1e-9
+        match &self.sim_clock {
+            Some(t) => f64::from_bits(t.load(Ordering::Relaxed)),
+            None => self.node.time_now_not_simulated().to_nanos() as f64 * 1e-9,
+        }
     }
 
     pub fn name(&self) -> &str {

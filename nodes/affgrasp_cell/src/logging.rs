@@ -7,8 +7,13 @@ use tracing_subscriber::EnvFilter;
 /// Used when `RUST_LOG` is unset. RustDDS warns about every UDP datagram over 2 kB
 /// (`udp_sender`) and logs an error for each reader and writer it removes while the node shuts
 /// down (`dds::pubsub`, "Cannot remove ... Disconnected"): both are harmless noise here.
+/// ros2-client's spinner reads `/clock` as builtin_interfaces/Time, which no simulator publishes;
+/// the nodes read it as rosgraph_msgs/Clock ([`crate::cell_node::CellNode::clock_now`]), and
+/// RustDDS's discovery logs an error ("Inconsistent topic update") for every other node that
+/// announces both: `discovery::discovery_db` is off.
 pub const DEFAULT_FILTER: &str =
-    "info,rustdds=warn,ros2_client=warn,rustdds::network::udp_sender=error,rustdds::dds::pubsub=off";
+    "info,rustdds=warn,ros2_client=warn,rustdds::network::udp_sender=error,\
+     rustdds::dds::pubsub=off,rustdds::discovery::discovery_db=off";
 
 /// Call once, first thing in `main`.
 pub fn init(node_name: &str) {

@@ -35,14 +35,16 @@ pub const NODE_NAME: &str = "detector";
 #[derive(Default)]
 struct Frames {
     color: VecDeque<Image>,
-    depth: Option<(Image, Instant)>,
+    /// the newest depth image and the node's clock when it came (sim time on sim time: a
+    /// simulator that stalls stops its clock too, and its frames do not age meanwhile)
+    depth: Option<(Image, f64)>,
     info: Option<CameraInfo>,
 }
 
 impl Frames {
-    fn pair(&self, max_age: f64) -> Result<(&Image, &Image, &CameraInfo), String> {
+    fn pair(&self, now: f64, max_age: f64) -> Result<(&Image, &Image, &CameraInfo), String> {
         let (depth, at) = self.depth.as_ref().ok_or("no depth image received yet")?;
-        let age = at.elapsed().as_secs_f64();
+        let age = now - at;
         if age > max_age {
             return Err(format!("the camera has been silent for {age:.1} s"));
         }
@@ -122,7 +124,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
             },
             d = depths.next() => {
                 if let Some(Ok((img, _))) = d {
-                    frames.depth = Some((img, Instant::now()));
+                    frames.depth = Some((img, node.clock_now()));
                 }
                 None
             },
@@ -142,12 +144,11 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
                 None => return Ok(()),
             },
         };
-        let ready = frames.pair(cfg.max_frame_age_s).is_ok();
+        let ready = frames.pair(node.clock_now(), cfg.max_frame_age_s).is_ok();
         for (id, req) in gate.admit(request, ready) {
             let started = Instant::now();
-            let result = frames
-                .pair(cfg.max_frame_age_s)
-                .and_then(|(color, depth, info)| {
+            let result = frames.pair(node.clock_now(), cfg.max_frame_age_s).and_then(
+                |(color, depth, info)| {
                     let camera_in_base = robot
                         .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
                         .map_err(|e| format!("camera frame `{}`: {e}", depth.header.frame_id))?;
@@ -160,7 +161,8 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
                         &mut recognizer,
                         &req.target,
                     )
-                });
+                },
+            );
             let resp = match result {
                 Ok(d) => {
                     tracing::info!(

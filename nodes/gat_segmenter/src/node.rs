@@ -35,7 +35,9 @@ pub const NODE_NAME: &str = "gat_segmenter";
 #[derive(Default)]
 struct Frames {
     color: VecDeque<Image>,
-    depth: VecDeque<(Image, Instant)>,
+    /// each with the node's clock when it came (sim time on sim time: a simulator that stalls
+    /// stops its clock too, and its frames do not age meanwhile)
+    depth: VecDeque<(Image, f64)>,
     info: Option<CameraInfo>,
 }
 
@@ -49,10 +51,11 @@ impl Frames {
     fn for_request(
         &self,
         req: &SegmentAffordancesRequest,
+        now: f64,
         max_age: f64,
     ) -> Result<(&Image, &Image, &CameraInfo), String> {
         let (_, at) = self.depth.back().ok_or("no depth image received yet")?;
-        let age = at.elapsed().as_secs_f64();
+        let age = now - at;
         if age > max_age {
             return Err(format!("the camera has been silent for {age:.1} s"));
         }
@@ -159,7 +162,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         let request = tokio::select! {
             _ = &mut stop => return Ok(()),
             c = colors.next() => { if let Some(Ok((img, _))) = c { keep(&mut frames.color, img) } None },
-            d = depths.next() => { if let Some(Ok((img, _))) = d { keep(&mut frames.depth, (img, Instant::now())) } None },
+            d = depths.next() => { if let Some(Ok((img, _))) = d { keep(&mut frames.depth, (img, node.clock_now())) } None },
             i = infos.next() => { if let Some(Ok((info, _))) = i { frames.info = Some(info) } None },
             _ = tick.tick() => None,
             r = requests.next() => match r {
@@ -173,27 +176,24 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         };
         for (id, req) in gate.admit(request, frames.ready()) {
             let started = Instant::now();
-            let result =
-                frames
-                    .for_request(&req, cfg.max_frame_age_s)
-                    .and_then(|(color, depth, info)| {
-                        let camera_in_base = robot
-                            .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
-                            .map_err(|e| {
-                                format!("camera frame `{}`: {e}", depth.header.frame_id)
-                            })?;
-                        segment(
-                            &req,
-                            color,
-                            depth,
-                            info,
-                            &camera_in_base,
-                            &mut model,
-                            cfg.crop_margin,
-                            cfg.min_area_px,
-                            cfg.min_score,
-                        )
-                    });
+            let result = frames
+                .for_request(&req, node.clock_now(), cfg.max_frame_age_s)
+                .and_then(|(color, depth, info)| {
+                    let camera_in_base = robot
+                        .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
+                        .map_err(|e| format!("camera frame `{}`: {e}", depth.header.frame_id))?;
+                    segment(
+                        &req,
+                        color,
+                        depth,
+                        info,
+                        &camera_in_base,
+                        &mut model,
+                        cfg.crop_margin,
+                        cfg.min_area_px,
+                        cfg.min_score,
+                    )
+                });
             let resp = match result {
                 Ok(s) => {
                     tracing::info!(
@@ -244,7 +244,7 @@ mod tests {
     fn frames(depth: &[i32], color: &[i32]) -> Frames {
         Frames {
             color: color.iter().map(|s| image(*s)).collect(),
-            depth: depth.iter().map(|s| (image(*s), Instant::now())).collect(),
+            depth: depth.iter().map(|s| (image(*s), f64::from(*s))).collect(),
             info: Some(CameraInfo::default()),
         }
     }
@@ -260,7 +260,7 @@ mod tests {
         // the newest depth image (3) has no colour image yet, and frame 4 lost its depth image
         let f = frames(&[1, 2, 3], &[1, 2, 4]);
         let stamp = |r: &SegmentAffordancesRequest| {
-            let (c, d, _) = f.for_request(r, 10.0).unwrap();
+            let (c, d, _) = f.for_request(r, 3.0, 10.0).unwrap();
             assert_eq!(c.header.stamp, d.header.stamp);
             d.header.stamp.sec
         };
@@ -269,10 +269,19 @@ mod tests {
         assert_eq!(stamp(&request(4)), 2);
         assert_eq!(stamp(&request(9)), 2);
         let e = frames(&[3], &[4])
-            .for_request(&request(3), 10.0)
+            .for_request(&request(3), 3.0, 10.0)
             .unwrap_err();
         assert!(e.contains("same stamp"), "{e}");
-        let e = frames(&[], &[]).for_request(&request(3), 10.0).unwrap_err();
+        let e = (frames(&[], &[]).for_request(&request(3), 3.0, 10.0)).unwrap_err();
         assert!(e.contains("no depth image received"), "{e}");
+    }
+
+    #[test]
+    fn frames_age_on_the_nodes_clock() {
+        // received at clock times 1 to 3; on sim time the clock stands still while the sim stalls
+        let f = frames(&[1, 2, 3], &[1, 2, 3]);
+        assert!(f.for_request(&request(3), 3.9, 1.0).is_ok());
+        let e = f.for_request(&request(3), 4.5, 1.0).unwrap_err();
+        assert!(e.contains("silent for 1.5 s"), "{e}");
     }
 }

@@ -33,7 +33,9 @@ pub const NODE_NAME: &str = "grasp_proposer";
 
 /// The last few depth frames, so that a request is answered from the frame its masks came from.
 struct Frames {
-    depth: VecDeque<(Image, Instant)>,
+    /// each with the node's clock when it came (sim time on sim time: a simulator that stalls
+    /// stops its clock too, and its frames do not age meanwhile)
+    depth: VecDeque<(Image, f64)>,
     info: Option<CameraInfo>,
 }
 
@@ -41,11 +43,12 @@ impl Frames {
     fn for_request(
         &self,
         req: &ProposeGraspsRequest,
+        now: f64,
         max_age: f64,
         tolerance: f64,
     ) -> Result<&Image, String> {
         let (_, at) = self.depth.back().ok_or("no depth image received yet")?;
-        let age = at.elapsed().as_secs_f64();
+        let age = now - at;
         if age > max_age {
             return Err(format!("the depth camera has been silent for {age:.1} s"));
         }
@@ -106,7 +109,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
             _ = &mut stop => return Ok(()),
             d = depth.next() => match d {
                 Some(Ok((img, _))) => {
-                    frames.depth.push_back((img, Instant::now()));
+                    frames.depth.push_back((img, node.clock_now()));
                     if frames.depth.len() > 8 {
                         frames.depth.pop_front();
                     }
@@ -133,7 +136,12 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         for (id, req) in gate.admit(request, ready) {
             let started = Instant::now();
             let result = frames
-                .for_request(&req, cfg.max_frame_age_s, cfg.depth_stamp_tolerance_s)
+                .for_request(
+                    &req,
+                    node.clock_now(),
+                    cfg.max_frame_age_s,
+                    cfg.depth_stamp_tolerance_s,
+                )
                 .and_then(|depth| {
                     let info = frames.info.as_ref().ok_or("no camera info received yet")?;
                     let camera_in_base = robot

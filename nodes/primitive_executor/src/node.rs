@@ -446,6 +446,9 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     }
     drop(job_tx);
     worker.abort();
+    // The worker holds the node (the arm's clock): dropped here, while the node's spinner still
+    // runs, the node stops it; dropped after the runtime's tasks, it cannot and logs an error.
+    let _ = worker.await;
     Ok(())
 }
 
