@@ -19,7 +19,8 @@ item types; optional `variant`): free bodies `<id>_<type>_<k>` dropped in layers
 trajectory arrives: after the cell perceived the scene and before its grasp closes, so the first
 grasp finds nothing where the object was seen.
 `slip` takes one object out of the gripper once it has been held for `after_held_s` s of sim time
-(by the sim's ground truth, 0 < after_held_s <= 60): it lands at rest where it lay at the start,
+(by the sim's ground truth, 0 < after_held_s <= 60; contact lost for less than 0.5 s, as at a
+strike's impact, does not restart the count): it lands at rest where it lay at the start,
 moved by `by` (as `disturb`'s), and the fingers close on nothing, as they do when a tool slips out
 in use. It happens once.
 Every problem raises :class:`SceneError` naming the file, the object and the problem; nothing is

@@ -23,6 +23,7 @@ SETTLE_S = 0.25  # physics run after a scene load so objects rest before initial
 PERSON_EVERY = 10  # physics steps between updates of the scene's people
 TOUCH_EVERY = 5  # physics steps between looks at the contacts, for the record of what touched what
 SLIP_EVERY = 5  # physics steps between looks at what the gripper holds, for a scene's `slip`
+SLIP_RELEASE_S = 0.5  # s not held that restart a `slip`'s count of time held
 
 
 def _moving_link_bodies(bm: BuiltModel) -> dict[str, int]:
@@ -109,7 +110,10 @@ class Simulator:
         self.touched: set[tuple[str, str]] = set()
         self._disturb = scene.disturb
         self._slip = scene.slip
-        self._held_since: float | None = None
+        # the scene's `slip`: sim time its object has been held, and since when it has not been
+        self._held_for = 0.0
+        self._unheld_since: float | None = None
+        self._slip_looked_at: float | None = None
         self.events: list[str] = []  # what a scene's faults did, for the node's log
         mujoco.mj_forward(bm.model, data)
         self.step_for(SETTLE_S)
@@ -173,11 +177,17 @@ class Simulator:
         """The scene's `slip`: once its object has been held (ground truth) for its time, takes it
         out of the fingers and lays it at rest where it lay at the start, moved by its offset."""
         oid, after, by = self._slip
+        now, last = self.time, self._slip_looked_at
+        self._slip_looked_at = now
         if outcome.held_object(self.bm, self.data) != oid:
-            self._held_since = None
+            # contact lost for a moment (a strike's impact) is not a release
+            self._unheld_since = now if self._unheld_since is None else self._unheld_since
+            if now - self._unheld_since > SLIP_RELEASE_S:
+                self._held_for = 0.0
             return
-        since = self._held_since = self.time if self._held_since is None else self._held_since
-        if self.time - since < after:
+        self._unheld_since = None
+        self._held_for += 0.0 if last is None else now - last
+        if self._held_for < after:
             return
         self._slip = None
         self._place_at_start(oid, by)
