@@ -41,7 +41,7 @@ for f in config.toml config; do
     [ -f "$orig_cargo_home/$f" ] && cp "$orig_cargo_home/$f" "$work/cargo-home/$f"
 done
 unset CARGO_TARGET_DIR AFFGRASP_VENV AFFGRASP_PYTHON AFFGRASP_BIN_DIR ORT_DYLIB_PATH PYTHONPATH \
-    AFFGRASP_NETNS GAT_DATA GAT_RUNS
+    AFFGRASP_NETNS GAT_DATA GAT_RUNS AFFGRASP_TEXT_MODEL AFFGRASP_TEXT_PYTHON
 export CARGO_HOME="$work/cargo-home" AFFGRASP_CACHE="$work/cache" PIP_CACHE_DIR="$work/pip-cache"
 export RUSTUP_HOME="${RUSTUP_HOME:-$HOME/.rustup}"
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the cell needs, idempotently, on a Debian machine: apt packages, the pinned
-# Python venv (ROS 2 Kilted wheels from PyPI, MuJoCo), and the cargo build. Safe to run again:
+# Python venv (ROS 2 Kilted wheels from PyPI, MuJoCo), the task parser's text model, and the
+# cargo build. Safe to run again:
 # each step is skipped when it is already done. Source it to get the environment it exports.
 #
 # Environment it reads:
@@ -58,6 +59,12 @@ fi
 export PYTHONPATH="$repo/nodes/sim_bridge${PYTHONPATH:+:$PYTHONPATH}"
 export AFFGRASP_VENV="$venv"
 export AFFGRASP_PYTHON="$venv/bin/python"
+
+# --- the task parser's sentence encoder (all-MiniLM-L6-v2 as ONNX; scripts/text_model.sh) ------
+bash "$repo/scripts/text_model.sh"
+AFFGRASP_TEXT_MODEL="$(bash "$repo/scripts/text_model.sh" path)"
+AFFGRASP_TEXT_PYTHON="$(bash "$repo/scripts/text_model.sh" python)"
+export AFFGRASP_TEXT_MODEL AFFGRASP_TEXT_PYTHON
 
 # --- cargo -----------------------------------------------------------------------------------
 if [ "${CI:-}" = "true" ] && [ -z "${CARGO_TARGET_DIR:-}" ]; then

@@ -65,6 +65,11 @@ const SYNONYMS: &[(&str, &str)] = &[
     ("carton", "box"),
 ];
 
+/// Every word and phrase (words joined by `_`) the vocabulary knows, with its object type.
+pub fn synonyms() -> &'static [(&'static str, &'static str)] {
+    SYNONYMS
+}
+
 /// What a container holds rather than what it is: a task's "the beans" names the bowl they lie
 /// in as a target to scoop from, never a tool or a place to pour into.
 const CONTENTS: &[&str] = &[

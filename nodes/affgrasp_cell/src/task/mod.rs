@@ -17,6 +17,11 @@ mod surface;
 
 pub use surface::MAX_CHARS;
 
+/// The verbs (and phrasal verbs) the parser knows, each with its affordance.
+pub fn verbs() -> &'static [(&'static str, Affordance)] {
+    VERBS
+}
+
 /// The affordances of the paper's vocabulary (shared/notes/reference.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Affordance {

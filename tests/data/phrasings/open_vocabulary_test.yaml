@@ -1,0 +1,20 @@
+# Task strings with words outside the parser's lexicon, read through the sentence encoder:
+# the test split of the open-vocabulary set (tests/data/phrasings/README.md). Each entry is
+# [text, reading], as in dev.yaml.
+- ["pare the cake", cut cake]
+- ["cube the loaf", cut loaf]
+- ["slice the brioche", cut loaf]
+- ["fish out the beans", scoop bowl]
+- ["scoop the porridge", scoop bowl]
+- ["pummel the nail", pound board_with_nail]
+- ["pound the nail with the sledgehammer", pound board_with_nail hammer]
+- ["invert the pancake", support pancake]
+- ["spin the screw", screw screw]
+- ["unload the beans into the bowl", contain bowl]
+- ["pour the beans from the tumbler into the bowl", contain bowl cup]
+- ["stake the sausage", stick sausage]
+- ["hand me the teacup", hand cup]
+- ["wrap the cake", refuse]
+- ["greet the person", refuse]
+- ["lick the spoon", refuse]
+- ["heat the bowl", refuse]
