@@ -85,3 +85,20 @@ def test_a_task_without_perception_fails_at_detect_without_motion(launch, client
     s = t.refusal("cut the cake", timeout=40)
     assert StatusLog.value(s, "stage") == "detect" and "no answer" in s.message, s.message
     assert t.commands == []
+
+
+def test_words_outside_the_lexicon_are_read_by_the_sentence_encoder(launch, client_for):
+    # The executor reads tasks with all-MiniLM-L6-v2 behind the exact parser (scripts/text_model.sh).
+    # cell_sim has no perception: a task that is read goes on to detect and fails there.
+    t = TaskSession(launch, client_for, "cell_sim.yaml")
+    s = t.refusal("juggle the cake")
+    assert StatusLog.value(s, "stage") == "parse", s.message
+    assert "unknown verb \"juggle\"" in s.message and "did you mean" in s.message, s.message
+    # "thwack" is in no lexicon list; its embedding is nearest the pounding verbs
+    n = len(t.status.items)
+    t.pub.publish(String(data="thwack the nail"))
+    s = t.client.spin_until(lambda: next((x for x in t.status.items[n:] if StatusLog.value(x, "stage") == "parse"), None),
+                            30, "the parse of 'thwack the nail'")
+    assert StatusLog.value(s, "state") == "done", s.message
+    assert "parse: done: pound nail" in s.message and "\"thwack\" read as \"pound\"" in s.message, s.message
+    assert t.commands == []

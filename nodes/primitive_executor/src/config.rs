@@ -185,6 +185,14 @@ pub struct Config {
     /// ... and the finger joint's measured effort stays at least this, N (squeezing it).
     #[serde(default = "d_grasp_min_effort")]
     pub grasp_min_effort: f64,
+    /// The sentence encoder the task parser falls back on for words outside its lexicon (a
+    /// folder with model.onnx and vocab.txt); empty: where scripts/text_model.sh installs it.
+    /// Where it is missing, tasks are read by the exact parser alone, with a warning.
+    #[serde(default)]
+    pub text_model_dir: PathBuf,
+    /// Read tasks by the exact parser alone, without the sentence encoder.
+    #[serde(default)]
+    pub exact_task_parsing: bool,
 }
 
 impl Validate for Config {

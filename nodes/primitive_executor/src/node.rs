@@ -30,6 +30,7 @@ use affgrasp_cell::qos;
 use affgrasp_cell::robot::RobotModel;
 use affgrasp_cell::ros2_client::{MessageInfo, Publisher, Subscription};
 use affgrasp_cell::ros_args::RosArgs;
+use affgrasp_text::{default_model_dir, SentenceEncoder, TaskReader};
 use anyhow::Context as _;
 use futures::StreamExt;
 use tokio::sync::{mpsc, watch};
@@ -310,6 +311,41 @@ where
     rx
 }
 
+/// The task reader: the exact parser, with the sentence encoder behind it where it is installed.
+fn task_reader(config: &Config) -> TaskReader {
+    if config.exact_task_parsing {
+        tracing::info!("tasks read by the exact parser alone (exact_task_parsing)");
+        return TaskReader::exact();
+    }
+    let dir = match (
+        config.text_model_dir.as_os_str().is_empty(),
+        default_model_dir(),
+    ) {
+        (false, _) => Some(config.text_model_dir.clone()),
+        (true, d) => d,
+    };
+    let started = Instant::now();
+    let loaded = dir
+        .as_deref()
+        .ok_or_else(|| "no HOME or AFFGRASP_CACHE to find it under".to_string())
+        .and_then(|d| SentenceEncoder::load(d, 1).map_err(|e| e.to_string()))
+        .and_then(|enc| TaskReader::with_encoder(enc).map_err(|e| e.to_string()));
+    match loaded {
+        Ok(r) => {
+            tracing::info!(
+                ms = started.elapsed().as_secs_f64() * 1e3,
+                "words outside the task lexicon read by the sentence encoder in {}",
+                dir.unwrap_or_default().display()
+            );
+            r
+        }
+        Err(e) => {
+            tracing::warn!("tasks read by the exact parser alone: the sentence encoder: {e}");
+            TaskReader::exact()
+        }
+    }
+}
+
 pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let fqn = args.node_fqn(NODE_NAME);
     let (config, sim_time) = load_config::<Config>(&args, &fqn)?;
@@ -376,7 +412,8 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         clock: sim_time.then(|| (node.clone(), 0.0, Instant::now())),
         clock_timeout: planner.config.clock_timeout_s,
     };
-    let mut runner = Runner::new(planner, dds_arm, perception, status);
+    let reader = task_reader(&planner.config);
+    let mut runner = Runner::new(planner, dds_arm, perception, status).with_reader(reader);
     let worker_busy = busy.clone();
     let worker = tokio::spawn(async move {
         while let Some(goal) = job_rx.recv().await {

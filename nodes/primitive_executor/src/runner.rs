@@ -18,7 +18,8 @@ use affgrasp_cell::msgs::affgrasp::GraspCandidate;
 use affgrasp_cell::msgs::standard::{Point, Vector3 as RosVector3};
 use affgrasp_cell::perception::{Milestone, Perceived, PerceptionError, PerceptionQuery};
 use affgrasp_cell::robot::JointLimits;
-use affgrasp_cell::task::{parse_task, Affordance, Task};
+use affgrasp_cell::task::{Affordance, Task};
+use affgrasp_text::TaskReader;
 use nalgebra::{Isometry3, Point3, Vector3};
 
 use affgrasp_cell::vocabulary::library_class;
@@ -249,6 +250,8 @@ pub struct Runner<A, P, S> {
     /// The finger position last commanded: a gripper controller moves on from its setpoint (a
     /// close on an object commands past it), so a command's time counts from there too.
     gripper_setpoint: Option<f64>,
+    /// Reads task strings: the exact parser, with a sentence encoder behind it or not.
+    reader: TaskReader,
 }
 
 fn point(p: &Point) -> Point3<f64> {
@@ -276,7 +279,14 @@ where
             carrying: false,
             lost_since: None,
             gripper_setpoint: None,
+            reader: TaskReader::exact(),
         }
+    }
+
+    /// Reads tasks with `reader` (the exact parser by default).
+    pub fn with_reader(mut self, reader: TaskReader) -> Self {
+        self.reader = reader;
+        self
     }
 
     pub fn status(&self) -> &S {
@@ -362,8 +372,8 @@ where
     /// A task: parse, detect, segment, choose a grasp, then pick, lift and apply the tool.
     async fn run_task(&mut self, text: &str, q_now: Vec<f64>) {
         let kind = GoalKind::Task;
-        let task = match parse_task(text) {
-            Ok(t) => t,
+        let (task, guesses) = match self.reader.read(text) {
+            Ok(r) => (r.task, r.guesses),
             Err(e) => return self.say(kind, Stage::Parse, GoalState::Refused, &e.to_string()),
         };
         let (affordance, target, tool, handover) = match &task {
@@ -386,7 +396,11 @@ where
             let why = RefusedGoal::NoPrimitive(affordance).to_string();
             return self.say(kind, Stage::Parse, GoalState::Refused, &why);
         }
-        self.say(kind, Stage::Parse, GoalState::Done, &task.to_string());
+        let mut read = task.to_string();
+        for g in &guesses {
+            read.push_str(&format!("; {g}"));
+        }
+        self.say(kind, Stage::Parse, GoalState::Done, &read);
         let query = PerceptionQuery {
             target: &target,
             affordance,
