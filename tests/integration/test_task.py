@@ -94,6 +94,12 @@ def test_words_outside_the_lexicon_are_read_by_the_sentence_encoder(launch, clie
     s = t.refusal("juggle the cake")
     assert StatusLog.value(s, "stage") == "parse", s.message
     assert "unknown verb \"juggle\"" in s.message and "did you mean" in s.message, s.message
+    # a tool the library lacks is refused at parse, naming the nearest tools
+    s = t.refusal("pound the nail with the sledgehammer")
+    assert StatusLog.value(s, "stage") == "parse", s.message
+    assert "\"sledgehammer\" is not a tool the cell knows" in s.message, s.message
+    assert "did you mean \"hammer\"" in s.message, s.message
+    assert t.commands == []
     # "thwack" is in no lexicon list; its embedding is nearest the pounding verbs
     n = len(t.status.items)
     t.pub.publish(String(data="thwack the nail"))

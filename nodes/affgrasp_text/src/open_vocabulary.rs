@@ -7,9 +7,10 @@
 //! the word's place ("bisect the loaf" -> "cut the loaf"); below the thresholds the task is
 //! refused, naming the nearest verbs ("did you mean ...?"). A target, tool or object to hand over
 //! that names no object type is compared with every word and phrase of the vocabulary the same
-//! way and read as the nearest type when it clears the thresholds; else it goes on as written,
-//! and perception says whether it is in view. Without an encoder the reader is the exact parser
-//! alone.
+//! way and read as the nearest type when it clears the thresholds. Below them, a target goes on
+//! as written, and perception says whether it is in view; a tool (to use or to hand over) is
+//! refused, naming the nearest tools, for the library's tools are all the cell can use. Without
+//! an encoder the reader is the exact parser, which refuses a tool outside the library.
 
 use std::fmt;
 
@@ -185,70 +186,85 @@ impl TaskReader {
     }
 
     /// Reads a task: the exact parser first, then, with an encoder, similarity for an unknown
-    /// verb and for objects that name no type of the library.
+    /// verb, for a tool the library lacks and for a target that names no type of the library.
     pub fn read(&mut self, text: &str) -> Result<Reading, ReadError> {
         let mut guesses = Vec::new();
-        let task = match parse_task(text) {
-            Ok(t) => t,
-            Err(TaskError::UnknownVerb { verb, known }) => {
-                if self.encoder.is_none() {
-                    return Err(TaskError::UnknownVerb { verb, known }.into());
+        let (mut text, mut verb_guess) = (text.to_string(), None);
+        let task = loop {
+            let e = match parse_task(&text) {
+                Ok(t) => break t,
+                Err(e) if self.encoder.is_none() => return Err(e.into()),
+                Err(e) => e,
+            };
+            // each unknown word is read by similarity once, and the text parsed again with the
+            // word it was read as in its place
+            let g = match &e {
+                TaskError::UnknownVerb { verb, .. } if verb_guess.is_none() => {
+                    self.nearest("verb", verb)?
                 }
-                let g = self.nearest("verb", &verb)?;
-                let task = parse_task(&replace_word(text, &verb, &g.read_as))?;
-                let affordance = match &task {
-                    Task::Use { affordance, .. } => affordance.name(),
-                    Task::Handover { .. } => "hand over",
-                };
-                guesses.push(Guess {
+                TaskError::UnknownTool { tool }
+                    if !guesses.iter().any(|g: &Guess| &g.word == tool) =>
+                {
+                    self.nearest("tool", tool)?
+                }
+                _ => return Err(e.into()),
+            };
+            let replaced = replace_word(&text, &g.word, &g.read_as);
+            if replaced == text {
+                return Err(e.into());
+            }
+            text = replaced;
+            match e {
+                TaskError::UnknownVerb { .. } => verb_guess = Some(g),
+                _ => guesses.push(g),
+            }
+        };
+        if let Some(g) = verb_guess {
+            let affordance = match &task {
+                Task::Use { affordance, .. } => affordance.name(),
+                Task::Handover { .. } => "hand over",
+            };
+            guesses.insert(
+                0,
+                Guess {
                     read_as: affordance.to_string(),
                     ..g
-                });
-                task
-            }
-            Err(e) => return Err(e.into()),
-        };
-        let task = if self.encoder.is_some() {
-            self.map_objects(task, &mut guesses)?
-        } else {
-            task
-        };
-        Ok(Reading { task, guesses })
-    }
-
-    fn map_objects(&mut self, task: Task, guesses: &mut Vec<Guess>) -> Result<Task, ReadError> {
-        // An object the vocabulary lacks that is close to none goes on as it is: perception says
-        // whether it is in view, naming what it saw.
-        let mut map = |what: &'static str, phrase: String| -> Result<String, ReadError> {
-            if library_class(&phrase).is_some() {
-                return Ok(phrase);
-            }
-            match self.nearest(what, &phrase) {
-                Ok(g) => {
-                    let class = g.read_as.clone();
-                    guesses.push(g);
-                    Ok(class)
-                }
-                Err(ReadError::Unsure { .. }) => Ok(phrase),
-                Err(e) => Err(e),
-            }
-        };
-        Ok(match task {
+                },
+            );
+        }
+        let task = match task {
             Task::Use {
                 affordance,
                 verb,
                 target,
                 tool,
-            } => Task::Use {
+            } if self.encoder.is_some() && library_class(&target).is_none() => Task::Use {
                 affordance,
                 verb,
-                target: map("target", target)?,
-                tool: tool.map(|t| map("tool", t)).transpose()?,
+                target: self.map_target(target, &mut guesses)?,
+                tool,
             },
-            Task::Handover { object } => Task::Handover {
-                object: map("tool", object)?,
-            },
-        })
+            t => t,
+        };
+        Ok(Reading { task, guesses })
+    }
+
+    /// A target the vocabulary lacks, read as the nearest type; one close to none goes on as it
+    /// is, and perception says whether it is in view, naming what it saw.
+    fn map_target(
+        &mut self,
+        target: String,
+        guesses: &mut Vec<Guess>,
+    ) -> Result<String, ReadError> {
+        match self.nearest("target", &target) {
+            Ok(g) => {
+                let class = g.read_as.clone();
+                guesses.push(g);
+                Ok(class)
+            }
+            Err(ReadError::Unsure { .. }) => Ok(target),
+            Err(e) => Err(e),
+        }
     }
 
     /// The anchor nearest `phrase`, when it clears the threshold; else [`ReadError::Unsure`]
@@ -366,6 +382,20 @@ mod tests {
         // a target the vocabulary lacks goes on to perception, as the exact parser reads it
         let got = r.read("cut the sausage").unwrap();
         assert!(matches!(got.task, Task::Use { ref target, .. } if target == "sausage"));
+        // a tool outside the library is refused, naming the library's tools
+        for text in ["cut the cake with the laser", "hand me the chainsaw"] {
+            let e = r.read(text).unwrap_err();
+            assert!(
+                matches!(e, ReadError::Task(TaskError::UnknownTool { .. })),
+                "{text}: {e}"
+            );
+            let m = e.to_string();
+            assert!(
+                m.contains("is not a tool the cell knows (it knows: knife,"),
+                "{m}"
+            );
+            assert!(!m.contains("cake,") && !m.contains("hand,"), "{m}");
+        }
     }
 
     #[test]

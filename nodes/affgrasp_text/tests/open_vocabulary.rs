@@ -30,17 +30,27 @@ fn object(phrase: &str) -> String {
         .unwrap_or_default()
 }
 
-/// The affordances of the verbs a refusal suggests ("did you mean ...?"), in order.
-fn suggested(e: &ReadError) -> Vec<&'static str> {
-    let ReadError::Unsure { candidates, .. } = e else {
-        return Vec::new();
+/// What a refusal says "did you mean" about ("verb" or "tool"), and what it suggests: the
+/// affordances of the two verbs, or the two tools.
+fn suggested(e: &ReadError) -> (&'static str, Vec<String>) {
+    let ReadError::Unsure {
+        what, candidates, ..
+    } = e
+    else {
+        return ("", Vec::new());
     };
-    (candidates.iter().take(2))
-        .filter_map(|(w, _)| verbs().iter().find(|(v, _)| v == w).map(|(_, a)| a.name()))
-        .collect()
+    let two = candidates.iter().take(2);
+    let names = match *what {
+        "verb" => two
+            .filter_map(|(w, _)| verbs().iter().find(|(v, _)| v == w))
+            .map(|(_, a)| a.name().to_string())
+            .collect(),
+        _ => two.map(|(w, _)| w.clone()).collect(),
+    };
+    (what, names)
 }
 
-fn reading(reader: &mut TaskReader, text: &str) -> (String, String, Vec<&'static str>) {
+fn reading(reader: &mut TaskReader, text: &str) -> (String, String, (&'static str, Vec<String>)) {
     match reader.read(text) {
         Ok(r) => {
             let how = r
@@ -65,7 +75,7 @@ fn reading(reader: &mut TaskReader, text: &str) -> (String, String, Vec<&'static
                 }
                 Task::Handover { object: o } => format!("hand {}", object(&o)),
             };
-            (got, how, Vec::new())
+            (got, how, ("", Vec::new()))
         }
         Err(e @ ReadError::Model(_)) => panic!("{text:?}: {e}"),
         Err(e) => ("refuse".to_string(), e.to_string(), suggested(&e)),
@@ -79,9 +89,12 @@ struct Score {
     to_refuse: usize,
     /// read as a task of another affordance (or as a task where a refusal was asked for)
     wrongly_read: usize,
-    /// tasks refused for a verb, with the verb's affordance among the two suggested
-    suggested_right: usize,
-    refused_tasks: usize,
+    /// tasks refused for a verb, and those with the verb's affordance among the two suggested
+    refused_verbs: usize,
+    verb_suggested_right: usize,
+    /// tasks refused for a tool, and those with the tool asked for among the two suggested
+    refused_tools: usize,
+    tool_suggested_right: usize,
 }
 
 fn score(reader: &mut TaskReader, split: &str) -> Score {
@@ -91,11 +104,13 @@ fn score(reader: &mut TaskReader, split: &str) -> Score {
         refused: 0,
         to_refuse: 0,
         wrongly_read: 0,
-        suggested_right: 0,
-        refused_tasks: 0,
+        refused_verbs: 0,
+        verb_suggested_right: 0,
+        refused_tools: 0,
+        tool_suggested_right: 0,
     };
     for (text, want) in load(split) {
-        let (got, how, suggestions) = reading(reader, &text);
+        let (got, how, (what, suggestions)) = reading(reader, &text);
         s.total += 1;
         if want == "refuse" {
             s.to_refuse += 1;
@@ -111,26 +126,37 @@ fn score(reader: &mut TaskReader, split: &str) -> Score {
             // be refused read as a task
             let first = |r: &str| r.split(' ').next().unwrap_or_default().to_string();
             s.wrongly_read += usize::from(got != "refuse" && first(&got) != first(&want));
-            if got == "refuse" {
-                s.refused_tasks += 1;
-                let affordance = want.split(' ').next().unwrap_or_default();
-                s.suggested_right += usize::from(suggestions.contains(&affordance));
+            let affordance = want.split(' ').next().unwrap_or_default().to_string();
+            let tool = want.split(' ').next_back().unwrap_or_default().to_string();
+            match (got.as_str(), what) {
+                ("refuse", "verb") => {
+                    s.refused_verbs += 1;
+                    s.verb_suggested_right += usize::from(suggestions.contains(&affordance));
+                }
+                ("refuse", "tool") => {
+                    s.refused_tools += 1;
+                    s.tool_suggested_right += usize::from(suggestions.contains(&tool));
+                }
+                _ => {}
             }
             println!("  {split}: {text:?} -> {got} (want {want}) {how}");
         }
     }
     println!(
         "{split}: {} of {} read exactly right ({:.1} %); {} of {} must-refuse strings refused; \
-         {} read as another affordance; of {} tasks refused, {} with the right affordance among the \
-         two verbs suggested",
+         {} read as another affordance; of {} tasks refused for the verb, {} with the right \
+         affordance among the two verbs suggested; of {} refused for the tool, {} with the right tool \
+         among the two suggested",
         s.right,
         s.total,
         100.0 * s.right as f64 / s.total as f64,
         s.refused,
         s.to_refuse,
         s.wrongly_read,
-        s.refused_tasks,
-        s.suggested_right
+        s.refused_verbs,
+        s.verb_suggested_right,
+        s.refused_tools,
+        s.tool_suggested_right
     );
     s
 }

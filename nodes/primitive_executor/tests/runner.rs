@@ -403,11 +403,19 @@ fn a_cut_task_runs_its_named_stages_in_order_and_ends_all_stages_done() {
 }
 
 #[test]
-fn verbs_without_a_primitive_and_handovers_of_no_tool_are_refused_at_parse_before_anything_moves() {
+fn verbs_without_a_primitive_and_tools_the_library_lacks_are_refused_at_parse_before_anything_moves(
+) {
     for (task, why) in [
         ("scoop the beans", "no `scoop` primitive"),
-        ("hand me the lightsaber", "`lightsaber` is not a tool"),
-        ("pass me the cake", "`cake` is not a tool"),
+        (
+            "hand me the lightsaber",
+            "\"lightsaber\" is not a tool the cell knows",
+        ),
+        ("pass me the cake", "\"cake\" is not a tool the cell knows"),
+        (
+            "cut the cake with the chainsaw",
+            "\"chainsaw\" is not a tool the cell knows",
+        ),
         ("", "empty"),
         ("cut", "needs a target"),
     ] {

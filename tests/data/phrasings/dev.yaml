@@ -238,7 +238,7 @@
 - ["whack the nail with the hammer", pound board_with_nail hammer]
 - ["cut the cake with the hammer", cut cake hammer]
 - ["pound the nail with the knife", pound board_with_nail knife]
-- ["hand me the unicorn", hand unicorn]
+- ["hand me the unicorn", refuse]
 - ["cut the unicorn", cut unicorn]
 - ["don’t cut the cake", refuse]
 - ["Don't cut the cake!", refuse]

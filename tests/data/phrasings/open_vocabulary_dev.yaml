@@ -102,5 +102,5 @@
 - ["hide the knife", refuse]
 - ["sell the cake", refuse]
 - ["chill the cake", refuse]
-- ["hand me the lightsaber", hand lightsaber]
-- ["cut the cake with the laser", cut cake laser]
+- ["hand me the lightsaber", refuse]
+- ["cut the cake with the laser", refuse]

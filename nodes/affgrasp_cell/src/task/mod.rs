@@ -6,7 +6,7 @@ use std::fmt;
 
 use thiserror::Error;
 
-use crate::vocabulary::{is_contents, library_class};
+use crate::vocabulary::{is_contents, known_types, library_class};
 use lexicon::{
     is_filler, known_verbs, verb_form, CLOSINGS, HANDOVER, NEGATIONS, OPENINGS, PRONOUNS,
     TOOL_VERBS, TURNED_BY_SCREWING, VERBS,
@@ -133,13 +133,40 @@ pub enum TaskError {
     MissingTarget { verb: String },
     #[error("ambiguous task: {0}")]
     Ambiguous(String),
+    #[error("{tool:?} is not a tool the cell knows (it knows: {})", known_tools().join(", "))]
+    UnknownTool { tool: String },
+}
+
+/// The object types of the library that are tools, each once.
+pub fn known_tools() -> Vec<&'static str> {
+    known_types()
+        .into_iter()
+        .filter(|c| Affordance::of_tool(c).is_some())
+        .collect()
 }
 
 /// Parses a task string: a use of a tool ("cut the cake", "use the hammer to hit the nail",
 /// "pour the beans from the cup into the bowl") or a request for one ("hand me the knife", "can
 /// I have the scissors"). The text's surface form is folded first ([`surface`]); a negation, two
-/// actions in one, a target never named and an unknown verb are refused with the reason.
+/// actions in one, a target never named, an unknown verb and a tool the library lacks are refused
+/// with the reason.
 pub fn parse_task(text: &str) -> Result<Task, TaskError> {
+    let task = parse_words(text)?;
+    let tool = match &task {
+        Task::Use { tool, .. } => tool.as_deref(),
+        Task::Handover { object } => Some(object.as_str()),
+    };
+    match tool {
+        Some(t) if library_class(t).and_then(Affordance::of_tool).is_none() => {
+            Err(TaskError::UnknownTool {
+                tool: t.to_string(),
+            })
+        }
+        _ => Ok(task),
+    }
+}
+
+fn parse_words(text: &str) -> Result<Task, TaskError> {
     let mut words = surface::words(text)?;
     if words.is_empty() {
         return Err(TaskError::Empty);
