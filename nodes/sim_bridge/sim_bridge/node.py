@@ -8,6 +8,7 @@ wait for its answer, so MuJoCo is only ever touched by one thread.
 from __future__ import annotations
 
 import array
+import base64
 import json
 import math
 import os
@@ -16,6 +17,7 @@ import signal
 import sys
 import threading
 import time
+import zlib
 from concurrent.futures import Future
 
 import rclpy
@@ -33,7 +35,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from . import frames
+from . import frames, outcome
 from .camera import CameraRenderer, Intrinsics
 from .model_builder import CAMERA_LINK, CAMERA_NAME, BASE_LINK, ModelConfig
 from .scene import SceneError, load_scene
@@ -178,6 +180,7 @@ class SimBridgeNode(Node):
         self.create_service(Trigger, "~/reset_scene", self._srv_reset)
         self.create_service(Trigger, "~/trial_outcome", self._srv_outcome)
         self.create_service(Trigger, "~/save_frame", self._srv_save_frame)
+        self.create_service(Trigger, "~/part_labels", self._srv_part_labels)
 
         self.stop = threading.Event()
         self.thread_error: str | None = None
@@ -253,6 +256,24 @@ class SimBridgeNode(Node):
             self.log.error(f"save_frame failed: {e!r}")
             response.success, response.message = False, f"save_frame failed: {e!r}"
         return response
+
+    def _srv_part_labels(self, request, response):
+        try:
+            out = self._call_in_physics(self._part_labels)
+            response.success, response.message = True, json.dumps(out)
+        except Exception as e:
+            self.log.error(f"part_labels failed: {e!r}")
+            response.success, response.message = False, f"part_labels failed: {e!r}"
+        return response
+
+    def _part_labels(self) -> dict:
+        """Ground truth for judges: the object parts the camera sees now, as labels."""
+        if self._renderer is None:
+            raise RuntimeError("the camera is off (camera_enabled is false)")
+        labels, legend = outcome.part_labels(self.sim.bm, self._renderer.render_segmentation(self.sim.data))
+        return {"sim_time": self.sim.time, "width": int(labels.shape[1]), "height": int(labels.shape[0]),
+                "legend": legend, "encoding": "uint16 little-endian, row-major, zlib, base64",
+                "labels": base64.b64encode(zlib.compress(labels.astype("<u2").tobytes(), 6)).decode()}
 
     # ------------------------------------------------------------------ physics thread
     def start(self) -> None:

@@ -152,6 +152,21 @@ def contents(bm: BuiltModel, data: mujoco.MjData) -> tuple[dict[str, list[str]],
     return inside, [i for i in items if i not in placed]
 
 
+def part_labels(bm: BuiltModel, seg: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """The sim's part labels of a segmentation render (``CameraRenderer.render_segmentation``):
+    per pixel 0 where no object part is seen, else k, the part ``legend[k - 1]`` names
+    ("<instance>/<part>", the part as the object library labels it: "grasp", "cut", "target", ...)."""
+    geom_ids = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
+    legend: list[str] = []
+    label_of_geom = np.zeros(bm.model.ngeom + 1, dtype=np.uint16)  # index -1: nothing seen
+    for g, (inst, part) in sorted(bm.geom_part.items()):
+        name = f"{inst}/{part}"
+        if name not in legend:
+            legend.append(name)
+        label_of_geom[g] = legend.index(name) + 1
+    return label_of_geom[geom_ids], legend
+
+
 def _pose_in(p_ref, R_ref, p, R) -> list[float]:
     p_rel = R_ref.T @ (p - p_ref)
     q = np.zeros(4)

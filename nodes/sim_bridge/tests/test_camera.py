@@ -116,3 +116,21 @@ def test_depth_is_zero_where_nothing_is_seen():
     assert depth[24, 32] == pytest.approx(0.9, abs=1e-3)
     assert depth[0, 0] == 0.0 and depth[47, 63] == 0.0
     assert np.isfinite(depth).all()
+
+
+def test_part_labels_name_each_seen_part_of_each_object(knife_scene):
+    from sim_bridge.outcome import part_labels
+
+    sim, _, depth, seg = knife_scene
+    labels, legend = part_labels(sim.bm, seg)
+    assert labels.shape == depth.shape and labels.dtype == np.uint16
+    assert len(legend) == len(set(legend))
+    seen = {legend[k - 1] for k in np.unique(labels) if k}
+    # the knife's handle and blade, the cake, the block and the bottle are all in view
+    assert {"knife_1/grasp", "knife_1/cut", "cake_1/target", "block_1/distractor", "bottle_1/distractor"} <= seen
+    # a label is exactly the pixels where that part's geoms are rendered; the table is none
+    geoms = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
+    blade = [g for g, (o, p) in sim.bm.geom_part.items() if (o, p) == ("knife_1", "cut")]
+    assert np.array_equal(labels == legend.index("knife_1/cut") + 1, np.isin(geoms, blade))
+    table = [g for g in range(sim.bm.model.ngeom) if sim.bm.geom_name(g).startswith("table/")]
+    assert not labels[np.isin(geoms, table)].any()

@@ -5,6 +5,7 @@ Runs only inside a network namespace whose only interface is lo (the project's r
     unshare -n bash -c 'ip link set lo up; ip link set lo multicast on;
         ip route add 224.0.0.0/4 dev lo; exec "$0" "$@"' python -m pytest tests
 """
+import base64
 import json
 import os
 import random
@@ -13,8 +14,10 @@ import signal
 import subprocess
 import sys
 import time
+import zlib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import PKG_ROOT, SCENES, URDF, only_loopback
@@ -226,6 +229,15 @@ def test_node_publishes_and_serves(node, client):
     assert out["sim_time"] > 0 and isinstance(out["contacts"], list)
     assert set(out["finger_contacts"]) == {"left_finger_link", "right_finger_link"}
     assert any(c["geom1"] == "table/top" or c["geom2"] == "table/top" for c in out["contacts"])
+
+    # --- part labels: the image of the parts in view, as the judge reads it
+    res = _call(client, Trigger, "/sim_bridge/part_labels", Trigger.Request())
+    assert res.success, res.message
+    pl = json.loads(res.message)
+    labels = np.frombuffer(zlib.decompress(base64.b64decode(pl["labels"])), dtype="<u2")
+    labels = labels.reshape(pl["height"], pl["width"])
+    seen = {pl["legend"][k - 1] for k in np.unique(labels) if k}
+    assert {"knife_1/grasp", "knife_1/cut", "cake_1/target"} <= seen, seen
 
     # --- save_frame
     res = _call(client, Trigger, "/sim_bridge/save_frame", Trigger.Request())
