@@ -19,11 +19,16 @@ past `--limit-s` is killed and counted as failed with the cause "timeout".
 Each trial writes one JSON line to DIR/trials.jsonl: its id, task, scene, seed, variant, the held
 object, each stage's last state, the counts below and the failure cause. A run that is killed picks
 up from that file: trials already in it are not run again. At the end the run writes
-DIR/report.md, DIR/report.json and DIR/report.png.
+DIR/report.md, DIR/report.json and DIR/report.png, and per trial DIR/parts/<trial>.png, the judge's view
+of the predicted areas over the true parts.
 
 Counted per trial (ground truth only):
-- right tool: the object held after the pick is one the task's affordance names (the paper's
-  "correct affordance" also asks the predicted parts' IoU; the judge has no part masks yet);
+- correct affordance, as the paper counts it: the object the segmenter's areas lie on is a right
+  tool, and its predicted graspable and functional areas each overlap that object's true part with
+  IoU >= 0.5 (the first `/gat_segmenter/affordance_masks` of the task, recorded by `affgrasp_bag
+  record`, against the sim's part labels `/sim_bridge/part_labels` rendered before the task, the
+  scene still: tests/bench/part_iou.py);
+- right tool: the object held after the pick is one the task's affordance names;
 - grasp: the right tool is held after the lift and the hold, with every finger contact on its
   graspable part;
 - interaction: every stage done and the task's criterion: cut and pound, the tool's functional part
@@ -37,6 +42,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -50,9 +56,12 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "integration"))
 from judge import collateral, touched  # noqa: E402
-from task_latency import LAUNCH, READY_NODES, REPO, Launch  # noqa: E402
+from part_iou import IOU_FLOOR, first_segmentation, judge_parts, labels_from_json, overlay  # noqa: E402
+from task_latency import BIN, LAUNCH, READY_NODES, REPO, Launch  # noqa: E402
 
 SCENES = LAUNCH / "scenes"
+MASKS_TOPIC = "/gat_segmenter/affordance_masks"
+NO_PARTS = {"chosen": None, "iou_grasp": None, "iou_functional": None}  # no masks were published
 ENTRY_KEYS = {"task", "scene", "affordance", "tool", "seeds", "variants"}
 AFFORDANCES = {"cut", "pound", "contain", "scoop", "support", "screw", "stick"}
 # the stages while which the tool is on the target, per affordance
@@ -157,7 +166,7 @@ def right_tools(outcome: dict, affordance: str) -> set[str]:
     return {oid for oid, o in outcome["objects"].items() if o["type"] in tools}
 
 
-def run_one(trial: dict, domain: int, limit_s: float) -> dict:
+def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = None) -> dict:
     """One launch of the whole cell, the task published once, judged from ground truth."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
@@ -169,6 +178,7 @@ def run_one(trial: dict, domain: int, limit_s: float) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="trial_"))
     l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={scene_file(trial, tmp)}", f"seed:={trial['seed']}"], domain)
     ctx = rclpy.Context()
+    recorder = None
     stages: dict[str, str] = {}
     statuses: list[str] = []
     final: dict = {}
@@ -179,6 +189,7 @@ def run_one(trial: dict, domain: int, limit_s: float) -> dict:
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         outcome_cli = node.create_client(Trigger, "/sim_bridge/trial_outcome")
+        labels_cli = node.create_client(Trigger, "/sim_bridge/part_labels")
 
         def on_status(s):
             kv = {k.key: k.value for k in s.values}
@@ -202,16 +213,22 @@ def run_one(trial: dict, domain: int, limit_s: float) -> dict:
                     return True
             return False
 
-        def outcome() -> dict:
-            fut = outcome_cli.call_async(Trigger.Request())
+        def call(cli, what: str) -> dict:
+            fut = cli.call_async(Trigger.Request())
             if not spin_until(fut.done, 20) or not fut.result().success:
-                raise RuntimeError("no trial outcome from the sim")
+                raise RuntimeError(f"no {what} from the sim")
             return json.loads(fut.result().message)
+
+        def outcome() -> dict:
+            return call(outcome_cli, "trial outcome")
 
         if not spin_until(lambda: pub.get_subscription_count() > 0 and outcome_cli.service_is_ready(), 60):
             raise RuntimeError("the executor's task reader or the sim's outcome service did not appear")
         l.wait_ready(READY_NODES)
+        recorder = Recorder(tmp / "masks", domain)
         before = outcome()
+        # the parts in view, the scene as the segmenter will see it (nothing moves before the pick)
+        part_labels = call(labels_cli, "part labels")
         pub.publish(String(data=trial["task"]))
         deadline = t_start + limit_s
         at_grasp, at_tip, touches = None, None, []
@@ -228,15 +245,56 @@ def run_one(trial: dict, domain: int, limit_s: float) -> dict:
         after = outcome()
         node.destroy_node()
     finally:
+        if recorder is not None:
+            recorder.stop()
         if ctx.ok():
             rclpy.shutdown(context=ctx)
         l.stop()
+    seg = first_segmentation(tmp / "masks")
+    parts = NO_PARTS
+    if seg is not None:
+        labels, legend = labels_from_json(part_labels)
+        parts = judge_parts(seg, labels, legend)
+        if overlay_png:
+            overlay(seg, labels, legend, parts["chosen"], Path(overlay_png))
     return judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_out, statuses,
-                 time.monotonic() - t_start)
+                 time.monotonic() - t_start, parts)
 
 
-def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_out, statuses, seconds) -> dict:
+class Recorder:
+    """`affgrasp_bag record` of the segmenter's masks, in the trial's namespace and domain; up once
+    it has subscribed."""
+
+    def __init__(self, out: Path, domain: int, timeout: float = 30.0):
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+        self.proc = subprocess.Popen([str(BIN / "affgrasp_bag"), "record", MASKS_TOPIC, "-o", str(out)],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        self.lines: list[str] = []
+        threading.Thread(target=lambda: self.lines.extend(l.rstrip() for l in self.proc.stdout),
+                         daemon=True).start()
+        deadline = time.monotonic() + timeout
+        while not any("recording" in l and MASKS_TOPIC in l for l in self.lines):
+            if time.monotonic() > deadline or self.proc.poll() is not None:
+                self.stop()
+                raise RuntimeError("the mask recorder did not subscribe:\n" + "\n".join(self.lines[-20:]))
+            time.sleep(0.05)
+        time.sleep(1.0)  # for the segmenter's writer to match the new reader
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_out, statuses, seconds,
+          parts) -> dict:
     right = {trial["tool"]} if trial.get("tool") else right_tools(before, trial["affordance"])
+    correct_affordance = bool(parts["chosen"] in right and parts["iou_grasp"] >= IOU_FLOOR
+                              and parts["iou_functional"] >= IOU_FLOOR) if parts["chosen"] else False
     held = (at_grasp or {}).get("holding")
     target = trial["target"]
     right_tool = held in right
@@ -272,30 +330,34 @@ def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_
         cause = "primitive missed the target"
     elif hit:
         cause = "collateral"
+    elif not correct_affordance:
+        cause = f"wrong part: IoU {parts['iou_grasp']} graspable, {parts['iou_functional']} functional"
     else:
         cause = None
-    return {**trial, "held": held, "right_tool": right_tool, "grasp": grasp, "interaction": interaction,
+    return {**trial, **parts, "correct_affordance": correct_affordance, "held": held, "right_tool": right_tool, "grasp": grasp, "interaction": interaction,
             "collateral": hit, "detail": detail, "stages": stages, "cause": cause, "seconds": round(seconds, 1),
             "statuses": statuses[-3:]}
 
 
-def run_in_netns(trial: dict, domain: int, limit_s: float) -> dict:
+def run_in_netns(trial: dict, domain: int, limit_s: float, overlay_png: Path) -> dict:
     """run_one in a network namespace of its own (this script again, under scripts/netns.sh); killed
     at the time limit (plus start-up and shut-down slack) and then counted as a timeout."""
     env = {k: v for k, v in os.environ.items() if k != "AFFGRASP_NETNS"}
     cmd = [str(REPO / "scripts" / "netns.sh"), sys.executable, __file__, "--one",
-           json.dumps({"trial": trial, "domain": domain, "limit_s": limit_s})]
+           json.dumps({"trial": trial, "domain": domain, "limit_s": limit_s, "overlay": str(overlay_png)})]
     t0 = time.monotonic()
     try:
         p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=limit_s + 90,
                            start_new_session=True)
     except subprocess.TimeoutExpired:
-        return {**trial, "held": None, "right_tool": False, "grasp": False, "interaction": False,
+        return {**trial, **NO_PARTS, "correct_affordance": False, "held": None, "right_tool": False,
+                "grasp": False, "interaction": False,
                 "collateral": {}, "stages": {}, "cause": "timeout", "seconds": round(time.monotonic() - t0, 1)}
     lines = p.stdout.strip().splitlines()
     if p.returncode != 0 or not lines:
         tail = (p.stdout + p.stderr)[-1500:]
-        return {**trial, "held": None, "right_tool": False, "grasp": False, "interaction": False,
+        return {**trial, **NO_PARTS, "correct_affordance": False, "held": None, "right_tool": False,
+                "grasp": False, "interaction": False,
                 "collateral": {}, "stages": {}, "cause": f"trial crashed (exit {p.returncode}): {tail}",
                 "seconds": round(time.monotonic() - t0, 1)}
     return json.loads(lines[-1])
@@ -313,7 +375,8 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, c - h), min(1.0, c + h))
 
 
-COUNTS = [("right_tool", "right tool"), ("grasp", "grasp"), ("interaction", "interaction")]
+COUNTS = [("correct_affordance", "correct affordance"), ("right_tool", "right tool"), ("grasp", "grasp"),
+          ("interaction", "interaction")]
 
 
 def summarise(results: list[dict]) -> dict:
@@ -321,17 +384,20 @@ def summarise(results: list[dict]) -> dict:
         n = len(rs)
         row = {"trials": n}
         for key, _ in COUNTS:
-            k = sum(bool(r[key]) for r in rs)
+            k = sum(bool(r.get(key)) for r in rs)
             row[key] = {"k": k, "pct": 100.0 * k / n if n else 0.0, "ci95": [100 * x for x in wilson(k, n)]}
         k = sum(not r["collateral"] for r in rs)
         row["no_collateral"] = {"k": k, "pct": 100.0 * k / n if n else 0.0, "ci95": [100 * x for x in wilson(k, n)]}
+        for key in ("iou_grasp", "iou_functional"):
+            v = sorted(r[key] for r in rs if r.get(key) is not None)
+            row[key + "_median"] = v[len(v) // 2] if v else None
         return row
 
     tasks = sorted({r["task"] for r in results})
     causes: dict[str, int] = {}
     for r in results:
         if r["cause"]:
-            key = r["cause"] if r["cause"] in ("timeout", "wrong object", "collateral") else r["cause"].split(": ")[0]
+            key = r["cause"] if r["cause"] in ("timeout", "wrong object", "collateral") else r["cause"].split(":")[0]
             causes[key] = causes.get(key, 0) + 1
     secs = sorted(r["seconds"] for r in results)
     return {"all": counts(results), "per_task": {t: counts([r for r in results if r["task"] == t]) for t in tasks},
@@ -344,12 +410,15 @@ def report_md(name: str, s: dict, meta: dict) -> str:
         for key in [k for k, _ in COUNTS] + ["no_collateral"]:
             c = row[key]
             out.append(f"{c['k']} ({c['pct']:.0f} %, {c['ci95'][0]:.0f}-{c['ci95'][1]:.0f})")
+        for key in ("iou_grasp_median", "iou_functional_median"):
+            out.append("-" if row[key] is None else f"{row[key]:.2f}")
         return " | ".join(out)
 
     lines = [f"# Trials: {name}", "",
              f"{meta['date']}, `{meta['command']}`, {meta['machine']}, {meta['duration_min']:.1f} min; "
              "counts with their percentage and 95 % Wilson interval.", "",
-             "| tasks | trials | right tool | grasp | interaction | no collateral |", "|---|---|---|---|---|---|",
+             "| tasks | trials | correct affordance | right tool | grasp | interaction | no collateral | graspable IoU (median) | functional IoU (median) |",
+             "|---|---|---|---|---|---|---|---|---|",
              f"| all | {cells(s['all'])} |"]
     lines += [f"| \"{t}\" | {cells(row)} |" for t, row in s["per_task"].items()]
     lines += ["", "Failures by cause: " + (", ".join(f"{c} {n}" for c, n in sorted(s["causes"].items())) or "none") + ".",
@@ -363,8 +432,8 @@ def report_png(s: dict, path: Path):
 
     rows = list(s["per_task"].items()) + [("all", s["all"])]
     keys = [k for k, _ in COUNTS] + ["no_collateral"]
-    colours = [(70, 130, 180), (60, 160, 90), (220, 140, 40), (150, 150, 150)]
-    w, h, left, top, bar = 160 * len(rows) + 80, 360, 60, 30, 28
+    colours = [(140, 90, 170), (70, 130, 180), (60, 160, 90), (220, 140, 40), (150, 150, 150)]
+    w, h, left, top, bar = 180 * len(rows) + 80, 360, 60, 30, 28
     img = Image.new("RGB", (w, h), "white")
     d = ImageDraw.Draw(img)
     y = lambda pct: top + (h - top - 60) * (1 - pct / 100)
@@ -372,7 +441,7 @@ def report_png(s: dict, path: Path):
         d.line([(left, y(pct)), (w - 10, y(pct))], fill=(220, 220, 220))
         d.text((10, y(pct) - 6), f"{pct} %", fill="black")
     for i, (name, row) in enumerate(rows):
-        x0 = left + 10 + i * 160
+        x0 = left + 10 + i * 180
         for j, key in enumerate(keys):
             c = row[key]
             x = x0 + j * (bar + 4)
@@ -381,8 +450,8 @@ def report_png(s: dict, path: Path):
             d.line([(x + bar / 2, y(lo)), (x + bar / 2, y(hi))], fill="black", width=2)
         d.text((x0, h - 50), name[:24], fill="black")
     for j, (key, label) in enumerate(COUNTS + [("no_collateral", "no collateral")]):
-        d.rectangle([left + j * 130, 8, left + j * 130 + 10, 18], fill=colours[j])
-        d.text((left + j * 130 + 14, 7), label, fill="black")
+        d.rectangle([left + j * 150, 8, left + j * 150 + 10, 18], fill=colours[j])
+        d.text((left + j * 150 + 14, 7), label, fill="black")
     img.save(path)
 
 
@@ -405,7 +474,7 @@ def main() -> int:
     a = ap.parse_args()
     if a.one:
         job = json.loads(a.one)
-        print(json.dumps(run_one(job["trial"], job["domain"], job["limit_s"])))
+        print(json.dumps(run_one(job["trial"], job["domain"], job["limit_s"], job.get("overlay"))))
         return 0
     if a.spec is None:
         ap.error("a spec file is needed")
@@ -416,6 +485,7 @@ def main() -> int:
         return 2
     out = a.out or REPO / "out" / "trials" / a.spec.stem
     out.mkdir(parents=True, exist_ok=True)
+    (out / "parts").mkdir(exist_ok=True)
     results_file = out / "trials.jsonl"
     done = {}
     if results_file.exists():
@@ -429,7 +499,8 @@ def main() -> int:
 
     def work(k_trial):
         k, trial = k_trial
-        r = run_in_netns(trial, 1 + k % 200, a.limit_s)
+        name = "".join(c if c.isalnum() else "_" for c in trial["id"]).strip("_")
+        r = run_in_netns(trial, 1 + k % 200, a.limit_s, out / "parts" / f"{name}.png")
         with lock:
             with results_file.open("a") as f:
                 f.write(json.dumps(r) + "\n")

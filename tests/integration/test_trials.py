@@ -1,7 +1,8 @@
 """The trial runner (tests/bench/trials.py, `scripts/bench.sh trials`) through its command line:
 bad spec files are refused naming file and line with no trial started; the smoke set's 10 whole
-tasks run, each in a network namespace of its own, judged from ground truth, and a second run
-resumes from the results file without running any trial again."""
+tasks run, each in a network namespace of its own, judged from ground truth (the segmenter's areas
+against the sim's part labels too), and a second run resumes from the results file without running
+any trial again."""
 from __future__ import annotations
 
 import json
@@ -52,8 +53,16 @@ def test_the_smoke_set_runs_judged_by_ground_truth_and_resumes(tmp_path):
     assert len(trials) == 10
     for t in trials:
         assert t["right_tool"] and t["grasp"] and t["interaction"] and not t["collateral"], t
+        # the segmenter's areas lie on the tool the arm then held, each scored against its true part
+        assert t["chosen"] == t["held"], t
+        assert 0.0 <= t["iou_grasp"] <= 1.0 and 0.0 <= t["iou_functional"] <= 1.0, t
+        # knife, scissors, hammer: both areas match their parts (the mug's small handle is borderline)
+        if t["affordance"] != "contain":
+            assert t["correct_affordance"], t
     report = json.loads((out / "report.json").read_text())["summary"]["all"]
     assert report["trials"] == 10 and report["interaction"]["k"] == 10, report
+    assert report["correct_affordance"]["k"] >= 8, report
+    assert len(list((out / "parts").glob("*.png"))) == 10
     assert (out / "report.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # a second run finds every trial in the results file and runs none
     again = runner(SMOKE, "--out", out, timeout=120)
