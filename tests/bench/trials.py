@@ -8,7 +8,9 @@ A spec lists entries; each entry is a task on a scene over seeds and tool varian
     trials:
       - {task: "cut cake", scene: knife_cake.yaml, affordance: cut, seeds: [1, 2], variants: {knife_1: [1, 2]}}
 
-`scene` is a file of launch_configs/scenes (or a path); `affordance` is the verb's, which names the
+`scene` is a file of launch_configs/scenes (or a path); `jitter: {xy: M, yaw: RAD}` moves and turns
+each object of it by up to that much, drawn from each seed (a layout the scene loader accepts,
+written to the trial's line as `layout`); `affordance` is the verb's, which names the
 right tools (every scene object whose library type affords it), or `tool` names the one right tool
 (a task that names its tool: "cut the cake with the scissors"); `seeds` run with the scene's own
 variants, and each variant of `variants` runs with the first seed. Every trial is a launch of the
@@ -62,7 +64,8 @@ from task_latency import BIN, LAUNCH, READY_NODES, REPO, Launch  # noqa: E402
 SCENES = LAUNCH / "scenes"
 MASKS_TOPIC = "/gat_segmenter/affordance_masks"
 NO_PARTS = {"chosen": None, "iou_grasp": None, "iou_functional": None}  # no masks were published
-ENTRY_KEYS = {"task", "scene", "affordance", "tool", "seeds", "variants"}
+ENTRY_KEYS = {"task", "scene", "affordance", "tool", "seeds", "variants", "jitter"}
+LAYOUT_DRAWS = 100  # draws of a jittered layout before the entry is refused
 AFFORDANCES = {"cut", "pound", "contain", "scoop", "support", "screw", "stick"}
 # the stages while which the tool is on the target, per affordance
 CONTACT_STAGES = {"cut": {"saw"}, "pound": {"strike"}, "contain": {"pour", "drain"}}
@@ -131,28 +134,72 @@ def load_spec(path: Path) -> list[dict]:
                 err(f"variants: {oid!r} is not an object of {scene_path.name}")
             if not (isinstance(vs, list) and all(isinstance(v, int) and 0 <= v <= 2 for v in vs)):
                 err(f"variants of {oid!r} must be a list of 0, 1 or 2, got {vs!r}")
+        jitter = entry.get("jitter")
+        if jitter is not None and not (isinstance(jitter, dict) and set(jitter) <= {"xy", "yaw"} and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and 0 <= x <= 0.2 for x in jitter.values())):
+            err(f"`jitter` must map xy (m) and yaw (rad) to numbers in [0, 0.2], got {jitter!r}")
         runs = [(s, None, None) for s in seeds] + [(seeds[0], oid, v) for oid, vs in variants.items() for v in vs]
         for seed, oid, v in runs:
             tid = f"{entry['task']}|{scene_path.name}|seed {seed}" + (f"|{oid} v{v}" if oid else "")
             if tid in seen:
                 err(f"trial {tid!r} is listed twice")
             seen.add(tid)
+            layout = None
+            if jitter:
+                layout = jittered_layout(scene_path, seed, jitter.get("xy", 0.0), jitter.get("yaw", 0.0))
+                if layout is None:
+                    err(f"no layout of {scene_path.name} jittered by {jitter} keeps every object on the table, "
+                        f"clear of the others and of the robot in {LAYOUT_DRAWS} draws (seed {seed})")
             trials.append({"id": tid, "task": entry["task"], "scene": str(scene_path), "target": scene.target,
                            "tool": tool,
-                           "affordance": entry["affordance"], "seed": seed, "variant": [oid, v] if oid else None})
+                           "affordance": entry["affordance"], "seed": seed, "variant": [oid, v] if oid else None,
+                           "layout": layout})
     return trials
+
+
+def jittered_layout(scene_path: Path, seed: int, xy: float, yaw: float) -> dict | None:
+    """The scene's objects each moved by up to `xy` (m) in x and y and turned by up to `yaw` (rad),
+    drawn from `seed`, as {id: [x, y, yaw]}: the first draw the scene loader accepts (every object
+    on the table, clear of the others and of the robot base), or None."""
+    import numpy as np
+    from sim_bridge.scene import SceneError, parse_scene
+
+    doc = yaml.safe_load(scene_path.read_text())
+    rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, 17])
+    for _ in range(LAYOUT_DRAWS):
+        layout = {o["id"]: [round(float(o["xyz"][0] + rng.uniform(-xy, xy)), 4),
+                            round(float(o["xyz"][1] + rng.uniform(-xy, xy)), 4),
+                            round(float(o.get("yaw", 0.0) + rng.uniform(-yaw, yaw)), 4)] for o in doc["objects"]}
+        try:
+            parse_scene(with_layout(doc, layout), str(scene_path), seed)
+        except SceneError:
+            continue
+        return layout
+    return None
+
+
+def with_layout(doc: dict, layout: dict | None) -> dict:
+    """A scene document with its objects placed at `layout` ({id: [x, y, yaw]})."""
+    import copy
+
+    doc = copy.deepcopy(doc)
+    for o in doc["objects"]:
+        if layout and o["id"] in layout:
+            x, y, a = layout[o["id"]]
+            o["xyz"] = [x, y, o["xyz"][2]]
+            o["yaw"] = a
+    return doc
 
 
 # ------------------------------------------------------------------------------------ one trial
 def scene_file(trial: dict, tmp: Path) -> Path:
-    """The trial's scene, with its tool variant applied."""
-    if not trial["variant"]:
+    """The trial's scene, with its tool variant and its jittered layout applied."""
+    if not trial["variant"] and not trial.get("layout"):
         return Path(trial["scene"])
-    oid, v = trial["variant"]
-    doc = yaml.safe_load(Path(trial["scene"]).read_text())
+    doc = with_layout(yaml.safe_load(Path(trial["scene"]).read_text()), trial.get("layout"))
     for o in doc["objects"]:
-        if o["id"] == oid:
-            o["variant"] = v
+        if trial["variant"] and o["id"] == trial["variant"][0]:
+            o["variant"] = trial["variant"][1]
     out = tmp / "scene.yaml"
     out.write_text(yaml.safe_dump(doc))
     return out

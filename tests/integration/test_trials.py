@@ -33,6 +33,7 @@ def runner(*args, timeout=60):
     ('{task: "cut cake", scene: knife_cake.yaml, affordance: cut, colour: red}', "unknown key(s) ['colour']"),
     ('{task: "", scene: knife_cake.yaml, affordance: cut}', "`task` must be a non-empty string"),
     ('{task: "cut cake", scene: knife_cake.yaml, affordance: cut, tool: bottle_1}', "tool: 'bottle_1' is not a tool"),
+    ('{task: "cut cake", scene: knife_cake.yaml, affordance: cut, jitter: {xy: 0.5}}', "`jitter` must map xy"),
 ])
 def test_a_bad_spec_names_its_line_and_starts_no_trial(tmp_path, entry, message):
     spec = tmp_path / "bad.yaml"
