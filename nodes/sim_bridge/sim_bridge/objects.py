@@ -501,6 +501,57 @@ _reg("box", "distractor", _box_obj, "cardboard box")
 
 
 # ---------------------------------------------------------------------------------------------
+# Held-out tools: kinds the library lacks, for the generalization trials only. They are not in
+# `types()`, so no model is trained on them and the vocabulary does not name them; their parts are
+# labelled as the library's are, for the judges.
+
+def _cleaver(v, s):
+    """A meat cleaver: a short handle and a wide rectangular blade, its spine in line with the
+    handle's top edge."""
+    hl, bl, bw = [(0.10, 0.15, 0.075), (0.09, 0.13, 0.065), (0.11, 0.17, 0.085)][v]
+    c = _handle_colour(v, 2)
+    return [_handle(hl * s, 0.024, 0.026, c, 0.08),
+            _bar("cut", bl * s, bw, 0.003, 0.0, STEEL, 0.12, y=-bw / 2 + 0.012)]
+
+
+def _mallet(v, s):
+    """A wooden mallet: a round head lying across the handle's end, the handle along its bottom."""
+    hl, r, half = [(0.22, 0.030, 0.055), (0.20, 0.027, 0.05), (0.24, 0.033, 0.06)][v]
+    wood = [(0.70, 0.52, 0.32, 1.0), (0.55, 0.38, 0.22, 1.0), (0.82, 0.66, 0.45, 1.0)][v]
+    return [_handle(hl * s, 0.024, 0.026, _handle_colour(v, 1), 0.09),
+            _cyl("pound", r, half, (r, 0.0, r), wood, 0.25, Q_ALONG_Y)]
+
+
+def _jug(v, s):
+    """A measuring jug: wider and taller than the mug, with a tall loop handle."""
+    r, h = [(0.048, 0.105), (0.044, 0.095), (0.052, 0.115)][v]
+    h = h * s
+    col = [(0.85, 0.88, 0.92, 1.0), (0.35, 0.65, 0.45, 1.0), (0.90, 0.70, 0.25, 1.0)][v]
+    g = [_cyl("contain", r - 0.003, 0.003, (0.0, 0.0, 0.003), col, 0.06)]
+    g += _ring("contain", r, 0.005, 0.0, h, 16, col, 0.15)
+    t, reach = 0.013, 0.032
+    zlo, zhi = 0.02, h - 0.014
+    g += [_box("grasp", (reach / 2, t / 2, t / 2), (r + reach / 2 - 0.003, 0.0, zlo), col, 0.012),
+          _box("grasp", (reach / 2, t / 2, t / 2), (r + reach / 2 - 0.003, 0.0, zhi), col, 0.012),
+          _box("grasp", (t / 2, t / 2, (zhi - zlo) / 2 + t / 2), (r + reach - 0.003, 0.0, (zlo + zhi) / 2), col,
+               0.012)]
+    return g, Cavity((0.0, 0.0), r - 0.005, 0.006, h)
+
+
+_HELD_OUT: dict[str, TypeInfo] = {}
+for _name, _aff, _builder, _desc in [
+        ("cleaver", "cut", _cleaver, "meat cleaver with a wide rectangular blade"),
+        ("mallet", "pound", _mallet, "wooden mallet with a round head"),
+        ("jug", "contain", _jug, "measuring jug with a loop handle, upright")]:
+    _HELD_OUT[_name] = TypeInfo(_name, "tool", _aff, 3, _builder, _desc)
+
+
+def held_out_types() -> list[str]:
+    """The held-out tool kinds (generalization trials): outside `types()` and every training set."""
+    return list(_HELD_OUT)
+
+
+# ---------------------------------------------------------------------------------------------
 # Loose items: small free bodies a scene fills into a container (`contents`). Not in the object
 # library: the detector neither has nor needs classes for them.
 
@@ -542,10 +593,12 @@ def types() -> list[str]:
 
 
 def type_info(obj_type: str) -> TypeInfo:
-    try:
-        return _TYPES[obj_type]
-    except KeyError:
-        raise UnknownObjectType(f"unknown object type {obj_type!r} (known: {', '.join(_TYPES)})") from None
+    """The type's facts, a library type's or a held-out kind's."""
+    info = _TYPES.get(obj_type) or _HELD_OUT.get(obj_type)
+    if info is None:
+        raise UnknownObjectType(f"unknown object type {obj_type!r} (known: {', '.join(_TYPES)}; "
+                                f"held out: {', '.join(_HELD_OUT)})")
+    return info
 
 
 def _normalise(geoms: list[GeomSpec]) -> tuple[list[GeomSpec], np.ndarray]:

@@ -161,8 +161,9 @@ def parse_scene(data, source: str = "<scene>", seed_override: int | None = None)
         if oid in by_id:
             err(f"{where}: duplicate id {oid!r}")
         otype = o["type"]
-        if not isinstance(otype, str) or otype not in objlib.types():
-            err(f"{where}: unknown object type {otype!r} (known: {', '.join(objlib.types())})")
+        if not isinstance(otype, str) or otype not in objlib.types() + objlib.held_out_types():
+            err(f"{where}: unknown object type {otype!r} (known: {', '.join(objlib.types())}; "
+                f"held out, for generalization trials: {', '.join(objlib.held_out_types())})")
         variant = o.get("variant", 0)
         xyz = o["xyz"]
         if not (isinstance(xyz, list) and len(xyz) == 3 and all(_num(v) for v in xyz)):

@@ -39,7 +39,17 @@ def test_the_library_is_the_cells_vocabulary():
     assert ol.types() == TOOLS + VOCABULARY["targets"] + VOCABULARY["distractors"]
 
 
-@pytest.mark.parametrize("obj_type", ol.types())
+def test_held_out_kinds_are_tools_outside_the_library_and_the_vocabulary():
+    held = ol.held_out_types()
+    assert len(held) >= 3 and not set(held) & set(ol.types())
+    assert not set(held) & (set(TOOLS) | set(VOCABULARY["targets"]) | set(VOCABULARY["distractors"]))
+    for t in held:
+        info = ol.type_info(t)
+        assert info.category == "tool" and info.affordance in ol.AFFORDANCES
+    assert {e["type"] for e in ol.library()} == set(ol.types())
+
+
+@pytest.mark.parametrize("obj_type", ol.types() + ol.held_out_types())
 def test_every_variant_builds_and_rests_on_its_footprint(obj_type, urdf_path):
     info = ol.type_info(obj_type)
     placed = []
