@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The test suite, as CI runs it (.ci/run): sets up what is missing (scripts/setup.sh), then runs,
-# first the format check and the lint (cargo fmt --check, cargo clippy) and the training
+# first the format check and the lint (cargo fmt --check, cargo clippy, ruff) and the training
 # package's tests, then, inside a private network namespace with only loopback (DDS stays on
 # this machine):
 #   1. cargo test --workspace          Rust unit tests, message-definition and kinematics checks,
@@ -27,6 +27,15 @@ if cargo clippy --version >/dev/null 2>&1; then
 else
     echo "[test] clippy is missing, so the lint is skipped: rustup component add clippy" >&2
 fi
+# ruff over every Python file (ruff.toml), from a small venv of its own cached by its version.
+echo "== Python lint (ruff check)"
+ruff_venv="$cache/ruff-0.14.10"
+if [ ! -x "$ruff_venv/bin/ruff" ]; then
+    rm -rf "$ruff_venv"
+    "$python_bin" -m venv "$ruff_venv"
+    "$ruff_venv/bin/pip" install -q --disable-pip-version-check ruff==0.14.10
+fi
+"$ruff_venv/bin/ruff" check --no-cache .
 # The GAT training package's tests (training/tests): its own PyTorch venv, built by train.sh when
 # missing and cached under $AFFGRASP_CACHE (outside the checkout); pip needs the network and the
 # tests need no DDS, so this runs before the private namespace. A few minutes once the venv exists.

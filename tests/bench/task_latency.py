@@ -224,7 +224,9 @@ def sim_trial(domain: int, seed: int, args: list[str]) -> dict:
         if "failure" in events:
             raise RuntimeError(f"the task failed: {events['failure_text']}")
         t0 = events["sent"]
-        ms = lambda key: (events[key] - t0) * 1e3
+        def ms(key):
+            return (events[key] - t0) * 1e3
+
         result = {
             "detected": ms("detected:done"),
             "segmented": ms("segmented:done"),

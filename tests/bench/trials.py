@@ -483,7 +483,9 @@ def report_png(s: dict, path: Path):
     w, h, left, top, bar = 180 * len(rows) + 80, 360, 60, 30, 28
     img = Image.new("RGB", (w, h), "white")
     d = ImageDraw.Draw(img)
-    y = lambda pct: top + (h - top - 60) * (1 - pct / 100)
+    def y(pct):
+        return top + (h - top - 60) * (1 - pct / 100)
+
     for pct in (0, 50, 100):
         d.line([(left, y(pct)), (w - 10, y(pct))], fill=(220, 220, 220))
         d.text((10, y(pct) - 6), f"{pct} %", fill="black")

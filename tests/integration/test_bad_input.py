@@ -3,7 +3,6 @@ parse, a scene naming an unknown object, unreachable and malformed grasp goals, 
 another runs, and a required node killed mid-run."""
 from __future__ import annotations
 
-import math
 import os
 import re
 import signal

@@ -64,7 +64,7 @@ def run_task(launch, client_for, scene, seed: int, task: str, contact_stage: str
     """Runs `task` to its end; returns the statuses, the sim's outcome at the grasp, and the
     contacts seen while a `contact_stage` ran."""
     c, status, l = start_task(launch, client_for, scene, task, f"seed:={seed}")
-    grasped = c.spin_until(lambda: status.find("grasped", "done") or status.failure(), 150, "the grasp")
+    c.spin_until(lambda: status.find("grasped", "done") or status.failure(), 150, "the grasp")
     assert status.failure() is None, status.text()
     at_grasp = c.trial_outcome()
     touches = []

@@ -33,5 +33,7 @@ def scores(cm: np.ndarray) -> dict:
         f1 = (2 * p * r / (p + r) if p + r > 0 else 0.0) if gt[k] > 0 else float("nan")
         per.append({"iou": iou, "f1": f1, "acc": r, "precision": p, "occurs": bool(gt[k] > 0)})
     occ = [c for c in per if c["occurs"]]
-    mean = (lambda key: float(np.mean([c[key] for c in occ])) if occ else float("nan"))
+    def mean(key):
+        return float(np.mean([c[key] for c in occ])) if occ else float("nan")
+
     return {"miou": mean("iou"), "f1": mean("f1"), "acc": mean("acc"), "per_class": per}

@@ -160,7 +160,6 @@ def test_node_publishes_and_serves(node, client):
     assert rgb.header.frame_id == "camera_optical_frame" and len(rgb.data) == 640 * 480 * 3
     depth = got["depth"][-1][1]
     assert (depth.width, depth.height, depth.encoding, depth.step) == (640, 480, "32FC1", 2560)
-    import numpy as np
     d = np.frombuffer(bytes(depth.data), dtype="<f4").reshape(480, 640)
     assert 0.3 < d[d > 0].min() and d.max() < 5.0
     info = got["rgb_info"][-1][1]

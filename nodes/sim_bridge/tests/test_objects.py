@@ -52,7 +52,6 @@ def test_held_out_kinds_are_tools_outside_the_library_and_the_vocabulary():
 @pytest.mark.parametrize("obj_type", ol.types() + ol.held_out_types())
 def test_every_variant_builds_and_rests_on_its_footprint(obj_type, urdf_path):
     info = ol.type_info(obj_type)
-    placed = []
     for v in range(info.n_variants):
         for seed in (0, 7):
             spec = ol.build_object(obj_type, v, seed)

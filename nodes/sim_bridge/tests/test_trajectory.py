@@ -1,9 +1,17 @@
+import math
+import re
+
+import mujoco
 import numpy as np
 import pytest
 
+from conftest import REPO_ROOT, SCENES
+from sim_bridge import kinematics
 from sim_bridge.model_builder import ARM_JOINTS
-from sim_bridge.trajectory import (JointLimits, TrajectoryError, TrajectoryFollower, TrajectoryPoint,
-                                   TrajectoryRequest, gripper_ctrl, validate)
+from sim_bridge.scene import load_scene
+from sim_bridge.sim import Simulator
+from sim_bridge.trajectory import (WORKSPACE_MAX, WORKSPACE_MIN, JointLimits, TrajectoryError, TrajectoryFollower,
+                                   TrajectoryPoint, TrajectoryRequest, Workspace, gripper_ctrl, validate)
 from sim_bridge.urdf import load_urdf
 
 HOME = np.array([0.0, -0.073, 1.9905, 0.0, 1.2241, 0.0])
@@ -139,16 +147,6 @@ def test_gripper_effort_is_clamped_and_followed(glimits):
 # table. Every trajectory below passes the message-level checks (joint limits, speeds), so only
 # the workspace can refuse it.
 
-import math
-import re
-
-import mujoco
-
-from conftest import REPO_ROOT, SCENES
-from sim_bridge import kinematics
-from sim_bridge.scene import load_scene
-from sim_bridge.sim import Simulator
-from sim_bridge.trajectory import WORKSPACE_MAX, WORKSPACE_MIN, Workspace
 
 
 @pytest.fixture
