@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs a command inside a private network namespace that has only the loopback interface, so
-# that DDS discovery and traffic never leave this machine (see README, "DDS stays on loopback").
+# that DDS discovery and traffic never leave this machine (see docs/conventions.md, "DDS stays on loopback").
 # Every process of one ROS graph must run inside the same namespace: wrap the launcher or the
 # test runner, not single nodes. Inside an affgrasp namespace already, it just runs the command.
 set -euo pipefail
@@ -18,7 +18,7 @@ fi
 # Multicast routed to lo (discovery as on a LAN). AFFGRASP_NETNS_MULTICAST=off, an experiment: lo
 # without multicast and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, so that discovery goes by unicast
 # to 127.0.0.1 and Fast DDS sends the camera by unicast to each reader instead of multicasting it to
-# every RustDDS participant (README, "Stand-ins and limitations": DDS multicast). Not the default: a
+# every RustDDS participant (docs/limitations.md: DDS multicast). Not the default: a
 # second debug_overlay started beside the launch never received the detections in that mode.
 case "${AFFGRASP_NETNS_MULTICAST:-on}" in
     on) mc='ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo' ;;
