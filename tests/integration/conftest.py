@@ -21,7 +21,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 LAUNCH_DIR = REPO / "launch_configs"
 
-# Large images from RustDDS need bigger Fast DDS socket buffers on the rclpy side (see README).
+# Large images from RustDDS need bigger Fast DDS socket buffers on the rclpy side (docs/conventions.md).
 os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "DEFAULT?sockets_size=4MB")
 
 _domains = itertools.count((os.getpid() % 50) * 4 + 1)

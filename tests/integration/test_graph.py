@@ -66,7 +66,7 @@ def test_rclpy_sees_every_node_topic_and_service_with_its_type(launch, client_fo
         types = topics[topic]
         if topic == "/clock":
             # ros2-client's spinner always reads /clock as builtin_interfaces/Time (the same bytes
-            # as rosgraph_msgs/Clock under another type name; README, "Known limitations").
+            # as rosgraph_msgs/Clock under another type name; docs/limitations.md).
             types = [t for t in types if t != "builtin_interfaces/msg/Time"]
         assert types == [ty], (topic, topics[topic])
         seen_pubs = {i.node_name for i in n.get_publishers_info_by_topic(topic)}

@@ -25,7 +25,7 @@ fn d_ws_min() -> [f64; 3] {
 fn d_ws_max() -> [f64; 3] {
     [0.90, 0.60, 0.40]
 }
-/// Batches of 1 to 8 crops at start-up (README "Task latency").
+/// Batches of 1 to 8 crops at start-up (docs/measurements.md, "Task latency").
 fn d_warmup() -> usize {
     8
 }

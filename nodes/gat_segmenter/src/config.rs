@@ -16,7 +16,7 @@ fn d_true() -> bool {
 fn d_threads() -> usize {
     2
 }
-/// Batches of 1 to 8 crops at start-up (README "Task latency").
+/// Batches of 1 to 8 crops at start-up (docs/measurements.md, "Task latency").
 fn d_warmup() -> usize {
     8
 }
