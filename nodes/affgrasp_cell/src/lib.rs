@@ -22,9 +22,7 @@ pub mod cell_node;
 pub mod height_map;
 pub mod image;
 pub mod launch_file;
-pub mod logging;
 pub mod msgs;
-pub mod onnx_runtime;
 pub mod params;
 pub mod perception;
 pub mod qos;
@@ -32,8 +30,10 @@ pub mod rgbd_crop;
 pub mod robot;
 pub mod ros_args;
 pub mod startup;
-pub mod task;
-pub mod vocabulary;
+
+/// The modules that need no DDS live in `affgrasp_core` (offline tools depend on it alone);
+/// they are re-exported here, so `affgrasp_cell::task::...` and the like keep working.
+pub use affgrasp_core::{logging, onnx_runtime, task, vocabulary};
 
 /// The ROS 2 client library the cell is built on, re-exported so nodes use the same version.
 pub use ros2_client;

@@ -14,7 +14,7 @@ pub const DEFAULT_FILTER: &str =
 /// the line has, all of them):
 /// - ros2-client's spinner reads `/clock` as builtin_interfaces/Time, which no simulator
 ///   publishes; the nodes read it as rosgraph_msgs/Clock
-///   ([`crate::cell_node::CellNode::clock_now`]), and RustDDS's discovery reports an
+///   (`affgrasp_cell::cell_node::CellNode::clock_now`), and RustDDS's discovery reports an
 ///   "inconsistent topic" for every other node that announces both;
 /// - a participant's update that RustDDS's event loop handles after that participant left its
 ///   discovery database (a race while nodes join the graph).
