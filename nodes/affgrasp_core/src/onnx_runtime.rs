@@ -1,9 +1,13 @@
 //! Where the ONNX Runtime shared library is: the `onnxruntime` wheel of the cell venv
-//! (`scripts/setup.sh`), or `ORT_DYLIB_PATH`. Every crate that loads ONNX Runtime (`ort` with
-//! `load-dynamic`) finds it here.
+//! (`scripts/setup.sh`), or `ORT_DYLIB_PATH`; and the process's one ONNX Runtime environment,
+//! loaded from it ([`environment`]). Every crate that loads ONNX Runtime (`ort` with
+//! `load-dynamic`) finds it and starts it here.
 
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use ort::environment::Environment;
 
 /// The ONNX Runtime release the `ort` binding targets (`api-31`), as the PyPI wheel names its library.
 pub const ONNX_RUNTIME_LIBRARY_NAME: &str = "libonnxruntime.so.1.31.1";
@@ -59,6 +63,71 @@ fn find_library(venv: Option<&OsStr>, dylib: Option<&OsStr>) -> Result<PathBuf, 
     })
 }
 
+/// Why the process has no ONNX Runtime environment (cloneable: the outcome is kept per process).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum OnnxRuntimeError {
+    /// No library to load; the message says where it was looked for.
+    #[error(transparent)]
+    NotFound(#[from] NotFound),
+    /// The library at `path` did not load, or ONNX Runtime did not start from it.
+    #[error("could not load ONNX Runtime from {}: {reason}", path.display())]
+    Load { path: PathBuf, reason: String },
+}
+
+/// The process's ONNX Runtime: its environment and the library it was loaded from.
+#[derive(Debug)]
+pub struct OnnxRuntime {
+    pub environment: Environment,
+    pub library: PathBuf,
+}
+
+/// The name ONNX Runtime's own log lines carry (one environment for every model in the process).
+pub const ENVIRONMENT_NAME: &str = "affgrasp";
+
+static RUNTIME: OnceLock<Result<OnnxRuntime, OnnxRuntimeError>> = OnceLock::new();
+
+/// The process's one ONNX Runtime environment, started on the first call from the library
+/// [`onnx_runtime_library`] finds (named [`ENVIRONMENT_NAME`], telemetry off). Later calls
+/// return the same environment, or the same error.
+pub fn environment() -> Result<&'static Environment, OnnxRuntimeError> {
+    runtime(None).map(|rt| &rt.environment)
+}
+
+/// [`environment`] with the library it was loaded from. `library` names the file to load instead
+/// of looking for one; it counts only on the process's first call (of this or [`environment`]):
+/// later calls return what the first one started, whatever they pass.
+pub fn runtime(library: Option<&Path>) -> Result<&'static OnnxRuntime, OnnxRuntimeError> {
+    RUNTIME
+        .get_or_init(|| {
+            let path = match library {
+                Some(p) if p.is_file() => p.to_path_buf(),
+                Some(p) => {
+                    return Err(NotFound {
+                        tried: format!("{} is not a file", p.display()),
+                    }
+                    .into())
+                }
+                None => onnx_runtime_library()?,
+            };
+            let load = |e: &dyn std::fmt::Display| OnnxRuntimeError::Load {
+                path: path.clone(),
+                reason: e.to_string(),
+            };
+            let environment = ort::init_from(&path)
+                .map_err(|e| load(&e))?
+                .with_name(ENVIRONMENT_NAME)
+                .with_telemetry(false)
+                .build()
+                .map_err(|e| load(&e))?;
+            Ok(OnnxRuntime {
+                environment,
+                library: path,
+            })
+        })
+        .as_ref()
+        .map_err(Clone::clone)
+}
+
 fn library_in_venv(venv: &Path) -> Option<PathBuf> {
     let capi = |py: &Path| {
         py.join("site-packages")
@@ -95,6 +164,41 @@ mod tests {
             panic!("{e} (run the tests through scripts/test.sh, which sets AFFGRASP_VENV)")
         });
         assert!(p.ends_with(ONNX_RUNTIME_LIBRARY_NAME), "{}", p.display());
+    }
+
+    /// The environment starts from the library the lookup finds, and every call returns that one.
+    #[test]
+    fn one_environment_from_the_library_found() {
+        let first = environment().unwrap_or_else(|e| panic!("{e}"));
+        let again = runtime(Some(Path::new("/nonexistent/libonnxruntime.so")))
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(std::ptr::eq(first, &again.environment));
+        assert_eq!(
+            Ok(again.library.clone()),
+            onnx_runtime_library().map_err(|e| e.to_string())
+        );
+    }
+
+    #[test]
+    fn errors_say_which_library_and_why() {
+        let not_found: OnnxRuntimeError = NotFound {
+            tried: "AFFGRASP_VENV is not set".into(),
+        }
+        .into();
+        assert!(
+            not_found
+                .to_string()
+                .starts_with("ONNX Runtime library not found: AFFGRASP_VENV is not set"),
+            "{not_found}"
+        );
+        let load = OnnxRuntimeError::Load {
+            path: PathBuf::from("/opt/libonnxruntime.so.1.31.1"),
+            reason: "wrong ELF class".into(),
+        };
+        assert_eq!(
+            load.to_string(),
+            "could not load ONNX Runtime from /opt/libonnxruntime.so.1.31.1: wrong ELF class"
+        );
     }
 
     #[test]

@@ -4,9 +4,8 @@
 //! all-MiniLM-L6-v2; `export_minilm.py tiny` writes a small random one for the tests.
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
-use affgrasp_cell::onnx_runtime::onnx_runtime_library;
+use affgrasp_cell::onnx_runtime;
 use ndarray::Array2;
 use ort::environment::Environment;
 use ort::session::Session;
@@ -18,22 +17,9 @@ use crate::TextModelError;
 /// Tokens per text, `[CLS]` and `[SEP]` included: a task is at most 200 characters.
 pub const MAX_TOKENS: usize = 128;
 
-static ENVIRONMENT: OnceLock<Result<Environment, String>> = OnceLock::new();
-
+/// The process's one ONNX Runtime environment ([`affgrasp_cell::onnx_runtime::environment`]).
 fn environment() -> Result<&'static Environment, TextModelError> {
-    ENVIRONMENT
-        .get_or_init(|| {
-            let path = onnx_runtime_library().map_err(|e| e.to_string())?;
-            let load = |e: &dyn std::fmt::Display| format!("ONNX Runtime {}: {e}", path.display());
-            ort::init_from(&path)
-                .map_err(|e| load(&e))?
-                .with_name("affgrasp_text")
-                .with_telemetry(false)
-                .build()
-                .map_err(|e| load(&e))
-        })
-        .as_ref()
-        .map_err(|e| TextModelError::Runtime(e.clone()))
+    onnx_runtime::environment().map_err(|e| TextModelError::Runtime(e.to_string()))
 }
 
 pub struct SentenceEncoder {

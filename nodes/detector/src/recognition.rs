@@ -21,7 +21,6 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use ndarray::{Array2, Array4, ArrayViewD, Ix2, Ix3};
 use ort::environment::Environment;
@@ -29,6 +28,7 @@ use ort::session::Session;
 use ort::value::TensorRef;
 use serde::Deserialize;
 
+use affgrasp_cell::onnx_runtime::OnnxRuntimeError;
 use affgrasp_cell::vocabulary::{normalise_words, resolve_class};
 
 use affgrasp_cell::rgbd_crop::{crop_rgbd, Crop, CropError, CropParams, PixelBox};
@@ -55,27 +55,17 @@ pub fn onnx_runtime_library() -> Result<PathBuf, RuntimeError> {
         .map_err(|e| RuntimeError::NotFound { tried: e.tried })
 }
 
-static ENVIRONMENT: OnceLock<Result<Environment, RuntimeError>> = OnceLock::new();
-
-/// The process's ONNX Runtime environment (ort allows one per process), created on first use
-/// from the library [`onnx_runtime_library`] finds. Later calls return the same environment, or
-/// the same error.
+/// The process's ONNX Runtime environment (ort allows one per process): the workspace's one,
+/// [`affgrasp_cell::onnx_runtime::environment`], started on first use from the library
+/// [`onnx_runtime_library`] finds. Later calls return the same environment, or the same error.
 pub fn onnx_environment() -> Result<&'static Environment, RuntimeError> {
-    ENVIRONMENT
-        .get_or_init(|| {
-            let path = onnx_runtime_library()?;
-            let load = |message: String| RuntimeError::Load {
-                path: path.clone(),
-                message,
-            };
-            ort::init_from(&path)
-                .map_err(|e| load(e.to_string()))?
-                .with_name("affgrasp")
-                .build()
-                .map_err(|e| load(e.to_string()))
-        })
-        .as_ref()
-        .map_err(Clone::clone)
+    affgrasp_cell::onnx_runtime::environment().map_err(|e| match e {
+        OnnxRuntimeError::NotFound(e) => RuntimeError::NotFound { tried: e.tried },
+        OnnxRuntimeError::Load { path, reason } => RuntimeError::Load {
+            path,
+            message: reason,
+        },
+    })
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -15,9 +15,8 @@
 //! `$ORT_DYLIB_PATH`), else [`ModelError::RuntimeNotFound`].
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
-use affgrasp_cell::onnx_runtime::onnx_runtime_library;
+use affgrasp_cell::onnx_runtime::{self, OnnxRuntime, OnnxRuntimeError};
 use ndarray::Array4;
 use ort::session::Session;
 use ort::value::TensorRef;
@@ -231,45 +230,18 @@ pub struct LabelMap {
     pub data: Vec<u8>,
 }
 
-struct OrtRuntime {
-    env: ort::environment::Environment,
-    path: PathBuf,
+/// Load ONNX Runtime once per process (later calls return the first result): the workspace's
+/// one environment, [`affgrasp_cell::onnx_runtime::runtime`], from `explicit` when it is given on
+/// the process's first load, else from where [`affgrasp_cell::onnx_runtime`] finds it.
+pub fn init_runtime(explicit: Option<&Path>) -> Result<&'static Path, ModelError> {
+    Ok(load_runtime(explicit)?.library.as_path())
 }
 
-static RUNTIME: OnceLock<Result<OrtRuntime, String>> = OnceLock::new();
-
-/// Load ONNX Runtime once per process (later calls return the first result).
-pub fn init_runtime(explicit: Option<&Path>) -> Result<&'static Path, ModelError> {
-    let r = RUNTIME.get_or_init(|| {
-        let path = match explicit {
-            Some(p) if p.is_file() => p.to_path_buf(),
-            Some(p) => return Err(format!("notfound:{} is not a file", p.display())),
-            None => onnx_runtime_library().map_err(|e| format!("notfound:{}", e.tried))?,
-        };
-        let env = ort::init_from(&path)
-            .map_err(|e| format!("load:{}:{e}", path.display()))?
-            .with_name("gat_segmenter")
-            .with_telemetry(false)
-            .build()
-            .map_err(|e| format!("load:{}:{e}", path.display()))?;
-        Ok(OrtRuntime { env, path })
-    });
-    match r {
-        Ok(rt) => Ok(rt.path.as_path()),
-        Err(e) => Err(match e.strip_prefix("notfound:") {
-            Some(tried) => ModelError::RuntimeNotFound {
-                tried: tried.to_string(),
-            },
-            None => {
-                let rest = e.strip_prefix("load:").unwrap_or(e);
-                let (p, reason) = rest.split_once(':').unwrap_or((rest, ""));
-                ModelError::Runtime {
-                    path: PathBuf::from(p),
-                    reason: reason.to_string(),
-                }
-            }
-        }),
-    }
+fn load_runtime(explicit: Option<&Path>) -> Result<&'static OnnxRuntime, ModelError> {
+    onnx_runtime::runtime(explicit).map_err(|e| match e {
+        OnnxRuntimeError::NotFound(e) => ModelError::RuntimeNotFound { tried: e.tried },
+        OnnxRuntimeError::Load { path, reason } => ModelError::Runtime { path, reason },
+    })
 }
 
 pub struct GatModel {
@@ -322,16 +294,13 @@ impl GatModel {
             DepthMode::WithDepth => Some(meta.depth.input.clone()),
             DepthMode::NoDepth => None,
         };
-        init_runtime(opts.runtime_library.as_deref())?;
-        let Some(Ok(rt)) = RUNTIME.get() else {
-            return Err(ModelError::Inference("ONNX Runtime not initialised".into()));
-        };
+        let rt = load_runtime(opts.runtime_library.as_deref())?;
         let threads = opts.threads.clamp(1, 16);
         let sess_err = |e: String| ModelError::Session {
             path: model_path.clone(),
             reason: e,
         };
-        let session = Session::builder(&rt.env)
+        let session = Session::builder(&rt.environment)
             .map_err(|e| sess_err(e.to_string()))?
             .with_intra_threads(threads)
             .map_err(|e| sess_err(e.to_string()))?
