@@ -14,7 +14,7 @@ set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
 source scripts/setup.sh
-echo "== format and lint (cargo fmt --check, cargo clippy -D warnings)"
+echo "== format and lint (cargo fmt --check, cargo clippy -D warnings, no DDS in egovideo_labels)"
 if cargo fmt --version >/dev/null 2>&1; then
     cargo fmt --all --check
 else
@@ -26,6 +26,14 @@ if cargo clippy --version >/dev/null 2>&1; then
     cargo clippy --workspace --all-targets --quiet -- -D warnings -A clippy::neg_cmp_op_on_partial_ord
 else
     echo "[test] clippy is missing, so the lint is skipped: rustup component add clippy" >&2
+fi
+# The offline tools build without DDS: egovideo_labels depends on affgrasp_core, never on
+# affgrasp_cell (ros2-client, RustDDS). cargo tree reads Cargo.lock only, so this is cheap.
+egovideo_tree="$(cargo tree --quiet -p egovideo_labels -e normal)"
+if dds="$(grep -E 'rustdds|ros2-client' <<<"$egovideo_tree")"; then
+    echo "[test] DDS in egovideo_labels' dependency tree (an offline tool: depend on affgrasp_core, not affgrasp_cell):" >&2
+    echo "$dds" >&2
+    exit 1
 fi
 # The GAT training package's tests (training/tests): its own PyTorch venv, built by train.sh when
 # missing and cached under $AFFGRASP_CACHE (outside the checkout); pip needs the network and the

@@ -36,7 +36,6 @@ use ort::value::TensorRef;
 
 use crate::detections::{Hand, HandState, NormBox, Object, Offset, Side};
 use crate::geometry::{BoxPx, Pt};
-use crate::ort_env::ort_environment;
 
 /// The palm model file names `scripts/hand_models.sh` writes.
 pub const PALM_FULL: &str = "palm_detection_full.onnx";
@@ -478,7 +477,8 @@ impl PalmOnnxDetector {
             path: path.display().to_string(),
             reason: r,
         };
-        let env = ort_environment().map_err(HandError::Runtime)?;
+        let env = affgrasp_core::onnx_runtime::environment()
+            .map_err(|e| HandError::Runtime(e.to_string()))?;
         let session = Session::builder(env)
             .map_err(|e| bad(e.to_string()))?
             .with_intra_threads(2)

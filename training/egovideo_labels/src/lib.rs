@@ -16,7 +16,6 @@ pub mod frames;
 pub mod geometry;
 pub mod hands;
 pub mod narrations;
-pub mod ort_env;
 pub mod output;
 pub mod pipeline;
 pub mod report;

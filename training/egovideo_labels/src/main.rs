@@ -166,7 +166,7 @@ fn run(a: &RunArgs) -> anyhow::Result<egovideo_labels::report::Report> {
 }
 
 fn main() -> anyhow::Result<()> {
-    affgrasp_cell::logging::init("egovideo_labels");
+    affgrasp_core::logging::init("egovideo_labels");
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Run(a) => {

@@ -1,8 +1,8 @@
 //! The vocabulary of the paper's release as the pipeline reads it: the affordances and the
-//! object -> affordance relation (affgrasp_cell's, the cell's one vocabulary), and the narration
+//! object -> affordance relation (affgrasp_core's, the cell's one vocabulary), and the narration
 //! verbs that mean "take" and "use for affordance X".
 
-use affgrasp_cell::task::Affordance;
+use affgrasp_core::task::Affordance;
 
 /// Affordance classes in label order: label k = `AFFORDANCES[k - 1]`, 0 = background.
 pub const AFFORDANCES: [&str; 8] = Affordance::NAMES;

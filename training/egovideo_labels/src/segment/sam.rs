@@ -30,7 +30,7 @@ const MEAN: [f32; 3] = [123.675, 116.28, 103.53];
 const STD: [f32; 3] = [58.395, 57.12, 57.375];
 
 fn environment() -> Result<&'static ort::environment::Environment, SegmentError> {
-    crate::ort_env::ort_environment().map_err(SegmentError::Runtime)
+    affgrasp_core::onnx_runtime::environment().map_err(|e| SegmentError::Runtime(e.to_string()))
 }
 
 pub struct SamSegmenter {

@@ -5,7 +5,7 @@
 /// ONNX Runtime must be there (scripts/test.sh sets AFFGRASP_VENV): a test that needs it fails
 /// rather than passing without having run.
 pub fn require_runtime() {
-    if let Err(e) = affgrasp_cell::onnx_runtime::onnx_runtime_library() {
+    if let Err(e) = affgrasp_core::onnx_runtime::onnx_runtime_library() {
         panic!("{e} (run the tests through scripts/test.sh, which sets AFFGRASP_VENV)");
     }
 }
