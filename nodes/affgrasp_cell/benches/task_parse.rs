@@ -9,21 +9,7 @@ use std::time::Instant;
 
 use affgrasp_cell::task::{parse_task, Task};
 use affgrasp_cell::vocabulary::library_class;
-
-fn strings() -> Vec<String> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/phrasings");
-    ["dev", "test"]
-        .iter()
-        .flat_map(|split| {
-            let path = dir.join(format!("{split}.yaml"));
-            let text = std::fs::read_to_string(&path)
-                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            let entries: Vec<(String, String)> =
-                serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            entries.into_iter().map(|(t, _)| t)
-        })
-        .collect()
-}
+use affgrasp_fixtures::phrasings::strings;
 
 /// One reading as the cell makes it: the parse, then the target and tool as library types.
 fn read(text: &str) -> usize {
@@ -45,7 +31,7 @@ fn main() {
         .and_then(|i| args.get(i + 1))
         .map(|v| v.parse().expect("--rounds takes a number"))
         .unwrap_or(200);
-    let texts = strings();
+    let texts = strings(&["dev", "test"]);
     let mut ns: Vec<u64> = Vec::with_capacity(texts.len() * rounds);
     let mut sink = 0usize;
     for _ in 0..rounds {

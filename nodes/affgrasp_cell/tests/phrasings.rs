@@ -3,21 +3,9 @@
 //! test split holds the floors: at least 95 % read exactly right, and every string that must be
 //! refused refused.
 
-use std::path::PathBuf;
-
 use affgrasp_cell::task::{parse_task, Task};
 use affgrasp_cell::vocabulary::{library_class, normalise_words};
-
-fn load(split: &str) -> Vec<(String, String)> {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/data/phrasings")
-        .join(format!("{split}.yaml"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let entries: Vec<(String, String)> =
-        serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    assert!(!entries.is_empty(), "{}: no entries", path.display());
-    entries
-}
+use affgrasp_fixtures::phrasings::load;
 
 /// An object phrase as the object library's type, else its last word.
 fn object(phrase: &str) -> String {

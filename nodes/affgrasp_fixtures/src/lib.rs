@@ -2,6 +2,8 @@
 //! `render_fixtures.py`): per scene, the depth image, the colour image, per-pixel labels and a
 //! legend with the camera's intrinsics and pose and every object geom's ground-truth geometry.
 //! A frame that is missing or damaged panics the test that loads it, naming the file.
+//!
+//! [`phrasings`]: the task-string phrasing sets (`tests/data/phrasings`).
 
 use std::fs::File;
 use std::io::BufReader;
@@ -9,6 +11,8 @@ use std::path::{Path, PathBuf};
 
 use affgrasp_cell::camera::PinholeCamera;
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+
+pub mod phrasings;
 
 /// One rendered frame.
 pub struct Fixture {

@@ -9,22 +9,8 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use affgrasp_fixtures::phrasings::strings;
 use affgrasp_text::{default_model_dir, SentenceEncoder, TaskReader};
-
-fn strings(splits: &[&str]) -> Vec<String> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/phrasings");
-    splits
-        .iter()
-        .flat_map(|split| {
-            let path = dir.join(format!("{split}.yaml"));
-            let text = std::fs::read_to_string(&path)
-                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            let entries: Vec<(String, String)> =
-                serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            entries.into_iter().map(|(t, _)| t)
-        })
-        .collect()
-}
 
 /// The process's resident memory, MiB (Linux).
 fn rss_mib() -> f64 {

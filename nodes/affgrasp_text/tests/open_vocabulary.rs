@@ -6,22 +6,10 @@
 //! `cargo test -p affgrasp_text --test open_vocabulary -- --nocapture` prints every split's score
 //! and each string read wrong.
 
-use std::path::PathBuf;
-
 use affgrasp_cell::task::{verbs, Task};
 use affgrasp_cell::vocabulary::{library_class, normalise_words};
+use affgrasp_fixtures::phrasings::load;
 use affgrasp_text::{default_model_dir, ReadError, SentenceEncoder, TaskReader};
-
-fn load(split: &str) -> Vec<(String, String)> {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/data/phrasings")
-        .join(format!("{split}.yaml"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let entries: Vec<(String, String)> =
-        serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    assert!(!entries.is_empty(), "{}: no entries", path.display());
-    entries
-}
 
 fn object(phrase: &str) -> String {
     library_class(phrase)
