@@ -34,10 +34,8 @@ mod tests {
     #[test]
     fn every_split_loads() {
         for split in ["dev", "test", "open_vocabulary_dev", "open_vocabulary_test"] {
-            let entries = load(split);
-            assert!(entries
-                .iter()
-                .all(|(text, reading)| !text.is_empty() && !reading.is_empty()));
+            // a task string may be empty (it must be refused); a reading never is
+            assert!(load(split).iter().all(|(_, reading)| !reading.is_empty()));
         }
         assert_eq!(strings(&["dev"]).len(), load("dev").len());
     }
