@@ -1,7 +1,7 @@
 """Tasks that perception must turn down, with the whole cell running (full_cell.yaml, the hammer
 scene: a hammer, a spoon and a board with a nail): a target that is not in the scene, a verb that no
-object in view affords, a tool the task names that is not in view, camera topics that went silent,
-and a task sent while another one runs.
+object in view affords, a tool the task names that is not in view (or that the cell does not know),
+camera topics that went silent, and a task sent while another one runs.
 Each gets its status with the reason; none moves the arm except the one task that was accepted."""
 from __future__ import annotations
 
@@ -38,11 +38,13 @@ def test_perception_refusals_say_why_and_do_not_move_the_arm(launch, client_for)
     assert StatusLog.value(s, "stage") == "segment" and "contain" in s.message, s.message
 
     # a tool the task names is used or the task is refused, though another tool affords the verb
-    for text, named in [("pound the nail with the screwdriver", "screwdriver"),
-                        ("hit the nail using a lightsaber", "lightsaber")]:
-        s = t.refusal(text, timeout=60)
-        assert StatusLog.value(s, "stage") == "segment" and StatusLog.value(s, "state") == "refused", s.message
-        assert f"`{named}`" in s.message and "hammer" in s.message, s.message
+    s = t.refusal("pound the nail with the screwdriver", timeout=60)
+    assert StatusLog.value(s, "stage") == "segment" and StatusLog.value(s, "state") == "refused", s.message
+    assert "`screwdriver`" in s.message and "hammer" in s.message, s.message
+    # a tool no word of the library's comes close to is refused as it is read, with suggestions
+    s = t.refusal("hit the nail using a lightsaber", timeout=60)
+    assert StatusLog.value(s, "stage") == "parse" and StatusLog.value(s, "state") == "refused", s.message
+    assert '"lightsaber" is not a tool the cell knows' in s.message and "did you mean" in s.message, s.message
     # the named spoon is there but does not afford pounding
     s = t.refusal("pound the nail with the spoon", timeout=60)
     assert StatusLog.value(s, "stage") == "segment" and "pound" in s.message, s.message
