@@ -9,6 +9,7 @@ arguments:
   rate: {default: "15.0", description: "camera rate, Hz (a float: 10.0, not 10)"}
   sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19): the simulated world yields the cores to the cell's nodes"}
   sim_idle: {default: "true", description: "run the simulator under SCHED_IDLE: it gets a core only when the cell's nodes leave it idle"}
+  object_choice: {default: "gat", description: "who chooses the object to use: gat (the GAT's affordance score) or classifier (the detector's classifier alone: a baseline)"}
 nodes:
   - name: sim_bridge
     python_module: sim_bridge
@@ -31,4 +32,5 @@ nodes:
     executable: primitive_executor
     parameters:
       urdf_path: "$(arg urdf)"
+      object_choice: "$(arg object_choice)"  # the GAT chooses (gat), or the classifier alone (a baseline)
       use_sim_time: true                  # the sim bridge publishes /clock

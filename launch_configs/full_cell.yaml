@@ -11,10 +11,16 @@ arguments:
   gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter (perception.yaml)"}
   warmup_crops: {default: "8", description: "model warm-up of detector and segmenter at start-up (perception.yaml)"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory"}
+  gat_depth: {default: "true", description: "run GAT's depth feature injector (false: RGB only; perception.yaml)"}
+  grasp_area: {default: "part", description: "grasps on the graspable part, or whole_object (perception.yaml)"}
+  gat_min_score: {default: "0.75", description: "least GAT score for an object to be chosen (perception.yaml)"}
+  object_choice: {default: "gat", description: "who chooses the object: gat, or classifier (cell_sim.yaml)"}
 include:
   - file: "$(dirname)/cell_sim.yaml"
     arguments: {scene: "$(arg scene)", seed: "$(arg seed)", sim_nice: "$(arg sim_nice)",
-                  sim_idle: "$(arg sim_idle)"}
+                  sim_idle: "$(arg sim_idle)", object_choice: "$(arg object_choice)"}
   - file: "$(dirname)/perception.yaml"
     arguments: {gat_model: "$(arg gat_model)", gat_threads: "$(arg gat_threads)",
-                  warmup_crops: "$(arg warmup_crops)", gat_spin: "$(arg gat_spin)"}
+                  warmup_crops: "$(arg warmup_crops)", gat_spin: "$(arg gat_spin)",
+                  gat_depth: "$(arg gat_depth)", grasp_area: "$(arg grasp_area)",
+                  gat_min_score: "$(arg gat_min_score)"}

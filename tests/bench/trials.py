@@ -18,6 +18,18 @@ whole cell (full_cell.yaml) in a network namespace and on a DDS domain of its ow
 (scripts/netns.sh), a real rclpy client publishing the task; up to `--jobs` run at once. A trial
 past `--limit-s` is killed and counted as failed with the cause "timeout".
 
+A spec may also list `baselines` beside `trials`: each trial then runs again, on the same scene,
+seed and layout, with the cell changed as the baseline says (launch arguments of full_cell.yaml),
+and the report gives each baseline's counts beside the cell's:
+
+    baselines: [whole_object, no_depth, classifier_only]
+
+- `whole_object`: the grasp proposer samples over the whole object (both predicted parts), as
+  grasp-only systems do, with no graspable area;
+- `no_depth`: the GAT without its depth feature injector (RGB only);
+- `classifier_only`: the object is the detector's classifier's most confident tool of the verb,
+  not the GAT's best-scoring one (the GAT still finds its parts, and cannot refuse it).
+
 Each trial writes one JSON line to DIR/trials.jsonl: its id, task, scene, seed, variant, the held
 object, each stage's last state, the counts below and the failure cause. A run that is killed picks
 up from that file: trials already in it are not run again. At the end the run writes
@@ -65,6 +77,14 @@ SCENES = LAUNCH / "scenes"
 MASKS_TOPIC = "/gat_segmenter/affordance_masks"
 NO_PARTS = {"chosen": None, "iou_grasp": None, "iou_functional": None}  # no masks were published
 ENTRY_KEYS = {"task", "scene", "affordance", "tool", "seeds", "variants", "jitter"}
+SPEC_KEYS = {"trials", "baselines"}
+CELL = "cell"
+# the baselines a spec can name: full_cell.yaml's launch arguments that make each
+BASELINES = {
+    "whole_object": ["grasp_area:=whole_object"],
+    "no_depth": ["gat_depth:=false"],
+    "classifier_only": ["object_choice:=classifier", "gat_min_score:=0.0"],
+}
 LAYOUT_DRAWS = 100  # draws of a jittered layout before the entry is refused
 AFFORDANCES = {"cut", "pound", "contain", "scoop", "support", "screw", "stick"}
 # the stages while which the tool is on the target, per affordance
@@ -96,6 +116,15 @@ def load_spec(path: Path) -> list[dict]:
     doc = yaml.safe_load(text)
     if not isinstance(doc, dict) or not isinstance(doc.get("trials"), list) or not doc["trials"]:
         raise SpecError(f"{path}: the top level must be a mapping with a non-empty `trials` list")
+    unknown = set(doc) - SPEC_KEYS
+    if unknown:
+        raise SpecError(f"{path}: unknown top-level key(s) {sorted(unknown)} (allowed: {sorted(SPEC_KEYS)})")
+    baselines = doc.get("baselines", []) or []
+    if not isinstance(baselines, list) or len(set(map(str, baselines))) != len(baselines) or any(
+            not isinstance(b, str) or b not in BASELINES for b in baselines):
+        line = next(k for k, _ in root.value if k.value == "baselines").start_mark.line + 1
+        raise SpecError(f"{path}:{line}: `baselines` must list distinct names of {', '.join(BASELINES)}, "
+                        f"got {baselines!r}")
     nodes = next(v for k, v in root.value if k.value == "trials").value
     trials, seen = [], set()
     for entry, node in zip(doc["trials"], nodes):
@@ -153,8 +182,8 @@ def load_spec(path: Path) -> list[dict]:
             trials.append({"id": tid, "task": entry["task"], "scene": str(scene_path), "target": scene.target,
                            "tool": tool,
                            "affordance": entry["affordance"], "seed": seed, "variant": [oid, v] if oid else None,
-                           "layout": layout})
-    return trials
+                           "layout": layout, "system": CELL})
+    return trials + [{**t, "id": f"{t['id']}|baseline {b}", "system": b} for b in baselines for t in trials]
 
 
 def jittered_layout(scene_path: Path, seed: int, xy: float, yaw: float) -> dict | None:
@@ -223,7 +252,8 @@ def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = 
 
     t_start = time.monotonic()
     tmp = Path(tempfile.mkdtemp(prefix="trial_"))
-    l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={scene_file(trial, tmp)}", f"seed:={trial['seed']}"], domain)
+    l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={scene_file(trial, tmp)}", f"seed:={trial['seed']}",
+                                           *BASELINES.get(trial.get("system", CELL), [])], domain)
     ctx = rclpy.Context()
     recorder = None
     stages: dict[str, str] = {}
@@ -427,6 +457,12 @@ COUNTS = [("correct_affordance", "correct affordance"), ("right_tool", "right to
 
 
 def summarise(results: list[dict]) -> dict:
+    """The cell's counts, in all and per task, its failure causes and time per trial; and each
+    baseline's counts in all, over the same scenes and seeds."""
+    systems = {r.get("system", CELL) for r in results}
+    baselines = {b: [r for r in results if r.get("system") == b] for b in BASELINES if b in systems}
+    results = [r for r in results if r.get("system", CELL) == CELL]
+
     def counts(rs):
         n = len(rs)
         row = {"trials": n}
@@ -448,7 +484,8 @@ def summarise(results: list[dict]) -> dict:
             causes[key] = causes.get(key, 0) + 1
     secs = sorted(r["seconds"] for r in results)
     return {"all": counts(results), "per_task": {t: counts([r for r in results if r["task"] == t]) for t in tasks},
-            "causes": causes, "seconds_p50": secs[len(secs) // 2] if secs else None}
+            "causes": causes, "seconds_p50": secs[len(secs) // 2] if secs else None,
+            "baselines": {b: counts(rs) for b, rs in baselines.items()}}
 
 
 def report_md(name: str, s: dict, meta: dict) -> str:
@@ -470,6 +507,13 @@ def report_md(name: str, s: dict, meta: dict) -> str:
     lines += [f"| \"{t}\" | {cells(row)} |" for t, row in s["per_task"].items()]
     lines += ["", "Failures by cause: " + (", ".join(f"{c} {n}" for c, n in sorted(s["causes"].items())) or "none") + ".",
               f"Time per trial: {s['seconds_p50']} s p50.", ""]
+    if s["baselines"]:
+        lines += ["Baselines, on the same scenes, seeds and layouts:", "",
+                  "| system | trials | correct affordance | right tool | grasp | interaction | no collateral | graspable IoU (median) | functional IoU (median) |",
+                  "|---|---|---|---|---|---|---|---|---|",
+                  f"| the cell | {cells(s['all'])} |"]
+        lines += [f"| {b} | {cells(row)} |" for b, row in s["baselines"].items()]
+        lines.append("")
     return "\n".join(lines)
 
 

@@ -45,6 +45,56 @@ def test_a_bad_spec_names_its_line_and_starts_no_trial(tmp_path, entry, message)
     assert not (tmp_path / "out").exists(), "a trial started"
 
 
+@pytest.mark.parametrize("top,message", [
+    ("baselines: [grasp_everything]\n", "2: `baselines` must list distinct names of whole_object, no_depth, classifier_only"),
+    ("baselines: [no_depth, no_depth]\n", "2: `baselines` must list distinct names"),
+    ("baselines: no_depth\n", "2: `baselines` must list"),
+    ("colour: red\n", "unknown top-level key(s) ['colour']"),
+])
+def test_a_bad_baseline_list_is_refused_and_starts_no_trial(tmp_path, top, message):
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(f"# a spec\n{top}trials:\n  - {{task: \"cut cake\", scene: knife_cake.yaml, affordance: cut}}\n")
+    r = runner(spec, "--out", tmp_path / "out")
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"{spec}:" in r.stderr and message in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists(), "a trial started"
+
+
+@pytest.mark.parametrize("name,floor", [("accuracy", 120), ("robustness", 60), ("generalization", 40)])
+def test_each_of_the_paper_s_sets_holds_its_trials_and_runs_every_baseline_on_them(name, floor):
+    sys.path.insert(0, str(RUNNER.parent))
+    import trials as runner_module
+
+    listed = runner_module.load_spec(REPO / "launch_configs" / "trials" / f"{name}.yaml")
+    cell = [t for t in listed if t["system"] == "cell"]
+    assert len(cell) >= floor, len(cell)
+    for b in runner_module.BASELINES:
+        same = {t["id"] + f"|baseline {b}": (t["seed"], t["layout"], t["variant"]) for t in cell}
+        assert {t["id"]: (t["seed"], t["layout"], t["variant"]) for t in listed if t["system"] == b} == same, b
+
+
+def test_a_baseline_runs_the_same_trial_with_the_cell_changed_and_is_reported_beside_it(tmp_path):
+    """`whole_object` launches the cell with the grasp proposer sampling over the whole object
+    (a launch argument the launcher and the node's config both check: a wrong one would crash the
+    trial); the report gives its counts beside the cell's."""
+    spec = tmp_path / "one.yaml"
+    spec.write_text("baselines: [whole_object]\n"
+                    'trials:\n  - {task: "cut cake", scene: knife_cake.yaml, affordance: cut, seeds: [3]}\n')
+    out = tmp_path / "out"
+    r = runner(spec, "--out", out, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    trials = {t["system"]: t for t in map(json.loads, (out / "trials.jsonl").read_text().splitlines())}
+    assert set(trials) == {"cell", "whole_object"}, trials
+    cell, base = trials["cell"], trials["whole_object"]
+    assert base["id"] == cell["id"] + "|baseline whole_object" and base["seed"] == cell["seed"] == 3
+    for t in (cell, base):
+        assert not (t["cause"] or "").startswith(("trial crashed", "timeout")), t["cause"]
+    assert cell["interaction"], cell
+    summary = json.loads((out / "report.json").read_text())["summary"]
+    assert summary["all"]["trials"] == 1 and summary["baselines"]["whole_object"]["trials"] == 1, summary
+    assert "| whole_object | 1 |" in (out / "report.md").read_text()
+
+
 def test_the_smoke_set_runs_judged_by_ground_truth_and_resumes(tmp_path):
     out = tmp_path / "smoke"
     r = runner(SMOKE, "--out", out, timeout=3600)

@@ -14,7 +14,7 @@ use crate::msgs::affgrasp::{
 use crate::msgs::RosService;
 use crate::ros2_client::Client;
 use crate::task::Affordance;
-use crate::vocabulary::resolve_class;
+use crate::vocabulary::{library_class, resolve_class};
 
 type Srv<S> = Client<<S as RosService>::Request, <S as RosService>::Response>;
 
@@ -43,6 +43,19 @@ pub enum Milestone<'a> {
     },
 }
 
+/// Who chooses the object to use among the candidates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectChoice {
+    /// The GAT segmenter: the object whose predicted functional area scores best (the cell).
+    #[default]
+    Gat,
+    /// The detector's target classifier alone: its most confident detection of a tool type that
+    /// affords the verb, segmented then as the one candidate (the trials' `classifier_only`
+    /// baseline).
+    Classifier,
+}
+
 /// What a task asks of the chain.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PerceptionQuery<'a> {
@@ -53,6 +66,7 @@ pub struct PerceptionQuery<'a> {
     pub tool: Option<&'a str>,
     /// grasp the chosen object by its functional part, to hand it over
     pub handover: bool,
+    pub choice: ObjectChoice,
 }
 
 /// Where the chain stopped and why.
@@ -82,6 +96,35 @@ pub fn keep_named_tool(candidates: &mut ObjectDetectionArray, tool: &str) -> Res
         ));
     };
     candidates.detections.retain(|d| d.label == class);
+    Ok(())
+}
+
+/// Keeps, of `candidates`, the one detection that the detector's classifier labels, most
+/// confidently, as a tool type that affords `affordance`. Err: why there is none, with what was
+/// seen; nothing is removed then.
+pub fn keep_best_classified(
+    candidates: &mut ObjectDetectionArray,
+    affordance: Affordance,
+) -> Result<(), String> {
+    let best = candidates
+        .detections
+        .iter()
+        .filter(|d| library_class(&d.label).and_then(Affordance::of_tool) == Some(affordance))
+        .max_by(|a, b| a.score.total_cmp(&b.score))
+        .map(|d| d.id.clone());
+    let Some(best) = best else {
+        let labels: Vec<&str> = candidates
+            .detections
+            .iter()
+            .map(|d| d.label.as_str())
+            .collect();
+        return Err(format!(
+            "the classifier labels no object as a tool that affords {} (seen: {})",
+            affordance.name(),
+            labels.join(", ")
+        ));
+    };
+    candidates.detections.retain(|d| d.id == best);
     Ok(())
 }
 
@@ -142,6 +185,7 @@ impl PerceptionClients {
             affordance,
             tool,
             handover,
+            choice,
         } = query;
         let fail = |stage, reason: String| PerceptionError {
             stage,
@@ -188,6 +232,14 @@ impl PerceptionClients {
                 stage: "segment",
                 reason,
                 refused: true,
+            })?;
+        } else if choice == ObjectChoice::Classifier && !handover {
+            keep_best_classified(&mut candidates, affordance).map_err(|reason| {
+                PerceptionError {
+                    stage: "segment",
+                    reason,
+                    refused: true,
+                }
             })?;
         }
 
@@ -253,6 +305,40 @@ pub async fn call<S: RosService>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn scored(labelled: &[(&str, f32)]) -> ObjectDetectionArray {
+        let mut d = detections(&labelled.iter().map(|(l, _)| *l).collect::<Vec<_>>());
+        for (det, (_, s)) in d.detections.iter_mut().zip(labelled) {
+            det.score = *s;
+        }
+        d
+    }
+
+    #[test]
+    fn the_classifier_choice_keeps_its_most_confident_tool_of_the_verb() {
+        let mut d = scored(&[
+            ("knife", 0.7),
+            ("hammer", 0.99),
+            ("scissors", 0.9),
+            ("bottle", 1.0),
+        ]);
+        keep_best_classified(&mut d, Affordance::Cut).unwrap();
+        assert_eq!(ids(&d), ["obj_2"]);
+        let mut d = scored(&[("knife", 0.7), ("hammer", 0.6)]);
+        keep_best_classified(&mut d, Affordance::Pound).unwrap();
+        assert_eq!(ids(&d), ["obj_1"]);
+    }
+
+    #[test]
+    fn no_classified_tool_of_the_verb_is_an_error_and_keeps_every_candidate() {
+        let mut d = scored(&[("knife", 0.9), ("bottle", 0.8), ("object", 0.5)]);
+        let e = keep_best_classified(&mut d, Affordance::Pound).unwrap_err();
+        assert!(
+            e.contains("affords pound") && e.contains("knife, bottle, object"),
+            "{e}"
+        );
+        assert_eq!(ids(&d), ["obj_0", "obj_1", "obj_2"]);
+    }
 
     fn detections(labels: &[&str]) -> ObjectDetectionArray {
         ObjectDetectionArray {

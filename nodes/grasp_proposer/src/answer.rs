@@ -37,7 +37,21 @@ fn widen(mask: &[bool], w: usize, h: usize, r: usize) -> Vec<bool> {
     out
 }
 
-/// Grasps for the requested part in `base_frame`, best first, or why there are none.
+/// Which of the object's pixels grasps are sampled on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GraspArea {
+    /// The requested part: the graspable one, the functional one for a handover (the cell).
+    #[default]
+    Part,
+    /// Both predicted parts, the whole object, as grasp-only systems grasp: the trials'
+    /// `whole_object` baseline.
+    WholeObject,
+}
+
+/// Grasps for the requested part (or, with [`GraspArea::WholeObject`], anywhere on the object) in
+/// `base_frame`, best first, or why there are none.
+#[allow(clippy::too_many_arguments)]
 pub fn answer(
     req: &ProposeGraspsRequest,
     depth: &Image,
@@ -46,9 +60,10 @@ pub fn answer(
     base_frame: &str,
     gripper: &GripperGeometry,
     params: &GraspParams,
+    area: GraspArea,
 ) -> Result<GraspCandidateArray, String> {
     let seg = &req.segmentation;
-    let (mask_img, part) = if req.handover {
+    let (mask_img, mut part) = if req.handover {
         (&seg.functional_mask, seg.affordance.clone())
     } else {
         (&seg.graspable_mask, "grasp".to_string())
@@ -82,6 +97,13 @@ pub fn answer(
     .map_err(|e| format!("the other part's mask does not fit its box: {e}"))?;
     let (w, h) = (depth.width as usize, depth.height as usize);
     let object: Vec<bool> = mask.iter().zip(&other).map(|(a, b)| *a || *b).collect();
+    let mask = match area {
+        GraspArea::Part => mask,
+        GraspArea::WholeObject => {
+            part = "object".to_string();
+            object.clone()
+        }
+    };
     let object = widen(&object, w, h, OWN_MARGIN_PX);
     let n = w * h;
     let scene: Vec<bool> = (0..n).map(|i| !object[i]).collect();

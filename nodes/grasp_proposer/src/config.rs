@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use affgrasp_cell::params::Validate;
 use serde::Deserialize;
 
+use crate::answer::GraspArea;
+
 fn d_base() -> String {
     "base_link".into()
 }
@@ -54,6 +56,10 @@ pub struct Config {
     /// seconds of it is used; none: the request is refused.
     #[serde(default = "d_stamp_tolerance")]
     pub depth_stamp_tolerance_s: f64,
+    /// Where grasps are sampled: `part` (the graspable part; the functional one for a
+    /// handover) or `whole_object` (both predicted parts: the trials' grasp-only baseline).
+    #[serde(default)]
+    pub grasp_area: GraspArea,
 }
 
 impl Validate for Config {
@@ -83,6 +89,7 @@ mod tests {
         let ok: Config = serde_json::from_str(r#"{"urdf_path": "a.urdf"}"#).unwrap();
         assert_eq!(ok.validate(), Ok(()));
         assert_eq!(ok.depth_stamp_tolerance_s, 0.05);
+        assert_eq!(ok.grasp_area, GraspArea::Part);
         for bad in [-0.1, f64::NAN, f64::INFINITY] {
             let c = Config {
                 depth_stamp_tolerance_s: bad,
@@ -91,5 +98,18 @@ mod tests {
             let e = c.validate().unwrap_err();
             assert!(e.contains("depth_stamp_tolerance_s"), "{bad}: {e}");
         }
+    }
+
+    #[test]
+    fn the_grasp_area_is_part_or_whole_object() {
+        let c: Config =
+            serde_json::from_str(r#"{"urdf_path": "a.urdf", "grasp_area": "whole_object"}"#)
+                .unwrap();
+        assert_eq!(c.grasp_area, GraspArea::WholeObject);
+        let e =
+            serde_json::from_str::<Config>(r#"{"urdf_path": "a.urdf", "grasp_area": "handle"}"#)
+                .unwrap_err()
+                .to_string();
+        assert!(e.contains("part") && e.contains("whole_object"), "{e}");
     }
 }

@@ -155,6 +155,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
                         &cfg.base_frame,
                         &gripper,
                         &params,
+                        cfg.grasp_area,
                     )
                 });
             let resp = match result {

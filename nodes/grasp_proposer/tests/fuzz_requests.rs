@@ -12,7 +12,7 @@ use affgrasp_cell::robot::RobotModel;
 use affgrasp_fixtures::Fixture;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
-use grasp_proposer::answer::answer;
+use grasp_proposer::answer::{answer, GraspArea};
 use grasp_proposer::antipodal::{GraspParams, GripperGeometry};
 
 struct Base {
@@ -201,6 +201,7 @@ fn fuzz_propose_grasps_requests_with_damaged_boxes_masks_and_images() {
             "base_link",
             &gripper,
             &params,
+            GraspArea::Part,
         )
     };
     assert!(propose(&[]).is_ok_and(|a| !a.grasps.is_empty()));

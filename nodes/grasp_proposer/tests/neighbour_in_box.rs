@@ -9,7 +9,7 @@ use affgrasp_cell::msgs::affgrasp::{
 use affgrasp_cell::msgs::standard::{CameraInfo, Image, RegionOfInterest};
 use affgrasp_cell::robot::RobotModel;
 use affgrasp_fixtures::Fixture;
-use grasp_proposer::answer::answer;
+use grasp_proposer::answer::{answer, GraspArea};
 use grasp_proposer::antipodal::{GraspParams, GripperGeometry};
 use nalgebra::{Point3, Vector3};
 
@@ -129,6 +129,7 @@ fn propose(with_block: bool) -> Result<GraspCandidateArray, String> {
         "base_link",
         &gripper,
         &params,
+        GraspArea::Part,
     )
 }
 

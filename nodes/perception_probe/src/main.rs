@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use affgrasp_cell::cell_node::{run_main, CellNode};
 use affgrasp_cell::params::{load_config, Validate};
-use affgrasp_cell::perception::{PerceptionClients, PerceptionQuery};
+use affgrasp_cell::perception::{ObjectChoice, PerceptionClients, PerceptionQuery};
 use affgrasp_cell::ros_args::RosArgs;
 use affgrasp_cell::task::{parse_task, Affordance, Task};
 use affgrasp_cell::vocabulary::library_class;
@@ -112,6 +112,7 @@ async fn run(args: RosArgs) -> anyhow::Result<()> {
             affordance,
             tool: tool.as_deref(),
             handover,
+            choice: ObjectChoice::Gat,
         };
         let r = clients.perceive(query, |_| {}).await;
         let total = t.elapsed();

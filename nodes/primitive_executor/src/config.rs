@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use affgrasp_cell::params::Validate;
+use affgrasp_cell::perception::ObjectChoice;
 use serde::Deserialize;
 
 fn d_base() -> String {
@@ -193,6 +194,10 @@ pub struct Config {
     /// Read tasks by the exact parser alone, without the sentence encoder.
     #[serde(default)]
     pub exact_task_parsing: bool,
+    /// Who chooses the object to use: `gat` (the segmenter's affordance score) or `classifier`
+    /// (the detector's classifier alone: the trials' `classifier_only` baseline).
+    #[serde(default)]
+    pub object_choice: ObjectChoice,
 }
 
 impl Validate for Config {

@@ -406,6 +406,7 @@ where
             affordance,
             tool: tool.as_deref(),
             handover,
+            choice: self.planner.config.object_choice,
         };
         let tries = self.planner.config.grasp_tries;
         let (mut q_now, mut attempt) = (q_now, 1);

@@ -1,5 +1,6 @@
 //! The README's parameter table names exactly the fields of `Config` (plus `use_sim_time`).
 
+use affgrasp_cell::perception::ObjectChoice;
 use primitive_executor::config::Config;
 use serde_reflection::{ContainerFormat, Samples, Tracer, TracerConfig};
 
@@ -22,6 +23,8 @@ fn readme_parameter_table_matches_config() {
         .collect();
     documented.sort();
     let mut tracer = Tracer::new(TracerConfig::default());
+    // an enum field is traced once on its own, so that the struct's trace can pick a variant
+    tracer.trace_simple_type::<ObjectChoice>().unwrap();
     tracer.trace_type::<Config>(&Samples::new()).unwrap();
     let registry = tracer.registry().unwrap();
     let Some(ContainerFormat::Struct(fields)) = registry.get("Config") else {
