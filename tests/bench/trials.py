@@ -457,11 +457,17 @@ COUNTS = [("correct_affordance", "correct affordance"), ("right_tool", "right to
 
 
 def summarise(results: list[dict]) -> dict:
-    """The cell's counts, in all and per task, its failure causes and time per trial; and each
-    baseline's counts in all, over the same scenes and seeds."""
+    """The cell's counts, in all and per task, its failure causes and time per trial; and the same
+    of each baseline, over the same scenes and seeds."""
     systems = {r.get("system", CELL) for r in results}
     baselines = {b: [r for r in results if r.get("system") == b] for b in BASELINES if b in systems}
     results = [r for r in results if r.get("system", CELL) == CELL]
+    summary = summarise_one(results)
+    summary["baselines"] = {b: summarise_one(rs) for b, rs in baselines.items()}
+    return summary
+
+
+def summarise_one(results: list[dict]) -> dict:
 
     def counts(rs):
         n = len(rs)
@@ -484,8 +490,7 @@ def summarise(results: list[dict]) -> dict:
             causes[key] = causes.get(key, 0) + 1
     secs = sorted(r["seconds"] for r in results)
     return {"all": counts(results), "per_task": {t: counts([r for r in results if r["task"] == t]) for t in tasks},
-            "causes": causes, "seconds_p50": secs[len(secs) // 2] if secs else None,
-            "baselines": {b: counts(rs) for b, rs in baselines.items()}}
+            "causes": causes, "seconds_p50": secs[len(secs) // 2] if secs else None}
 
 
 def report_md(name: str, s: dict, meta: dict) -> str:
@@ -508,11 +513,16 @@ def report_md(name: str, s: dict, meta: dict) -> str:
     lines += ["", "Failures by cause: " + (", ".join(f"{c} {n}" for c, n in sorted(s["causes"].items())) or "none") + ".",
               f"Time per trial: {s['seconds_p50']} s p50.", ""]
     if s["baselines"]:
-        lines += ["Baselines, on the same scenes, seeds and layouts:", "",
-                  "| system | trials | correct affordance | right tool | grasp | interaction | no collateral | graspable IoU (median) | functional IoU (median) |",
-                  "|---|---|---|---|---|---|---|---|---|",
-                  f"| the cell | {cells(s['all'])} |"]
-        lines += [f"| {b} | {cells(row)} |" for b, row in s["baselines"].items()]
+        lines += ["## Baselines, on the same scenes, seeds and layouts", "",
+                  "| system | tasks | trials | correct affordance | right tool | grasp | interaction | no collateral | graspable IoU (median) | functional IoU (median) |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for name, row in [("the cell", s)] + list(s["baselines"].items()):
+            lines.append(f"| {name} | all | {cells(row['all'])} |")
+            lines += [f"| {name} | \"{t}\" | {cells(r)} |" for t, r in row["per_task"].items()]
+        lines.append("")
+        for b, row in s["baselines"].items():
+            lines.append(f"Failures of {b} by cause: "
+                         + (", ".join(f"{c} {n}" for c, n in sorted(row["causes"].items())) or "none") + ".")
         lines.append("")
     return "\n".join(lines)
 

@@ -91,8 +91,8 @@ def test_a_baseline_runs_the_same_trial_with_the_cell_changed_and_is_reported_be
         assert not (t["cause"] or "").startswith(("trial crashed", "timeout")), t["cause"]
     assert cell["interaction"], cell
     summary = json.loads((out / "report.json").read_text())["summary"]
-    assert summary["all"]["trials"] == 1 and summary["baselines"]["whole_object"]["trials"] == 1, summary
-    assert "| whole_object | 1 |" in (out / "report.md").read_text()
+    assert summary["all"]["trials"] == 1 and summary["baselines"]["whole_object"]["all"]["trials"] == 1, summary
+    assert "| whole_object | all | 1 |" in (out / "report.md").read_text()
 
 
 def test_the_smoke_set_runs_judged_by_ground_truth_and_resumes(tmp_path):
