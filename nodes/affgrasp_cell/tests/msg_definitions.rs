@@ -62,6 +62,12 @@ impl Definitions {
         } else {
             self.standard.join(package).join(kind)
         };
+        // tf2_msgs has no PyPI wheel: the project builds its own from `msgs/tf2_msgs` into the venv.
+        let dir = if !dir.exists() && package == "tf2_msgs" {
+            self.ours.join("../tf2_msgs").join(kind)
+        } else {
+            dir
+        };
         let path = dir.join(format!("{name}.{kind}"));
         std::fs::read_to_string(&path)
             .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
@@ -235,6 +241,15 @@ fn trace_all() -> Registry {
         s::DiagnosticStatus,
         s::TriggerRequest,
         s::TriggerResponse,
+        s::ColorRGBA,
+        s::Transform,
+        s::TransformStamped,
+        s::CompressedImage,
+        s::TFMessage,
+        s::UVCoordinate,
+        s::MeshFile,
+        s::Marker,
+        s::MarkerArray,
         a::ObjectDetection,
         a::ObjectDetectionArray,
         a::AffordanceSegmentation,
@@ -261,15 +276,31 @@ fn rust_types_match_their_interface_definitions() {
     };
     let messages: BTreeMap<&str, &[&str]> = BTreeMap::from([
         ("builtin_interfaces", &["Time", "Duration"][..]),
-        ("std_msgs", &["Header", "Bool", "Float64"][..]),
+        ("std_msgs", &["Header", "Bool", "Float64", "ColorRGBA"][..]),
         (
             "geometry_msgs",
-            &["Point", "Vector3", "Quaternion", "Pose", "PoseStamped"][..],
+            &[
+                "Point",
+                "Vector3",
+                "Quaternion",
+                "Pose",
+                "PoseStamped",
+                "Transform",
+                "TransformStamped",
+            ][..],
         ),
         (
             "sensor_msgs",
-            &["Image", "RegionOfInterest", "CameraInfo", "JointState"][..],
+            &[
+                "Image",
+                "RegionOfInterest",
+                "CameraInfo",
+                "JointState",
+                "CompressedImage",
+            ][..],
         ),
+        ("tf2_msgs", &["TFMessage"][..]),
+        ("visualization_msgs", &["Marker", "MarkerArray"][..]),
         (
             "trajectory_msgs",
             &["JointTrajectoryPoint", "JointTrajectory"][..],
@@ -309,7 +340,7 @@ fn rust_types_match_their_interface_definitions() {
             }
         }
     }
-    assert!(c.checked.len() >= 32, "checked only {:?}", c.checked);
+    assert!(c.checked.len() >= 41, "checked only {:?}", c.checked);
 }
 
 /// The checker run on definitions written to a temporary folder: the panic message of a mismatch.
