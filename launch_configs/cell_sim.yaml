@@ -34,3 +34,10 @@ nodes:
       urdf_path: "$(arg urdf)"
       object_choice: "$(arg object_choice)"  # the GAT chooses (gat), or the classifier alone (a baseline)
       use_sim_time: true                  # the sim bridge publishes /clock
+  - name: state_publisher                 # as robot_state_publisher: /robot_description, /tf_static, /tf
+    executable: state_publisher
+    respawn: true
+    parameters:
+      urdf_path: "$(arg urdf)"
+      publish_frequency: 20.0             # Hz, most /tf messages a second (joint states come at 100)
+      use_sim_time: true

@@ -558,6 +558,8 @@ fn the_project_launch_files_check() {
         "gat_segmenter",
         "grasp_proposer",
         "pick_client",
+        "state_publisher",
+        "debug_overlay",
     ] {
         std::os::unix::fs::symlink("/bin/true", bins.0.join(exe)).unwrap();
     }
