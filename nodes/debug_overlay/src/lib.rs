@@ -2,6 +2,7 @@
 //! `draw` has no DDS in it; `node` is the ROS wiring and the `--once PATH` command line.
 
 pub mod draw;
+pub mod markers;
 pub mod node;
 
 pub use node::run;

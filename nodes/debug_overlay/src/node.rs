@@ -1,16 +1,22 @@
 //! The overlay's ROS wiring. It listens to the camera and to what perception publishes, and
-//! publishes the overlay on `~/image` (bgr8, at most `rate_hz`); with `--once PATH` it writes the
-//! next overlay that has detections in it as a PNG and exits (0, or 1 on timeout).
+//! publishes the overlay on `~/image` (bgr8, at most `rate_hz`) and the same in 3-D as markers on
+//! `~/markers` (each time a result or the task changes); with `--once PATH` it writes the next
+//! overlay that has detections in it as a PNG and exits (0, or 1 on timeout).
 //!
 //! | direction | name | type | QoS |
 //! |---|---|---|---|
 //! | in | `/camera/color/image_raw` | sensor_msgs/Image | sensor data |
 //! | in | `/camera/color/camera_info` | sensor_msgs/CameraInfo | sensor data |
+//! | in | `/camera/depth/image_raw`, `/camera/depth/camera_info` | sensor_msgs | sensor data |
+//! | in | `/affgrasp/task` | std_msgs/String | reliable, depth 1 |
+//! | in | `/primitive_executor/chosen_grasp` | geometry_msgs/PoseStamped | reliable, transient local, depth 1 |
 //! | in | `/detector/detections` | affgrasp_msgs/ObjectDetectionArray | reliable, depth 5 |
 //! | in | `/gat_segmenter/affordance_masks` | affgrasp_msgs/AffordanceSegmentation | reliable, depth 5 |
 //! | in | `/grasp_proposer/grasp_candidates` | affgrasp_msgs/GraspCandidateArray | reliable, depth 5 |
 //! | out | `~/image` | sensor_msgs/Image (bgr8) | sensor data |
+//! | out | `~/markers` | visualization_msgs/MarkerArray | reliable, transient local, depth 1 |
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -19,7 +25,7 @@ use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, GraspCandidateArray, ObjectDetectionArray,
 };
-use affgrasp_cell::msgs::standard::{CameraInfo, Image};
+use affgrasp_cell::msgs::standard::{CameraInfo, Image, MarkerArray, PoseStamped};
 use affgrasp_cell::params::{load_config, Validate};
 use affgrasp_cell::qos;
 use affgrasp_cell::robot::RobotModel;
@@ -29,6 +35,7 @@ use futures::StreamExt;
 use serde::Deserialize;
 
 use crate::draw::{draw, to_message, write_png, Layers};
+use crate::markers::{markers, part_points, GripperSketch, PartPoints, Scene};
 
 pub const NODE_NAME: &str = "debug_overlay";
 
@@ -41,6 +48,18 @@ fn d_base() -> String {
 fn d_grasps() -> usize {
     3
 }
+fn d_tcp() -> String {
+    "tcp".into()
+}
+fn d_finger() -> String {
+    "left_finger_link".into()
+}
+fn d_stride() -> u32 {
+    2
+}
+
+/// Depth frames kept to find the one a segmentation was made from (by its stamp).
+const DEPTH_FRAMES: usize = 8;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -55,12 +74,23 @@ pub struct Config {
     /// How many of the best grasps to draw.
     #[serde(default = "d_grasps")]
     pub max_grasps: usize,
+    /// The tool-centre-point link and a finger link: the grasp markers' gripper sketch.
+    #[serde(default = "d_tcp")]
+    pub tcp_link: String,
+    #[serde(default = "d_finger")]
+    pub finger_link: String,
+    /// The part markers take every `part_stride`-th pixel of each mask, in both directions.
+    #[serde(default = "d_stride")]
+    pub part_stride: u32,
 }
 
 impl Validate for Config {
     fn validate(&self) -> Result<(), String> {
         if !(self.rate_hz > 0.0) {
             return Err("`rate_hz` must be positive".into());
+        }
+        if self.part_stride == 0 {
+            return Err("`part_stride` must be at least 1".into());
         }
         Ok(())
     }
@@ -88,6 +118,8 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let once = once_args(&args.program_args)?;
     let (cfg, sim_time) = load_config::<Config>(&args, &args.node_fqn(NODE_NAME))?;
     let robot = RobotModel::from_file(&cfg.urdf_path).context("loading the robot description")?;
+    let gripper = GripperSketch::from_robot(&robot, &cfg.tcp_link, &cfg.finger_link)
+        .context("the gripper for the grasp markers")?;
     let mut node = CellNode::start(NODE_NAME, &args, sim_time)?;
     let color_sub = node.subscription::<Image>("/camera/color/image_raw", qos::sensor_data())?;
     let info_sub =
@@ -102,8 +134,47 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         "/grasp_proposer/grasp_candidates",
         qos::reliable(5),
     )?;
+    let depth_sub = node.subscription::<Image>("/camera/depth/image_raw", qos::sensor_data())?;
+    let depth_info_sub =
+        node.subscription::<CameraInfo>("/camera/depth/camera_info", qos::sensor_data())?;
+    let task_sub = node.subscription::<String>("/affgrasp/task", qos::reliable(1))?;
+    let chosen_sub =
+        node.subscription::<PoseStamped>("/primitive_executor/chosen_grasp", qos::latched())?;
     let image_pub = node.publisher::<Image>("~/image", qos::sensor_data())?;
-    tracing::info!("ready: overlays on {}", node.resolve("~/image"));
+    let marker_pub = node.publisher::<MarkerArray>("~/markers", qos::latched())?;
+    tracing::info!(
+        "ready: overlays on {}, markers on {}",
+        node.resolve("~/image"),
+        node.resolve("~/markers")
+    );
+    let mut depths: VecDeque<Image> = VecDeque::with_capacity(DEPTH_FRAMES);
+    let (mut depth_info, mut task, mut parts) =
+        (None::<CameraInfo>, None::<String>, None::<PartPoints>);
+    let mut chosen = None::<PoseStamped>;
+    // The part points of a segmentation, from the depth frame it was made from (else the newest).
+    let place_parts = |seg: &AffordanceSegmentation,
+                       depths: &VecDeque<Image>,
+                       info: Option<&CameraInfo>|
+     -> anyhow::Result<Option<PartPoints>> {
+        let (Some(info), Some(newest)) = (info, depths.back()) else {
+            return Ok(None);
+        };
+        let depth = depths
+            .iter()
+            .find(|d| d.header.stamp == seg.header.stamp)
+            .unwrap_or(newest);
+        let camera = PinholeCamera::from_camera_info(info)?;
+        let camera_in_base = robot
+            .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
+            .with_context(|| format!("depth frame `{}`", depth.header.frame_id))?;
+        Ok(Some(part_points(
+            seg,
+            depth,
+            &camera,
+            &camera_in_base,
+            cfg.part_stride,
+        )?))
+    };
 
     let (mut info, mut dets, mut seg, mut grasps) = (None::<CameraInfo>, None, None, None);
     let mut last = Instant::now() - Duration::from_secs(10);
@@ -114,7 +185,21 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let det_s = det_sub.async_stream();
     let seg_s = seg_sub.async_stream();
     let grasp_s = grasp_sub.async_stream();
-    tokio::pin!(colors, infos, det_s, seg_s, grasp_s);
+    let depth_s = depth_sub.async_stream();
+    let depth_info_s = depth_info_sub.async_stream();
+    let task_s = task_sub.async_stream();
+    let chosen_s = chosen_sub.async_stream();
+    tokio::pin!(
+        colors,
+        infos,
+        det_s,
+        seg_s,
+        grasp_s,
+        depth_s,
+        depth_info_s,
+        task_s,
+        chosen_s
+    );
     let stop = shutdown_signal();
     tokio::pin!(stop);
     // ros2-client counts a publisher's readers only once one has matched (before that it logs an
@@ -122,7 +207,23 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let first_reader = image_pub.wait_for_subscription(&node.node);
     tokio::pin!(first_reader);
     let mut had_reader = false;
+    let mut dirty = false;
     loop {
+        if std::mem::take(&mut dirty) {
+            let scene = Scene {
+                detections: dets.as_ref(),
+                segmentation: seg.as_ref(),
+                parts: parts.as_ref(),
+                grasps: grasps.as_ref(),
+                max_grasps: cfg.max_grasps,
+                chosen_grasp: chosen.as_ref(),
+                task: task.as_deref(),
+            };
+            let stamp = dets.as_ref().map(|d| d.header.stamp).unwrap_or_default();
+            if let Err(e) = marker_pub.publish(markers(&scene, &gripper, &cfg.base_frame, stamp)) {
+                tracing::warn!("markers not published: {e:?}");
+            }
+        }
         let timeout = deadline.map_or(Duration::from_secs(3600), |d| {
             d.saturating_duration_since(Instant::now())
         });
@@ -131,9 +232,25 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
             _ = tokio::time::sleep(timeout) => anyhow::bail!("no frame with detections within the timeout"),
             _ = &mut first_reader, if !had_reader => had_reader = true,
             i = infos.next() => if let Some(Ok((m, _))) = i { info = Some(m) },
-            d = det_s.next() => if let Some(Ok((m, _))) = d { dets = Some(m) },
-            s = seg_s.next() => if let Some(Ok((m, _))) = s { seg = Some(m) },
-            g = grasp_s.next() => if let Some(Ok((m, _))) = g { grasps = Some(m) },
+            i = depth_info_s.next() => if let Some(Ok((m, _))) = i { depth_info = Some(m) },
+            d = depth_s.next() => if let Some(Ok((m, _))) = d {
+                if depths.len() == DEPTH_FRAMES {
+                    depths.pop_front();
+                }
+                depths.push_back(m);
+            },
+            d = det_s.next() => if let Some(Ok((m, _))) = d { dets = Some(m); dirty = true },
+            s = seg_s.next() => if let Some(Ok((m, _))) = s {
+                parts = place_parts(&m, &depths, depth_info.as_ref()).unwrap_or_else(|e| {
+                    tracing::warn!("no part markers: {e:#}");
+                    None
+                });
+                seg = Some(m);
+                dirty = true;
+            },
+            g = grasp_s.next() => if let Some(Ok((m, _))) = g { grasps = Some(m); dirty = true },
+            t = task_s.next() => if let Some(Ok((m, _))) = t { task = Some(m); chosen = None; dirty = true },
+            c = chosen_s.next() => if let Some(Ok((m, _))) = c { chosen = Some(m); dirty = true },
             c = colors.next() => {
                 let Some(Ok((color, _))) = c else { continue };
                 if last.elapsed() < period && once.is_none() {

@@ -9,6 +9,7 @@
 //! | out | `/arm_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
 //! | out | `/gripper_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
 //! | out | `/affgrasp/status` | diagnostic_msgs/DiagnosticStatus | reliable, depth 50 |
+//! | out | `~/chosen_grasp` | geometry_msgs/PoseStamped (the tcp at the grasp a task chose) | reliable, transient local, depth 1 |
 
 use std::future::Future;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -18,6 +19,7 @@ use std::time::{Duration, Instant};
 use affgrasp_cell::camera::PinholeCamera;
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::image::depth_metres;
+use affgrasp_cell::msgs::affgrasp::GraspCandidate;
 use affgrasp_cell::msgs::standard::{
     CameraInfo, DiagnosticStatus, Duration as RosDuration, Header, Image, JointState,
     JointTrajectory, JointTrajectoryPoint, KeyValue, PoseStamped,
@@ -45,9 +47,10 @@ use crate::watchdog::{silence, Silence, Waiting};
 
 pub const NODE_NAME: &str = "primitive_executor";
 
-/// Publishes `/affgrasp/status`.
+/// Publishes `/affgrasp/status` (and `~/chosen_grasp`).
 struct Status {
     publisher: Publisher<DiagnosticStatus>,
+    chosen_grasp: Option<Publisher<PoseStamped>>,
     name: String,
     /// The worker's "a goal runs" flag: cleared before a goal's last status (refused, failed,
     /// stopped, or all stages done) goes out, so that a client that has seen it can send the next
@@ -90,6 +93,17 @@ impl StatusSink for Status {
         };
         if let Err(e) = self.publisher.publish(msg) {
             tracing::warn!("status not published: {e:?}");
+        }
+    }
+
+    fn grasp_chosen(&self, header: &Header, grasp: &GraspCandidate) {
+        let Some(p) = &self.chosen_grasp else { return };
+        let msg = PoseStamped {
+            header: header.clone(),
+            pose: grasp.pose,
+        };
+        if let Err(e) = p.publish(msg) {
+            tracing::warn!("chosen grasp not published: {e:?}");
         }
     }
 }
@@ -361,6 +375,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let busy = Arc::new(AtomicBool::new(false));
     let status = Status {
         publisher: node.publisher::<DiagnosticStatus>("/affgrasp/status", qos::reliable(50))?,
+        chosen_grasp: Some(node.publisher::<PoseStamped>("~/chosen_grasp", qos::latched())?),
         name: node.name().to_string(),
         running: Some(busy.clone()),
         ended: AtomicBool::new(false),
@@ -397,6 +412,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let (job_tx, mut job_rx) = mpsc::channel::<Goal>(1);
     let refusals = Status {
         publisher: node.publisher::<DiagnosticStatus>("/affgrasp/status", qos::reliable(50))?,
+        chosen_grasp: None,
         name: status.name.clone(),
         running: None,
         ended: AtomicBool::new(false),

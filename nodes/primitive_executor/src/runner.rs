@@ -615,6 +615,9 @@ where
                 return None;
             }
         };
+        if let Some(g) = perceived.grasps.grasps.get(plan.grasp) {
+            self.status.grasp_chosen(&perceived.grasps.header, g);
+        }
         let detail = format!(
             "grasp {} (score {:.2}), {} stages",
             plan.grasp,

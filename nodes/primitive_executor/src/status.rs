@@ -4,6 +4,9 @@
 
 use std::fmt;
 
+use affgrasp_cell::msgs::affgrasp::GraspCandidate;
+use affgrasp_cell::msgs::standard::Header;
+
 /// The kind of goal a status belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GoalKind {
@@ -238,6 +241,10 @@ impl Report {
 /// Where the runner's statuses go: `/affgrasp/status` in the node, a list in tests.
 pub trait StatusSink {
     fn report(&self, report: Report);
+
+    /// The grasp a task chose (said before its `grasp chosen`), with the candidates' header (the
+    /// frame of its tool-centre-point pose). The node publishes it on `~/chosen_grasp`.
+    fn grasp_chosen(&self, _header: &Header, _grasp: &GraspCandidate) {}
 
     fn say(&self, goal: GoalKind, stage: Stage, state: GoalState, detail: &str) {
         self.report(Report {

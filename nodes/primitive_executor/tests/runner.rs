@@ -225,12 +225,16 @@ impl Perception for CannedPerception {
     }
 }
 
+/// The statuses said, and the grasps said chosen.
 #[derive(Default)]
-struct Recorded(Mutex<Vec<Report>>);
+struct Recorded(Mutex<Vec<Report>>, Mutex<Vec<(Header, GraspCandidate)>>);
 
 impl StatusSink for Recorded {
     fn report(&self, report: Report) {
         self.0.lock().unwrap().push(report);
+    }
+    fn grasp_chosen(&self, header: &Header, grasp: &GraspCandidate) {
+        self.1.lock().unwrap().push((header.clone(), grasp.clone()));
     }
 }
 
@@ -389,12 +393,16 @@ fn a_cut_task_runs_its_named_stages_in_order_and_ends_all_stages_done() {
         lines[0].starts_with("task: parse: done: cut cake"),
         "{lines:#?}"
     );
-    assert!(
-        lines
-            .iter()
-            .any(|l| l.starts_with("task: grasp chosen: done: grasp ")),
-        "{lines:#?}"
-    );
+    let said = lines
+        .iter()
+        .find_map(|l| l.strip_prefix("task: grasp chosen: done: grasp "))
+        .expect("grasp chosen");
+    // the grasp said chosen is the candidate the status names, in the candidates' frame
+    let index: usize = said.split(' ').next().unwrap().parse().unwrap();
+    let chosen = r.status().1.lock().unwrap().clone();
+    assert_eq!(chosen.len(), 1);
+    assert_eq!(chosen[0].0.frame_id, "base_link");
+    assert_eq!(chosen[0].1, perceived("knife").grasps.grasps[index]);
     // every motion went through the gate; the gripper opened and closed
     // pre-grasp, approach, lift; move above target, lower, six strokes, raise
     assert_eq!(r.arm.sent.len(), 3 + 9);
