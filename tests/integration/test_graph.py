@@ -2,9 +2,10 @@
 the launch file, and every topic and service with the type and the node a ROS 2 tool shows."""
 from __future__ import annotations
 
-NODES = {"sim_bridge", "primitive_executor", "detector", "gat_segmenter", "grasp_proposer"}
-# What only the sim's judge may read: a real cell has no such signal.
-GROUND_TRUTH_TOPICS = {"/gripper/holding"}
+NODES = {"sim_bridge", "primitive_executor", "detector", "gat_segmenter", "grasp_proposer", "state_publisher",
+         "debug_overlay"}
+# What only the sim's judge (and a viewer) may read: a real cell has no such signal.
+GROUND_TRUTH_TOPICS = {"/gripper/holding", "/sim/ground_truth/tf"}
 
 
 def is_ground_truth(topic: str) -> bool:
@@ -13,7 +14,13 @@ def is_ground_truth(topic: str) -> bool:
 # topic -> (type, the publishing nodes, subscribing nodes among others)
 TOPICS = {
     "/clock": ("rosgraph_msgs/msg/Clock", {"sim_bridge"}, set()),
-    "/joint_states": ("sensor_msgs/msg/JointState", {"sim_bridge"}, {"primitive_executor"}),
+    "/joint_states": ("sensor_msgs/msg/JointState", {"sim_bridge"}, {"primitive_executor", "state_publisher"}),
+    "/robot_description": ("std_msgs/msg/String", {"state_publisher"}, set()),
+    "/tf_static": ("tf2_msgs/msg/TFMessage", {"state_publisher"}, set()),
+    "/tf": ("tf2_msgs/msg/TFMessage", {"state_publisher"}, set()),
+    "/sim/ground_truth/tf": ("tf2_msgs/msg/TFMessage", {"sim_bridge"}, set()),
+    "/debug_overlay/markers": ("visualization_msgs/msg/MarkerArray", {"debug_overlay"}, set()),
+    "/primitive_executor/chosen_grasp": ("geometry_msgs/msg/PoseStamped", {"primitive_executor"}, {"debug_overlay"}),
     "/camera/color/image_raw": ("sensor_msgs/msg/Image", {"sim_bridge"}, {"detector", "gat_segmenter"}),
     "/camera/depth/image_raw": ("sensor_msgs/msg/Image", {"sim_bridge"}, {"detector", "grasp_proposer"}),
     "/camera/color/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, {"detector", "gat_segmenter"}),

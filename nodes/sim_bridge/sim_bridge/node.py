@@ -28,11 +28,12 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from rclpy.signals import SignalHandlerOptions
 
 from builtin_interfaces.msg import Time as TimeMsg
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, TransformStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory
 
 from . import frames, outcome
@@ -47,6 +48,11 @@ from .urdf import UrdfError
 CLOCK_PERIOD = 0.005  # s of sim time: the most between two /clock messages
 JOINT_STATE_PERIOD = 0.01  # 100 Hz sim time
 HOLDING_PERIOD = 1.0 / 30.0  # 30 Hz sim time
+GROUND_TRUTH_PERIOD = 0.1  # 10 Hz sim time
+# The objects' true poses, for viewers and the judge: frames GROUND_TRUTH_FRAME/<object id> in
+# base_link on their own topic, which no node of the cell reads (it is not /tf).
+GROUND_TRUTH_TOPIC = "/sim/ground_truth/tf"
+GROUND_TRUTH_FRAME = "ground_truth"
 RTF_LOG_PERIOD = 5.0  # s wall
 SLOW_LAP = 1.0  # s: a loop iteration longer than this is logged with where its time went
 MAX_LAG = 0.25  # s: further behind the wall clock than this, the sim stops trying to catch up
@@ -173,6 +179,7 @@ class SimBridgeNode(Node):
         self.pub_depth_info = self.create_publisher(CameraInfo, "camera/depth/camera_info", QOS_SENSOR)
         self.pub_cam_pose = self.create_publisher(PoseStamped, "camera/pose", QOS_LATCHED)
         self.pub_holding = self.create_publisher(Bool, "gripper/holding", QOS_STATE)
+        self.pub_truth = self.create_publisher(TFMessage, GROUND_TRUTH_TOPIC, QOS_STATE)
         self.create_subscription(JointTrajectory, "/arm_controller/joint_trajectory",
                                  lambda m: self._jobs.put(("arm", m)), QOS_STATE)
         self.create_subscription(JointTrajectory, "/gripper_controller/joint_trajectory",
@@ -358,6 +365,7 @@ class SimBridgeNode(Node):
         next_clock = t
         next_js = t
         next_hold = t
+        next_truth = t
         next_cam = t
         next_save = t
         wall0, sim0 = time.monotonic(), t
@@ -396,6 +404,9 @@ class SimBridgeNode(Node):
                 if t >= next_hold - 1e-9:
                     self.pub_holding.publish(Bool(data=sim.holding()))
                     next_hold = max(next_hold + HOLDING_PERIOD, t)
+                if t >= next_truth - 1e-9:
+                    self._publish_ground_truth(t)
+                    next_truth = max(next_truth + GROUND_TRUTH_PERIOD, t)
             lap.mark(f"{n} steps")
             for event in sim.take_events():
                 self.log.warn(event)
@@ -428,6 +439,19 @@ class SimBridgeNode(Node):
         msg.name = js.names
         msg.position, msg.velocity, msg.effort = js.position, js.velocity, js.effort
         self.pub_js.publish(msg)
+
+    def _publish_ground_truth(self, t: float) -> None:
+        msg = TFMessage()
+        for oid, (p, q) in self.sim.object_poses().items():
+            tf = TransformStamped()
+            tf.header.stamp = _stamp(t)
+            tf.header.frame_id = BASE_LINK
+            tf.child_frame_id = f"{GROUND_TRUTH_FRAME}/{oid}"
+            tf.transform.translation.x, tf.transform.translation.y, tf.transform.translation.z = map(float, p)
+            r = tf.transform.rotation
+            r.w, r.x, r.y, r.z = map(float, q)
+            msg.transforms.append(tf)
+        self.pub_truth.publish(msg)
 
     def _camera_info(self, stamp) -> CameraInfo:
         ci = CameraInfo()

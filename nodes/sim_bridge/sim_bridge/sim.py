@@ -243,6 +243,12 @@ class Simulator:
     def outcome(self) -> dict:
         return outcome.trial_outcome(self.bm, self.data, self.initial_positions, touched=self.touched)
 
+    def object_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Ground truth, for the judge and viewers only: each scene object's body pose in base_link,
+        position and quaternion (w, x, y, z)."""
+        return {oid: (self.data.xpos[b].copy(), self.data.xquat[b].copy())
+                for oid, b in self.bm.object_bodies.items()}
+
     def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Optical frame pose in base_link (= world): position, quaternion (w, x, y, z)."""
         b = self.bm.camera_body

@@ -116,10 +116,11 @@ def test_node_publishes_and_serves(node, client):
     from sensor_msgs.msg import CameraInfo, Image, JointState
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
+    from tf2_msgs.msg import TFMessage
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
     proc, log, tmp = node
-    got = {k: [] for k in ("clock", "js", "rgb", "depth", "rgb_info", "depth_info", "pose", "holding")}
+    got = {k: [] for k in ("clock", "js", "rgb", "depth", "rgb_info", "depth_info", "pose", "holding", "truth")}
 
     def keep(key, limit=400):
         def cb(m):
@@ -138,6 +139,7 @@ def test_node_publishes_and_serves(node, client):
                                qos_profile_sensor_data)
     client.create_subscription(PoseStamped, "/camera/pose", keep("pose", 10), latched)
     client.create_subscription(Bool, "/gripper/holding", keep("holding", 1000), rel)
+    client.create_subscription(TFMessage, "/sim/ground_truth/tf", keep("truth", 100), rel)
     ok = _spin_until(client, lambda: all(len(v) >= 1 for v in got.values()) and len(got["rgb"]) >= 2
                      and len(got["depth"]) >= 2, 40.0)
     assert proc.poll() is None, log.read_text()
@@ -227,6 +229,12 @@ def test_node_publishes_and_serves(node, client):
     assert abs(k["lift_height"]) < 0.005 and out["lifted"] == []
     assert out["sim_time"] > 0 and isinstance(out["contacts"], list)
     assert set(out["finger_contacts"]) == {"left_finger_link", "right_finger_link"}
+    # the same objects' poses as ground truth on their own topic (not /tf), in base_link
+    truth = got["truth"][-1][1].transforms
+    assert {t.child_frame_id for t in truth} == {f"ground_truth/{o}" for o in out["objects"]}
+    assert all(t.header.frame_id == "base_link" for t in truth)
+    knife = next(t.transform.translation for t in truth if t.child_frame_id == "ground_truth/knife_1")
+    assert (knife.x, knife.y, knife.z) == pytest.approx(k["position"], abs=1e-3)
     assert any(c["geom1"] == "table/top" or c["geom2"] == "table/top" for c in out["contacts"])
 
     # --- part labels: the image of the parts in view, as the judge reads it
