@@ -9,11 +9,33 @@ use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
+macro_rules! embed {
+    ($pkg:literal, $name:literal) => {
+        (
+            $pkg,
+            $name,
+            include_str!(concat!("../../../msgs/", $pkg, "/msg/", $name, ".msg")),
+        )
+    };
+}
+
 /// Environment variable with extra definition directories (`:`-separated), searched first.
 pub const PATH_VAR: &str = "AFFGRASP_MSG_PATH";
 
 const SEPARATOR: &str =
     "================================================================================";
+
+/// The project's own definitions, built into the binary, so that the tool writes their schemas
+/// wherever it runs (no checkout needed): found after the search path. A test checks that this
+/// is every `.msg` under `msgs/`.
+const EMBEDDED: &[(&str, &str, &str)] = &[
+    embed!("affgrasp_msgs", "AffordanceSegmentation"),
+    embed!("affgrasp_msgs", "GraspCandidate"),
+    embed!("affgrasp_msgs", "GraspCandidateArray"),
+    embed!("affgrasp_msgs", "ObjectDetection"),
+    embed!("affgrasp_msgs", "ObjectDetectionArray"),
+    embed!("tf2_msgs", "TFMessage"),
+];
 
 #[derive(Debug, Error, PartialEq, Eq)]
 pub enum SchemaError {
@@ -126,7 +148,7 @@ pub struct SearchPath {
 
 impl SearchPath {
     /// `AFFGRASP_MSG_PATH`, then `$AFFGRASP_VENV/share`, each `$AMENT_PREFIX_PATH` entry's
-    /// `share`, and this repository's `msgs/`.
+    /// `share` (then the embedded definitions of `msgs/`).
     pub fn from_env() -> Self {
         let mut dirs = Vec::new();
         if let Ok(p) = std::env::var(PATH_VAR) {
@@ -138,7 +160,6 @@ impl SearchPath {
         if let Ok(p) = std::env::var("AMENT_PREFIX_PATH") {
             dirs.extend(std::env::split_paths(&p).map(|d| d.join("share")));
         }
-        dirs.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../msgs"));
         SearchPath { dirs }
     }
 
@@ -160,12 +181,19 @@ impl SearchPath {
     fn read_msg(&self, t: &TypeName) -> Result<String, SchemaError> {
         self.find(t, "msg")
             .and_then(|p| std::fs::read_to_string(p).ok())
+            .or_else(|| {
+                EMBEDDED
+                    .iter()
+                    .find(|(p, n, _)| *p == t.package && *n == t.name)
+                    .map(|(_, _, text)| text.to_string())
+            })
             .ok_or_else(|| SchemaError::NotFound {
                 type_name: t.full(),
                 searched: self
                     .dirs
                     .iter()
                     .map(|d| d.display().to_string())
+                    .chain(["the definitions built in from msgs/".to_string()])
                     .collect::<Vec<_>>()
                     .join(":"),
             })
@@ -300,6 +328,49 @@ mod tests {
     }
 
     #[test]
+    fn the_embedded_definitions_are_every_msg_of_the_project_unchanged() {
+        let msgs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../msgs");
+        let mut on_disk = vec![];
+        for pkg in std::fs::read_dir(&msgs).unwrap() {
+            let dir = pkg.unwrap().path().join("msg");
+            let Ok(files) = std::fs::read_dir(&dir) else {
+                continue;
+            };
+            for f in files {
+                let f = f.unwrap().path();
+                let package = dir
+                    .parent()
+                    .unwrap()
+                    .file_name()
+                    .unwrap()
+                    .to_str()
+                    .unwrap()
+                    .to_string();
+                let name = f.file_stem().unwrap().to_str().unwrap().to_string();
+                on_disk.push((package, name, std::fs::read_to_string(&f).unwrap()));
+            }
+        }
+        on_disk.sort();
+        let mut embedded: Vec<_> = EMBEDDED
+            .iter()
+            .map(|(p, n, t)| (p.to_string(), n.to_string(), t.to_string()))
+            .collect();
+        embedded.sort();
+        assert_eq!(embedded, on_disk);
+        // found with nothing on the search path
+        let sp = SearchPath::new(vec![]);
+        let t = TypeName::parse("affgrasp_msgs/msg/GraspCandidate").unwrap();
+        assert!(sp.read_msg(&t).unwrap().contains("geometry_msgs/Pose pose"));
+        let e = sp
+            .definition("affgrasp_msgs/msg/GraspCandidate")
+            .unwrap_err();
+        assert!(
+            matches!(e, SchemaError::NotFound { ref type_name, .. } if type_name == "geometry_msgs/msg/Pose"),
+            "{e:?}"
+        );
+    }
+
+    #[test]
     fn a_missing_definition_names_the_type() {
         let (_d, sp) = tree();
         let e = sp.definition("demo_msgs/msg/Nope").unwrap_err();
@@ -310,10 +381,9 @@ mod tests {
 
     #[test]
     fn standard_definitions_from_the_venv_match_rosbag2_layout() {
-        // Only where the project venv is present (scripts/setup.sh).
-        let Ok(venv) = std::env::var("AFFGRASP_VENV") else {
-            return;
-        };
+        let venv = std::env::var("AFFGRASP_VENV").expect(
+            "AFFGRASP_VENV is not set: run the tests through scripts/test.sh, which sets up the venv",
+        );
         let sp = SearchPath::new(vec![Path::new(&venv).join("share")]);
         let text = sp.definition("sensor_msgs/msg/Image").unwrap();
         assert!(text.contains("\nMSG: std_msgs/Header\n"));
