@@ -3,7 +3,8 @@
 //! legend with the camera's intrinsics and pose and every object geom's ground-truth geometry.
 //! A frame that is missing or damaged panics the test that loads it, naming the file.
 //!
-//! [`phrasings`]: the task-string phrasing sets (`tests/data/phrasings`).
+//! [`phrasings`]: the task-string phrasing sets (`tests/data/phrasings`); [`readme`]: a node
+//! README's parameter table against its config.
 
 use std::fs::File;
 use std::io::BufReader;
@@ -13,6 +14,7 @@ use affgrasp_cell::camera::PinholeCamera;
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 pub mod phrasings;
+pub mod readme;
 
 /// One rendered frame.
 pub struct Fixture {

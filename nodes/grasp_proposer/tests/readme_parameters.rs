@@ -1,0 +1,14 @@
+//! The README's parameter table names exactly the fields of `Config` (plus `use_sim_time`).
+
+use grasp_proposer::answer::GraspArea;
+use grasp_proposer::config::Config;
+
+#[test]
+fn readme_parameter_table_matches_config() {
+    affgrasp_fixtures::readme::assert_readme_documents::<Config>(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"),
+        |t| {
+            t.trace_simple_type::<GraspArea>().unwrap();
+        },
+    );
+}
