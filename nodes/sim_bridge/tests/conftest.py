@@ -22,6 +22,14 @@ def only_loopback() -> bool:
     return sorted(line.split(":")[0].strip() for line in lines) == ["lo"]
 
 
+def pytest_runtest_setup(item):
+    """A test marked `dds` fails outside a loopback-only namespace, before it speaks DDS: it is
+    neither run where DDS could leave the machine nor passed over."""
+    if item.get_closest_marker("dds") and not only_loopback():
+        pytest.fail("DDS tests run only inside a network namespace with only lo: "
+                    "scripts/netns.sh \"$AFFGRASP_PYTHON\" -m pytest nodes/sim_bridge/tests", pytrace=False)
+
+
 @pytest.fixture(scope="session")
 def urdf_path() -> str:
     return str(URDF)

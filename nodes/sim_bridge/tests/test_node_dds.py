@@ -20,10 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import PKG_ROOT, SCENES, URDF, only_loopback
+from conftest import PKG_ROOT, SCENES, URDF
 
-pytestmark = [pytest.mark.dds,
-              pytest.mark.skipif(not only_loopback(), reason="DDS tests run only in a loopback-only netns")]
+pytestmark = [pytest.mark.dds]  # run inside a loopback-only namespace, else they fail (conftest.py)
 
 DOMAIN = random.Random(os.getpid() ^ int(time.time())).randrange(20, 200)
 

@@ -8,11 +8,10 @@ import time
 import numpy as np
 import pytest
 
-from conftest import URDF, only_loopback
+from conftest import URDF
 from test_node_dds import DOMAIN, _spin_until, _start
 
-pytestmark = [pytest.mark.dds,
-              pytest.mark.skipif(not only_loopback(), reason="DDS tests run only in a loopback-only netns")]
+pytestmark = [pytest.mark.dds]  # run inside a loopback-only namespace, else they fail (conftest.py)
 
 NARROW_MIN = [-0.3, -0.6, 0.25]  # a box whose floor is 25 cm above the table (home's tcp is at 30 cm)
 NARROW_MAX = [0.85, 0.6, 0.9]
