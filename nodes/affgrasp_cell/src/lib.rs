@@ -10,7 +10,6 @@
 //! - [`camera`]: the pinhole camera model from sensor_msgs/CameraInfo.
 //! - [`rgbd_crop`]: pixel boxes and square RGB-D crops around them (the detector's and the
 //!   segmenter's model inputs), mapped back to full-image pixels.
-//! - [`launch_file`]: launch files (`launch_configs/*.yaml`).
 //! - [`logging`]: one `tracing` set-up for every node.
 //! - [`onnx_runtime`]: where the ONNX Runtime shared library is.
 //! - [`perception`]: the client side of the perception services, as the task runner calls them.
@@ -21,7 +20,6 @@ pub mod camera;
 pub mod cell_node;
 pub mod height_map;
 pub mod image;
-pub mod launch_file;
 pub mod msgs;
 pub mod params;
 pub mod perception;

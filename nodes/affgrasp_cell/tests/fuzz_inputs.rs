@@ -1,15 +1,12 @@
-//! Property tests (proptest) on the text a user hands the cell: task strings, launch files and
-//! parameter files. Whatever the input, the parsers answer Ok or a typed error with a message,
-//! and never panic (cases per target: `affgrasp_fuzz`).
+//! Property tests (proptest) on the text a user hands the cell: task strings and parameter files
+//! (launch files: affgrasp_launch's tests). Whatever the input, the parsers answer Ok or a typed
+//! error with a message, and never panic (cases per target: `affgrasp_fuzz`).
 
-use std::path::Path;
-
-use affgrasp_cell::launch_file::LaunchFile;
 use affgrasp_cell::params::Parameters;
 use affgrasp_cell::ros_args::RosArgs;
 use affgrasp_cell::task::{parse_task, Task};
-use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
+use affgrasp_fuzz::{edited, fuzz};
 
 /// Tasks as people type them: a polite start, a verb, fillers, a target, a named tool, end
 /// punctuation, in random case and spacing; now and then a word from outside the vocabulary or
@@ -116,62 +113,6 @@ fn fuzz_parse_task_task_like_text() {
         }
         Ok(first)
     });
-}
-
-/// A real launch file with random edits: bytes deleted, inserted or replaced, lines repeated.
-fn edited(original: &'static str) -> impl Strategy<Value = String> {
-    let edit = (
-        0usize..4,
-        any::<prop::sample::Index>(),
-        0usize..12,
-        ".{0,6}",
-    );
-    prop::collection::vec(edit, 0..4).prop_map(move |edits| {
-        let mut s: Vec<char> = original.chars().collect();
-        for (kind, at, len, text) in edits {
-            let i = at.index(s.len().max(1)).min(s.len());
-            let j = (i + len).min(s.len());
-            match kind {
-                0 => {
-                    s.drain(i..j);
-                }
-                1 => {
-                    s.splice(i..i, text.chars());
-                }
-                2 => {
-                    s.splice(i..j, text.chars());
-                }
-                _ => {
-                    let dup: Vec<char> = s[i..j].to_vec();
-                    s.splice(j..j, dup);
-                }
-            }
-        }
-        s.into_iter().collect()
-    })
-}
-
-const FULL_CELL: &str = include_str!("../../../launch_configs/full_cell.yaml");
-
-#[test]
-fn fuzz_launch_file_parser() {
-    let path = Path::new("fuzzed.yaml");
-    let strategy = prop_oneof![edited(FULL_CELL), any::<String>()];
-    fuzz(
-        "launch file parser",
-        strategy,
-        |text| match LaunchFile::parse(&text, path) {
-            Ok(_) => Ok(true),
-            Err(e) => {
-                let msg = e.to_string();
-                prop_assert!(
-                    msg.contains("fuzzed.yaml"),
-                    "the error names the file: {msg}"
-                );
-                Ok(false)
-            }
-        },
-    );
 }
 
 #[derive(Debug, serde::Deserialize)]

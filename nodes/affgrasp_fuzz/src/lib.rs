@@ -6,6 +6,7 @@
 //! with more and shows the count lines they print.
 
 pub use proptest;
+use proptest::arbitrary::any;
 use proptest::strategy::Strategy;
 use proptest::test_runner::{Config, TestCaseError, TestRunner};
 
@@ -68,6 +69,39 @@ pub fn fuzz<S: Strategy>(
         c.refused
     );
     c
+}
+
+/// A real input file with random edits: characters deleted, inserted or replaced, runs repeated.
+pub fn edited(original: &'static str) -> impl Strategy<Value = String> {
+    let edit = (
+        0usize..4,
+        any::<proptest::sample::Index>(),
+        0usize..12,
+        ".{0,6}",
+    );
+    proptest::collection::vec(edit, 0..4).prop_map(move |edits| {
+        let mut s: Vec<char> = original.chars().collect();
+        for (kind, at, len, text) in edits {
+            let i = at.index(s.len().max(1)).min(s.len());
+            let j = (i + len).min(s.len());
+            match kind {
+                0 => {
+                    s.drain(i..j);
+                }
+                1 => {
+                    s.splice(i..i, text.chars());
+                }
+                2 => {
+                    s.splice(i..j, text.chars());
+                }
+                _ => {
+                    let dup: Vec<char> = s[i..j].to_vec();
+                    s.splice(j..j, dup);
+                }
+            }
+        }
+        s.into_iter().collect()
+    })
 }
 
 #[cfg(test)]

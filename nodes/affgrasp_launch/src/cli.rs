@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use affgrasp_cell::launch_file::parse_cli_argument;
+use crate::launch_file::parse_cli_argument;
 
 pub const USAGE: &str = "usage: affgrasp_launch [--check] [--print] FILE.yaml [NAME:=VALUE ...]
   --check   resolve and validate the launch file and its programs, print \"FILE: ok, N nodes\"

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use affgrasp_cell::launch_file::{LaunchPlan, NodeSpec, Program};
+use crate::launch_file::{LaunchPlan, NodeSpec, Program};
 use serde_yaml::{Mapping, Value};
 
 /// Where programs come from.

@@ -1,7 +1,7 @@
 //! The launcher of the Aff-Grasp cell.
 //!
 //! `affgrasp_launch [--check] [--print] FILE.yaml [NAME:=VALUE ...]` runs the nodes of a launch
-//! file ([`affgrasp_cell::launch_file`]), prefixes their output with `[<name>] `, waits until each
+//! file ([`launch_file`]), prefixes their output with `[<name>] `, waits until each
 //! has joined the ROS graph, and stops them all together.
 //!
 //! The decisions are plain functions ([`cli`], [`commands`], [`supervise`]); the processes
@@ -15,6 +15,7 @@ pub mod cli;
 pub mod commands;
 pub mod graph;
 pub mod launch;
+pub mod launch_file;
 pub mod logging;
 pub mod supervise;
 

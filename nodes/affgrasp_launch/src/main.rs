@@ -3,10 +3,10 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use affgrasp_cell::launch_file::resolve;
 use affgrasp_launch::cli::{Cli, Mode, USAGE};
 use affgrasp_launch::commands::{check_programs, command_lines, ProgramEnv};
 use affgrasp_launch::exit_code;
+use affgrasp_launch::launch_file::resolve;
 
 fn main() -> ExitCode {
     affgrasp_launch::logging::init();

@@ -6,6 +6,8 @@
 //! arguments:                       # NAME:=VALUE on the command line; no default = required
 //!   rate: {default: "15.0", description: "camera rate, Hz"}
 //! environment: {MUJOCO_GL: osmesa} # for every node of this file and of its includes
+//! remappings:                      # for every node of this file and of its includes
+//!   /camera/color/image_raw: /wrist/color/image_raw
 //! include:                         # other launch files whose nodes join this launch
 //!   - file: "$(dirname)/cell_sim.yaml"
 //!     arguments: {rate: "$(arg rate)"}
@@ -32,7 +34,9 @@
 //!
 //! Flattening ([`resolve`]): the nodes of each include come first, in include order, then the
 //! file's own nodes. A node's environment is the environment of each enclosing file, outermost
-//! first, then the included file's own, then the node's (the nearer one wins). Arguments are not
+//! first, then the included file's own, then the node's (the nearer one wins). Remappings go the
+//! same way, as ROS 2 launch's `SetRemap` does: a node's own rules first, then its file's, then
+//! each enclosing file's; ROS applies the first rule that matches a name. Arguments are not
 //! inherited by includes: an include passes them explicitly. Every error names the file.
 
 use std::collections::BTreeMap;
@@ -101,6 +105,9 @@ pub struct LaunchFile {
     pub arguments: BTreeMap<String, ArgumentDecl>,
     #[serde(default)]
     pub environment: BTreeMap<String, String>,
+    /// `from: to`, for every node of this file and of its includes (after their own rules).
+    #[serde(default)]
+    pub remappings: Mapping,
     #[serde(default)]
     pub include: Vec<IncludeDecl>,
     #[serde(default)]
@@ -283,7 +290,7 @@ pub fn resolve(path: &Path, cli_args: &[(String, String)]) -> Result<LaunchPlan,
         &root,
         cli_args,
         "on the command line",
-        &BTreeMap::new(),
+        &Outer::default(),
         &mut stack,
         &mut nodes,
     )?;
@@ -435,11 +442,41 @@ fn valid_namespace(s: &str) -> bool {
     s == "/" || (s.starts_with('/') && !s.ends_with('/') && s[1..].split('/').all(valid_ros_name))
 }
 
+/// What the enclosing files hand an included one: their environment and remapping rules.
+#[derive(Debug, Default, Clone)]
+struct Outer {
+    environment: BTreeMap<String, String>,
+    /// nearest file's rules first
+    remappings: Vec<(String, String)>,
+}
+
+/// `from: to` rules of a mapping, substituted; `at` names where they are written.
+fn remapping_rules(
+    rules: &Mapping,
+    at: &str,
+    sub: &dyn Fn(&str, String) -> Result<String, LaunchError>,
+    invalid: &dyn Fn(String) -> LaunchError,
+) -> Result<Vec<(String, String)>, LaunchError> {
+    let mut out = Vec::new();
+    for (k, v) in rules {
+        let (Some(from), Some(to)) = (k.as_str(), v.as_str()) else {
+            return Err(invalid(format!(
+                "{at}: remapping {k:?}: {v:?} must map a name to a name (strings)"
+            )));
+        };
+        out.push((
+            sub(from, format!("{at}.remappings"))?,
+            sub(to, format!("{at}.remappings.{from}"))?,
+        ));
+    }
+    Ok(out)
+}
+
 fn resolve_into(
     path: &Path,
     given: &[(String, String)],
     origin: &str,
-    outer_env: &BTreeMap<String, String>,
+    outer: &Outer,
     stack: &mut Vec<PathBuf>,
     out: &mut Vec<NodeSpec>,
 ) -> Result<LaunchFile, LaunchError> {
@@ -512,10 +549,20 @@ fn resolve_into(
             .map_err(subst_err(location))
     };
 
-    let mut env = outer_env.clone();
+    let invalid = |what: String| LaunchError::Invalid {
+        path: path.to_path_buf(),
+        what,
+    };
+    let mut env = outer.environment.clone();
     for (k, v) in &file.environment {
         env.insert(k.clone(), sub(v, format!("environment.{k}"))?);
     }
+    let mut file_remaps = remapping_rules(&file.remappings, "file", &sub, &invalid)?;
+    file_remaps.extend(outer.remappings.iter().cloned());
+    let inner = Outer {
+        environment: env.clone(),
+        remappings: file_remaps.clone(),
+    };
 
     stack.push(path.to_path_buf());
     for (i, inc) in file.include.iter().enumerate() {
@@ -530,7 +577,7 @@ fn resolve_into(
             inc_args.push((k.clone(), sub(v, format!("include[{i}].arguments.{k}"))?));
         }
         let origin = format!("by the include in {}", path.display());
-        resolve_into(&target, &inc_args, &origin, &env, stack, out).map_err(|e| match e {
+        resolve_into(&target, &inc_args, &origin, &inner, stack, out).map_err(|e| match e {
             // A missing include names the including file too.
             LaunchError::Read { path: p, source } => LaunchError::Invalid {
                 path: path.to_path_buf(),
@@ -542,10 +589,6 @@ fn resolve_into(
     stack.pop();
 
     for (i, n) in file.nodes.iter().enumerate() {
-        let invalid = |what: String| LaunchError::Invalid {
-            path: path.to_path_buf(),
-            what,
-        };
         let name = sub(&n.name, format!("nodes[{i}].name"))?;
         if !valid_ros_name(&name) {
             return Err(invalid(format!(
@@ -592,18 +635,8 @@ fn resolve_into(
             let v = substitute_value(v, &scope).map_err(subst_err(loc))?;
             parameters.insert(k.clone(), v);
         }
-        let mut remappings = Vec::new();
-        for (k, v) in &n.remappings {
-            let (Some(from), Some(to)) = (k.as_str(), v.as_str()) else {
-                return Err(invalid(format!(
-                    "{at}: remapping {k:?}: {v:?} must map a name to a name (strings)"
-                )));
-            };
-            remappings.push((
-                sub(from, format!("{at}.remappings"))?,
-                sub(to, format!("{at}.remappings.{from}"))?,
-            ));
-        }
+        let mut remappings = remapping_rules(&n.remappings, &at, &sub, &invalid)?;
+        remappings.extend(file_remaps.iter().cloned());
         let mut environment = env.clone();
         for (k, v) in &n.environment {
             environment.insert(k.clone(), sub(v, format!("{at}.environment.{k}"))?);
@@ -728,6 +761,64 @@ nodes:
     respawn: true
     environment: {LEVEL: node}
 "#;
+
+    #[test]
+    fn file_remappings_reach_every_node_of_the_file_and_its_includes_after_their_own() {
+        let d = Dir::new("remap");
+        let top = d.write(
+            "top.yaml",
+            r#"
+arguments:
+  camera: {default: /wrist}
+remappings: {/camera/color/image_raw: "$(arg camera)/color/image_raw", /x: /top_x}
+include:
+  - file: mid.yaml
+nodes:
+  - name: client
+    executable: pick_client
+"#,
+        );
+        d.write(
+            "mid.yaml",
+            r#"
+remappings: {/x: /mid_x}
+nodes:
+  - name: detector
+    executable: detector
+    remappings: {/x: /own_x}
+  - name: sim_bridge
+    python_module: sim_bridge
+"#,
+        );
+        let plan = resolve(&top, &[]).unwrap();
+        let rules = |name: &str| -> Vec<(String, String)> {
+            let n = plan.nodes.iter().find(|n| n.name == name).unwrap();
+            n.remappings.clone()
+        };
+        let pair = |a: &str, b: &str| (a.to_string(), b.to_string());
+        let color = pair("/camera/color/image_raw", "/wrist/color/image_raw");
+        // the node's own rule first, then its file's, then the including file's
+        assert_eq!(
+            rules("detector"),
+            [
+                pair("/x", "/own_x"),
+                pair("/x", "/mid_x"),
+                color.clone(),
+                pair("/x", "/top_x")
+            ]
+        );
+        assert_eq!(
+            rules("sim_bridge"),
+            [pair("/x", "/mid_x"), color.clone(), pair("/x", "/top_x")]
+        );
+        assert_eq!(rules("client"), [color, pair("/x", "/top_x")]);
+        let bad = d.write("bad.yaml", "remappings: {/a: [1]}\nnodes: []\n");
+        let e = err(&bad, &[]);
+        assert!(
+            e.contains("bad.yaml") && e.contains("file: remapping"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn resolves_includes_substitutions_and_environment() {
