@@ -8,6 +8,8 @@
 //!   remapping and [`qos`] presets.
 //! - [`robot`]: the URDF as the one description of the robot, with forward kinematics.
 //! - [`camera`]: the pinhole camera model from sensor_msgs/CameraInfo.
+//! - [`camera_frames`] and [`camera_service`]: the one skeleton of the camera-fed services (frames
+//!   with one stamp-matching policy, the first-frame gate, the reply); a node supplies a handler.
 //! - [`rgbd_crop`]: pixel boxes and square RGB-D crops around them (the detector's and the
 //!   segmenter's model inputs), mapped back to full-image pixels.
 //! - [`logging`]: one `tracing` set-up for every node.
@@ -17,6 +19,8 @@
 //! - [`startup`]: a camera-fed node's start-up (model warm-up, requests held until the first frames).
 
 pub mod camera;
+pub mod camera_frames;
+pub mod camera_service;
 pub mod cell_node;
 pub mod height_map;
 pub mod image;

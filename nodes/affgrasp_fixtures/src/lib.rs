@@ -11,6 +11,7 @@ use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
 use affgrasp_cell::camera::PinholeCamera;
+use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 pub mod phrasings;
@@ -99,6 +100,51 @@ impl Fixture {
             rgb,
             labels,
             meta,
+        }
+    }
+
+    /// The colour image as a sensor_msgs/Image (`rgb8`) with `header`.
+    pub fn color_image(&self, header: &Header) -> Image {
+        let (w, h) = (self.camera.width, self.camera.height);
+        Image {
+            header: header.clone(),
+            width: w,
+            height: h,
+            encoding: "rgb8".into(),
+            step: w * 3,
+            data: self.rgb.clone(),
+            ..Default::default()
+        }
+    }
+
+    /// The depth image as a sensor_msgs/Image (`32FC1`, metres) with `header`.
+    pub fn depth_image(&self, header: &Header) -> Image {
+        let (w, h) = (self.camera.width, self.camera.height);
+        Image {
+            header: header.clone(),
+            width: w,
+            height: h,
+            encoding: "32FC1".into(),
+            step: w * 4,
+            data: self.depth.iter().flat_map(|d| d.to_le_bytes()).collect(),
+            ..Default::default()
+        }
+    }
+
+    /// The camera's sensor_msgs/CameraInfo (pinhole, no distortion) with `header`.
+    pub fn camera_info(&self, header: &Header) -> CameraInfo {
+        let c = &self.camera;
+        CameraInfo {
+            header: header.clone(),
+            width: c.width,
+            height: c.height,
+            k: [c.fx, 0.0, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0],
+            p: [
+                c.fx, 0.0, c.cx, 0.0, 0.0, c.fy, c.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
+            ],
+            distortion_model: "plumb_bob".into(),
+            d: vec![0.0; 5],
+            ..Default::default()
         }
     }
 

@@ -21,6 +21,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use affgrasp_cell::camera::PinholeCamera;
+use affgrasp_cell::camera_service::{COLOR_INFO_TOPIC, COLOR_TOPIC, DEPTH_INFO_TOPIC, DEPTH_TOPIC};
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, GraspCandidateArray, ObjectDetectionArray,
@@ -121,9 +122,8 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let gripper = GripperSketch::from_robot(&robot, &cfg.tcp_link, &cfg.finger_link)
         .context("the gripper for the grasp markers")?;
     let mut node = CellNode::start(NODE_NAME, &args, sim_time)?;
-    let color_sub = node.subscription::<Image>("/camera/color/image_raw", qos::sensor_data())?;
-    let info_sub =
-        node.subscription::<CameraInfo>("/camera/color/camera_info", qos::sensor_data())?;
+    let color_sub = node.subscription::<Image>(COLOR_TOPIC, qos::sensor_data())?;
+    let info_sub = node.subscription::<CameraInfo>(COLOR_INFO_TOPIC, qos::sensor_data())?;
     let det_sub =
         node.subscription::<ObjectDetectionArray>("/detector/detections", qos::reliable(5))?;
     let seg_sub = node.subscription::<AffordanceSegmentation>(
@@ -134,9 +134,8 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         "/grasp_proposer/grasp_candidates",
         qos::reliable(5),
     )?;
-    let depth_sub = node.subscription::<Image>("/camera/depth/image_raw", qos::sensor_data())?;
-    let depth_info_sub =
-        node.subscription::<CameraInfo>("/camera/depth/camera_info", qos::sensor_data())?;
+    let depth_sub = node.subscription::<Image>(DEPTH_TOPIC, qos::sensor_data())?;
+    let depth_info_sub = node.subscription::<CameraInfo>(DEPTH_INFO_TOPIC, qos::sensor_data())?;
     let task_sub = node.subscription::<String>("/affgrasp/task", qos::reliable(1))?;
     let chosen_sub =
         node.subscription::<PoseStamped>("/primitive_executor/chosen_grasp", qos::latched())?;

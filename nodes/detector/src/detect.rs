@@ -1,16 +1,48 @@
 //! One DetectObjects request answered from one RGB-D frame, with no DDS: proposals from depth,
 //! a class for each from the crop classifier, and the task's target among them.
 
-use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::image::{depth_metres, rgb_bytes};
+use affgrasp_cell::camera::{CameraError, PinholeCamera};
+use affgrasp_cell::image::{depth_metres, rgb_bytes, ImageError};
 use affgrasp_cell::msgs::affgrasp::{ObjectDetection, ObjectDetectionArray};
 use affgrasp_cell::msgs::standard::{
     CameraInfo, Image, Point, RegionOfInterest, Vector3 as RosVector3,
 };
 use nalgebra::{Isometry3, Point3};
 
-use crate::proposals::{propose, Proposal, ProposalParams};
-use crate::recognition::{RgbImage, TargetRecognizer};
+use crate::proposals::{propose, Proposal, ProposalError, ProposalParams};
+use crate::recognition::{RecognitionError, RgbImage, TargetRecognizer};
+
+/// Why a frame gives no detections. The text reaches `/affgrasp/status` unchanged.
+#[derive(Debug, thiserror::Error)]
+pub enum DetectError {
+    #[error("colour {color_w}x{color_h} and depth {depth_w}x{depth_h} differ")]
+    SizesDiffer {
+        color_w: u32,
+        color_h: u32,
+        depth_w: u32,
+        depth_h: u32,
+    },
+    /// A colour node's frame always has its colour image; this is a wiring fault.
+    #[error("the frame has no colour image")]
+    NoColour,
+    #[error("camera info: {0}")]
+    CameraInfo(#[from] CameraError),
+    #[error("depth image: {0}")]
+    Depth(ImageError),
+    #[error("colour image: {0}")]
+    Color(ImageError),
+    #[error("proposals: {0}")]
+    Proposals(#[from] ProposalError),
+    #[error("no object on the table")]
+    NothingOnTheTable,
+    #[error("crops: {0}")]
+    Crops(RecognitionError),
+    #[error("classifier: {0}")]
+    Classifier(RecognitionError),
+    /// `seen`: each detection's label and score.
+    #[error("no `{target}` in the scene (seen: {})", seen.join(", "))]
+    NoTarget { target: String, seen: Vec<String> },
+}
 
 fn point(p: &Point3<f64>) -> Point {
     Point {
@@ -53,21 +85,22 @@ pub fn detect(
     params: &ProposalParams,
     recognizer: &mut TargetRecognizer,
     target: &str,
-) -> Result<ObjectDetectionArray, String> {
+) -> Result<ObjectDetectionArray, DetectError> {
     if (color.width, color.height) != (depth.width, depth.height) {
-        return Err(format!(
-            "colour {}x{} and depth {}x{} differ",
-            color.width, color.height, depth.width, depth.height
-        ));
+        return Err(DetectError::SizesDiffer {
+            color_w: color.width,
+            color_h: color.height,
+            depth_w: depth.width,
+            depth_h: depth.height,
+        });
     }
-    let camera = PinholeCamera::from_camera_info(info).map_err(|e| format!("camera info: {e}"))?;
-    let depth_m = depth_metres(depth).map_err(|e| format!("depth image: {e}"))?;
-    let rgb = rgb_bytes(color).map_err(|e| format!("colour image: {e}"))?;
+    let camera = PinholeCamera::from_camera_info(info)?;
+    let depth_m = depth_metres(depth).map_err(DetectError::Depth)?;
+    let rgb = rgb_bytes(color).map_err(DetectError::Color)?;
     let t0 = std::time::Instant::now();
-    let proposals = propose(&depth_m, &camera, camera_in_base, None, params)
-        .map_err(|e| format!("proposals: {e}"))?;
+    let proposals = propose(&depth_m, &camera, camera_in_base, None, params)?;
     if proposals.is_empty() {
-        return Err("no object on the table".into());
+        return Err(DetectError::NothingOnTheTable);
     }
     let image = RgbImage {
         rgb: &rgb,
@@ -78,11 +111,11 @@ pub fn detect(
     let boxes: Vec<_> = proposals.iter().map(|p| p.bbox).collect();
     let crops = recognizer
         .crops(&image, &boxes)
-        .map_err(|e| format!("crops: {e}"))?;
+        .map_err(DetectError::Crops)?;
     let t_crops = t0.elapsed();
     let scores = recognizer
         .classify(&crops)
-        .map_err(|e| format!("classifier: {e}"))?;
+        .map_err(DetectError::Classifier)?;
     let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
     tracing::debug!(
         proposals_ms = ms(t_proposals),
@@ -133,12 +166,11 @@ pub fn detect(
         recognizer
             .match_target(target, &scores)
             .map(|m| detections[m.proposal].id.clone())
-            .ok_or_else(|| {
-                let seen: Vec<String> = detections
-                    .iter()
+            .ok_or_else(|| DetectError::NoTarget {
+                target: target.to_string(),
+                seen: (detections.iter())
                     .map(|d| format!("{} ({:.2})", d.label, d.score))
-                    .collect();
-                format!("no `{target}` in the scene (seen: {})", seen.join(", "))
+                    .collect(),
             })?
     };
     Ok(ObjectDetectionArray {

@@ -19,7 +19,7 @@
 use std::path::{Path, PathBuf};
 
 use affgrasp_cell::msgs::affgrasp::ObjectDetectionArray;
-use affgrasp_cell::msgs::standard::{CameraInfo, Image};
+use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image};
 use affgrasp_cell::rgbd_crop::PixelBox;
 use affgrasp_fixtures::Fixture;
 use affgrasp_fuzz::fuzz;
@@ -65,36 +65,12 @@ struct Frame {
 }
 
 fn frame(fx: &Fixture) -> Frame {
-    let (w, h) = (fx.camera.width, fx.camera.height);
-    let color = Image {
-        width: w,
-        height: h,
-        encoding: "rgb8".into(),
-        step: w * 3,
-        data: fx.rgb.clone(),
-        ..Default::default()
-    };
-    let depth = Image {
-        width: w,
-        height: h,
-        encoding: "32FC1".into(),
-        step: w * 4,
-        data: fx.depth.iter().flat_map(|d| d.to_le_bytes()).collect(),
-        ..Default::default()
-    };
-    let c = &fx.camera;
-    let info = CameraInfo {
-        width: w,
-        height: h,
-        k: [c.fx, 0.0, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0],
-        p: [
-            c.fx, 0.0, c.cx, 0.0, 0.0, c.fy, c.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
-        ],
-        distortion_model: "plumb_bob".into(),
-        d: vec![0.0; 5],
-        ..Default::default()
-    };
-    Frame { color, depth, info }
+    let header = Header::default();
+    Frame {
+        color: fx.color_image(&header),
+        depth: fx.depth_image(&header),
+        info: fx.camera_info(&header),
+    }
 }
 
 /// Any u32, with the edges and in-image values more often than chance would give them.
@@ -317,6 +293,7 @@ impl Detect {
             &mut self.recognizer.borrow_mut(),
             target,
         )
+        .map_err(|e| e.to_string())
     }
 }
 

@@ -2,17 +2,74 @@
 //! candidate, run GAT on the batch, score each object for the task's affordance, and return the
 //! chosen object's parts as full-image masks with their 3-D centroids in the base frame.
 
-use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::image::{box_in_image, depth_metres, mask_image, rgb_bytes};
+use affgrasp_cell::camera::{CameraError, PinholeCamera};
+use affgrasp_cell::image::{box_in_image, depth_metres, mask_image, rgb_bytes, ImageError};
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, ObjectDetection, SegmentAffordancesRequest,
 };
 use affgrasp_cell::msgs::standard::{CameraInfo, Image, Point};
-use affgrasp_cell::rgbd_crop::{crop_rgbd, CropParams, CropWindow, PixelBox};
+use affgrasp_cell::rgbd_crop::{crop_rgbd, CropError, CropParams, CropWindow, PixelBox};
 use nalgebra::{Isometry3, Point3};
 
-use crate::model::{Crop, GatModel};
+use crate::model::{Crop, GatModel, ModelError};
 use crate::selection::{choose, object_parts, Candidate};
+
+/// Why a request has no segmentation. The text reaches `/affgrasp/status` unchanged.
+#[derive(Debug, thiserror::Error)]
+pub enum SegmentError {
+    /// A colour node's frame always has its colour image; this is a wiring fault.
+    #[error("the frame has no colour image")]
+    NoColour,
+    #[error("the model knows no `{affordance}` affordance (it has {})", classes.join(", "))]
+    UnknownAffordance {
+        affordance: String,
+        classes: Vec<String>,
+    },
+    #[error("the model has no `grasp` class")]
+    NoGraspClass,
+    #[error("no candidate objects")]
+    NoCandidates,
+    #[error("camera info is {info_w}x{info_h} but the colour image is {color_w}x{color_h}")]
+    InfoSize {
+        info_w: u32,
+        info_h: u32,
+        color_w: u32,
+        color_h: u32,
+    },
+    #[error("the depth image is {depth_w}x{depth_h} but the colour image is {color_w}x{color_h}")]
+    DepthSize {
+        depth_w: u32,
+        depth_h: u32,
+        color_w: u32,
+        color_h: u32,
+    },
+    #[error("detection {id}: {source}")]
+    BoxOutside { id: String, source: ImageError },
+    #[error("camera info: {0}")]
+    CameraInfo(#[from] CameraError),
+    #[error("depth image: {0}")]
+    Depth(ImageError),
+    #[error("colour image: {0}")]
+    Color(ImageError),
+    #[error("crop of {id}: {source}")]
+    Crop { id: String, source: CropError },
+    #[error("GAT: {0}")]
+    Gat(#[from] ModelError),
+    /// `scores`: each candidate's id and score.
+    #[error(
+        "no object affords {affordance} (scores: {}; at least {min_score:.2} needed)",
+        scores.join(", ")
+    )]
+    NoObjectAffords {
+        affordance: String,
+        scores: Vec<String>,
+        min_score: f32,
+    },
+    #[error("{0} has no graspable part in view")]
+    NoGraspablePart(String),
+    #[error("the {part} part of {id} has no valid depth")]
+    PartWithoutDepth { part: String, id: String },
+}
 
 #[derive(Debug)]
 pub struct Segmented {
@@ -52,18 +109,22 @@ pub fn check_request(
     color: &Image,
     depth: &Image,
     info: &CameraInfo,
-) -> Result<(), String> {
+) -> Result<(), SegmentError> {
     if (info.width, info.height) != (color.width, color.height) {
-        return Err(format!(
-            "camera info is {}x{} but the colour image is {}x{}",
-            info.width, info.height, color.width, color.height
-        ));
+        return Err(SegmentError::InfoSize {
+            info_w: info.width,
+            info_h: info.height,
+            color_w: color.width,
+            color_h: color.height,
+        });
     }
     if (depth.width, depth.height) != (color.width, color.height) {
-        return Err(format!(
-            "the depth image is {}x{} but the colour image is {}x{}",
-            depth.width, depth.height, color.width, color.height
-        ));
+        return Err(SegmentError::DepthSize {
+            depth_w: depth.width,
+            depth_h: depth.height,
+            color_w: color.width,
+            color_h: color.height,
+        });
     }
     for d in dets {
         let b = &d.r#box;
@@ -72,7 +133,10 @@ pub fn check_request(
             color.width,
             color.height,
         )
-        .map_err(|e| format!("detection {}: {e}", d.id))?;
+        .map_err(|source| SegmentError::BoxOutside {
+            id: d.id.clone(),
+            source,
+        })?;
     }
     Ok(())
 }
@@ -86,9 +150,11 @@ fn part_point(
     depth: &[f32],
     camera: &PinholeCamera,
     camera_in_base: &Isometry3<f64>,
-) -> Result<Point, String> {
-    centroid(mask, depth, camera, camera_in_base)
-        .ok_or_else(|| format!("the {what} part of {id} has no valid depth"))
+) -> Result<Point, SegmentError> {
+    centroid(mask, depth, camera, camera_in_base).ok_or_else(|| SegmentError::PartWithoutDepth {
+        part: what.to_string(),
+        id: id.to_string(),
+    })
 }
 
 /// Mean of the mask's back-projected points, in the base frame.
@@ -128,35 +194,32 @@ pub fn segment(
     crop_margin: f64,
     min_area_px: usize,
     min_score: f32,
-) -> Result<Segmented, String> {
+) -> Result<Segmented, SegmentError> {
     let classes = model.metadata().classes.clone();
     let aff = classes
         .iter()
         .position(|c| *c == req.affordance)
-        .ok_or_else(|| {
-            format!(
-                "the model knows no `{}` affordance (it has {})",
-                req.affordance,
-                classes.join(", ")
-            )
+        .ok_or_else(|| SegmentError::UnknownAffordance {
+            affordance: req.affordance.clone(),
+            classes: classes.clone(),
         })?;
     let grasp = classes
         .iter()
         .position(|c| c == "grasp")
-        .ok_or("the model has no `grasp` class")?;
+        .ok_or(SegmentError::NoGraspClass)?;
     let dets: &[ObjectDetection] = if req.handover {
         &req.detections.detections[..req.detections.detections.len().min(1)]
     } else {
         &req.detections.detections
     };
     if dets.is_empty() {
-        return Err("no candidate objects".into());
+        return Err(SegmentError::NoCandidates);
     }
     check_request(dets, color, depth, info)?;
     let (w, h) = (color.width, color.height);
-    let camera = PinholeCamera::from_camera_info(info).map_err(|e| format!("camera info: {e}"))?;
-    let depth_m = depth_metres(depth).map_err(|e| format!("depth image: {e}"))?;
-    let rgb = rgb_bytes(color).map_err(|e| format!("colour image: {e}"))?;
+    let camera = PinholeCamera::from_camera_info(info)?;
+    let depth_m = depth_metres(depth).map_err(SegmentError::Depth)?;
+    let rgb = rgb_bytes(color).map_err(SegmentError::Color)?;
     let [size_h, size_w] = model.metadata().input_size;
     let params = CropParams {
         size: size_w.max(size_h) as u32,
@@ -175,8 +238,12 @@ pub fn segment(
             h: d.r#box.height,
         };
         crops.push(
-            crop_rgbd(&rgb, Some(&depth_m), w, h, b, &params)
-                .map_err(|e| format!("crop of {}: {e}", d.id))?,
+            crop_rgbd(&rgb, Some(&depth_m), w, h, b, &params).map_err(|source| {
+                SegmentError::Crop {
+                    id: d.id.clone(),
+                    source,
+                }
+            })?,
         );
     }
     let inputs: Vec<Crop<'_>> = crops
@@ -189,7 +256,7 @@ pub fn segment(
         })
         .collect();
     let t_crops = t0.elapsed();
-    let maps = model.infer(&inputs).map_err(|e| format!("GAT: {e}"))?;
+    let maps = model.infer(&inputs)?;
     let t_infer = t0.elapsed();
     let labels: Vec<_> = maps.iter().map(|m| model.decode(m)).collect();
     let parts: Vec<_> = dets
@@ -221,21 +288,16 @@ pub fn segment(
         crops = dets.len(),
         "segment stages"
     );
-    let best = choose(&parts, min_score).ok_or_else(|| {
-        let seen: Vec<String> = dets
-            .iter()
-            .zip(&scores)
+    let best = choose(&parts, min_score).ok_or_else(|| SegmentError::NoObjectAffords {
+        affordance: req.affordance.clone(),
+        scores: (dets.iter().zip(&scores))
             .map(|(d, s)| format!("{} {:.2}", d.id, s))
-            .collect();
-        format!(
-            "no object affords {} (scores: {}; at least {min_score:.2} needed)",
-            req.affordance,
-            seen.join(", ")
-        )
+            .collect(),
+        min_score,
     })?;
     let p = &parts[best];
     if p.graspable_pixels == 0 {
-        return Err(format!("{} has no graspable part in view", dets[best].id));
+        return Err(SegmentError::NoGraspablePart(dets[best].id.clone()));
     }
     let b = dets[best].r#box;
     let local = |m: &[bool]| -> Vec<bool> {
@@ -328,12 +390,16 @@ mod tests {
             det(0, 0, u32::MAX, 1),
             det(630, 0, 20, 5),
         ] {
-            let e = check_request(&[bad], &c, &d, &i).unwrap_err();
+            let e = check_request(&[bad], &c, &d, &i).unwrap_err().to_string();
             assert!(e.starts_with("detection obj_0: box at"), "{e}");
         }
-        let e = check_request(&[], &c, &d, &info(320, 240)).unwrap_err();
+        let e = check_request(&[], &c, &d, &info(320, 240))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("camera info is 320x240"), "{e}");
-        let e = check_request(&[], &c, &image(320, 240), &i).unwrap_err();
+        let e = check_request(&[], &c, &image(320, 240), &i)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("the depth image is 320x240"), "{e}");
     }
 
@@ -350,7 +416,8 @@ mod tests {
                 &cam,
                 &Isometry3::identity(),
             )
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
             assert_eq!(e, "the functional part of obj_3 has no valid depth");
         }
         let p = part_point(

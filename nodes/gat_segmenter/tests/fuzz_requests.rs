@@ -96,7 +96,7 @@ struct Request {
 /// The frame and, as detections, every object of the legend with its box and its mask local to
 /// the box (what the detector sends); the task is "cut".
 fn request(fx: &Fixture) -> Request {
-    let (w, h) = (fx.camera.width, fx.camera.height);
+    let w = fx.camera.width;
     let header = Header {
         stamp: Time {
             sec: 17,
@@ -130,35 +130,9 @@ fn request(fx: &Fixture) -> Request {
             }
         })
         .collect();
-    let color = Image {
-        header: header.clone(),
-        width: w,
-        height: h,
-        encoding: "rgb8".into(),
-        step: w * 3,
-        data: fx.rgb.clone(),
-        ..Default::default()
-    };
-    let depth = Image {
-        header: header.clone(),
-        width: w,
-        height: h,
-        encoding: "32FC1".into(),
-        step: w * 4,
-        data: fx.depth.iter().flat_map(|d| d.to_le_bytes()).collect(),
-        ..Default::default()
-    };
-    let [fxx, fyy, cx, cy] = [fx.camera.fx, fx.camera.fy, fx.camera.cx, fx.camera.cy];
-    let info = CameraInfo {
-        header: header.clone(),
-        width: w,
-        height: h,
-        k: [fxx, 0.0, cx, 0.0, fyy, cy, 0.0, 0.0, 1.0],
-        p: [fxx, 0.0, cx, 0.0, 0.0, fyy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
-        distortion_model: "plumb_bob".into(),
-        d: vec![0.0; 5],
-        ..Default::default()
-    };
+    let color = fx.color_image(&header);
+    let depth = fx.depth_image(&header);
+    let info = fx.camera_info(&header);
     Request {
         req: SegmentAffordancesRequest {
             detections: ObjectDetectionArray {
@@ -613,6 +587,7 @@ impl Segmenter {
             MIN_AREA_PX,
             MIN_SCORE,
         )
+        .map_err(|e| e.to_string())
     }
 
     /// `run` on the request with `damages`, with the answer checked.

@@ -1,13 +1,40 @@
 //! One ProposeGrasps request answered from one depth frame, with no DDS.
 
-use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::image::{depth_metres, mask_in_image};
+use affgrasp_cell::camera::{CameraError, PinholeCamera};
+use affgrasp_cell::image::{depth_metres, mask_in_image, ImageError};
 use affgrasp_cell::msgs::affgrasp::{GraspCandidate, GraspCandidateArray, ProposeGraspsRequest};
 use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image, Pose};
 use nalgebra::Isometry3;
 
-use crate::antipodal::{propose_grasps, GraspInput, GraspParams};
+use crate::antipodal::{propose_grasps, GraspError, GraspInput, GraspParams, Rejections};
 use crate::grasp::gripper::GripperGeometry;
+
+/// Why a request has no grasps. The text reaches `/affgrasp/status` unchanged.
+#[derive(Debug, thiserror::Error)]
+pub enum AnswerError {
+    #[error("camera info: {0}")]
+    CameraInfo(#[from] CameraError),
+    #[error("depth image: {0}")]
+    Depth(ImageError),
+    #[error("the {part} mask does not fit its box: {source}")]
+    MaskOutside { part: String, source: ImageError },
+    #[error("the other part's mask does not fit its box: {0}")]
+    OtherMaskOutside(ImageError),
+    #[error("no grasp on the {part} part: {source}")]
+    Sampling { part: String, source: GraspError },
+    #[error(
+        "no grasp on the {part} part of {object}: {candidates} candidates rejected (table {}, \
+         collision {}, closes on nothing {}, another object between the fingers {}, too wide {})",
+        rejected.table, rejected.collision, rejected.closes_on_nothing,
+        rejected.other_object_between_fingers, rejected.too_wide
+    )]
+    AllRejected {
+        part: String,
+        object: String,
+        candidates: usize,
+        rejected: Rejections,
+    },
+}
 
 /// How far (pixels) the object's segmented parts are widened to count as its own.
 pub const OWN_MARGIN_PX: usize = 1;
@@ -61,15 +88,15 @@ pub fn answer(
     gripper: &GripperGeometry,
     params: &GraspParams,
     area: GraspArea,
-) -> Result<GraspCandidateArray, String> {
+) -> Result<GraspCandidateArray, AnswerError> {
     let seg = &req.segmentation;
     let (mask_img, mut part) = if req.handover {
         (&seg.functional_mask, seg.affordance.clone())
     } else {
         (&seg.graspable_mask, "grasp".to_string())
     };
-    let camera = PinholeCamera::from_camera_info(info).map_err(|e| format!("camera info: {e}"))?;
-    let depth_m = depth_metres(depth).map_err(|e| format!("depth image: {e}"))?;
+    let camera = PinholeCamera::from_camera_info(info)?;
+    let depth_m = depth_metres(depth).map_err(AnswerError::Depth)?;
     let b = &seg.r#box;
     let mask = mask_in_image(
         mask_img,
@@ -77,7 +104,10 @@ pub fn answer(
         depth.width,
         depth.height,
     )
-    .map_err(|e| format!("the {part} mask does not fit its box: {e}"))?;
+    .map_err(|source| AnswerError::MaskOutside {
+        part: part.clone(),
+        source,
+    })?;
     // Obstacles: everything in view. The object's own pixels are those of its two segmented parts
     // (widened by OWN_MARGIN_PX for their edges): the other part (the handle next to a hammer's
     // head) must not be hit, but it is not another object between the fingers. Everything else
@@ -94,7 +124,7 @@ pub fn answer(
         depth.width,
         depth.height,
     )
-    .map_err(|e| format!("the other part's mask does not fit its box: {e}"))?;
+    .map_err(AnswerError::OtherMaskOutside)?;
     let (w, h) = (depth.width as usize, depth.height as usize);
     let object: Vec<bool> = mask.iter().zip(&other).map(|(a, b)| *a || *b).collect();
     let mask = match area {
@@ -116,16 +146,17 @@ pub fn answer(
         scene_mask: Some(&scene),
         own_mask: Some(&own),
     };
-    let set = propose_grasps(&input, gripper, params)
-        .map_err(|e| format!("no grasp on the {part} part: {e}"))?;
+    let set = propose_grasps(&input, gripper, params).map_err(|source| AnswerError::Sampling {
+        part: part.clone(),
+        source,
+    })?;
     if set.grasps.is_empty() {
-        let r = &set.rejections;
-        return Err(format!(
-            "no grasp on the {part} part of {}: {} candidates rejected (table {}, collision {}, closes on nothing {}, \
-             another object between the fingers {}, too wide {})",
-            seg.object_id, set.candidates, r.table, r.collision, r.closes_on_nothing, r.other_object_between_fingers,
-            r.too_wide
-        ));
+        return Err(AnswerError::AllRejected {
+            part,
+            object: seg.object_id.clone(),
+            candidates: set.candidates,
+            rejected: set.rejections,
+        });
     }
     Ok(GraspCandidateArray {
         header: Header {

@@ -5,7 +5,6 @@
 pub mod answer;
 pub mod antipodal;
 pub mod config;
-pub mod depth_frames;
 pub mod grasp;
 pub mod node;
 

@@ -7,7 +7,7 @@
 //! `affgrasp_fuzz`).
 
 use affgrasp_cell::msgs::affgrasp::{AffordanceSegmentation, ProposeGraspsRequest};
-use affgrasp_cell::msgs::standard::{CameraInfo, Image, RegionOfInterest};
+use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image, RegionOfInterest};
 use affgrasp_cell::robot::RobotModel;
 use affgrasp_fixtures::Fixture;
 use affgrasp_fuzz::fuzz;
@@ -66,26 +66,8 @@ fn base() -> Base {
         },
         handover: false,
     };
-    let depth = Image {
-        width: w,
-        height: h,
-        encoding: "32FC1".into(),
-        step: w * 4,
-        data: fx.depth.iter().flat_map(|d| d.to_le_bytes()).collect(),
-        ..Default::default()
-    };
-    let c = &fx.camera;
-    let info = CameraInfo {
-        width: w,
-        height: h,
-        k: [c.fx, 0.0, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0],
-        p: [
-            c.fx, 0.0, c.cx, 0.0, 0.0, c.fy, c.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
-        ],
-        distortion_model: "plumb_bob".into(),
-        d: vec![0.0; 5],
-        ..Default::default()
-    };
+    let depth = fx.depth_image(&Header::default());
+    let info = fx.camera_info(&Header::default());
     Base {
         fx,
         request,
@@ -203,6 +185,7 @@ fn fuzz_propose_grasps_requests_with_damaged_boxes_masks_and_images() {
             &params,
             GraspArea::Part,
         )
+        .map_err(|e| e.to_string())
     };
     assert!(propose(&[]).is_ok_and(|a| !a.grasps.is_empty()));
     let strategy = prop::collection::vec(damage(), 0..3);

@@ -5,7 +5,7 @@
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, GraspCandidateArray, ProposeGraspsRequest,
 };
-use affgrasp_cell::msgs::standard::{CameraInfo, Image, RegionOfInterest};
+use affgrasp_cell::msgs::standard::{Header, Image, RegionOfInterest};
 use affgrasp_cell::robot::RobotModel;
 use affgrasp_fixtures::Fixture;
 use grasp_proposer::answer::{answer, GraspArea};
@@ -79,23 +79,8 @@ fn propose(fx: &Fixture, area: GraspArea) -> GraspCandidateArray {
         },
         handover: false,
     };
-    let depth = Image {
-        width: w,
-        height: h,
-        encoding: "32FC1".into(),
-        step: w * 4,
-        data: fx.depth.iter().flat_map(|d| d.to_le_bytes()).collect(),
-        ..Default::default()
-    };
-    let cam = &fx.camera;
-    let info = CameraInfo {
-        width: w,
-        height: h,
-        k: [cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0],
-        distortion_model: "plumb_bob".into(),
-        d: vec![0.0; 5],
-        ..Default::default()
-    };
+    let depth = fx.depth_image(&Header::default());
+    let info = fx.camera_info(&Header::default());
     let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/affgrasp_arm.urdf");
     let gripper = GripperGeometry::from_robot(&RobotModel::from_file(urdf).unwrap()).unwrap();
     answer(

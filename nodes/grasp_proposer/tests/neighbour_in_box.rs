@@ -131,6 +131,7 @@ fn propose(with_block: bool) -> Result<GraspCandidateArray, String> {
         &params,
         GraspArea::Part,
     )
+    .map_err(|e| e.to_string())
 }
 
 /// Grasps whose fingers close with the block's centre between their pads (1 cm to each side of

@@ -17,6 +17,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use affgrasp_cell::camera::PinholeCamera;
+use affgrasp_cell::camera_service::{DEPTH_INFO_TOPIC, DEPTH_TOPIC};
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::image::depth_metres;
 use affgrasp_cell::msgs::affgrasp::GraspCandidate;
@@ -404,8 +405,8 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
             &mut node,
             Duration::from_secs_f64(planner.config.perception_timeout_s),
         )?,
-        depth: node.subscription::<Image>("/camera/depth/image_raw", qos::sensor_data())?,
-        info: node.subscription::<CameraInfo>("/camera/depth/camera_info", qos::sensor_data())?,
+        depth: node.subscription::<Image>(DEPTH_TOPIC, qos::sensor_data())?,
+        info: node.subscription::<CameraInfo>(DEPTH_INFO_TOPIC, qos::sensor_data())?,
         last: Default::default(),
     };
 

@@ -1,0 +1,222 @@
+//! The one skeleton of the cell's camera-fed services (the detector, the segmenter, the grasp
+//! proposer): it owns the camera subscriptions, one [`FrameStore`], the first-frame gate, timing,
+//! the published answer and the reply. A node implements [`CameraHandler`]: one request answered
+//! from one frame, with its own typed error, in plain code with no DDS.
+//!
+//! | direction | name | type | QoS |
+//! |---|---|---|---|
+//! | in | `/camera/color/image_raw` (colour nodes) | sensor_msgs/Image | sensor data |
+//! | in | `/camera/depth/image_raw` | sensor_msgs/Image | sensor data |
+//! | in | `/camera/color/camera_info` (colour nodes), `/camera/depth/camera_info` (depth only) | sensor_msgs/CameraInfo | sensor data |
+//! | out | the node's answer topic | the handler's `Published` | reliable, depth 5 |
+//! | service | the node's service | the handler's `Service` | services |
+//!
+//! Every name is a ROS name, remappable with `--ros-args -r` or a launch file's `remappings`.
+
+use std::time::{Duration, Instant};
+
+use futures::StreamExt;
+use nalgebra::Isometry3;
+use serde::Serialize;
+
+use crate::camera_frames::{Frame, FramePolicy, FrameStore, Streams};
+use crate::cell_node::{shutdown_signal, CellNode};
+use crate::msgs::standard::{CameraInfo, Image, Time};
+use crate::msgs::{RosMessage, RosService};
+use crate::qos;
+use crate::robot::RobotModel;
+use crate::startup::FirstFrameGate;
+
+pub const COLOR_TOPIC: &str = "/camera/color/image_raw";
+pub const DEPTH_TOPIC: &str = "/camera/depth/image_raw";
+pub const COLOR_INFO_TOPIC: &str = "/camera/color/camera_info";
+pub const DEPTH_INFO_TOPIC: &str = "/camera/depth/camera_info";
+
+/// The request and response of a handler's service.
+pub type Request<H> = <<H as CameraHandler>::Service as RosService>::Request;
+pub type Response<H> = <<H as CameraHandler>::Service as RosService>::Response;
+
+/// One frame to answer from, with the camera's pose in the base frame (from the URDF).
+pub struct CameraFrame<'a> {
+    pub frame: Frame<'a>,
+    pub camera_in_base: Isometry3<f64>,
+}
+
+/// A node's answer to one request from one frame.
+pub trait CameraHandler {
+    type Service: RosService;
+    /// What each answer publishes on the node's answer topic.
+    type Published: RosMessage + Serialize + std::fmt::Debug + 'static;
+    type Answer;
+    /// Why a request has no answer. Its text goes into the reply's `message` unchanged, and
+    /// from there onto `/affgrasp/status`.
+    type Error: std::fmt::Display;
+
+    /// Runs once after the camera is subscribed (the first frames come meanwhile): model warm-up.
+    fn warm_up(&mut self) -> anyhow::Result<()>;
+    /// What the node serves with, for its "ready" log line.
+    fn describe(&self) -> String;
+    /// The stamp of the frame a request is about (the frame its detections or masks came
+    /// from); `None`: the newest frame.
+    fn frame_stamp(&self, req: &Request<Self>) -> Option<Time>;
+    fn handle(
+        &mut self,
+        req: &Request<Self>,
+        frame: &CameraFrame<'_>,
+    ) -> Result<Self::Answer, Self::Error>;
+    fn published(answer: &Self::Answer) -> Self::Published;
+    /// The reply: the answer, or the failure's text.
+    fn reply(answer: Result<Self::Answer, String>) -> Response<Self>;
+    /// Logs an answer that took `ms` milliseconds.
+    fn log_answer(req: &Request<Self>, answer: &Self::Answer, ms: f64);
+    /// Words for a failed request's error line, e.g. "detection for `cake` failed".
+    fn failure(req: &Request<Self>) -> String;
+}
+
+/// Where a camera service listens and how it picks frames.
+#[derive(Debug, Clone)]
+pub struct CameraServiceSpec {
+    /// The service name, e.g. `~/detect_objects`.
+    pub service: String,
+    /// The topic every answer is published on, e.g. `~/detections`.
+    pub answers: String,
+    pub streams: Streams,
+    pub policy: FramePolicy,
+    /// A request before the camera's first frames waits this long after start-up for them.
+    pub first_frame_wait: Duration,
+    /// The frame the camera's pose is looked up in.
+    pub base_frame: String,
+}
+
+/// The camera's pose in `base_frame` for a frame's `frame_id`.
+fn camera_in_base(
+    robot: &RobotModel,
+    base_frame: &str,
+    depth: &Image,
+) -> Result<Isometry3<f64>, String> {
+    robot
+        .fixed_transform(base_frame, &depth.header.frame_id)
+        .map_err(|e| format!("camera frame `{}`: {e}", depth.header.frame_id))
+}
+
+/// Answers one request from the store: the frame by the policy, the camera's pose, the handler.
+fn answer<H: CameraHandler>(
+    handler: &mut H,
+    req: &Request<H>,
+    frames: &FrameStore,
+    now: f64,
+    robot: &RobotModel,
+    spec: &CameraServiceSpec,
+) -> Result<H::Answer, String> {
+    let stamp = handler.frame_stamp(req);
+    let frame = (frames.frame(stamp.as_ref(), now, &spec.policy)).map_err(|e| e.to_string())?;
+    if frame.offset_s > 0.0 {
+        let s = stamp.unwrap_or_default();
+        tracing::warn!(
+            "no complete frame at the request's stamp {}.{:09}; using the one {:.3} s away",
+            s.sec,
+            s.nanosec,
+            frame.offset_s
+        );
+    }
+    let camera_in_base = camera_in_base(robot, &spec.base_frame, frame.depth)?;
+    let frame = CameraFrame {
+        frame,
+        camera_in_base,
+    };
+    handler.handle(req, &frame).map_err(|e| e.to_string())
+}
+
+/// Next item of an optional stream; never, without one.
+async fn next_of<S: futures::Stream + Unpin>(s: &mut Option<S>) -> Option<S::Item> {
+    match s {
+        Some(s) => s.next().await,
+        None => std::future::pending().await,
+    }
+}
+
+/// Serves `handler` on `node` until Ctrl-C or SIGTERM.
+pub async fn serve<H: CameraHandler>(
+    mut node: CellNode,
+    robot: &RobotModel,
+    spec: CameraServiceSpec,
+    mut handler: H,
+) -> anyhow::Result<()> {
+    let color_sub = match spec.streams {
+        Streams::ColorAndDepth => {
+            Some(node.subscription::<Image>(COLOR_TOPIC, qos::sensor_data())?)
+        }
+        Streams::DepthOnly => None,
+    };
+    let depth_sub = node.subscription::<Image>(DEPTH_TOPIC, qos::sensor_data())?;
+    let info_topic = match spec.streams {
+        Streams::ColorAndDepth => COLOR_INFO_TOPIC,
+        Streams::DepthOnly => DEPTH_INFO_TOPIC,
+    };
+    let info_sub = node.subscription::<CameraInfo>(info_topic, qos::sensor_data())?;
+    let answers = node.publisher::<H::Published>(&spec.answers, qos::reliable(5))?;
+    let server = node.server::<H::Service>(&spec.service)?;
+    // after subscribing: the camera's first frames arrive while the model warms up
+    handler.warm_up()?;
+    tracing::info!(
+        "ready: {} on {} with {}",
+        node.resolve(&spec.service),
+        node.resolve(DEPTH_TOPIC),
+        handler.describe()
+    );
+
+    let mut frames = FrameStore::new(spec.streams);
+    let mut colors = color_sub.as_ref().map(|s| Box::pin(s.async_stream()));
+    let depths = depth_sub.async_stream();
+    let infos = info_sub.async_stream();
+    let requests = server.receive_request_stream();
+    tokio::pin!(depths, infos, requests);
+    let stop = shutdown_signal();
+    tokio::pin!(stop);
+    // Requests that came before the camera's first frames, answered when they are there (or when
+    // the first-frame wait after start-up is over: then with the store's own reason).
+    let mut gate = FirstFrameGate::new(spec.first_frame_wait);
+    let mut tick = tokio::time::interval(Duration::from_millis(100));
+    loop {
+        let request = tokio::select! {
+            _ = &mut stop => return Ok(()),
+            c = next_of(&mut colors) => match c {
+                Some(Ok((img, _))) => { frames.push_color(img); None }
+                Some(Err(e)) => { tracing::warn!("colour frame dropped: {e:?}"); None }
+                None => return Ok(()),
+            },
+            d = depths.next() => match d {
+                Some(Ok((img, _))) => { frames.push_depth(img, node.clock_now()); None }
+                Some(Err(e)) => { tracing::warn!("depth frame dropped: {e:?}"); None }
+                None => return Ok(()),
+            },
+            i = infos.next() => match i {
+                Some(Ok((info, _))) => { frames.push_info(info); None }
+                Some(Err(e)) => { tracing::warn!("camera info dropped: {e:?}"); None }
+                None => return Ok(()),
+            },
+            _ = tick.tick() => None,
+            r = requests.next() => match r {
+                Some(Ok(request)) => Some(request),
+                Some(Err(e)) => { tracing::warn!("request dropped: {e:?}"); None }
+                None => return Ok(()),
+            },
+        };
+        for (id, req) in gate.admit(request, frames.ready()) {
+            let started = Instant::now();
+            let result = answer(&mut handler, &req, &frames, node.clock_now(), robot, &spec);
+            match &result {
+                Ok(a) => {
+                    H::log_answer(&req, a, started.elapsed().as_secs_f64() * 1e3);
+                    if let Err(e) = answers.publish(H::published(a)) {
+                        tracing::warn!("answer not published: {e:?}");
+                    }
+                }
+                Err(message) => tracing::error!("{}: {message}", H::failure(&req)),
+            }
+            if let Err(e) = server.async_send_response(id, H::reply(result)).await {
+                tracing::warn!("response not sent: {e:?}");
+            }
+        }
+    }
+}
