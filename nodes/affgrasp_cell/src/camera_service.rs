@@ -19,12 +19,12 @@ use futures::StreamExt;
 use nalgebra::Isometry3;
 use serde::Serialize;
 
-use crate::camera_frames::{Frame, FramePolicy, FrameStore, Streams};
+use crate::camera_frames::{Frame, FrameError, FramePolicy, FrameStore, Streams};
 use crate::cell_node::{shutdown_signal, CellNode};
 use crate::msgs::standard::{CameraInfo, Image, Time};
 use crate::msgs::{RosMessage, RosService};
 use crate::qos;
-use crate::robot::RobotModel;
+use crate::robot::{RobotError, RobotModel};
 use crate::startup::FirstFrameGate;
 
 pub const COLOR_TOPIC: &str = "/camera/color/image_raw";
@@ -42,14 +42,26 @@ pub struct CameraFrame<'a> {
     pub camera_in_base: Isometry3<f64>,
 }
 
+/// Why a camera service has no answer to a request: no frame fits it, the frame's camera is not
+/// in the URDF, or the handler failed. Its text goes into the reply's `message` unchanged, and
+/// from there onto `/affgrasp/status`.
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError<E: std::fmt::Display> {
+    #[error(transparent)]
+    Frame(#[from] FrameError),
+    #[error("camera frame `{frame}`: {source}")]
+    CameraPose { frame: String, source: RobotError },
+    #[error("{0}")]
+    Handler(E),
+}
+
 /// A node's answer to one request from one frame.
 pub trait CameraHandler {
     type Service: RosService;
     /// What each answer publishes on the node's answer topic.
     type Published: RosMessage + Serialize + std::fmt::Debug + 'static;
     type Answer;
-    /// Why a request has no answer. Its text goes into the reply's `message` unchanged, and
-    /// from there onto `/affgrasp/status`.
+    /// Why the handler has no answer to a request.
     type Error: std::fmt::Display;
 
     /// Runs once after the camera is subscribed (the first frames come meanwhile): model warm-up.
@@ -65,8 +77,8 @@ pub trait CameraHandler {
         frame: &CameraFrame<'_>,
     ) -> Result<Self::Answer, Self::Error>;
     fn published(answer: &Self::Answer) -> Self::Published;
-    /// The reply: the answer, or the failure's text.
-    fn reply(answer: Result<Self::Answer, String>) -> Response<Self>;
+    /// The reply: the answer, or the failure (its text as the reply's message).
+    fn reply(answer: Result<Self::Answer, ServiceError<Self::Error>>) -> Response<Self>;
     /// Logs an answer that took `ms` milliseconds.
     fn log_answer(req: &Request<Self>, answer: &Self::Answer, ms: f64);
     /// Words for a failed request's error line, e.g. "detection for `cake` failed".
@@ -88,17 +100,6 @@ pub struct CameraServiceSpec {
     pub base_frame: String,
 }
 
-/// The camera's pose in `base_frame` for a frame's `frame_id`.
-fn camera_in_base(
-    robot: &RobotModel,
-    base_frame: &str,
-    depth: &Image,
-) -> Result<Isometry3<f64>, String> {
-    robot
-        .fixed_transform(base_frame, &depth.header.frame_id)
-        .map_err(|e| format!("camera frame `{}`: {e}", depth.header.frame_id))
-}
-
 /// Answers one request from the store: the frame by the policy, the camera's pose, the handler.
 fn answer<H: CameraHandler>(
     handler: &mut H,
@@ -107,9 +108,9 @@ fn answer<H: CameraHandler>(
     now: f64,
     robot: &RobotModel,
     spec: &CameraServiceSpec,
-) -> Result<H::Answer, String> {
+) -> Result<H::Answer, ServiceError<H::Error>> {
     let stamp = handler.frame_stamp(req);
-    let frame = (frames.frame(stamp.as_ref(), now, &spec.policy)).map_err(|e| e.to_string())?;
+    let frame = frames.frame(stamp.as_ref(), now, &spec.policy)?;
     if frame.offset_s > 0.0 {
         let s = stamp.unwrap_or_default();
         tracing::warn!(
@@ -119,12 +120,18 @@ fn answer<H: CameraHandler>(
             frame.offset_s
         );
     }
-    let camera_in_base = camera_in_base(robot, &spec.base_frame, frame.depth)?;
+    let camera = &frame.depth.header.frame_id;
+    let camera_in_base = (robot.fixed_transform(&spec.base_frame, camera)).map_err(|source| {
+        ServiceError::CameraPose {
+            frame: camera.clone(),
+            source,
+        }
+    })?;
     let frame = CameraFrame {
         frame,
         camera_in_base,
     };
-    handler.handle(req, &frame).map_err(|e| e.to_string())
+    handler.handle(req, &frame).map_err(ServiceError::Handler)
 }
 
 /// Next item of an optional stream; never, without one.
@@ -212,7 +219,7 @@ pub async fn serve<H: CameraHandler>(
                         tracing::warn!("answer not published: {e:?}");
                     }
                 }
-                Err(message) => tracing::error!("{}: {message}", H::failure(&req)),
+                Err(e) => tracing::error!("{}: {e}", H::failure(&req)),
             }
             if let Err(e) = server.async_send_response(id, H::reply(result)).await {
                 tracing::warn!("response not sent: {e:?}");

@@ -81,19 +81,58 @@ pub struct PerceptionError {
     pub refused: bool,
 }
 
+/// Why no candidate is left for the segmenter: the task cannot be done in this scene.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ChoiceError {
+    /// `seen`: the detections' labels.
+    #[error("the task names `{tool}`, and there is none in view (seen: {})", seen.join(", "))]
+    NamedToolNotInView { tool: String, seen: Vec<String> },
+    #[error(
+        "the classifier labels no object as a tool that affords {affordance} (seen: {})",
+        seen.join(", ")
+    )]
+    NoClassifiedTool {
+        affordance: &'static str,
+        seen: Vec<String>,
+    },
+}
+
+/// Why a service call has no answer.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CallError {
+    /// The DDS layer's error, as it reports it.
+    #[error("{0}")]
+    Dds(String),
+    #[error("no answer within {timeout_s:.0} s: the service is lost (its node gone or hung)")]
+    Lost { timeout_s: f64 },
+}
+
+/// Why the detector is not ready.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReadyError {
+    #[error(transparent)]
+    Call(#[from] CallError),
+    /// The detector answered with this failure (no frames yet, no target in view).
+    #[error("{0}")]
+    Refused(String),
+}
+
 /// Keeps, of `candidates`, the objects the detector labelled as the tool `tool` names ("the
 /// shears": `scissors`). Err: why none is there, with what was seen.
-pub fn keep_named_tool(candidates: &mut ObjectDetectionArray, tool: &str) -> Result<(), String> {
+pub fn keep_named_tool(
+    candidates: &mut ObjectDetectionArray,
+    tool: &str,
+) -> Result<(), ChoiceError> {
     let labels: Vec<String> = candidates
         .detections
         .iter()
         .map(|d| d.label.clone())
         .collect();
     let Some(class) = resolve_class(tool, &labels) else {
-        return Err(format!(
-            "the task names `{tool}`, and there is none in view (seen: {})",
-            labels.join(", ")
-        ));
+        return Err(ChoiceError::NamedToolNotInView {
+            tool: tool.to_string(),
+            seen: labels,
+        });
     };
     candidates.detections.retain(|d| d.label == class);
     Ok(())
@@ -105,7 +144,7 @@ pub fn keep_named_tool(candidates: &mut ObjectDetectionArray, tool: &str) -> Res
 pub fn keep_best_classified(
     candidates: &mut ObjectDetectionArray,
     affordance: Affordance,
-) -> Result<(), String> {
+) -> Result<(), ChoiceError> {
     let best = candidates
         .detections
         .iter()
@@ -113,16 +152,12 @@ pub fn keep_best_classified(
         .max_by(|a, b| a.score.total_cmp(&b.score))
         .map(|d| d.id.clone());
     let Some(best) = best else {
-        let labels: Vec<&str> = candidates
-            .detections
-            .iter()
-            .map(|d| d.label.as_str())
-            .collect();
-        return Err(format!(
-            "the classifier labels no object as a tool that affords {} (seen: {})",
-            affordance.name(),
-            labels.join(", ")
-        ));
+        return Err(ChoiceError::NoClassifiedTool {
+            affordance: affordance.name(),
+            seen: (candidates.detections.iter())
+                .map(|d| d.label.clone())
+                .collect(),
+        });
     };
     candidates.detections.retain(|d| d.id == best);
     Ok(())
@@ -160,7 +195,7 @@ impl PerceptionClients {
     /// Asks the detector for `target` once, waiting at most `timeout`: whether the detector is up
     /// and has camera frames. (A request sent before the service is matched is lost, so callers
     /// that start with the graph poll this with a short timeout rather than trusting discovery.)
-    pub async fn detector_ready(&self, target: &str, timeout: Duration) -> Result<(), String> {
+    pub async fn detector_ready(&self, target: &str, timeout: Duration) -> Result<(), ReadyError> {
         let req = DetectObjectsRequest {
             target: target.to_string(),
         };
@@ -168,7 +203,7 @@ impl PerceptionClients {
         if r.success {
             Ok(())
         } else {
-            Err(r.message)
+            Err(ReadyError::Refused(r.message))
         }
     }
 
@@ -191,6 +226,11 @@ impl PerceptionClients {
             stage,
             reason,
             refused: false,
+        };
+        let refuse = |e: ChoiceError| PerceptionError {
+            stage: "segment",
+            reason: e.to_string(),
+            refused: true,
         };
         let mut times = StageTimes::default();
 
@@ -228,19 +268,9 @@ impl PerceptionClients {
             others: candidates.detections.len(),
         });
         if let Some(tool) = tool {
-            keep_named_tool(&mut candidates, tool).map_err(|reason| PerceptionError {
-                stage: "segment",
-                reason,
-                refused: true,
-            })?;
+            keep_named_tool(&mut candidates, tool).map_err(refuse)?;
         } else if choice == ObjectChoice::Classifier && !handover {
-            keep_best_classified(&mut candidates, affordance).map_err(|reason| {
-                PerceptionError {
-                    stage: "segment",
-                    reason,
-                    refused: true,
-                }
-            })?;
+            keep_best_classified(&mut candidates, affordance).map_err(refuse)?;
         }
 
         let t = Instant::now();
@@ -291,14 +321,13 @@ pub async fn call<S: RosService>(
     client: &Srv<S>,
     request: S::Request,
     timeout: Duration,
-) -> Result<S::Response, String> {
+) -> Result<S::Response, CallError> {
     match tokio::time::timeout(timeout, client.async_call_service(request)).await {
         Ok(Ok(r)) => Ok(r),
-        Ok(Err(e)) => Err(format!("{e:?}")),
-        Err(_) => Err(format!(
-            "no answer within {:.0} s: the service is lost (its node gone or hung)",
-            timeout.as_secs_f64()
-        )),
+        Ok(Err(e)) => Err(CallError::Dds(format!("{e:?}"))),
+        Err(_) => Err(CallError::Lost {
+            timeout_s: timeout.as_secs_f64(),
+        }),
     }
 }
 
@@ -332,7 +361,9 @@ mod tests {
     #[test]
     fn no_classified_tool_of_the_verb_is_an_error_and_keeps_every_candidate() {
         let mut d = scored(&[("knife", 0.9), ("bottle", 0.8), ("object", 0.5)]);
-        let e = keep_best_classified(&mut d, Affordance::Pound).unwrap_err();
+        let e = keep_best_classified(&mut d, Affordance::Pound)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("affords pound") && e.contains("knife, bottle, object"),
             "{e}"
@@ -372,7 +403,7 @@ mod tests {
     fn a_named_tool_not_in_view_is_an_error_that_says_what_was_seen() {
         for word in ["scissors", "lightsaber", ""] {
             let mut d = detections(&["knife", "bottle"]);
-            let e = keep_named_tool(&mut d, word).unwrap_err();
+            let e = keep_named_tool(&mut d, word).unwrap_err().to_string();
             assert!(
                 e.contains(&format!("`{word}`")) && e.contains("knife, bottle"),
                 "{e}"

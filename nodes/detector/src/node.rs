@@ -12,7 +12,9 @@
 use std::time::Duration;
 
 use affgrasp_cell::camera_frames::{FramePolicy, Streams};
-use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler, CameraServiceSpec};
+use affgrasp_cell::camera_service::{
+    self, CameraFrame, CameraHandler, CameraServiceSpec, ServiceError,
+};
 use affgrasp_cell::cell_node::CellNode;
 use affgrasp_cell::msgs::affgrasp::{
     DetectObjects, DetectObjectsRequest, DetectObjectsResponse, ObjectDetectionArray,
@@ -86,16 +88,18 @@ impl CameraHandler for Detector {
         answer.clone()
     }
 
-    fn reply(answer: Result<ObjectDetectionArray, String>) -> DetectObjectsResponse {
+    fn reply(
+        answer: Result<ObjectDetectionArray, ServiceError<DetectError>>,
+    ) -> DetectObjectsResponse {
         match answer {
             Ok(detections) => DetectObjectsResponse {
                 detections,
                 success: true,
                 message: String::new(),
             },
-            Err(message) => DetectObjectsResponse {
+            Err(e) => DetectObjectsResponse {
                 success: false,
-                message,
+                message: e.to_string(),
                 ..Default::default()
             },
         }

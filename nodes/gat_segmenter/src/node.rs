@@ -12,7 +12,9 @@
 use std::time::Duration;
 
 use affgrasp_cell::camera_frames::{FramePolicy, Streams};
-use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler, CameraServiceSpec};
+use affgrasp_cell::camera_service::{
+    self, CameraFrame, CameraHandler, CameraServiceSpec, ServiceError,
+};
 use affgrasp_cell::cell_node::CellNode;
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, SegmentAffordances, SegmentAffordancesRequest,
@@ -87,7 +89,7 @@ impl CameraHandler for Segmenter {
         s.chosen.clone()
     }
 
-    fn reply(answer: Result<Segmented, String>) -> SegmentAffordancesResponse {
+    fn reply(answer: Result<Segmented, ServiceError<SegmentError>>) -> SegmentAffordancesResponse {
         match answer {
             Ok(s) => SegmentAffordancesResponse {
                 chosen: s.chosen,
@@ -95,9 +97,9 @@ impl CameraHandler for Segmenter {
                 success: true,
                 message: String::new(),
             },
-            Err(message) => SegmentAffordancesResponse {
+            Err(e) => SegmentAffordancesResponse {
                 success: false,
-                message,
+                message: e.to_string(),
                 ..Default::default()
             },
         }

@@ -11,7 +11,9 @@
 use std::time::Duration;
 
 use affgrasp_cell::camera_frames::{FramePolicy, Streams};
-use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler, CameraServiceSpec};
+use affgrasp_cell::camera_service::{
+    self, CameraFrame, CameraHandler, CameraServiceSpec, ServiceError,
+};
 use affgrasp_cell::cell_node::CellNode;
 use affgrasp_cell::msgs::affgrasp::{
     GraspCandidateArray, ProposeGrasps, ProposeGraspsRequest, ProposeGraspsResponse,
@@ -77,16 +79,18 @@ impl CameraHandler for Proposer {
         grasps.clone()
     }
 
-    fn reply(answer: Result<GraspCandidateArray, String>) -> ProposeGraspsResponse {
+    fn reply(
+        answer: Result<GraspCandidateArray, ServiceError<AnswerError>>,
+    ) -> ProposeGraspsResponse {
         match answer {
             Ok(grasps) => ProposeGraspsResponse {
                 grasps,
                 success: true,
                 message: String::new(),
             },
-            Err(message) => ProposeGraspsResponse {
+            Err(e) => ProposeGraspsResponse {
                 success: false,
-                message,
+                message: e.to_string(),
                 ..Default::default()
             },
         }

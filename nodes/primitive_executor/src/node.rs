@@ -286,16 +286,18 @@ impl Perception for CellPerception {
         let (Some(image), Some(info)) = (&last.0, &last.1) else {
             return None;
         };
-        let read = || -> Result<DepthView, String> {
-            Ok(DepthView {
-                camera: PinholeCamera::from_camera_info(info).map_err(|e| e.to_string())?,
-                depth: depth_metres(image).map_err(|e| e.to_string())?,
-                frame: image.header.frame_id.clone(),
-            })
+        let unusable = |e: &dyn std::fmt::Display| {
+            tracing::warn!("depth image not usable for the collision model: {e}")
         };
-        read()
-            .inspect_err(|e| tracing::warn!("depth image not usable for the collision model: {e}"))
-            .ok()
+        let camera = PinholeCamera::from_camera_info(info)
+            .inspect_err(|e| unusable(e))
+            .ok()?;
+        let depth = depth_metres(image).inspect_err(|e| unusable(e)).ok()?;
+        Some(DepthView {
+            camera,
+            depth,
+            frame: image.header.frame_id.clone(),
+        })
     }
 }
 

@@ -611,7 +611,12 @@ where
         ) {
             Ok(p) => p,
             Err(why) => {
-                self.say(kind, Stage::ChooseGrasp, GoalState::Failed, &why);
+                self.say(
+                    kind,
+                    Stage::ChooseGrasp,
+                    GoalState::Failed,
+                    &why.to_string(),
+                );
                 return None;
             }
         };
@@ -941,6 +946,22 @@ where
 /// closer than about 1.5 cm to the wall touches it.
 const HANDLE_OUTWARD: f64 = 0.01;
 
+/// Why a task has no plan.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TaskPlanError {
+    #[error("the chosen object `{0}` is not among the detections: its shape is unknown")]
+    UnknownObject(String),
+    /// `first_refusal`: why the best-ranked grasp could not be carried out.
+    #[error(
+        "none of {grasps} grasps can be carried out within the limits: {}",
+        first_refusal.as_deref().unwrap_or("no grasps")
+    )]
+    NoGraspPlans {
+        grasps: usize,
+        first_refusal: Option<String>,
+    },
+}
+
 /// Chooses the grasp and plans the task's motion from the arm at `q_now`: the primitive of
 /// `affordance`, or with `None` the handover of the object to the target (the hand; candidates
 /// deepest and closing along the handle first). Candidates are tried
@@ -955,7 +976,7 @@ pub fn plan_task(
     affordance: Option<Affordance>,
     perceived: &Perceived,
     scene: &TaskScene,
-) -> Result<TaskPlan, String> {
+) -> Result<TaskPlan, TaskPlanError> {
     let picking = planner.among(scene.pick.clone());
     let chosen = &perceived.chosen;
     let grasps = &perceived.grasps;
@@ -989,12 +1010,7 @@ pub fn plan_task(
         .iter()
         .find(|d| d.id == chosen.object_id)
         .map(|d| (point(&d.base_centroid), vector(&d.base_size)))
-        .ok_or_else(|| {
-            format!(
-                "the chosen object `{}` is not among the detections: its shape is unknown",
-                chosen.object_id
-            )
-        })?;
+        .ok_or_else(|| TaskPlanError::UnknownObject(chosen.object_id.clone()))?;
     let mut order: Vec<usize> = (0..grasps.grasps.len()).collect();
     order.sort_by(|a, b| key(&grasps.grasps[*a]).total_cmp(&key(&grasps.grasps[*b])));
     let mut first_refusal = None;
@@ -1040,11 +1056,10 @@ pub fn plan_task(
             }
         }
     }
-    Err(format!(
-        "none of {} grasps can be carried out within the limits: {}",
-        grasps.grasps.len(),
-        first_refusal.unwrap_or_else(|| "no grasps".into())
-    ))
+    Err(TaskPlanError::NoGraspPlans {
+        grasps: grasps.grasps.len(),
+        first_refusal,
+    })
 }
 
 /// What a resumed primitive (`None`: the handover) still does, for the status.

@@ -371,7 +371,7 @@ fn fuzz_every_planned_command_of_a_task_passes_the_gate() {
             let plan = match plan_task(&p, &params, &q0, task, &perceived, &TaskScene::default()) {
                 Ok(plan) => plan,
                 Err(e) => {
-                    prop_assert!(!e.is_empty());
+                    prop_assert!(!e.to_string().is_empty());
                     return Ok(false);
                 }
             };
