@@ -6,10 +6,11 @@ arguments:
   task: {default: "cut cake", description: "the task string, as on /affgrasp/task"}
   scene: {default: "$(dirname)/scenes/knife_cake.yaml", description: "scene YAML for the sim bridge"}
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
+  rate: {default: "15.0", description: "camera rate, Hz (a float; cell_sim.yaml)"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory"}
 include:
   - file: "$(dirname)/full_cell.yaml"
-    arguments: {scene: "$(arg scene)", seed: "$(arg seed)", gat_model: "$(arg gat_model)"}
+    arguments: {scene: "$(arg scene)", seed: "$(arg seed)", rate: "$(arg rate)", gat_model: "$(arg gat_model)"}
 nodes:
   - name: pick_client                     # the demo's driver (nodes/pick_client): one task, then exits
     executable: pick_client
