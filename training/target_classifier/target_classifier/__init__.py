@@ -7,15 +7,13 @@ classified by a frozen ImageNet MobileNetV2 with a linear head trained on cached
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[3]
-_SIM_BRIDGE = REPO / "nodes" / "sim_bridge"
-if _SIM_BRIDGE.is_dir() and str(_SIM_BRIDGE) not in sys.path:
-    sys.path.append(str(_SIM_BRIDGE))
+# The object library, imported by name: the training venv installs the sim bridge package
+# (scripts/train.sh: `pip install -e nodes/sim_bridge`), and train.sh puts this checkout's first.
+from sim_bridge import objects as _objlib
 
-from sim_bridge import objects as _objlib  # noqa: E402
+REPO = Path(__file__).resolve().parents[3]
 
 # Every object type of the library, in the library's order: the model's output classes.
 CLASSES: tuple[str, ...] = tuple(_objlib.types())
