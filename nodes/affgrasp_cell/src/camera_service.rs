@@ -85,6 +85,82 @@ pub trait CameraHandler {
     fn failure(req: &Request<Self>) -> String;
 }
 
+fn d_base_frame() -> String {
+    "base_link".into()
+}
+fn d_max_frame_age() -> f64 {
+    1.0
+}
+fn d_first_frame_wait() -> f64 {
+    10.0
+}
+
+/// The settings every camera service shares: the `camera` section of its parameters, nested
+/// (`camera: {max_frame_age_s: 2.0}` in a parameter file, `-p camera.max_frame_age_s:=2.0`), so
+/// that a misspelt key fails start-up naming it.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraServiceConfig {
+    /// The frame the camera's pose is looked up in (the URDF's), and answers are given in.
+    #[serde(default = "d_base_frame")]
+    pub base_frame: String,
+    /// A newest depth image older than this (node clock) means a silent camera, s.
+    #[serde(default = "d_max_frame_age")]
+    pub max_frame_age_s: f64,
+    /// A request before the camera's first frames waits this long after start-up for them, s
+    /// (wall).
+    #[serde(default = "d_first_frame_wait")]
+    pub first_frame_wait_s: f64,
+}
+
+impl Default for CameraServiceConfig {
+    fn default() -> Self {
+        CameraServiceConfig {
+            base_frame: d_base_frame(),
+            max_frame_age_s: d_max_frame_age(),
+            first_frame_wait_s: d_first_frame_wait(),
+        }
+    }
+}
+
+impl CameraServiceConfig {
+    /// Why the settings cannot be used, naming the parameter.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.max_frame_age_s > 0.0 && self.max_frame_age_s.is_finite()) {
+            return Err("`camera.max_frame_age_s` must be a positive number of seconds".into());
+        }
+        if !(self.first_frame_wait_s >= 0.0 && self.first_frame_wait_s.is_finite()) {
+            return Err("`camera.first_frame_wait_s` must be zero or positive".into());
+        }
+        if self.base_frame.is_empty() {
+            return Err("`camera.base_frame` must name a link of the URDF".into());
+        }
+        Ok(())
+    }
+
+    /// The service `service` publishing its answers on `answers`, reading `streams`, with no
+    /// frame further than `stamp_tolerance_s` from the one a request asks for.
+    pub fn spec(
+        &self,
+        service: &str,
+        answers: &str,
+        streams: Streams,
+        stamp_tolerance_s: f64,
+    ) -> CameraServiceSpec {
+        CameraServiceSpec {
+            service: service.to_string(),
+            answers: answers.to_string(),
+            streams,
+            policy: FramePolicy {
+                max_age_s: self.max_frame_age_s,
+                stamp_tolerance_s,
+            },
+            first_frame_wait: Duration::from_secs_f64(self.first_frame_wait_s),
+            base_frame: self.base_frame.clone(),
+        }
+    }
+}
+
 /// Where a camera service listens and how it picks frames.
 #[derive(Debug, Clone)]
 pub struct CameraServiceSpec {
@@ -223,6 +299,44 @@ pub async fn serve<H: CameraHandler>(
             }
             if let Err(e) = server.async_send_response(id, H::reply(result)).await {
                 tracing::warn!("response not sent: {e:?}");
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_camera_section_is_nested_with_defaults_and_refuses_unknown_or_bad_keys() {
+        let c: CameraServiceConfig = serde_yaml::from_str("max_frame_age_s: 2.5").unwrap();
+        assert_eq!(c.max_frame_age_s, 2.5);
+        assert_eq!(c.base_frame, "base_link");
+        assert_eq!(c.first_frame_wait_s, 10.0);
+        assert_eq!(
+            serde_yaml::from_str::<CameraServiceConfig>("{}").unwrap(),
+            c.clone().with_age(1.0)
+        );
+        let e = serde_yaml::from_str::<CameraServiceConfig>("max_frame_age: 2").unwrap_err();
+        assert!(
+            e.to_string().contains("unknown field `max_frame_age`"),
+            "{e}"
+        );
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let e = c.clone().with_age(bad).validate().unwrap_err();
+            assert!(e.contains("camera.max_frame_age_s"), "{bad}: {e}");
+        }
+        let spec = c.spec("~/s", "~/a", Streams::DepthOnly, 0.05);
+        assert_eq!(spec.policy.max_age_s, 2.5);
+        assert_eq!(spec.first_frame_wait, Duration::from_secs(10));
+    }
+
+    impl CameraServiceConfig {
+        fn with_age(self, max_frame_age_s: f64) -> Self {
+            CameraServiceConfig {
+                max_frame_age_s,
+                ..self
             }
         }
     }

@@ -2,7 +2,7 @@
 //! config's fields and `use_sim_time`, so neither drifts from the other.
 
 use serde::de::DeserializeOwned;
-use serde_reflection::{ContainerFormat, Samples, TracerConfig};
+use serde_reflection::{ContainerFormat, Format, Registry, Samples, TracerConfig};
 
 pub use serde_reflection::Tracer;
 
@@ -32,8 +32,30 @@ pub fn documented_parameters(readme: &str) -> Vec<String> {
     names
 }
 
-/// The field names of `T` as serde sees them; `enums` traces the enums its fields hold first
-/// (`|t| { t.trace_simple_type::<Mode>().unwrap(); }`), so that the struct's trace can pick a variant.
+/// The fields of struct `name` in `registry`, a nested struct's as `outer.inner` (as ROS names
+/// nested parameters).
+fn struct_fields(registry: &Registry, name: &str, prefix: &str) -> Vec<String> {
+    let Some(ContainerFormat::Struct(fields)) = registry.get(name) else {
+        panic!("{name} is not a struct in the trace: {registry:?}")
+    };
+    let mut out = vec![];
+    for f in fields {
+        let full = format!("{prefix}{}", f.name);
+        match &f.value {
+            Format::TypeName(inner)
+                if matches!(registry.get(inner), Some(ContainerFormat::Struct(_))) =>
+            {
+                out.extend(struct_fields(registry, inner, &format!("{full}.")));
+            }
+            _ => out.push(full),
+        }
+    }
+    out
+}
+
+/// The field names of `T` as serde sees them, a nested struct's fields as `outer.inner`; `enums`
+/// traces the enums its fields hold first (`|t| { t.trace_simple_type::<Mode>().unwrap(); }`), so
+/// that the struct's trace can pick a variant.
 pub fn config_fields<T: DeserializeOwned>(enums: impl FnOnce(&mut Tracer)) -> Vec<String> {
     let mut tracer = Tracer::new(TracerConfig::default());
     enums(&mut tracer);
@@ -45,10 +67,7 @@ pub fn config_fields<T: DeserializeOwned>(enums: impl FnOnce(&mut Tracer)) -> Ve
         .rsplit("::")
         .next()
         .unwrap_or_default();
-    let Some(ContainerFormat::Struct(fields)) = registry.get(name) else {
-        panic!("{name} is not a struct in the trace: {registry:?}")
-    };
-    fields.iter().map(|f| f.name.clone()).collect()
+    struct_fields(&registry, name, "")
 }
 
 /// Panics unless the README at `readme_path` documents exactly `T`'s fields and `use_sim_time`.
@@ -95,16 +114,24 @@ mod tests {
 
     #[derive(serde::Deserialize)]
     #[allow(dead_code)]
+    struct Section {
+        depth: u32,
+        name: String,
+    }
+
+    #[derive(serde::Deserialize)]
+    #[allow(dead_code)]
     struct Config {
         rate_hz: f64,
         mode: Mode,
+        camera: Section,
     }
 
     #[test]
-    fn config_fields_are_traced_with_their_enums() {
+    fn config_fields_are_traced_with_their_enums_and_nested_sections() {
         let f = config_fields::<Config>(|t| {
             t.trace_simple_type::<Mode>().unwrap();
         });
-        assert_eq!(f, ["rate_hz", "mode"]);
+        assert_eq!(f, ["rate_hz", "mode", "camera.depth", "camera.name"]);
     }
 }

@@ -2,20 +2,12 @@
 
 use std::path::PathBuf;
 
+use affgrasp_cell::camera_service::CameraServiceConfig;
 use affgrasp_cell::params::Validate;
 use serde::Deserialize;
 
 use crate::recognition::Precision;
 
-fn d_base() -> String {
-    "base_link".into()
-}
-fn d_age() -> f64 {
-    1.0
-}
-fn d_first_frame() -> f64 {
-    10.0
-}
 fn d_height() -> f64 {
     0.25
 }
@@ -43,15 +35,10 @@ pub struct Config {
     pub urdf_path: PathBuf,
     /// The target classifier's model directory (model ONNX + metadata.json).
     pub model_dir: PathBuf,
-    #[serde(default = "d_base")]
-    pub base_frame: String,
-    /// A frame older than this (wall clock) counts as a silent camera, s.
-    #[serde(default = "d_age")]
-    pub max_frame_age_s: f64,
-    /// A request that arrives before the first camera frame waits this long for it (a task sent
-    /// right at start-up), s (wall).
-    #[serde(default = "d_first_frame")]
-    pub first_frame_wait_s: f64,
+    /// The camera service's shared settings (`camera.base_frame`, `camera.max_frame_age_s`,
+    /// `camera.first_frame_wait_s`).
+    #[serde(default)]
+    pub camera: CameraServiceConfig,
     /// Points higher than this above the table are not objects (the arm at home), m.
     #[serde(default = "d_height")]
     pub max_object_height: f64,
@@ -74,11 +61,9 @@ pub struct Config {
 
 impl Validate for Config {
     fn validate(&self) -> Result<(), String> {
-        if !(self.max_frame_age_s > 0.0 && self.max_object_height > 0.0) {
-            return Err("`max_frame_age_s` and `max_object_height` must be positive".into());
-        }
-        if !(self.first_frame_wait_s >= 0.0) {
-            return Err("`first_frame_wait_s` must be zero or positive".into());
+        self.camera.validate()?;
+        if !(self.max_object_height > 0.0) {
+            return Err("`max_object_height` must be positive".into());
         }
         if (0..3).any(|i| self.workspace_min[i] >= self.workspace_max[i]) {
             return Err("`workspace_min` must be below `workspace_max` on every axis".into());

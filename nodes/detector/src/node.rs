@@ -9,12 +9,8 @@
 //! | out | `~/detections` | affgrasp_msgs/ObjectDetectionArray | reliable, depth 5 |
 //! | service | `~/detect_objects` | affgrasp_msgs/DetectObjects | services |
 
-use std::time::Duration;
-
-use affgrasp_cell::camera_frames::{FramePolicy, Streams};
-use affgrasp_cell::camera_service::{
-    self, CameraFrame, CameraHandler, CameraServiceSpec, ServiceError,
-};
+use affgrasp_cell::camera_frames::Streams;
+use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler, ServiceError};
 use affgrasp_cell::cell_node::CellNode;
 use affgrasp_cell::msgs::affgrasp::{
     DetectObjects, DetectObjectsRequest, DetectObjectsResponse, ObjectDetectionArray,
@@ -142,18 +138,13 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         .validate()
         .map_err(|e| anyhow::anyhow!("proposal parameters: {e}"))?;
     let node = CellNode::start(NODE_NAME, &args, sim_time)?;
-    let spec = CameraServiceSpec {
-        service: "~/detect_objects".into(),
-        answers: "~/detections".into(),
-        streams: Streams::ColorAndDepth,
-        policy: FramePolicy {
-            max_age_s: cfg.max_frame_age_s,
-            // no stamp is asked for: the newest complete frame
-            stamp_tolerance_s: 0.0,
-        },
-        first_frame_wait: Duration::from_secs_f64(cfg.first_frame_wait_s),
-        base_frame: cfg.base_frame.clone(),
-    };
+    // no stamp is asked for (the newest complete frame): no tolerance
+    let spec = (cfg.camera).spec(
+        "~/detect_objects",
+        "~/detections",
+        Streams::ColorAndDepth,
+        0.0,
+    );
     let detector = Detector {
         recognizer,
         params,

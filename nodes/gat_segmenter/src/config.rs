@@ -2,12 +2,10 @@
 
 use std::path::PathBuf;
 
+use affgrasp_cell::camera_service::CameraServiceConfig;
 use affgrasp_cell::params::Validate;
 use serde::Deserialize;
 
-fn d_base() -> String {
-    "base_link".into()
-}
 fn d_true() -> bool {
     true
 }
@@ -25,12 +23,6 @@ fn d_area() -> usize {
 }
 fn d_min_score() -> f32 {
     0.75
-}
-fn d_age() -> f64 {
-    1.0
-}
-fn d_first_frame() -> f64 {
-    10.0
 }
 fn d_margin() -> f64 {
     0.15
@@ -66,14 +58,10 @@ pub struct Config {
     /// Margin around an object's box in its crop, as a fraction of the box's long side.
     #[serde(default = "d_margin")]
     pub crop_margin: f64,
-    #[serde(default = "d_base")]
-    pub base_frame: String,
-    /// A frame older than this (wall clock) counts as a silent camera, s.
-    #[serde(default = "d_age")]
-    pub max_frame_age_s: f64,
-    /// A request before the camera's first frames waits this long after start-up for them, s.
-    #[serde(default = "d_first_frame")]
-    pub first_frame_wait_s: f64,
+    /// The camera service's shared settings (`camera.base_frame`, `camera.max_frame_age_s`,
+    /// `camera.first_frame_wait_s`).
+    #[serde(default)]
+    pub camera: CameraServiceConfig,
 }
 
 impl Validate for Config {
@@ -84,11 +72,9 @@ impl Validate for Config {
         if !(0.0..=1.0).contains(&self.min_score) {
             return Err("`min_score` must be in [0, 1]".into());
         }
-        if !(self.max_frame_age_s > 0.0 && self.crop_margin >= 0.0) {
-            return Err("`max_frame_age_s` must be positive and `crop_margin` not negative".into());
-        }
-        if !(self.first_frame_wait_s >= 0.0) {
-            return Err("`first_frame_wait_s` must be zero or positive".into());
+        self.camera.validate()?;
+        if !(self.crop_margin >= 0.0) {
+            return Err("`crop_margin` must not be negative".into());
         }
         Ok(())
     }

@@ -9,12 +9,8 @@
 //! | out | `~/affordance_masks` | affgrasp_msgs/AffordanceSegmentation | reliable, depth 5 |
 //! | service | `~/segment_affordances` | affgrasp_msgs/SegmentAffordances | services |
 
-use std::time::Duration;
-
-use affgrasp_cell::camera_frames::{FramePolicy, Streams};
-use affgrasp_cell::camera_service::{
-    self, CameraFrame, CameraHandler, CameraServiceSpec, ServiceError,
-};
+use affgrasp_cell::camera_frames::Streams;
+use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler, ServiceError};
 use affgrasp_cell::cell_node::CellNode;
 use affgrasp_cell::msgs::affgrasp::{
     AffordanceSegmentation, SegmentAffordances, SegmentAffordancesRequest,
@@ -137,18 +133,13 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let model = GatModel::load(&cfg.model_dir, &opts)
         .with_context(|| format!("loading the GAT model from {}", cfg.model_dir.display()))?;
     let node = CellNode::start(NODE_NAME, &args, sim_time)?;
-    let spec = CameraServiceSpec {
-        service: "~/segment_affordances".into(),
-        answers: "~/affordance_masks".into(),
-        streams: Streams::ColorAndDepth,
-        policy: FramePolicy {
-            max_age_s: cfg.max_frame_age_s,
-            // the detections' frame, else the nearest complete one kept: the scene is still
-            // while the cell perceives, and a lost image must not fail the task
-            stamp_tolerance_s: f64::INFINITY,
-        },
-        first_frame_wait: Duration::from_secs_f64(cfg.first_frame_wait_s),
-        base_frame: cfg.base_frame.clone(),
-    };
+    // the detections' frame, else the nearest complete one kept: the scene is still while the
+    // cell perceives, and a lost image must not fail the task
+    let spec = (cfg.camera).spec(
+        "~/segment_affordances",
+        "~/affordance_masks",
+        Streams::ColorAndDepth,
+        f64::INFINITY,
+    );
     camera_service::serve(node, &robot, spec, Segmenter { model, cfg }).await
 }

@@ -2,14 +2,12 @@
 
 use std::path::PathBuf;
 
+use affgrasp_cell::camera_service::CameraServiceConfig;
 use affgrasp_cell::params::Validate;
 use serde::Deserialize;
 
 use crate::answer::GraspArea;
 
-fn d_base() -> String {
-    "base_link".into()
-}
 fn d_samples() -> usize {
     160
 }
@@ -18,12 +16,6 @@ fn d_seed() -> u64 {
 }
 fn d_max() -> usize {
     20
-}
-fn d_age() -> f64 {
-    1.0
-}
-fn d_first_frame() -> f64 {
-    10.0
 }
 fn d_stamp_tolerance() -> f64 {
     0.05
@@ -34,9 +26,6 @@ fn d_stamp_tolerance() -> f64 {
 pub struct Config {
     /// The robot description: gripper geometry and the camera's pose come from it.
     pub urdf_path: PathBuf,
-    /// Frame the grasps are given in.
-    #[serde(default = "d_base")]
-    pub base_frame: String,
     /// Grasp samples per request.
     #[serde(default = "d_samples")]
     pub samples: usize,
@@ -46,12 +35,10 @@ pub struct Config {
     /// At most this many grasps per answer, best first.
     #[serde(default = "d_max")]
     pub max_grasps: usize,
-    /// A depth frame older than this (wall clock) counts as a silent camera, s.
-    #[serde(default = "d_age")]
-    pub max_frame_age_s: f64,
-    /// A request before the camera's first frames waits this long after start-up for them, s.
-    #[serde(default = "d_first_frame")]
-    pub first_frame_wait_s: f64,
+    /// The camera service's shared settings; grasps are given in `camera.base_frame` (`camera.base_frame`, `camera.max_frame_age_s`,
+    /// `camera.first_frame_wait_s`).
+    #[serde(default)]
+    pub camera: CameraServiceConfig,
     /// With no depth frame at the masks' stamp (one was lost), the nearest within this many
     /// seconds of it is used; none: the request is refused.
     #[serde(default = "d_stamp_tolerance")]
@@ -67,14 +54,9 @@ impl Validate for Config {
         if self.samples == 0 || self.max_grasps == 0 {
             return Err("`samples` and `max_grasps` must be at least 1".into());
         }
-        if !(self.max_frame_age_s > 0.0) {
-            return Err("`max_frame_age_s` must be positive".into());
-        }
+        self.camera.validate()?;
         if !(self.depth_stamp_tolerance_s >= 0.0 && self.depth_stamp_tolerance_s.is_finite()) {
             return Err("`depth_stamp_tolerance_s` must be zero or positive".into());
-        }
-        if !(self.first_frame_wait_s >= 0.0) {
-            return Err("`first_frame_wait_s` must be zero or positive".into());
         }
         Ok(())
     }

@@ -8,12 +8,8 @@
 //! | out | `~/grasp_candidates` | affgrasp_msgs/GraspCandidateArray | reliable, depth 5 |
 //! | service | `~/propose_grasps` | affgrasp_msgs/ProposeGrasps | services |
 
-use std::time::Duration;
-
-use affgrasp_cell::camera_frames::{FramePolicy, Streams};
-use affgrasp_cell::camera_service::{
-    self, CameraFrame, CameraHandler, CameraServiceSpec, ServiceError,
-};
+use affgrasp_cell::camera_frames::Streams;
+use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler, ServiceError};
 use affgrasp_cell::cell_node::CellNode;
 use affgrasp_cell::msgs::affgrasp::{
     GraspCandidateArray, ProposeGrasps, ProposeGraspsRequest, ProposeGraspsResponse,
@@ -125,21 +121,16 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         .validate()
         .map_err(|e| anyhow::anyhow!("grasp parameters: {e}"))?;
     let node = CellNode::start(NODE_NAME, &args, sim_time)?;
-    let spec = CameraServiceSpec {
-        service: "~/propose_grasps".into(),
-        answers: "~/grasp_candidates".into(),
-        streams: Streams::DepthOnly,
-        policy: FramePolicy {
-            max_age_s: cfg.max_frame_age_s,
-            stamp_tolerance_s: cfg.depth_stamp_tolerance_s,
-        },
-        first_frame_wait: Duration::from_secs_f64(cfg.first_frame_wait_s),
-        base_frame: cfg.base_frame.clone(),
-    };
+    let spec = (cfg.camera).spec(
+        "~/propose_grasps",
+        "~/grasp_candidates",
+        Streams::DepthOnly,
+        cfg.depth_stamp_tolerance_s,
+    );
     let proposer = Proposer {
         gripper,
         params,
-        base_frame: cfg.base_frame,
+        base_frame: cfg.camera.base_frame,
         area: cfg.grasp_area,
     };
     camera_service::serve(node, &robot, spec, proposer).await
