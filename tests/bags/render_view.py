@@ -6,11 +6,23 @@ depth coloured by `sim_bridge.frames.colourise_depth`, everything drawn with PIL
 
     python tests/bags/render_view.py tests/data/scenes/knife_cake_clutter \\
         --out docs/foxglove/knife_cake_clutter_view.png [--at SECONDS]
+    python tests/bags/render_view.py tests/data/scenes/cut_cake --out docs/foxglove/cut_cake_view.png --at 22.88
 
 --at: seconds from the bag's start; the view is the last colour frame logged by then (the first
-if none), its depth frame, and the joint state nearest its stamp. Panes the kept bags have no data
-for (/debug_overlay/image, /affgrasp/status, /affgrasp/task: the bags carry the camera, joint
-states and clock only) say so instead of being left out, so the arrangement stays the layout's.
+if none), its depth frame, and the joint state nearest its stamp. The other topics are read as
+logged by --at, where the bag has them (the task bag tests/data/scenes/cut_cake, recorded by
+tests/bags/make_task_bag.sh, does):
+  - Status: the last /affgrasp/status (name, level, message, the key/values);
+  - Task: the last /affgrasp/task text;
+  - 3D: the /debug_overlay/markers shown by then (every MarkerArray applied in order by (ns, id);
+    DELETE removes one, DELETEALL clears the earlier ones), drawn in their colours, opaque: cubes as
+    wire boxes, line lists, points, text; the last /primitive_executor/chosen_grasp as axes; and,
+    as a check, how far /tf + /tf_static (the transform nearest the joint state's stamp, per frame)
+    puts each link from the FK. Markers and poses go to base_link through the FK link poses; the
+    view is then closer on the table, from higher up (TASK_VIEW), and leaves the camera out.
+The robot is always the FK of /joint_states. Panes the bag has no data for (the older kept bags
+pick_block and knife_cake_clutter carry the camera, joint states and clock only; no kept bag has
+/debug_overlay/image) say so instead of being left out, so the arrangement stays the layout's.
 """
 from __future__ import annotations
 
@@ -58,6 +70,13 @@ BG, PANE_BG, TITLE_BG, TITLE_FG = (24, 25, 30), (244, 245, 247), (45, 47, 54), (
 TEXT, MUTED = (30, 32, 38), (105, 108, 118)
 AXIS_RGB = ((220, 40, 40), (30, 160, 60), (40, 90, 230))  # x, y, z
 FRUSTUM_RGB, FOOTPRINT_RGB, GRID_RGB = (230, 170, 0), (200, 120, 0), (208, 211, 218)
+GRASP_AXIS_M = 0.06  # the chosen grasp pose's axes
+# the 3D pane's view where there are markers: closer on the objects on the table, from higher up
+TASK_VIEW = {"target": (0.40, 0.0, -0.2), "distance": 1.35, "elevation_deg": 55.0, "azimuth_deg": -70.0}
+LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}  # diagnostic_msgs/DiagnosticStatus level
+# visualization_msgs/Marker types and actions drawn here
+CUBE, LINE_STRIP, LINE_LIST, POINTS, TEXT_VIEW_FACING = 1, 4, 5, 8, 9
+DELETE, DELETEALL = 2, 3
 SHADES = 8  # link faces are lit in this many levels: their colours are exactly link_palette()
 
 
@@ -106,6 +125,80 @@ def pick(frames: list[Frame], log_ns: int) -> Frame:
 
 def nearest_stamp(frames: list[Frame], stamp: int) -> Frame:
     return min(frames, key=lambda f: abs(f.stamp_ns - stamp))
+
+
+def latest(frames: list[Frame] | None, log_ns: int) -> Frame | None:
+    """The last frame logged by `log_ns` (None if none: unlike pick(), no fallback to the first)."""
+    before = [f for f in frames or [] if f.log_ns <= log_ns]
+    return before[-1] if before else None
+
+
+def markers_at(frames: list[Frame] | None, log_ns: int) -> list:
+    """The markers shown at `log_ns`: every MarkerArray logged by then, applied in order by (ns, id).
+    DELETE removes that marker; DELETEALL clears the earlier ones (of its namespace, if it names one)."""
+    shown: dict[tuple[str, int], object] = {}
+    for f in frames or []:
+        if f.log_ns > log_ns:
+            break
+        for m in f.msg.markers:
+            if m.action == DELETEALL:
+                shown = {k: v for k, v in shown.items() if m.ns and k[0] != m.ns}
+            elif m.action == DELETE:
+                shown.pop((m.ns, m.id), None)
+            else:
+                shown[(m.ns, m.id)] = m
+    return list(shown.values())
+
+
+def quat_matrix(q) -> np.ndarray:
+    x, y, z, w = q.x, q.y, q.z, q.w
+    n = math.sqrt(x * x + y * y + z * z + w * w) or 1.0
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def pose_matrix(position, orientation) -> np.ndarray:
+    """4x4 of a geometry_msgs Pose (position, orientation) or Transform (translation, rotation)."""
+    t = np.eye(4)
+    t[:3, :3] = quat_matrix(orientation)
+    t[:3, 3] = (position.x, position.y, position.z)
+    return t
+
+
+def tf_poses(topics: dict[str, list[Frame]], stamp: int) -> dict[str, np.ndarray]:
+    """Every frame's pose in base_link from /tf_static and, per child frame, the /tf transform
+    stamped nearest `stamp` (child_frame_id -> header.frame_id); frames not reaching base_link are
+    left out."""
+    edges: dict[str, tuple[str, np.ndarray]] = {}
+    for f in topics.get("/tf_static", []):
+        for t in f.msg.transforms:
+            edges[t.child_frame_id] = (t.header.frame_id, pose_matrix(t.transform.translation, t.transform.rotation))
+    nearest: dict[str, tuple[int, object]] = {}
+    for f in topics.get("/tf", []):
+        for t in f.msg.transforms:
+            d = abs(stamp_ns(t.header) - stamp)
+            if t.child_frame_id not in nearest or d < nearest[t.child_frame_id][0]:
+                nearest[t.child_frame_id] = (d, t)
+    for child, (_d, t) in nearest.items():
+        edges[child] = (t.header.frame_id, pose_matrix(t.transform.translation, t.transform.rotation))
+    out = {ROOT_FRAME: np.eye(4)}
+
+    def resolve(frame: str, seen: tuple[str, ...] = ()) -> np.ndarray | None:
+        if frame in out:
+            return out[frame]
+        if frame not in edges or frame in seen:
+            return None
+        parent, m = edges[frame]
+        p = resolve(parent, seen + (frame,))
+        if p is not None:
+            out[frame] = p @ m
+        return out.get(frame)
+
+    for frame in edges:
+        resolve(frame)
+    return out
 
 
 def image_array(msg) -> np.ndarray:
@@ -259,13 +352,69 @@ def dashed(draw: ImageDraw.ImageDraw, a, b, fill, width=1, dash=7):
                    (x0 + (x1 - x0) * min(n, i + 1) / n, y0 + (y1 - y0) * min(n, i + 1) / n)], fill=fill, width=width)
 
 
-def draw_scene(img: Image.Image, poses: dict[str, np.ndarray], info, t_label: str) -> int:
-    """The 3D pane; returns how many link faces were drawn."""
+def marker_rgb(color) -> tuple[int, int, int]:
+    """The colour a marker is drawn in: its own (std_msgs/ColorRGBA), opaque (alpha ignored)."""
+    return tuple(int(round(255 * min(1.0, max(0.0, c)))) for c in (color.r, color.g, color.b))
+
+
+def marker_points(m, frame: np.ndarray) -> np.ndarray:
+    """A marker's points (Nx3) in base_link: its points through its pose in its frame."""
+    t = frame @ pose_matrix(m.pose.position, m.pose.orientation)
+    pts = np.array([(p.x, p.y, p.z) for p in m.points], dtype=float).reshape(-1, 3)
+    return (t[:3, :3] @ pts.T).T + t[:3, 3]
+
+
+def draw_markers(draw: ImageDraw.ImageDraw, view: View, markers: list, poses: dict[str, np.ndarray]) -> int:
+    """The markers over the scene in their own colours: cubes as wire boxes, line lists and strips,
+    points, text. A marker in a frame that is not a URDF link is skipped. Returns how many were drawn."""
+    drawn = 0
+    texts = []
+    for m in markers:
+        frame = poses.get(m.header.frame_id or ROOT_FRAME)
+        if frame is None:
+            continue
+        rgb = marker_rgb(m.color)
+        if m.type == CUBE:
+            t = frame @ pose_matrix(m.pose.position, m.pose.orientation)
+            hx, hy, hz = m.scale.x / 2, m.scale.y / 2, m.scale.z / 2
+            c = [t[:3, :3] @ (sx * hx, sy * hy, sz * hz) + t[:3, 3] for sx in (-1, 1) for sy in (-1, 1)
+                 for sz in (-1, 1)]
+            for i, j in ((0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (0, 4), (1, 5), (2, 6),
+                         (3, 7)):
+                draw.line([view.px(c[i]), view.px(c[j])], fill=rgb, width=2)
+        elif m.type in (LINE_LIST, LINE_STRIP):
+            pts = marker_points(m, frame)
+            pairs = zip(pts[0::2], pts[1::2]) if m.type == LINE_LIST else zip(pts[:-1], pts[1:])
+            for a, b in pairs:
+                draw.line([view.px(a), view.px(b)], fill=rgb, width=3 if m.ns == "chosen_grasp" else 2)
+        elif m.type == POINTS:
+            for p in marker_points(m, frame):
+                u, v = view.px(p)
+                draw.rectangle([u - 1, v - 1, u + 1, v + 1], fill=rgb)
+        elif m.type == TEXT_VIEW_FACING:
+            texts.append((m, frame))
+        else:
+            continue
+        drawn += 1
+    for m, frame in texts:  # over the shapes
+        p = (frame @ pose_matrix(m.pose.position, m.pose.orientation))[:3, 3]
+        draw.text(view.px(p), m.text, font=font(15 if m.ns == "task" else 12), fill=marker_rgb(m.color),
+                  anchor="md", stroke_width=2, stroke_fill=(40, 42, 48))
+        drawn += 1
+    return drawn
+
+
+def draw_scene(img: Image.Image, poses: dict[str, np.ndarray], info, t_label: str, markers: list | None = None,
+               grasp=None, tf_check: str | None = None) -> int:
+    """The 3D pane; returns how many link faces were drawn. `markers` (the markers shown by then),
+    `grasp` (the chosen grasp's PoseStamped) and `tf_check` (a line on /tf against the FK) are drawn
+    where the bag has them; None: the bag has no such topic."""
     box = PANES["scene"]
     content = (box[0] + 1, box[1] + TITLE, box[2] - 1, box[3] - 1)
     scene = Image.new("RGB", img.size, PANE_BG)  # drawn whole, pasted clipped to the pane
     draw = ImageDraw.Draw(scene)
-    view = View(content)
+    extra = markers is not None or grasp is not None
+    view = View(content, **TASK_VIEW) if extra else View(content)  # closer on the work area: the markers
     # table top outline and the 10 cm grid on base_link's x-y plane (the layout's Grid layer)
     for x in np.arange(-0.2, 0.9001, 0.1):
         draw.line([view.px((x, TABLE_Y[0], 0)), view.px((x, TABLE_Y[1], 0))], fill=GRID_RGB)
@@ -303,6 +452,8 @@ def draw_scene(img: Image.Image, poses: dict[str, np.ndarray], info, t_label: st
             faces.append((view.depth(f.mean(0)), [view.px(p) for p in f], shaded(v.rgb, level)))
     for _d, poly, fill in sorted(faces, key=lambda t: -t[0]):
         draw.polygon(poly, fill=fill)
+    if markers is not None:
+        draw_markers(draw, view, markers, poses)
 
     # the frustum (camera_optical_frame + CameraInfo, FRUSTUM_M deep, as the layout's camera topic)
     near = [o + FRUSTUM_M * d for d in world_rays]
@@ -322,13 +473,20 @@ def draw_scene(img: Image.Image, poses: dict[str, np.ndarray], info, t_label: st
         anchor = "la" if dx > 0 else "ra"
         draw.text((p0[0] + dx, p0[1] + dy), name, font=font(14), fill=TEXT, anchor=anchor,
                   stroke_width=3, stroke_fill=PANE_BG)
+    grasp_frame = poses.get(grasp.header.frame_id or ROOT_FRAME) if grasp is not None else None
+    if grasp_frame is not None:  # the chosen grasp pose, as the layout's PoseStamped topic: axes
+        t = grasp_frame @ pose_matrix(grasp.pose.position, grasp.pose.orientation)
+        p0 = view.px(t[:3, 3])
+        for axis in range(3):
+            draw.line([p0, view.px(t[:3, 3] + GRASP_AXIS_M * t[:3, axis])], fill=AXIS_RGB[axis], width=3)
 
     img.paste(scene.crop(content), content[:2])
 
-    # legend
+    # legend (two lines more where the bag has markers or a chosen grasp)
     draw = ImageDraw.Draw(img)
-    lx, ly = box[0] + 12, box[3] - 128
-    draw.rectangle([lx - 6, ly - 6, lx + 400, box[3] - 8], fill=(255, 255, 255), outline=(200, 203, 210))
+    lx, ly = box[0] + 12, box[3] - (172 if extra else 128)
+    draw.rectangle([lx - 6, ly - 6, lx + (660 if extra else 400), box[3] - 8], fill=(255, 255, 255),
+                   outline=(200, 203, 210))
     f13 = font(13)
     for i, (c, s) in enumerate(zip(AXIS_RGB, ("x", "y", "z"))):
         draw.line([(lx + 22 * i, ly + 8), (lx + 22 * i + 14, ly + 8)], fill=c, width=3)
@@ -344,8 +502,20 @@ def draw_scene(img: Image.Image, poses: dict[str, np.ndarray], info, t_label: st
     dashed(draw, (lx, ly + 72), (lx + 20, ly + 72), FOOTPRINT_RGB, 2, dash=5)
     draw.text((lx + 26, ly + 65), "what the camera sees of the table (image corners' rays to z = 0)",
               font=f13, fill=TEXT)
-    draw.text((lx, ly + 88), f"view: oblique, fixed frame {ROOT_FRAME}; no /tf, markers or URDF topic "
-              "in the bag", font=f13, fill=MUTED)
+    if not extra:
+        draw.text((lx, ly + 88), f"view: oblique, fixed frame {ROOT_FRAME}; no /tf, markers or URDF topic "
+                  "in the bag", font=f13, fill=MUTED)
+        return len(faces)
+    # no colour swatches: the markers' colours are their own, and only the markers have them
+    namespaces = ", ".join(dict.fromkeys(m.ns for m in markers or []))
+    draw.text((lx, ly + 87), f"/debug_overlay/markers: {len(markers or [])} shown by then ({namespaces})",
+              font=f13, fill=TEXT)
+    for axis in range(3):
+        draw.line([(lx + 7 * axis, ly + 116), (lx + 7 * axis + 5, ly + 108)], fill=AXIS_RGB[axis], width=2)
+    draw.text((lx + 26, ly + 109), f"chosen grasp: /primitive_executor/chosen_grasp as axes, {GRASP_AXIS_M} m"
+              if grasp is not None else "no /primitive_executor/chosen_grasp by then", font=f13, fill=TEXT)
+    draw.text((lx, ly + 131), f"view: oblique, closer, fixed frame {ROOT_FRAME}; {tf_check or 'no /tf in the bag'}",
+              font=f13, fill=MUTED)
     return len(faces)
 
 
@@ -375,6 +545,59 @@ def absent(img: Image.Image, name: str, title: str, lines: list[str]):
     for i, line in enumerate(lines):
         d.text((x0 + 14, y), line, font=font(15 if i == 0 else 13), fill=TEXT if i == 0 else MUTED)
         y += 24 if i == 0 else 19
+
+
+def level_name(level) -> str:
+    n = level[0] if isinstance(level, (bytes, bytearray)) else int(level)
+    return f"{n} ({LEVELS.get(n, '?')})"
+
+
+def draw_status(img: Image.Image, status: Frame | None, count: int, start: int):
+    """The Status pane: the last /affgrasp/status by then, expanded like the layout's raw message."""
+    x0, y0, x1, _y1 = pane(img, "status", "Status (/affgrasp/status)")
+    d = ImageDraw.Draw(img)
+    f13, f15 = font(13), font(15)
+    if status is None:
+        d.text((x0 + 14, y0 + 14), "No /affgrasp/status logged yet.", font=f15, fill=TEXT)
+        return
+    m = status.msg
+    rows = [("name", m.name, f13), ("level", level_name(m.level), f13), ("message", m.message, f15)]
+    y = y0 + 10
+    for key, value, f in rows:
+        d.text((x0 + 14, y), key, font=f13, fill=MUTED)
+        d.text((x0 + 100, y - (1 if f is f15 else 0)), value, font=f, fill=TEXT)
+        y += 21
+    d.text((x0 + 14, y), "values", font=f13, fill=MUTED)
+    for kv in m.values:
+        d.text((x0 + 100, y), kv.key, font=f13, fill=MUTED)
+        d.text((x0 + 160, y), repr(kv.value) if not kv.value else kv.value, font=f13, fill=TEXT)
+        y += 19
+    d.text((x0 + 14, y + 4), f"logged {(status.log_ns - start) / 1e9:.2f} s into the bag; message {count} of the "
+           "bag's by then", font=font(12), fill=MUTED)
+
+
+def draw_task(img: Image.Image, task: Frame | None, start: int):
+    x0, y0, _x1, _y1 = pane(img, "task", "Task (/affgrasp/task)")
+    d = ImageDraw.Draw(img)
+    if task is None:
+        d.text((x0 + 14, y0 + 14), "No /affgrasp/task logged yet.", font=font(15), fill=TEXT)
+        return
+    d.text((x0 + 14, y0 + 14), "data", font=font(13), fill=MUTED)
+    d.text((x0 + 100, y0 + 9), f'"{task.msg.data}"', font=font(22), fill=TEXT)
+    d.text((x0 + 14, y0 + 50), f"logged {(task.log_ns - start) / 1e9:.2f} s into the bag (std_msgs/String .data)",
+           font=font(12), fill=MUTED)
+
+
+def tf_against_fk(topics: dict[str, list[Frame]], stamp: int, poses: dict[str, np.ndarray]) -> str | None:
+    """A line on how far /tf + /tf_static (nearest `stamp`) put the URDF's links from the FK."""
+    if not topics.get("/tf") and not topics.get("/tf_static"):
+        return None
+    tf = tf_poses(topics, stamp)
+    common = [k for k in poses if k in tf and k != ROOT_FRAME]
+    if not common:
+        return "/tf reaches no URDF link from base_link"
+    worst = max(float(np.linalg.norm(tf[k][:3, 3] - poses[k][:3, 3])) for k in common)
+    return f"/tf + /tf_static at that stamp: {len(common)} links, within {worst * 1000:.1f} mm of the FK"
 
 
 def render(bag: Path, at: float = 0.0) -> tuple[Image.Image, dict]:
@@ -417,7 +640,20 @@ def render(bag: Path, at: float = 0.0) -> tuple[Image.Image, dict]:
             d.text((u + dx, v + dy), f"{name} (FK)", font=font(13), fill=(255, 230, 0), anchor=anchor,
                    stroke_width=2, stroke_fill=(0, 0, 0))
 
+    t_ns = start + int(at * 1e9)
+    markers = markers_at(topics["/debug_overlay/markers"], t_ns) if "/debug_overlay/markers" in topics else None
+    grasp = latest(topics.get("/primitive_executor/chosen_grasp"), t_ns)
+    status = latest(topics.get("/affgrasp/status"), t_ns)
+    task = latest(topics.get("/affgrasp/task"), t_ns)
+    task_bag = markers is not None or "/affgrasp/status" in topics or "/affgrasp/task" in topics
+
     absent(img, "overlay", "Detections, masks, grasps (/debug_overlay/image)", [
+        "/debug_overlay/image is not in this bag.",
+        "tests/bags/make_task_bag.sh does not record it; the detections,",
+        "parts and grasps are in /debug_overlay/markers, in the 3D pane.",
+        "On the running cell this pane is debug_overlay's bgr8 image:",
+        "the camera image with the detections, masks and grasps drawn over it.",
+    ] if task_bag else [
         "/debug_overlay/image is not in the kept bags.",
         "They carry the camera, camera_info, /joint_states and /clock only.",
         "On the running cell this pane is debug_overlay's bgr8 image:",
@@ -439,19 +675,30 @@ def render(bag: Path, at: float = 0.0) -> tuple[Image.Image, dict]:
     d.text((x0 + 8, y0 + 6), f"valid {valid.size} px, {valid.min():.2f}-{valid.max():.2f} m", font=font(13),
            fill=(255, 255, 255), stroke_width=2, stroke_fill=(0, 0, 0))
 
-    pane(img, "scene", f"Cell in {ROOT_FRAME}: robot by FK of urdf/affgrasp_arm.urdf, camera frustum, frames")
-    nfaces = draw_scene(img, poses, info, t_label)
+    tf_check = tf_against_fk(topics, js.stamp_ns, poses)
+    if markers is None and grasp is None:
+        pane(img, "scene", f"Cell in {ROOT_FRAME}: robot by FK of urdf/affgrasp_arm.urdf, camera frustum, frames")
+    else:
+        pane(img, "scene", f"Cell in {ROOT_FRAME}: robot by FK of urdf/affgrasp_arm.urdf, markers, chosen grasp, "
+             "camera frustum, frames")
+    nfaces = draw_scene(img, poses, info, t_label, markers, grasp and grasp.msg, tf_check)
 
-    absent(img, "status", "Status (/affgrasp/status)", [
-        "Not in the kept bags.",
-        "Live: the cell's diagnostic_msgs/DiagnosticStatus,",
-        "expanded: name, level, message and the",
-        "stage / state / detail key-values.",
-    ])
-    absent(img, "task", "Task (/affgrasp/task)", [
-        "Not in the kept bags.",
-        "Live: the task text (std_msgs/String .data).",
-    ])
+    if "/affgrasp/status" in topics:
+        draw_status(img, status, sum(f.log_ns <= t_ns for f in topics["/affgrasp/status"]), start)
+    else:
+        absent(img, "status", "Status (/affgrasp/status)", [
+            "Not in the kept bags.",
+            "Live: the cell's diagnostic_msgs/DiagnosticStatus,",
+            "expanded: name, level, message and the",
+            "stage / state / detail key-values.",
+        ])
+    if "/affgrasp/task" in topics:
+        draw_task(img, task, start)
+    else:
+        absent(img, "task", "Task (/affgrasp/task)", [
+            "Not in the kept bags.",
+            "Live: the task text (std_msgs/String .data).",
+        ])
     x0, y0, x1, y1 = pane(img, "joints", f"Joint states (/joint_states .position, stamp {js.stamp_ns / 1e9:.3f} s)")
     mono = ImageFont.load_default(size=14)
     prismatic = {"left_finger_joint", "right_finger_joint"}
@@ -460,7 +707,9 @@ def render(bag: Path, at: float = 0.0) -> tuple[Image.Image, dict]:
         unit = f"{q * 1000:7.1f} mm" if name in prismatic else f"{q:+7.4f} rad  ({math.degrees(q):+7.1f} deg)"
         d.text((x0 + 14, y), f"[{i}] {name}", font=mono, fill=TEXT)
         d.text((x0 + 220, y), unit, font=mono, fill=TEXT)
-    return img, {"faces": nfaces, "t": t_rel, "joint_state_stamp_ns": js.stamp_ns, "color_stamp_ns": color.stamp_ns}
+    return img, {"faces": nfaces, "t": t_rel, "joint_state_stamp_ns": js.stamp_ns, "color_stamp_ns": color.stamp_ns,
+                 "markers": markers, "grasp": grasp and grasp.msg, "status": status and status.msg,
+                 "task": task and task.msg.data, "tf_check": tf_check}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,16 +1,20 @@
 """The cell's Foxglove layout (docs/foxglove) and its render with the project's own tools: the layout
 files are what make_layout.py makes with foxglove-sdk's layout API, they hold the panels the docs
 describe, every topic they name is one the cell publishes, the kept scene bags' topics are among
-those they display, and tests/bags/render_view.py draws a kept bag into a PNG whose robot pane is
-not blank. Files only, no DDS; like every bag test it runs inside the namespace:
+those they display, the kept task bag (cut_cake) holds what fills every panel, and
+tests/bags/render_view.py draws a kept bag into a PNG whose robot pane is not blank (and, for the
+task bag, whose status, task and marker content is drawn). Files only, no DDS; like every bag test it
+runs inside the namespace:
     scripts/netns.sh "$AFFGRASP_PYTHON" -m pytest -q -p no:cacheprovider tests/bags/test_foxglove_layout.py
 """
 from __future__ import annotations
 
+import functools
 import json
 import re
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -24,9 +28,11 @@ DOCS = REPO / "docs" / "foxglove"
 APP_FILE = DOCS / "affgrasp_cell.json"
 SDK_FILE = DOCS / "affgrasp_cell.sdk.json"
 SCENES = REPO / "tests" / "data" / "scenes"
-KEPT_BAGS = ("pick_block", "knife_cake_clutter")
+KEPT_BAGS = ("pick_block", "knife_cake_clutter", "cut_cake")
+TASK_BAG = SCENES / "cut_cake"  # tests/bags/make_task_bag.sh: the whole cell doing "cut cake"
 RENDERER = REPO / "tests" / "bags" / "render_view.py"
 CHECKED_IN_PNG = DOCS / "knife_cake_clutter_view.png"
+TASK_PNG = DOCS / "cut_cake_view.png"
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import render_view  # noqa: E402
@@ -219,8 +225,95 @@ def zeroed_arm() -> SimpleNamespace:
     return SimpleNamespace(name=names, position=[0.0] * len(names))
 
 
-def test_the_checked_in_render_is_the_renderers_layout():
-    img = Image.open(CHECKED_IN_PNG)
+@pytest.mark.parametrize("png", [CHECKED_IN_PNG, TASK_PNG], ids=lambda p: p.stem)
+def test_the_checked_in_render_is_the_renderers_layout(png):
+    img = Image.open(png)
     assert img.size == (render_view.W, render_view.H)
-    assert CHECKED_IN_PNG.stat().st_size < 300_000
+    assert png.stat().st_size < 300_000
     assert link_pixel_count(img) > 3000
+
+
+@functools.lru_cache(maxsize=1)
+def task_bag() -> tuple[int, dict]:
+    return render_view.read_bag(TASK_BAG)
+
+
+def test_the_kept_task_bag_fills_every_panel():
+    _start, topics = task_bag()
+    # every topic a panel shows, but the overlay image (not recorded) and the sim's ground truth (off)
+    expected = set(CELL_TOPICS) - {"/debug_overlay/image", "/sim/ground_truth/tf"}
+    assert expected <= {t for t, frames in topics.items() if frames}, sorted(expected - set(topics))
+
+    # the robot from /robot_description: the URDF, as is
+    (description,) = topics["/robot_description"]
+    assert description.msg.data == render_view.URDF.read_text()
+
+    # TF reaches every URDF link from base_link (child_frame_id -> header.frame_id)
+    parent = {}
+    for topic in ("/tf_static", "/tf"):
+        for f in topics[topic]:
+            for t in f.msg.transforms:
+                assert parent.setdefault(t.child_frame_id, t.header.frame_id) == t.header.frame_id, t.child_frame_id
+    links = [link.get("name") for link in ET.parse(render_view.URDF).getroot().findall("link")]
+    assert len(links) > 10
+    for link in links:
+        chain = [link]
+        while chain[-1] != "base_link":
+            assert chain[-1] in parent, f"{link}: no transform to {chain[-1]}'s parent (chain {chain})"
+            chain.append(parent[chain[-1]])
+            assert len(chain) <= len(links), chain
+
+    namespaces = {m.ns for f in topics["/debug_overlay/markers"] for m in f.msg.markers}
+    assert {"detections", "parts", "grasps", "chosen_grasp", "task"} <= namespaces, namespaces
+    assert [f.msg.data for f in topics["/affgrasp/task"]] == ["cut cake"]
+    assert topics["/affgrasp/status"][-1].msg.message == "task: all stages: done"
+    assert topics["/primitive_executor/chosen_grasp"][-1].msg.header.frame_id == "base_link"
+
+
+def absent_look(name: str) -> np.ndarray:
+    """A pane as absent() draws it (one line of text)."""
+    img = Image.new("RGB", (render_view.W, render_view.H), render_view.BG)
+    render_view.absent(img, name, "title", ["Not in the kept bags."])
+    return pane_pixels(img, name)
+
+
+def marker_pixel_count(img: Image.Image, markers: list) -> int:
+    """Pixels of the 3D pane in the colours of the (non-text) markers."""
+    a = pane_pixels(img, "scene").reshape(-1, 3).astype(np.int32)
+    code = lambda c: (c[..., 0] << 16) | (c[..., 1] << 8) | c[..., 2]  # noqa: E731
+    colours = {render_view.marker_rgb(m.color) for m in markers if m.type != render_view.TEXT_VIEW_FACING}
+    return int(np.isin(code(a), code(np.array(sorted(colours), dtype=np.int32))).sum())
+
+
+def test_the_renderer_fills_the_status_task_and_markers_of_the_task_bag():
+    start, topics = task_bag()
+    done = topics["/affgrasp/status"][-1]
+    at = (done.log_ns - start) / 1e9 + 0.1  # after the task finished; the bag goes on to its last frame
+    img, meta = render_view.render(TASK_BAG, at)
+    assert meta["status"].message == "task: all stages: done"
+    assert meta["task"] == "cut cake"
+    assert meta["grasp"] is not None and meta["tf_check"]
+    assert link_pixel_count(img) > 3000
+
+    # status and task: drawn, not the absent() look (its background) and not empty
+    for name, min_ink in (("status", 2000), ("task", 600)):
+        a = pane_pixels(img, name)
+        look = absent_look(name)
+        colours, n = np.unique(look.reshape(-1, 3), axis=0, return_counts=True)
+        absent_bg = colours[n.argmax()]
+        assert (a == absent_bg).all(-1).mean() < 0.05, name
+        ink = int((a != render_view.PANE_BG).any(-1).sum())
+        assert ink > min_ink, (name, ink)
+
+    # the 3D pane: the markers shown by then, in their own colours, among them the chosen grasp
+    markers = meta["markers"]
+    assert {"detections", "parts", "grasps", "chosen_grasp", "task"} <= {m.ns for m in markers}
+    n = marker_pixel_count(img, markers)
+    assert n > 2000, n
+    chosen = [m for m in markers if m.ns == "chosen_grasp"]
+    assert marker_pixel_count(img, chosen) > 30
+    # a bag without markers has (almost) none of those colours there
+    old, old_meta = render_view.render(SCENES / "knife_cake_clutter", 0.5)
+    assert old_meta["markers"] is None and old_meta["status"] is None
+    assert marker_pixel_count(old, markers) < 50
+    assert (pane_pixels(old, "status") == absent_look("status")[0, 0]).all(-1).mean() > 0.5
