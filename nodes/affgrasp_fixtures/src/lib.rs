@@ -4,7 +4,8 @@
 //! A frame that is missing or damaged panics the test that loads it, naming the file.
 //!
 //! [`phrasings`]: the task-string phrasing sets (`tests/data/phrasings`); [`readme`]: a node
-//! README's parameter table against its config.
+//! README's parameter table against its config; [`frame_damage`]: damaged RGB-D frames for the
+//! camera nodes' fuzz tests.
 
 use std::fs::File;
 use std::io::BufReader;
@@ -14,6 +15,7 @@ use affgrasp_cell::camera::PinholeCamera;
 use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
+pub mod frame_damage;
 pub mod phrasings;
 pub mod readme;
 

@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use affgrasp_cell::msgs::affgrasp::ObjectDetectionArray;
 use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image};
 use affgrasp_cell::rgbd_crop::PixelBox;
+use affgrasp_fixtures::frame_damage::{any_u32, damage_frame, frame_damage, FrameDamage};
 use affgrasp_fixtures::Fixture;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
@@ -73,17 +74,6 @@ fn frame(fx: &Fixture) -> Frame {
     }
 }
 
-/// Any u32, with the edges and in-image values more often than chance would give them.
-fn any_u32() -> impl Strategy<Value = u32> + Clone {
-    prop_oneof![
-        any::<u32>(),
-        Just(u32::MAX),
-        Just(u32::MAX - 1),
-        Just(0u32),
-        0u32..700
-    ]
-}
-
 const TARGETS: [&str; 10] = [
     "",
     "cake",
@@ -100,115 +90,33 @@ const TARGETS: [&str; 10] = [
 // ------------------------------------------------------------------------------------------------
 // detect: damaged frames
 
+/// Frame damage, or another target.
 #[derive(Debug, Clone)]
-enum FrameDamage {
-    ColorSize(u32, u32),
-    DepthSize(u32, u32),
-    /// Colour, depth and camera info all claim this size (they agree, the data does not).
-    FrameSize(u32, u32),
-    /// As `FrameSize`, with this step for both images.
-    FrameLayout(u32, u32, u32),
-    ColorStep(u32),
-    DepthStep(u32),
-    ColorEncoding(&'static str),
-    DepthEncoding(&'static str),
-    ColorTruncated(usize),
-    DepthTruncated(usize),
-    DepthBigEndian,
-    Intrinsic(usize, f64),
-    InfoSize(u32, u32),
-    Distortion(f64),
-    /// Depth readings in a rectangle (clipped to the image) set to one value.
-    DepthPatch(u32, u32, u32, u32, f32),
+enum Damage {
+    Frame(FrameDamage),
     Target(&'static str),
 }
 
-fn frame_damage() -> impl Strategy<Value = FrameDamage> {
-    use FrameDamage as D;
-    let number = prop::sample::select(vec![f64::NAN, f64::INFINITY, 0.0, -1.0, 1e12, 1e-12]);
-    let reading = prop::sample::select(vec![
-        f32::NAN,
-        f32::INFINITY,
-        f32::NEG_INFINITY,
-        0.0,
-        -0.5,
-        1e9,
-        f32::MIN_POSITIVE,
-    ]);
+fn damage() -> impl Strategy<Value = Damage> {
     prop_oneof![
-        (any_u32(), any_u32()).prop_map(|(w, h)| D::ColorSize(w, h)),
-        (any_u32(), any_u32()).prop_map(|(w, h)| D::DepthSize(w, h)),
-        (any_u32(), any_u32()).prop_map(|(w, h)| D::FrameSize(w, h)),
-        (any_u32(), any_u32(), any_u32()).prop_map(|(w, h, s)| D::FrameLayout(w, h, s)),
-        any_u32().prop_map(D::ColorStep),
-        any_u32().prop_map(D::DepthStep),
-        prop::sample::select(vec!["bgr8", "mono8", "rgba8", "", "32FC1", "RGB8"])
-            .prop_map(D::ColorEncoding),
-        prop::sample::select(vec!["16UC1", "mono16", "rgb8", "", "64FC1", "32fc1"])
-            .prop_map(D::DepthEncoding),
-        any::<usize>().prop_map(D::ColorTruncated),
-        any::<usize>().prop_map(D::DepthTruncated),
-        Just(D::DepthBigEndian),
-        (0usize..9, number.clone()).prop_map(|(i, v)| D::Intrinsic(i, v)),
-        (any_u32(), any_u32()).prop_map(|(w, h)| D::InfoSize(w, h)),
-        number.prop_map(D::Distortion),
-        (0u32..700, 0u32..500, any_u32(), any_u32(), reading)
-            .prop_map(|(x, y, w, h, v)| D::DepthPatch(x, y, w, h, v)),
-        prop::sample::select(TARGETS.to_vec()).prop_map(D::Target),
+        15 => frame_damage(1).prop_map(Damage::Frame),
+        1 => prop::sample::select(TARGETS.to_vec()).prop_map(Damage::Target),
     ]
 }
 
-fn apply_frame(base: &Frame, damages: &[FrameDamage]) -> (Frame, &'static str) {
+fn apply_frame(base: &Frame, damages: &[Damage]) -> (Frame, &'static str) {
     let mut f = base.clone();
     let mut target = "cake";
     for d in damages {
-        match *d {
-            FrameDamage::ColorSize(w, h) => (f.color.width, f.color.height) = (w, h),
-            FrameDamage::DepthSize(w, h) => (f.depth.width, f.depth.height) = (w, h),
-            FrameDamage::FrameSize(w, h) => {
-                (f.color.width, f.color.height) = (w, h);
-                (f.depth.width, f.depth.height) = (w, h);
-                (f.info.width, f.info.height) = (w, h);
-            }
-            FrameDamage::FrameLayout(w, h, step) => {
-                (f.color.width, f.color.height, f.color.step) = (w, h, step);
-                (f.depth.width, f.depth.height, f.depth.step) = (w, h, step);
-                (f.info.width, f.info.height) = (w, h);
-            }
-            FrameDamage::ColorStep(s) => f.color.step = s,
-            FrameDamage::DepthStep(s) => f.depth.step = s,
-            FrameDamage::ColorEncoding(e) => f.color.encoding = e.into(),
-            FrameDamage::DepthEncoding(e) => f.depth.encoding = e.into(),
-            FrameDamage::ColorTruncated(n) => {
-                let len = f.color.data.len();
-                f.color.data.truncate(n % (len + 1));
-            }
-            FrameDamage::DepthTruncated(n) => {
-                let len = f.depth.data.len();
-                f.depth.data.truncate(n % (len + 1));
-            }
-            FrameDamage::DepthBigEndian => f.depth.is_bigendian = 1,
-            FrameDamage::Intrinsic(i, v) => f.info.k[i] = v,
-            FrameDamage::InfoSize(w, h) => (f.info.width, f.info.height) = (w, h),
-            FrameDamage::Distortion(v) => f.info.d[0] = v,
-            FrameDamage::DepthPatch(x, y, w, h, value) => {
-                // the undamaged layout: 4 bytes per reading, rows of `step` bytes
-                let (iw, ih) = (u64::from(base.depth.width), u64::from(base.depth.height));
-                let step = base.depth.step as usize;
-                let (x1, y1) = (
-                    (u64::from(x) + u64::from(w)).min(iw),
-                    (u64::from(y) + u64::from(h)).min(ih),
-                );
-                for v in u64::from(y)..y1 {
-                    for u in u64::from(x)..x1 {
-                        let o = v as usize * step + u as usize * 4;
-                        if let Some(px) = f.depth.data.get_mut(o..o + 4) {
-                            px.copy_from_slice(&value.to_le_bytes());
-                        }
-                    }
-                }
-            }
-            FrameDamage::Target(t) => target = t,
+        match d {
+            Damage::Frame(d) => damage_frame(
+                d,
+                Some(&mut f.color),
+                &mut f.depth,
+                &mut f.info,
+                &base.depth,
+            ),
+            Damage::Target(t) => target = t,
         }
     }
     (f, target)
@@ -305,7 +213,7 @@ fn fuzz_detect_objects_requests_with_damaged_images_camera_info_and_depth() {
     check_detections(&a, &t.base.color, "cake").unwrap();
     fuzz(
         "detector requests",
-        prop::collection::vec(frame_damage(), 1..4),
+        prop::collection::vec(damage(), 1..4),
         |damages| {
             let (f, target) = apply_frame(&t.base, &damages);
             match t.run(&f, target) {
@@ -611,7 +519,11 @@ fn frame_whose_layout_passes_usize_max_is_refused() {
     let t = Detect::new();
     let (f, target) = apply_frame(
         &t.base,
-        &[FrameDamage::FrameLayout(u32::MAX, u32::MAX, u32::MAX)],
+        &[Damage::Frame(FrameDamage::FrameLayout(
+            u32::MAX,
+            u32::MAX,
+            u32::MAX,
+        ))],
     );
     let e = t.run(&f, target).unwrap_err();
     assert!(

@@ -32,6 +32,9 @@ use affgrasp_cell::msgs::affgrasp::{
     ObjectDetection, ObjectDetectionArray, SegmentAffordancesRequest,
 };
 use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image, Point, RegionOfInterest, Time};
+use affgrasp_fixtures::frame_damage::{
+    any_u32, bad_reading, damage_frame, frame_damage, set_depth, FrameDamage,
+};
 use affgrasp_fixtures::Fixture;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
@@ -152,17 +155,6 @@ fn request(fx: &Fixture) -> Request {
 // ------------------------------------------------------------------------------------------------
 // Damage
 
-/// Any u32, with the edges and in-image values more often than chance would give them.
-fn any_u32() -> impl Strategy<Value = u32> + Clone {
-    prop_oneof![
-        any::<u32>(),
-        Just(u32::MAX),
-        Just(u32::MAX - 1),
-        Just(0u32),
-        0u32..700
-    ]
-}
-
 const AFFORDANCES: [&str; 10] = [
     "",
     "cut",
@@ -196,24 +188,7 @@ enum Damage {
     MaskStep(usize, u32),
     MaskEncoding(usize, &'static str),
     MaskTruncated(usize, usize),
-    ColorSize(u32, u32),
-    DepthSize(u32, u32),
-    /// Colour, depth and camera info all claim this size (they agree, the data does not).
-    FrameSize(u32, u32),
-    /// As `FrameSize`, with this step for both images.
-    FrameLayout(u32, u32, u32),
-    ColorStep(u32),
-    DepthStep(u32),
-    ColorEncoding(&'static str),
-    DepthEncoding(&'static str),
-    ColorTruncated(usize),
-    DepthTruncated(usize),
-    DepthBigEndian,
-    Intrinsic(usize, f64),
-    InfoSize(u32, u32),
-    Distortion(f64),
-    /// Depth readings in a rectangle (clipped to the image) set to one value.
-    DepthPatch(u32, u32, u32, u32, f32),
+    Frame(FrameDamage),
     /// Depth readings of one part of the knife (`PARTS`) set to one value.
     PartDepth(&'static str, f32),
     Affordance(&'static str),
@@ -222,18 +197,6 @@ enum Damage {
 
 fn damage() -> impl Strategy<Value = Damage> {
     use Damage as D;
-    let number = prop::sample::select(vec![f64::NAN, f64::INFINITY, 0.0, -1.0, 1e12, 1e-12]);
-    let reading = || {
-        prop::sample::select(vec![
-            f32::NAN,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            0.0,
-            -0.5,
-            1e9,
-            f32::MIN_POSITIVE,
-        ])
-    };
     let shift = || -50i64..50;
     // Damage that is mostly refused before the model runs (`R`) comes R times as often as damage
     // that mostly is not, so that most cases cost milliseconds and about 7 % run the model (the
@@ -258,26 +221,9 @@ fn damage() -> impl Strategy<Value = Damage> {
         )
             .prop_map(|(i, e)| D::MaskEncoding(i, e)),
         1 => (any::<usize>(), any::<usize>()).prop_map(|(i, n)| D::MaskTruncated(i, n)),
-        // the frame
-        R => (any_u32(), any_u32()).prop_map(|(w, h)| D::ColorSize(w, h)),
-        R => (any_u32(), any_u32()).prop_map(|(w, h)| D::DepthSize(w, h)),
-        R => (any_u32(), any_u32()).prop_map(|(w, h)| D::FrameSize(w, h)),
-        R => (any_u32(), any_u32(), any_u32()).prop_map(|(w, h, s)| D::FrameLayout(w, h, s)),
-        R => any_u32().prop_map(D::ColorStep),
-        R => any_u32().prop_map(D::DepthStep),
-        R => prop::sample::select(vec!["bgr8", "mono8", "rgba8", "", "32FC1", "RGB8"])
-            .prop_map(D::ColorEncoding),
-        R => prop::sample::select(vec!["16UC1", "mono16", "rgb8", "", "64FC1", "32fc1"])
-            .prop_map(D::DepthEncoding),
-        R => any::<usize>().prop_map(D::ColorTruncated),
-        R => any::<usize>().prop_map(D::DepthTruncated),
-        R => Just(D::DepthBigEndian),
-        R => (0usize..9, number.clone()).prop_map(|(i, v)| D::Intrinsic(i, v)),
-        R => (any_u32(), any_u32()).prop_map(|(w, h)| D::InfoSize(w, h)),
-        R => number.prop_map(D::Distortion),
-        1 => (0u32..700, 0u32..500, any_u32(), any_u32(), reading())
-            .prop_map(|(x, y, w, h, v)| D::DepthPatch(x, y, w, h, v)),
-        1 => (prop::sample::select(PARTS.to_vec()), reading())
+        // the frame: 14 kinds R times as likely as its depth patch
+        14 * R + 1 => frame_damage(R).prop_map(D::Frame),
+        1 => (prop::sample::select(PARTS.to_vec()), bad_reading())
             .prop_map(|(p, v)| D::PartDepth(p, v)),
         // the request
         R => prop::sample::select(AFFORDANCES.to_vec()).prop_map(D::Affordance),
@@ -307,21 +253,6 @@ fn base() -> Base {
 
 /// Sets the depth readings of `pixel`s (in the undamaged layout: rows of `step` bytes, 4 bytes a
 /// reading) to `value`, where the (damaged) buffer still has them.
-fn set_depth(
-    depth: &mut Image,
-    base: &Image,
-    pixels: impl Iterator<Item = (u64, u64)>,
-    value: f32,
-) {
-    let step = base.step as usize;
-    for (u, v) in pixels {
-        let o = v as usize * step + u as usize * 4;
-        if let Some(px) = depth.data.get_mut(o..o + 4) {
-            px.copy_from_slice(&value.to_le_bytes());
-        }
-    }
-}
-
 fn apply(b: &Base, damages: &[Damage]) -> Request {
     let mut r = b.request.clone();
     let shifted = |v: u32, by: i64| (i64::from(v) + by).clamp(0, i64::from(u32::MAX)) as u32;
@@ -394,44 +325,13 @@ fn apply(b: &Base, damages: &[Damage]) -> Request {
                     ..Default::default()
                 });
             }
-            Damage::ColorSize(w, h) => (r.color.width, r.color.height) = (w, h),
-            Damage::DepthSize(w, h) => (r.depth.width, r.depth.height) = (w, h),
-            Damage::FrameSize(w, h) => {
-                (r.color.width, r.color.height) = (w, h);
-                (r.depth.width, r.depth.height) = (w, h);
-                (r.info.width, r.info.height) = (w, h);
-            }
-            Damage::FrameLayout(w, h, step) => {
-                (r.color.width, r.color.height, r.color.step) = (w, h, step);
-                (r.depth.width, r.depth.height, r.depth.step) = (w, h, step);
-                (r.info.width, r.info.height) = (w, h);
-            }
-            Damage::ColorStep(s) => r.color.step = s,
-            Damage::DepthStep(s) => r.depth.step = s,
-            Damage::ColorEncoding(e) => r.color.encoding = e.into(),
-            Damage::DepthEncoding(e) => r.depth.encoding = e.into(),
-            Damage::ColorTruncated(k) => {
-                let len = r.color.data.len();
-                r.color.data.truncate(k % (len + 1));
-            }
-            Damage::DepthTruncated(k) => {
-                let len = r.depth.data.len();
-                r.depth.data.truncate(k % (len + 1));
-            }
-            Damage::DepthBigEndian => r.depth.is_bigendian = 1,
-            Damage::Intrinsic(i, v) => r.info.k[i] = v,
-            Damage::InfoSize(w, h) => (r.info.width, r.info.height) = (w, h),
-            Damage::Distortion(v) => r.info.d[0] = v,
-            Damage::DepthPatch(x, y, w, h, value) => {
-                let (iw, ih) = (u64::from(b.fx.camera.width), u64::from(b.fx.camera.height));
-                let (x1, y1) = (
-                    (u64::from(x) + u64::from(w)).min(iw),
-                    (u64::from(y) + u64::from(h)).min(ih),
-                );
-                let pixels =
-                    (u64::from(y)..y1).flat_map(|v| (u64::from(x)..x1).map(move |u| (u, v)));
-                set_depth(&mut r.depth, &b.request.depth, pixels, value);
-            }
+            Damage::Frame(ref d) => damage_frame(
+                d,
+                Some(&mut r.color),
+                &mut r.depth,
+                &mut r.info,
+                &b.request.depth,
+            ),
             Damage::PartDepth(part, value) => {
                 let k = PARTS.iter().position(|p| *p == part).unwrap();
                 let w = u64::from(b.fx.camera.width);
@@ -695,7 +595,11 @@ fn chosen_objects_mask_with_a_step_of_u32_max_is_read_without_overflow() {
 fn frame_whose_layout_passes_usize_max_is_refused() {
     let t = Segmenter::new();
     let e = t
-        .check(&[Damage::FrameLayout(u32::MAX, u32::MAX, u32::MAX)])
+        .check(&[Damage::Frame(FrameDamage::FrameLayout(
+            u32::MAX,
+            u32::MAX,
+            u32::MAX,
+        ))])
         .unwrap()
         .unwrap_err();
     assert!(
