@@ -27,6 +27,8 @@ pub struct PerceptionClients {
     detect: Srv<DetectObjects>,
     segment: Srv<SegmentAffordances>,
     grasps: Srv<ProposeGrasps>,
+    /// The services' names after remapping (detect, segment, grasps), for the error texts.
+    names: [String; 3],
     /// The longest wait for one service's answer.
     pub timeout: Duration,
 }
@@ -182,12 +184,13 @@ pub struct Perceived {
 }
 
 impl PerceptionClients {
-    /// Clients of the services at their default names.
+    /// Clients of the services at their default names, remapped as the node's rules say.
     pub fn new(node: &mut CellNode, timeout: Duration) -> Result<Self, StartError> {
         Ok(Self {
             detect: node.client::<DetectObjects>(DETECT_SERVICE)?,
             segment: node.client::<SegmentAffordances>(SEGMENT_SERVICE)?,
             grasps: node.client::<ProposeGrasps>(GRASPS_SERVICE)?,
+            names: [DETECT_SERVICE, SEGMENT_SERVICE, GRASPS_SERVICE].map(|n| node.resolve(n)),
             timeout,
         })
     }
@@ -240,7 +243,7 @@ impl PerceptionClients {
         };
         let r = call::<DetectObjects>(&self.detect, req, self.timeout)
             .await
-            .map_err(|e| fail("detect", format!("the detector ({DETECT_SERVICE}): {e}")))?;
+            .map_err(|e| fail("detect", format!("the detector ({}): {e}", self.names[0])))?;
         times.detect = t.elapsed();
         if !r.success {
             return Err(fail("detect", r.message));
@@ -281,7 +284,7 @@ impl PerceptionClients {
         };
         let r = call::<SegmentAffordances>(&self.segment, req, self.timeout)
             .await
-            .map_err(|e| fail("segment", format!("the segmenter ({SEGMENT_SERVICE}): {e}")))?;
+            .map_err(|e| fail("segment", format!("the segmenter ({}): {e}", self.names[1])))?;
         times.segment = t.elapsed();
         if !r.success {
             return Err(fail("segment", r.message));
@@ -299,7 +302,7 @@ impl PerceptionClients {
             .map_err(|e| {
                 fail(
                     "choose grasp",
-                    format!("the grasp proposer ({GRASPS_SERVICE}): {e}"),
+                    format!("the grasp proposer ({}): {e}", self.names[2]),
                 )
             })?;
         times.grasps = t.elapsed();
