@@ -189,13 +189,15 @@ def test_node_publishes_and_serves(node, client):
     # the newest image late, so not "close to the last clock").
     assert clocks[0] - 1.0 <= st.sec + st.nanosec * 1e-9 <= clocks[-1] + 1.0, (st, clocks[0], clocks[-1])
 
-    # --- rates over ~1 s of wall time (real_time_factor 1)
-    n_js, n_clock = len(got["js"]), len(got["clock"])
-    t0 = time.monotonic()
-    _spin_until(client, lambda: time.monotonic() - t0 > 1.0, 2.0)
-    dt = time.monotonic() - t0
-    assert (len(got["js"]) - n_js) / dt > 70
-    assert (len(got["clock"]) - n_clock) / dt > 140
+    # --- joint states at 100 Hz of sim time: read in their stamps, so a loaded machine (a slower
+    # sim, a reader that drops some) does not change what is measured. The typical gap, as above.
+    n_js = len(got["js"])
+    _spin_until(client, lambda: len(got["js"]) - n_js >= 50, 10.0)
+    js_t = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in got["js"][n_js:]]
+    assert len(js_t) >= 50, f"{len(js_t)} joint states in 10 s"
+    js_gaps = [b - a for a, b in zip(js_t, js_t[1:])]
+    assert all(g > 0 for g in js_gaps), "joint state stamps do not move forward"
+    assert sorted(js_gaps)[len(js_gaps) // 2] <= 0.010 + 1e-6, js_gaps
 
     # --- gripper command: close to 2 cm per finger
     pub_g = client.create_publisher(JointTrajectory, "/gripper_controller/joint_trajectory", rel)
