@@ -109,7 +109,11 @@ def test_packet_loss_and_delay_on_the_loopback(launch, client_for, tmp_path):
         assert tool.stdout.readline().startswith("impairing lo"), "the impairment did not start"
         t = TaskSession(launch, client_for, "full_cell.yaml", f"scene:={SCENES / 'knife_cake.yaml'}")
         n = publish(t, TASK)
-        s = wait_status(t, n, final, 400, "the task to end")
+        try:
+            s = wait_status(t, n, final, 400, "the task to end")
+        except AssertionError as e:
+            tail = "\n".join(t.launch.output().splitlines()[-80:])
+            raise AssertionError(f"{e}\nstatuses since the task:\n{t.status.text()}\nthe launch's last lines:\n{tail}") from None
         statuses = [x.message for x in t.status.items[n:]]
         print("under 5 % loss and 20 ms delay:", *statuses, sep="\n  ")
         if not stage_is("all stages", "done")(s):
