@@ -10,7 +10,7 @@ include:
   - file: "$(dirname)/cell_sim.yaml"
     arguments: {scene: "$(arg scene)", seed: "$(arg seed)", rate: "$(arg rate)"}
 nodes:
-  - name: pick_client                   # the demo's driver (nodes/pick_client): one pick, then exits
+  - name: pick_client                   # the demo's driver (tools/pick_client): one pick, then exits
     executable: pick_client
     shutdown_on_exit: true                # its exit 0 ends the demo with 0; a failure ends it with 3
     parameters:

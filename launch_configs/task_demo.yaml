@@ -12,7 +12,7 @@ include:
   - file: "$(dirname)/full_cell.yaml"
     arguments: {scene: "$(arg scene)", seed: "$(arg seed)", rate: "$(arg rate)", gat_model: "$(arg gat_model)"}
 nodes:
-  - name: pick_client                     # the demo's driver (nodes/pick_client): one task, then exits
+  - name: pick_client                     # the demo's driver (tools/pick_client): one task, then exits
     executable: pick_client
     shutdown_on_exit: true                # its exit 0 ends the demo with 0; a failure ends it with 3
     parameters:

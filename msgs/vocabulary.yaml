@@ -1,6 +1,6 @@
 # The cell's one vocabulary: the affordances (the paper's release), which tool affords what, and
 # the object library's targets and distractors. Every copy checks itself against this file in a
-# test: affgrasp_cell (task parsing, the object words), the shipped models' metadata, the GAT
+# test: affgrasp_core (task parsing, the object words), the shipped models' metadata, the GAT
 # segmenter, egovideo_labels, the sim bridge's object library, gat_training and egoclips.
 
 # In label order: label k = affordances[k - 1], 0 = background (model outputs, label images).

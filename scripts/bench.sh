@@ -8,7 +8,7 @@
 #                                         depth injector, ort 1 and 2 threads, node peak memory; out/bench/
 #                                         task_latency.{json,md}; about 10 minutes; --trials N --runs N)
 #
-# The image-transport benchmark (nodes/affgrasp_cell/benches/image_transport): camera-sized image
+# The image-transport benchmark (libs/affgrasp_cell/benches/image_transport): camera-sized image
 # pairs over rclpy -> Rust, Rust -> Rust, Rust -> rclpy, rclpy -> rclpy at 15 and 30 Hz, the sim
 # bridge's camera stream and real-time factor, and the peak memory of every node of a running cell.
 # Sets up what is missing (scripts/setup.sh), builds the bench outside the namespace (cargo may

@@ -14,7 +14,7 @@ set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
 source scripts/setup.sh
-echo "== format and lint (cargo fmt --check, cargo clippy -D warnings, no DDS in egovideo_labels)"
+echo "== format and lint (cargo fmt --check, cargo clippy -D warnings, no DDS in the offline crates)"
 if cargo fmt --version >/dev/null 2>&1; then
     cargo fmt --all --check
 else
@@ -27,14 +27,19 @@ if cargo clippy --version >/dev/null 2>&1; then
 else
     echo "[test] clippy is missing, so the lint is skipped: rustup component add clippy" >&2
 fi
-# The offline tools build without DDS: egovideo_labels depends on affgrasp_core, never on
-# affgrasp_cell (ros2-client, RustDDS). cargo tree reads Cargo.lock only, so this is cheap.
-egovideo_tree="$(cargo tree --quiet -p egovideo_labels -e normal)"
-if dds="$(grep -E 'rustdds|ros2-client' <<<"$egovideo_tree")"; then
-    echo "[test] DDS in egovideo_labels' dependency tree (an offline tool: depend on affgrasp_core, not affgrasp_cell):" >&2
-    echo "$dds" >&2
-    exit 1
-fi
+# The offline crates build without DDS: egovideo_labels and affgrasp_text depend on
+# affgrasp_core, never on affgrasp_cell (ros2-client, RustDDS). cargo tree reads Cargo.lock only,
+# so this is cheap.
+for offline in affgrasp_core affgrasp_text egovideo_labels; do
+    if dds="$(cargo tree --quiet -p "$offline" -e normal | grep -E 'rustdds|ros2-client')"; then
+        echo "[test] DDS in $offline's dependency tree (offline: depend on affgrasp_core, not affgrasp_cell):" >&2
+        echo "$dds" >&2
+        exit 1
+    fi
+done
+# ... and affgrasp_core compiles so, with the wire types' `dds` feature off (a workspace build
+# unifies features and turns it on).
+cargo check --quiet -p affgrasp_core
 # ruff over every Python file (ruff.toml), from a small venv of its own cached by its version.
 echo "== Python lint (ruff check)"
 ruff_venv="$cache/ruff-0.14.10"

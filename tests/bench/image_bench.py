@@ -1,4 +1,4 @@
-"""The rclpy side of the image-transport benchmark (nodes/affgrasp_cell/benches/image_transport).
+"""The rclpy side of the image-transport benchmark (libs/affgrasp_cell/benches/image_transport).
 
 Two modes, each one process, talking over DDS to the other side (rclpy or Rust):
 

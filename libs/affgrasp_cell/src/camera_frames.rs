@@ -19,7 +19,7 @@ use std::collections::VecDeque;
 
 use thiserror::Error;
 
-use crate::msgs::standard::{CameraInfo, Image, Time};
+use affgrasp_wire::standard::{CameraInfo, Image, Time};
 
 /// Images of each stream kept for requests about an earlier frame.
 pub const KEPT: usize = 8;

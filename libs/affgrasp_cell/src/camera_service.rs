@@ -21,11 +21,11 @@ use serde::Serialize;
 
 use crate::camera_frames::{Frame, FrameError, FramePolicy, FrameStore, Streams};
 use crate::cell_node::{shutdown_signal, CellNode};
-use crate::msgs::standard::{CameraInfo, Image, Time};
-use crate::msgs::{RosMessage, RosService};
 use crate::qos;
-use crate::robot::{RobotError, RobotModel};
 use crate::startup::FirstFrameGate;
+use affgrasp_core::robot::{RobotError, RobotModel};
+use affgrasp_wire::standard::{CameraInfo, Image, Time};
+use affgrasp_wire::{RosMessage, RosService};
 
 pub const COLOR_TOPIC: &str = "/camera/color/image_raw";
 pub const DEPTH_TOPIC: &str = "/camera/depth/image_raw";

@@ -13,9 +13,9 @@ use futures::StreamExt;
 use serde::{de::DeserializeOwned, Serialize};
 use thiserror::Error;
 
-use crate::msgs::standard::Clock;
-use crate::msgs::{RosMessage, RosService};
 use crate::ros_args::{qualify, RosArgs};
+use affgrasp_wire::standard::Clock;
+use affgrasp_wire::{RosMessage, RosService};
 
 #[derive(Debug, Error)]
 pub enum StartError {
@@ -212,7 +212,7 @@ impl CellNode {
         name: &str,
         qos: QosProfile,
     ) -> Result<Publisher<M>, StartError> {
-        let topic = self.topic(name, M::type_name(), &qos)?;
+        let topic = self.topic(name, MessageTypeName::new(M::PACKAGE, M::NAME), &qos)?;
         self.node
             .create_publisher(&topic, None)
             .map_err(|source| StartError::Dds {
@@ -226,7 +226,7 @@ impl CellNode {
         name: &str,
         qos: QosProfile,
     ) -> Result<Subscription<M>, StartError> {
-        let topic = self.topic(name, M::type_name(), &qos)?;
+        let topic = self.topic(name, MessageTypeName::new(M::PACKAGE, M::NAME), &qos)?;
         self.node
             .create_subscription(&topic, None)
             .map_err(|source| StartError::Dds {
@@ -306,7 +306,7 @@ where
     F: FnOnce(RosArgs) -> Fut,
     Fut: std::future::Future<Output = anyhow::Result<()>>,
 {
-    crate::logging::init(node_name);
+    affgrasp_core::logging::init(node_name);
     let args = match RosArgs::from_env() {
         Ok(a) => a,
         Err(e) => {

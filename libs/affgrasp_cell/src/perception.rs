@@ -6,15 +6,15 @@
 use std::time::{Duration, Instant};
 
 use crate::cell_node::{CellNode, StartError};
-use crate::msgs::affgrasp::{
+use crate::ros2_client::Client;
+use affgrasp_core::task::Affordance;
+use affgrasp_core::vocabulary::{library_class, resolve_class};
+use affgrasp_wire::affgrasp::{
     AffordanceSegmentation, DetectObjects, DetectObjectsRequest, GraspCandidateArray,
     ObjectDetection, ObjectDetectionArray, ProposeGrasps, ProposeGraspsRequest, SegmentAffordances,
     SegmentAffordancesRequest,
 };
-use crate::msgs::RosService;
-use crate::ros2_client::Client;
-use crate::task::Affordance;
-use crate::vocabulary::{library_class, resolve_class};
+use affgrasp_wire::RosService;
 
 type Srv<S> = Client<<S as RosService>::Request, <S as RosService>::Response>;
 

@@ -4,7 +4,7 @@
 
 use affgrasp_cell::params::Parameters;
 use affgrasp_cell::ros_args::RosArgs;
-use affgrasp_cell::task::{parse_task, Task};
+use affgrasp_core::task::{parse_task, Task};
 use affgrasp_fuzz::proptest::prelude::*;
 use affgrasp_fuzz::{edited, fuzz};
 

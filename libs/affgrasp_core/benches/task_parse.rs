@@ -7,8 +7,8 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use affgrasp_cell::task::{parse_task, Task};
-use affgrasp_cell::vocabulary::library_class;
+use affgrasp_core::task::{parse_task, Task};
+use affgrasp_core::vocabulary::library_class;
 use affgrasp_fixtures::phrasings::strings;
 
 /// One reading as the cell makes it: the parse, then the target and tool as library types.

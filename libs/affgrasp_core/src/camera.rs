@@ -3,7 +3,7 @@
 
 use nalgebra::{Point2, Point3};
 
-use crate::msgs::standard::CameraInfo;
+use affgrasp_wire::standard::CameraInfo;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PinholeCamera {

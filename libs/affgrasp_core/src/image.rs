@@ -3,7 +3,7 @@
 
 use thiserror::Error;
 
-use crate::msgs::standard::{Header, Image};
+use affgrasp_wire::standard::{Header, Image};
 
 #[derive(Debug, Error, PartialEq)]
 pub enum ImageError {

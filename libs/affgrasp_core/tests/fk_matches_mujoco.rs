@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::process::Command;
 
-use affgrasp_cell::robot::RobotModel;
+use affgrasp_core::robot::RobotModel;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 #[test]

@@ -3,8 +3,8 @@
 //! test split holds the floors: at least 95 % read exactly right, and every string that must be
 //! refused refused.
 
-use affgrasp_cell::task::{parse_task, Task};
-use affgrasp_cell::vocabulary::{library_class, normalise_words};
+use affgrasp_core::task::{parse_task, Task};
+use affgrasp_core::vocabulary::{library_class, normalise_words};
 use affgrasp_fixtures::phrasings::load;
 
 /// An object phrase as the object library's type, else its last word.

@@ -4,8 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use affgrasp_cell::task::Affordance;
-use affgrasp_cell::vocabulary::{known_types, library_class};
+use affgrasp_core::task::Affordance;
+use affgrasp_core::vocabulary::{known_types, library_class};
 use serde::Deserialize;
 
 #[derive(Deserialize)]

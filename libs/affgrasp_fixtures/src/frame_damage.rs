@@ -3,8 +3,8 @@
 //! readings), its proptest strategy, and how each damage is applied to a colour image, a depth
 //! image and their camera info.
 
-use affgrasp_cell::msgs::standard::{CameraInfo, Image};
 use affgrasp_fuzz::proptest::prelude::*;
+use affgrasp_wire::standard::{CameraInfo, Image};
 
 /// One thing wrong with a frame.
 #[derive(Debug, Clone)]

@@ -11,8 +11,8 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
-use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image};
+use affgrasp_core::camera::PinholeCamera;
+use affgrasp_wire::standard::{CameraInfo, Header, Image};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 pub mod frame_damage;

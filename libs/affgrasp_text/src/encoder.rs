@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use affgrasp_cell::onnx_runtime;
+use affgrasp_core::onnx_runtime;
 use ndarray::Array2;
 use ort::environment::Environment;
 use ort::session::Session;
@@ -17,7 +17,7 @@ use crate::TextModelError;
 /// Tokens per text, `[CLS]` and `[SEP]` included: a task is at most 200 characters.
 pub const MAX_TOKENS: usize = 128;
 
-/// The process's one ONNX Runtime environment ([`affgrasp_cell::onnx_runtime::environment`]).
+/// The process's one ONNX Runtime environment ([`affgrasp_core::onnx_runtime::environment`]).
 fn environment() -> Result<&'static Environment, TextModelError> {
     onnx_runtime::environment().map_err(|e| TextModelError::Runtime(e.to_string()))
 }

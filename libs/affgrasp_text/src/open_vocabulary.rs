@@ -14,8 +14,8 @@
 
 use std::fmt;
 
-use affgrasp_cell::task::{parse_task, verbs, Affordance, Task, TaskError};
-use affgrasp_cell::vocabulary::{library_class, synonyms};
+use affgrasp_core::task::{parse_task, verbs, Affordance, Task, TaskError};
+use affgrasp_core::vocabulary::{library_class, synonyms};
 use thiserror::Error;
 use unicode_normalization::UnicodeNormalization;
 

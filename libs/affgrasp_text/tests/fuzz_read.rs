@@ -5,7 +5,7 @@
 
 use std::cell::RefCell;
 
-use affgrasp_cell::task::Task;
+use affgrasp_core::task::Task;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
 use affgrasp_text::{default_model_dir, ReadError, SentenceEncoder, TaskReader};

@@ -6,8 +6,8 @@
 //! `cargo test -p affgrasp_text --test open_vocabulary -- --nocapture` prints every split's score
 //! and each string read wrong.
 
-use affgrasp_cell::task::{verbs, Task};
-use affgrasp_cell::vocabulary::{library_class, normalise_words};
+use affgrasp_core::task::{verbs, Task};
+use affgrasp_core::vocabulary::{library_class, normalise_words};
 use affgrasp_fixtures::phrasings::load;
 use affgrasp_text::{default_model_dir, ReadError, SentenceEncoder, TaskReader};
 

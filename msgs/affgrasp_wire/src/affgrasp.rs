@@ -72,8 +72,8 @@ macro_rules! ros_service {
         pub struct $req { $(pub $rf: $rt),* }
         #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
         pub struct $resp { $(pub $sf: $st),* }
-        impl ros2_client::Message for $req {}
-        impl ros2_client::Message for $resp {}
+        $crate::dds_message!($req);
+        $crate::dds_message!($resp);
         pub struct $marker;
         impl RosService for $marker {
             const PACKAGE: &'static str = "affgrasp_msgs";

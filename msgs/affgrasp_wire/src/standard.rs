@@ -411,8 +411,8 @@ pub struct TriggerResponse {
     pub message: String,
 }
 
-impl ros2_client::Message for TriggerRequest {}
-impl ros2_client::Message for TriggerResponse {}
+crate::dds_message!(TriggerRequest);
+crate::dds_message!(TriggerResponse);
 
 pub struct Trigger;
 impl RosService for Trigger {

@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use affgrasp_cell::msgs::{affgrasp as a, standard as s};
+use affgrasp_wire::{affgrasp as a, standard as s};
 use serde_reflection::{ContainerFormat, Format, Registry, Samples, Tracer, TracerConfig};
 
 #[derive(Debug, Clone)]

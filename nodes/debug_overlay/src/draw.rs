@@ -2,12 +2,10 @@
 //! target in green), the chosen object's parts (graspable blue, functional red) and the best
 //! grasps (finger line, centre, approach) drawn over it.
 
-use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::image::{mask_in_image, rgb_bytes};
-use affgrasp_cell::msgs::affgrasp::{
-    AffordanceSegmentation, GraspCandidateArray, ObjectDetectionArray,
-};
-use affgrasp_cell::msgs::standard::Image;
+use affgrasp_core::camera::PinholeCamera;
+use affgrasp_core::image::{mask_in_image, rgb_bytes};
+use affgrasp_wire::affgrasp::{AffordanceSegmentation, GraspCandidateArray, ObjectDetectionArray};
+use affgrasp_wire::standard::Image;
 use nalgebra::{Isometry3, Point3, Vector3};
 use opencv::core::{Mat, Point, Rect, Scalar, Vec3b, CV_8UC3};
 use opencv::imgproc;
@@ -144,10 +142,7 @@ pub fn write_png(path: &std::path::Path, img: &Mat) -> anyhow::Result<()> {
 }
 
 /// A BGR image as sensor_msgs/Image (bgr8).
-pub fn to_message(
-    img: &Mat,
-    header: affgrasp_cell::msgs::standard::Header,
-) -> anyhow::Result<Image> {
+pub fn to_message(img: &Mat, header: affgrasp_wire::standard::Header) -> anyhow::Result<Image> {
     let size = img.size()?;
     Ok(Image {
         header,
@@ -163,8 +158,8 @@ pub fn to_message(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use affgrasp_cell::msgs::affgrasp::{GraspCandidate, ObjectDetection};
-    use affgrasp_cell::msgs::standard::{CameraInfo, Pose, RegionOfInterest};
+    use affgrasp_wire::affgrasp::{GraspCandidate, ObjectDetection};
+    use affgrasp_wire::standard::{CameraInfo, Pose, RegionOfInterest};
 
     #[test]
     fn draws_boxes_masks_and_grasps_where_they_are() {
@@ -209,7 +204,7 @@ mod tests {
                 height: h,
                 do_rectify: false,
             },
-            functional_mask: affgrasp_cell::image::mask_image(
+            functional_mask: affgrasp_core::image::mask_image(
                 Default::default(),
                 w,
                 h,

@@ -6,16 +6,16 @@
 
 use std::collections::HashMap;
 
-use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::image::{depth_metres, mask_in_image, ImageError};
-use affgrasp_cell::msgs::affgrasp::{
+use affgrasp_core::camera::PinholeCamera;
+use affgrasp_core::image::{depth_metres, mask_in_image, ImageError};
+use affgrasp_core::robot::{RobotError, RobotModel};
+use affgrasp_wire::affgrasp::{
     AffordanceSegmentation, GraspCandidateArray, ObjectDetection, ObjectDetectionArray,
 };
-use affgrasp_cell::msgs::standard::{
+use affgrasp_wire::standard::{
     ColorRGBA, Header, Image, Marker, MarkerArray, Point, Pose, PoseStamped, Quaternion, Time,
     Vector3,
 };
-use affgrasp_cell::robot::{RobotError, RobotModel};
 use nalgebra::{Isometry3, Point3};
 
 const TARGET: ColorRGBA = ColorRGBA::rgba(0.1, 0.8, 0.2, 0.35);
@@ -331,9 +331,9 @@ pub fn markers(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use affgrasp_cell::image::mask_image;
-    use affgrasp_cell::msgs::affgrasp::GraspCandidate;
-    use affgrasp_cell::msgs::standard::{CameraInfo, RegionOfInterest};
+    use affgrasp_core::image::mask_image;
+    use affgrasp_wire::affgrasp::GraspCandidate;
+    use affgrasp_wire::standard::{CameraInfo, RegionOfInterest};
 
     const URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/affgrasp_arm.urdf");
 

@@ -20,17 +20,15 @@ use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use affgrasp_cell::camera::PinholeCamera;
 use affgrasp_cell::camera_service::{COLOR_INFO_TOPIC, COLOR_TOPIC, DEPTH_INFO_TOPIC, DEPTH_TOPIC};
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
-use affgrasp_cell::msgs::affgrasp::{
-    AffordanceSegmentation, GraspCandidateArray, ObjectDetectionArray,
-};
-use affgrasp_cell::msgs::standard::{CameraInfo, Image, MarkerArray, PoseStamped};
 use affgrasp_cell::params::{load_config, Validate};
 use affgrasp_cell::qos;
-use affgrasp_cell::robot::RobotModel;
 use affgrasp_cell::ros_args::RosArgs;
+use affgrasp_core::camera::PinholeCamera;
+use affgrasp_core::robot::RobotModel;
+use affgrasp_wire::affgrasp::{AffordanceSegmentation, GraspCandidateArray, ObjectDetectionArray};
+use affgrasp_wire::standard::{CameraInfo, Image, MarkerArray, PoseStamped};
 use anyhow::Context as _;
 use futures::StreamExt;
 use serde::Deserialize;

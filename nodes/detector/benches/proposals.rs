@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use affgrasp_cell::rgbd_crop::{crop_rgbd, CropParams};
+use affgrasp_core::rgbd_crop::{crop_rgbd, CropParams};
 use detector::proposals::{propose, ProposalParams, RansacParams, SupportPlane};
 
 fn stats(mut t: Vec<f64>) -> (f64, f64, f64, f64) {

@@ -1,12 +1,10 @@
 //! One DetectObjects request answered from one RGB-D frame, with no DDS: proposals from depth,
 //! a class for each from the crop classifier, and the task's target among them.
 
-use affgrasp_cell::camera::{CameraError, PinholeCamera};
-use affgrasp_cell::image::{depth_metres, rgb_bytes, ImageError};
-use affgrasp_cell::msgs::affgrasp::{ObjectDetection, ObjectDetectionArray};
-use affgrasp_cell::msgs::standard::{
-    CameraInfo, Image, Point, RegionOfInterest, Vector3 as RosVector3,
-};
+use affgrasp_core::camera::{CameraError, PinholeCamera};
+use affgrasp_core::image::{depth_metres, rgb_bytes, ImageError};
+use affgrasp_wire::affgrasp::{ObjectDetection, ObjectDetectionArray};
+use affgrasp_wire::standard::{CameraInfo, Image, Point, RegionOfInterest, Vector3 as RosVector3};
 use nalgebra::{Isometry3, Point3};
 
 use crate::proposals::{propose, Proposal, ProposalError, ProposalParams};

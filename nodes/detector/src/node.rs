@@ -12,14 +12,14 @@
 use affgrasp_cell::camera_frames::Streams;
 use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler, ServiceError};
 use affgrasp_cell::cell_node::CellNode;
-use affgrasp_cell::msgs::affgrasp::{
-    DetectObjects, DetectObjectsRequest, DetectObjectsResponse, ObjectDetectionArray,
-};
-use affgrasp_cell::msgs::standard::Time;
 use affgrasp_cell::params::load_config;
-use affgrasp_cell::robot::RobotModel;
 use affgrasp_cell::ros_args::RosArgs;
 use affgrasp_cell::startup;
+use affgrasp_core::robot::RobotModel;
+use affgrasp_wire::affgrasp::{
+    DetectObjects, DetectObjectsRequest, DetectObjectsResponse, ObjectDetectionArray,
+};
+use affgrasp_wire::standard::Time;
 use anyhow::Context as _;
 use nalgebra::Point3;
 

@@ -14,8 +14,8 @@
 // `!(x > 0.0)` is meant: a NaN parameter must fail validation too.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::rgbd_crop::PixelBox;
+use affgrasp_core::camera::PinholeCamera;
+use affgrasp_core::rgbd_crop::PixelBox;
 use nalgebra::{
     Isometry3, Matrix3, Point3, SymmetricEigen, Translation3, Unit, UnitQuaternion, Vector3,
 };

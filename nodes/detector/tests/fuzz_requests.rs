@@ -18,13 +18,13 @@
 
 use std::path::{Path, PathBuf};
 
-use affgrasp_cell::msgs::affgrasp::ObjectDetectionArray;
-use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image};
-use affgrasp_cell::rgbd_crop::PixelBox;
+use affgrasp_core::rgbd_crop::PixelBox;
 use affgrasp_fixtures::frame_damage::{any_u32, damage_frame, frame_damage, FrameDamage};
 use affgrasp_fixtures::Fixture;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
+use affgrasp_wire::affgrasp::ObjectDetectionArray;
+use affgrasp_wire::standard::{CameraInfo, Header, Image};
 use detector::detect::detect;
 use detector::proposals::{propose, Aabb, ProposalParams};
 use detector::recognition::{
@@ -513,7 +513,7 @@ fn colour_image_of_a_size_past_usize_max_is_refused() {
 /// Colour, depth and camera info that agree on a u32::MAX x u32::MAX frame with u32::MAX steps
 /// get an error, not a panic (found by
 /// `fuzz_detect_objects_requests_with_damaged_images_camera_info_and_depth`: the decoders'
-/// byte count overflowed; `affgrasp_cell::image` now saturates it).
+/// byte count overflowed; `affgrasp_core::image` now saturates it).
 #[test]
 fn frame_whose_layout_passes_usize_max_is_refused() {
     let t = Detect::new();

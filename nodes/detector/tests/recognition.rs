@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use affgrasp_cell::rgbd_crop::{crop_rgbd, PixelBox};
+use affgrasp_core::rgbd_crop::{crop_rgbd, PixelBox};
 use affgrasp_fixtures::{iou, Fixture};
 use detector::proposals::{propose, ProposalParams};
 use detector::recognition::{

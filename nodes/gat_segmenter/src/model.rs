@@ -11,12 +11,12 @@
 //! square crops around each object.
 //!
 //! ONNX Runtime is loaded at run time (ort `load-dynamic`) from where
-//! [`affgrasp_cell::onnx_runtime`] finds it (the cell venv's onnxruntime wheel, else
+//! [`affgrasp_core::onnx_runtime`] finds it (the cell venv's onnxruntime wheel, else
 //! `$ORT_DYLIB_PATH`), else [`ModelError::RuntimeNotFound`].
 
 use std::path::{Path, PathBuf};
 
-use affgrasp_cell::onnx_runtime::{self, OnnxRuntime, OnnxRuntimeError};
+use affgrasp_core::onnx_runtime::{self, OnnxRuntime, OnnxRuntimeError};
 use ndarray::Array4;
 use ort::session::Session;
 use ort::value::TensorRef;
@@ -25,7 +25,7 @@ use serde::Deserialize;
 pub const METADATA_FILE: &str = "metadata.json";
 pub const METADATA_SCHEMA: &str = "affgrasp-gat-model/1";
 /// The affordance vocabulary of the paper's release, in model-output order.
-pub const AFFORDANCES: [&str; 8] = affgrasp_cell::task::Affordance::NAMES;
+pub const AFFORDANCES: [&str; 8] = affgrasp_core::task::Affordance::NAMES;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
@@ -231,8 +231,8 @@ pub struct LabelMap {
 }
 
 /// Load ONNX Runtime once per process (later calls return the first result): the workspace's
-/// one environment, [`affgrasp_cell::onnx_runtime::runtime`], from `explicit` when it is given on
-/// the process's first load, else from where [`affgrasp_cell::onnx_runtime`] finds it.
+/// one environment, [`affgrasp_core::onnx_runtime::runtime`], from `explicit` when it is given on
+/// the process's first load, else from where [`affgrasp_core::onnx_runtime`] finds it.
 pub fn init_runtime(explicit: Option<&Path>) -> Result<&'static Path, ModelError> {
     Ok(load_runtime(explicit)?.library.as_path())
 }

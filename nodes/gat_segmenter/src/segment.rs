@@ -2,13 +2,11 @@
 //! candidate, run GAT on the batch, score each object for the task's affordance, and return the
 //! chosen object's parts as full-image masks with their 3-D centroids in the base frame.
 
-use affgrasp_cell::camera::{CameraError, PinholeCamera};
-use affgrasp_cell::image::{box_in_image, depth_metres, mask_image, rgb_bytes, ImageError};
-use affgrasp_cell::msgs::affgrasp::{
-    AffordanceSegmentation, ObjectDetection, SegmentAffordancesRequest,
-};
-use affgrasp_cell::msgs::standard::{CameraInfo, Image, Point};
-use affgrasp_cell::rgbd_crop::{crop_rgbd, CropError, CropParams, CropWindow, PixelBox};
+use affgrasp_core::camera::{CameraError, PinholeCamera};
+use affgrasp_core::image::{box_in_image, depth_metres, mask_image, rgb_bytes, ImageError};
+use affgrasp_core::rgbd_crop::{crop_rgbd, CropError, CropParams, CropWindow, PixelBox};
+use affgrasp_wire::affgrasp::{AffordanceSegmentation, ObjectDetection, SegmentAffordancesRequest};
+use affgrasp_wire::standard::{CameraInfo, Image, Point};
 use nalgebra::{Isometry3, Point3};
 
 use crate::model::{Crop, GatModel, ModelError};
@@ -347,7 +345,7 @@ pub fn segment(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use affgrasp_cell::msgs::standard::RegionOfInterest;
+    use affgrasp_wire::standard::RegionOfInterest;
 
     fn image(w: u32, h: u32) -> Image {
         Image {

@@ -6,7 +6,7 @@
 //! only when at least `min_area` of the object's pixels decode to it (else 0): how certain the
 //! model is about the area it would use. The object with the highest score is chosen.
 
-use affgrasp_cell::rgbd_crop::CropWindow;
+use affgrasp_core::rgbd_crop::CropWindow;
 
 use crate::model::{LabelMap, ScoreMap};
 
@@ -103,7 +103,7 @@ pub fn choose(parts: &[ObjectParts], min_score: f32) -> Option<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use affgrasp_cell::rgbd_crop::{CropParams, PixelBox};
+    use affgrasp_core::rgbd_crop::{CropParams, PixelBox};
 
     /// A 20x10 image, one object filling columns 0..20 of rows 0..10; the crop is the identity
     /// (side 20 -> size 20). Classes: [grasp, cut].

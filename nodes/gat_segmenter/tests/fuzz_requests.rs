@@ -26,18 +26,16 @@
 use std::cell::{Cell, RefCell};
 use std::path::Path;
 
-use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::image::depth_metres;
-use affgrasp_cell::msgs::affgrasp::{
-    ObjectDetection, ObjectDetectionArray, SegmentAffordancesRequest,
-};
-use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image, Point, RegionOfInterest, Time};
+use affgrasp_core::camera::PinholeCamera;
+use affgrasp_core::image::depth_metres;
 use affgrasp_fixtures::frame_damage::{
     any_u32, bad_reading, damage_frame, frame_damage, set_depth, FrameDamage,
 };
 use affgrasp_fixtures::Fixture;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
+use affgrasp_wire::affgrasp::{ObjectDetection, ObjectDetectionArray, SegmentAffordancesRequest};
+use affgrasp_wire::standard::{CameraInfo, Header, Image, Point, RegionOfInterest, Time};
 use gat_segmenter::model::{DepthMode, GatModel, GatOptions};
 use gat_segmenter::segment::{segment, Segmented};
 use nalgebra::{Isometry3, Point3};
@@ -590,7 +588,7 @@ fn chosen_objects_mask_with_a_step_of_u32_max_is_read_without_overflow() {
 
 /// Colour, depth and camera info that agree on a u32::MAX x u32::MAX frame with u32::MAX steps
 /// (the boxes inside it) get an error, not a panic (found by the fuzz target: the decoders' byte
-/// count overflowed; `affgrasp_cell::image` now saturates it).
+/// count overflowed; `affgrasp_core::image` now saturates it).
 #[test]
 fn frame_whose_layout_passes_usize_max_is_refused() {
     let t = Segmenter::new();

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use affgrasp_cell::robot::RobotModel;
+use affgrasp_core::robot::RobotModel;
 use grasp_proposer::antipodal::{propose_grasps, GraspInput, GraspParams, GripperGeometry};
 
 fn main() {

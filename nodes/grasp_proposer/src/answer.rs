@@ -1,9 +1,9 @@
 //! One ProposeGrasps request answered from one depth frame, with no DDS.
 
-use affgrasp_cell::camera::{CameraError, PinholeCamera};
-use affgrasp_cell::image::{depth_metres, mask_in_image, ImageError};
-use affgrasp_cell::msgs::affgrasp::{GraspCandidate, GraspCandidateArray, ProposeGraspsRequest};
-use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image, Pose};
+use affgrasp_core::camera::{CameraError, PinholeCamera};
+use affgrasp_core::image::{depth_metres, mask_in_image, ImageError};
+use affgrasp_wire::affgrasp::{GraspCandidate, GraspCandidateArray, ProposeGraspsRequest};
+use affgrasp_wire::standard::{CameraInfo, Header, Image, Pose};
 use nalgebra::Isometry3;
 
 use crate::antipodal::{propose_grasps, GraspError, GraspInput, GraspParams, Rejections};

@@ -16,7 +16,7 @@
 // `!(x > 0.0)` is meant: a NaN parameter must fail validation too.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use affgrasp_cell::camera::PinholeCamera;
+use affgrasp_core::camera::PinholeCamera;
 use nalgebra::{
     Isometry3, Matrix3, Point3, Rotation3, SymmetricEigen, Translation3, Unit, UnitQuaternion,
     Vector3,

@@ -1,6 +1,6 @@
 //! Grasps on sim-rendered scenes, checked against the renderer's ground-truth geometry.
 
-use affgrasp_cell::robot::RobotModel;
+use affgrasp_core::robot::RobotModel;
 use affgrasp_fixtures::Fixture;
 use grasp_proposer::antipodal::{
     propose_grasps, Grasp, GraspError, GraspInput, GraspParams, GripperGeometry, TcpBox,

@@ -6,12 +6,12 @@
 //! clear error; none panics; every grasp is finite and fits the gripper (cases per target:
 //! `affgrasp_fuzz`).
 
-use affgrasp_cell::msgs::affgrasp::{AffordanceSegmentation, ProposeGraspsRequest};
-use affgrasp_cell::msgs::standard::{CameraInfo, Header, Image, RegionOfInterest};
-use affgrasp_cell::robot::RobotModel;
+use affgrasp_core::robot::RobotModel;
 use affgrasp_fixtures::Fixture;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
+use affgrasp_wire::affgrasp::{AffordanceSegmentation, ProposeGraspsRequest};
+use affgrasp_wire::standard::{CameraInfo, Header, Image, RegionOfInterest};
 use grasp_proposer::answer::{answer, GraspArea};
 use grasp_proposer::antipodal::{GraspParams, GripperGeometry};
 

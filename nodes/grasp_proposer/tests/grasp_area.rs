@@ -2,12 +2,10 @@
 //! only; the `whole_object` baseline samples over both of its parts, and some of its grasps then
 //! lie on the head.
 
-use affgrasp_cell::msgs::affgrasp::{
-    AffordanceSegmentation, GraspCandidateArray, ProposeGraspsRequest,
-};
-use affgrasp_cell::msgs::standard::{Header, Image, RegionOfInterest};
-use affgrasp_cell::robot::RobotModel;
+use affgrasp_core::robot::RobotModel;
 use affgrasp_fixtures::Fixture;
+use affgrasp_wire::affgrasp::{AffordanceSegmentation, GraspCandidateArray, ProposeGraspsRequest};
+use affgrasp_wire::standard::{Header, Image, RegionOfInterest};
 use grasp_proposer::answer::{answer, GraspArea};
 use grasp_proposer::antipodal::{GraspParams, GripperGeometry};
 use nalgebra::Point3;

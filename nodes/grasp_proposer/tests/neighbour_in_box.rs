@@ -3,12 +3,10 @@
 //! another object, so no grasp closes on the handle and the block together; without the block,
 //! the handle is grasped there.
 
-use affgrasp_cell::msgs::affgrasp::{
-    AffordanceSegmentation, GraspCandidateArray, ProposeGraspsRequest,
-};
-use affgrasp_cell::msgs::standard::{CameraInfo, Image, RegionOfInterest};
-use affgrasp_cell::robot::RobotModel;
+use affgrasp_core::robot::RobotModel;
 use affgrasp_fixtures::Fixture;
+use affgrasp_wire::affgrasp::{AffordanceSegmentation, GraspCandidateArray, ProposeGraspsRequest};
+use affgrasp_wire::standard::{CameraInfo, Image, RegionOfInterest};
 use grasp_proposer::answer::{answer, GraspArea};
 use grasp_proposer::antipodal::{GraspParams, GripperGeometry};
 use nalgebra::{Point3, Vector3};

@@ -3,7 +3,7 @@
 //! (the corners of its box, fixed in the tcp frame at the grasp). [`Body::violation`] says which
 //! part of it would go below the table (plus a clearance) or out of the cell's box.
 
-use affgrasp_cell::robot::{Chain, JointKind, RobotModel, Shape};
+use affgrasp_core::robot::{Chain, JointKind, RobotModel, Shape};
 use nalgebra::{Isometry3, Point3, Vector3};
 use thiserror::Error;
 

@@ -105,7 +105,7 @@ impl Planner {
 mod tests {
     use std::sync::Arc;
 
-    use affgrasp_cell::height_map::{GridSpec, HeightMap};
+    use affgrasp_core::height_map::{GridSpec, HeightMap};
     use nalgebra::{Point3, UnitQuaternion, Vector3};
 
     use super::*;

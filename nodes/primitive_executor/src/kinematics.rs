@@ -2,7 +2,7 @@
 //! current configuration first, then from a few fixed restarts; the solution nearest to the seed
 //! wins.
 
-use affgrasp_cell::robot::{Chain, JointLimits};
+use affgrasp_core::robot::{Chain, JointLimits};
 use nalgebra::{DMatrix, DVector, Isometry3, Vector6};
 use thiserror::Error;
 

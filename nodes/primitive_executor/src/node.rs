@@ -16,24 +16,24 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use affgrasp_cell::camera::PinholeCamera;
 use affgrasp_cell::camera_service::{DEPTH_INFO_TOPIC, DEPTH_TOPIC};
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
-use affgrasp_cell::image::depth_metres;
-use affgrasp_cell::msgs::affgrasp::GraspCandidate;
-use affgrasp_cell::msgs::standard::{
-    CameraInfo, DiagnosticStatus, Duration as RosDuration, Header, Image, JointState,
-    JointTrajectory, JointTrajectoryPoint, KeyValue, PoseStamped,
-};
 use affgrasp_cell::params::load_config;
 use affgrasp_cell::perception::{
     Milestone, Perceived, PerceptionClients, PerceptionError, PerceptionQuery,
 };
 use affgrasp_cell::qos;
-use affgrasp_cell::robot::RobotModel;
 use affgrasp_cell::ros2_client::{MessageInfo, Publisher, Subscription};
 use affgrasp_cell::ros_args::RosArgs;
+use affgrasp_core::camera::PinholeCamera;
+use affgrasp_core::image::depth_metres;
+use affgrasp_core::robot::RobotModel;
 use affgrasp_text::{default_model_dir, SentenceEncoder, TaskReader};
+use affgrasp_wire::affgrasp::GraspCandidate;
+use affgrasp_wire::standard::{
+    CameraInfo, DiagnosticStatus, Duration as RosDuration, Header, Image, JointState,
+    JointTrajectory, JointTrajectoryPoint, KeyValue, PoseStamped,
+};
 use anyhow::Context as _;
 use futures::StreamExt;
 use tokio::sync::{mpsc, watch};

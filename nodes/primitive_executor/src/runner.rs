@@ -14,15 +14,15 @@
 use std::future::Future;
 use std::time::{Duration, Instant};
 
-use affgrasp_cell::msgs::affgrasp::GraspCandidate;
-use affgrasp_cell::msgs::standard::{Point, Vector3 as RosVector3};
 use affgrasp_cell::perception::{Milestone, Perceived, PerceptionError, PerceptionQuery};
-use affgrasp_cell::robot::JointLimits;
-use affgrasp_cell::task::{Affordance, Task};
+use affgrasp_core::robot::JointLimits;
+use affgrasp_core::task::{Affordance, Task};
 use affgrasp_text::TaskReader;
+use affgrasp_wire::affgrasp::GraspCandidate;
+use affgrasp_wire::standard::{Point, Vector3 as RosVector3};
 use nalgebra::{Isometry3, Point3, Vector3};
 
-use affgrasp_cell::vocabulary::library_class;
+use affgrasp_core::vocabulary::library_class;
 
 use crate::body::HeldTool;
 use crate::primitives::{has_primitive, plan_handover, plan_primitive, PrimitiveParams, ToolUse};
@@ -205,7 +205,7 @@ const TOUCH_AFTER: f64 = 0.05;
 /// tool that turns in the fingers shifts the moment its weight makes, not the force; a hand
 /// pushing on it changes the force. None where it cannot be solved (NaN, a singular arm).
 pub fn tcp_force_change(
-    chain: &affgrasp_cell::robot::Chain,
+    chain: &affgrasp_core::robot::Chain,
     q: &[f64],
     now: &[f64],
     baseline: &[f64],

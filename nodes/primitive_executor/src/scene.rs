@@ -2,9 +2,9 @@
 //! to be grasped and the arm itself left out), and the margin every part keeps from it. Parts are
 //! checked as chains of spheres that cover their collision shapes.
 
-use affgrasp_cell::camera::PinholeCamera;
-use affgrasp_cell::height_map::{depth_points, GridSpec, HeightMap, HeightMapError};
-use affgrasp_cell::robot::Shape;
+use affgrasp_core::camera::PinholeCamera;
+use affgrasp_core::height_map::{depth_points, GridSpec, HeightMap, HeightMapError};
+use affgrasp_core::robot::Shape;
 use nalgebra::{Isometry3, Point3, Vector3};
 use std::sync::Arc;
 
@@ -295,7 +295,7 @@ fn along(centre: &Point3<f64>, half: &Vector3<f64>, radius: f64) -> Vec<Sphere> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use affgrasp_cell::height_map::GridSpec;
+    use affgrasp_core::height_map::GridSpec;
 
     fn scene_with_block() -> Scene {
         let mut map = HeightMap::new(GridSpec {

@@ -2,7 +2,7 @@
 //! gripper", "lift", "hold", ...; [`Stage`]). A whole primitive is planned and every trajectory checked
 //! against the limits before anything moves; a goal that cannot be planned is refused.
 
-use affgrasp_cell::robot::{JointLimits, RobotError, RobotModel};
+use affgrasp_core::robot::{JointLimits, RobotError, RobotModel};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
@@ -69,7 +69,7 @@ pub enum RefusedGoal {
     #[error("the gripper cannot open to {want:.3} m (at most {max:.3} m)")]
     GripperWidth { want: f64, max: f64 },
     #[error("there is no `{0}` primitive yet (cut, pound and pour work)")]
-    NoPrimitive(affgrasp_cell::task::Affordance),
+    NoPrimitive(affgrasp_core::task::Affordance),
 }
 
 /// Why a planner cannot be made for a URDF.

@@ -4,8 +4,8 @@
 
 use std::fmt;
 
-use affgrasp_cell::msgs::affgrasp::GraspCandidate;
-use affgrasp_cell::msgs::standard::Header;
+use affgrasp_wire::affgrasp::GraspCandidate;
+use affgrasp_wire::standard::Header;
 
 /// The kind of goal a status belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -2,7 +2,7 @@
 //! synchronised trapezoidal velocity profile, straight-line Cartesian moves through IK, and the
 //! final check that every trajectory passes before it is sent.
 
-use affgrasp_cell::robot::{Chain, JointLimits};
+use affgrasp_core::robot::{Chain, JointLimits};
 use nalgebra::{Isometry3, Point3};
 use thiserror::Error;
 

@@ -13,16 +13,16 @@
 
 use std::collections::HashMap;
 
-use affgrasp_cell::msgs::affgrasp::{
+use affgrasp_cell::perception::{Perceived, StageTimes};
+use affgrasp_core::robot::Shape;
+use affgrasp_core::task::Affordance;
+use affgrasp_fuzz::fuzz;
+use affgrasp_fuzz::proptest::prelude::*;
+use affgrasp_wire::affgrasp::{
     AffordanceSegmentation, GraspCandidate, GraspCandidateArray, ObjectDetection,
     ObjectDetectionArray,
 };
-use affgrasp_cell::msgs::standard::{Header, Point, Pose, Quaternion, Vector3 as RosVector3};
-use affgrasp_cell::perception::{Perceived, StageTimes};
-use affgrasp_cell::robot::Shape;
-use affgrasp_cell::task::Affordance;
-use affgrasp_fuzz::fuzz;
-use affgrasp_fuzz::proptest::prelude::*;
+use affgrasp_wire::standard::{Header, Point, Pose, Quaternion, Vector3 as RosVector3};
 use nalgebra::{Point3, Vector3};
 use primitive_executor::body::HeldTool;
 use primitive_executor::primitives::PrimitiveParams;

@@ -240,7 +240,7 @@ fn goals_in_the_camera_frame_are_taken_through_the_urdf() {
 
 #[test]
 fn cut_and_pound_primitives_plan_from_the_lifted_arm() {
-    use affgrasp_cell::task::Affordance;
+    use affgrasp_core::task::Affordance;
     use nalgebra::{Point3, Vector3};
     use primitive_executor::primitives::{plan_primitive, PrimitiveParams, ToolUse};
     let p = planner();
@@ -365,7 +365,7 @@ fn planner_with(extra: &[(&str, &str)]) -> primitive_executor::stages::Planner {
             .unwrap()
             .0;
     primitive_executor::stages::Planner::new(
-        affgrasp_cell::robot::RobotModel::from_file(common::URDF).unwrap(),
+        affgrasp_core::robot::RobotModel::from_file(common::URDF).unwrap(),
         cfg,
     )
     .unwrap()

@@ -6,14 +6,14 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Duration;
 
-use affgrasp_cell::msgs::affgrasp::{
-    AffordanceSegmentation, GraspCandidate, GraspCandidateArray, ObjectDetection,
-    ObjectDetectionArray,
-};
-use affgrasp_cell::msgs::standard::{Header, Point, Pose, Vector3 as RosVector3};
 use affgrasp_cell::perception::{
     Milestone, Perceived, PerceptionError, PerceptionQuery, StageTimes,
 };
+use affgrasp_wire::affgrasp::{
+    AffordanceSegmentation, GraspCandidate, GraspCandidateArray, ObjectDetection,
+    ObjectDetectionArray,
+};
+use affgrasp_wire::standard::{Header, Point, Pose, Vector3 as RosVector3};
 use primitive_executor::primitives::PrimitiveParams;
 use primitive_executor::runner::{plan_task, Arm, ArmState, Goal, Perception, Runner, Silence};
 use primitive_executor::scene::TaskScene;
@@ -63,7 +63,7 @@ struct KinematicArm {
     /// and the joint efforts carry it (J^T w): a hand pushing on the tool, or a tool turning in
     /// the fingers (a moment alone)
     wrench_after: Option<(f64, [f64; 6])>,
-    chain: affgrasp_cell::robot::Chain,
+    chain: affgrasp_core::robot::Chain,
 }
 
 /// The stand-in arm's joint efforts at rest (N m, gravity).

@@ -10,11 +10,11 @@
 use std::path::PathBuf;
 
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
-use affgrasp_cell::msgs::standard::{JointState, TFMessage, Time};
 use affgrasp_cell::params::{load_config, Validate};
 use affgrasp_cell::qos;
-use affgrasp_cell::robot::{JointKind, RobotModel};
 use affgrasp_cell::ros_args::RosArgs;
+use affgrasp_core::robot::{JointKind, RobotModel};
+use affgrasp_wire::standard::{JointState, TFMessage, Time};
 use anyhow::Context as _;
 use futures::StreamExt;
 use serde::Deserialize;

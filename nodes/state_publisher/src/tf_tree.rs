@@ -4,8 +4,8 @@
 
 use std::collections::HashMap;
 
-use affgrasp_cell::msgs::standard::{Header, JointState, Time, Transform, TransformStamped};
-use affgrasp_cell::robot::{Joint, JointKind, RobotModel};
+use affgrasp_core::robot::{Joint, JointKind, RobotModel};
+use affgrasp_wire::standard::{Header, JointState, Time, Transform, TransformStamped};
 use thiserror::Error;
 
 /// Why a `/joint_states` message gives no transforms. Nothing is published for it: a transform

@@ -146,7 +146,7 @@ fn secs(s: f64) -> Duration {
 }
 
 fn main() -> ExitCode {
-    affgrasp_cell::logging::init("affgrasp_bag");
+    affgrasp_core::logging::init("affgrasp_bag");
     let ros = match RosArgs::from_env() {
         Ok(r) => r,
         Err(e) => {

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 use rustdds::{QosPolicies, TopicKind};
 
-use affgrasp_cell::msgs::standard::{Clock, Time};
+use affgrasp_wire::standard::{Clock, Time};
 
 use crate::bag::{is_damage, Bag};
 use crate::dds::{self, RawAdapter, RawCdr};

@@ -6,13 +6,13 @@
 use std::time::Duration;
 
 use affgrasp_cell::cell_node::{run_main, CellNode};
-use affgrasp_cell::msgs::standard::{
-    DiagnosticStatus, Header, JointState, Pose, PoseStamped, Trigger, TriggerRequest,
-};
 use affgrasp_cell::params::{load_config, Validate};
 use affgrasp_cell::qos;
 use affgrasp_cell::ros2_client::Publisher;
 use affgrasp_cell::ros_args::RosArgs;
+use affgrasp_wire::standard::{
+    DiagnosticStatus, Header, JointState, Pose, PoseStamped, Trigger, TriggerRequest,
+};
 use anyhow::{bail, Context as _};
 use futures::StreamExt;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};

@@ -6,9 +6,9 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use affgrasp_cell::cell_node::CellNode;
-use affgrasp_cell::msgs::standard::{Header, Image, Time};
 use affgrasp_cell::qos;
 use affgrasp_cell::ros_args::RosArgs;
+use affgrasp_wire::standard::{Header, Image, Time};
 use anyhow::{bail, Context as _};
 use futures::StreamExt;
 use serde_json::json;
@@ -89,7 +89,7 @@ pub fn wall_now() -> f64 {
 
 /// Runs `role` (`rust-pub` or `rust-sub`) to completion and writes its JSON to `--out`.
 pub fn run_role(role: &str, args: &[String]) -> anyhow::Result<()> {
-    affgrasp_cell::logging::init(role);
+    affgrasp_core::logging::init(role);
     let opts = RoleOpts::parse(args)?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

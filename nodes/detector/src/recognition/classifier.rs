@@ -7,8 +7,8 @@ use ort::session::Session;
 use ort::value::TensorRef;
 use serde::Deserialize;
 
-use affgrasp_cell::rgbd_crop::{crop_rgbd, Crop, CropParams, PixelBox};
-use affgrasp_cell::vocabulary::resolve_class;
+use affgrasp_core::rgbd_crop::{crop_rgbd, Crop, CropParams, PixelBox};
+use affgrasp_core::vocabulary::resolve_class;
 
 use super::target::{match_target, RgbImage, TargetDetector, TargetMatch, TargetScore};
 use super::{inference, open_session, read_json, require_names, RecognitionError};

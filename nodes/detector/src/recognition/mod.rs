@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 use ort::session::Session;
 use serde::Deserialize;
 
-use affgrasp_cell::rgbd_crop::CropError;
+use affgrasp_core::rgbd_crop::CropError;
 
 pub mod classifier;
 pub mod open_vocab;

@@ -8,8 +8,8 @@ use ort::session::Session;
 use ort::value::TensorRef;
 use serde::Deserialize;
 
-use affgrasp_cell::rgbd_crop::PixelBox;
-use affgrasp_cell::vocabulary::{normalise_words, resolve_class};
+use affgrasp_core::rgbd_crop::PixelBox;
+use affgrasp_core::vocabulary::{normalise_words, resolve_class};
 
 use super::target::{RgbImage, TargetDetector, TargetMatch};
 use super::{inference, open_session, read_json, require_names, RecognitionError};

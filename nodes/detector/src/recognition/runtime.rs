@@ -1,13 +1,13 @@
 //! The ONNX Runtime the recognisers run on: the workspace's one environment
-//! ([`affgrasp_cell::onnx_runtime`]), with the errors the detector reports.
+//! ([`affgrasp_core::onnx_runtime`]), with the errors the detector reports.
 
 use std::path::PathBuf;
 
-use affgrasp_cell::onnx_runtime::OnnxRuntimeError;
+use affgrasp_core::onnx_runtime::OnnxRuntimeError;
 use ort::environment::Environment;
 
 /// The ONNX Runtime release the `ort` binding targets (`api-31`), as the PyPI wheel names its library.
-pub use affgrasp_cell::onnx_runtime::ONNX_RUNTIME_LIBRARY_NAME;
+pub use affgrasp_core::onnx_runtime::ONNX_RUNTIME_LIBRARY_NAME;
 
 /// Why ONNX Runtime could not be found or started (cloneable: the outcome is cached per process).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -21,18 +21,18 @@ pub enum RuntimeError {
     Load { path: PathBuf, message: String },
 }
 
-/// The ONNX Runtime shared library to load (see [`affgrasp_cell::onnx_runtime`]: the cell venv's
+/// The ONNX Runtime shared library to load (see [`affgrasp_core::onnx_runtime`]: the cell venv's
 /// onnxruntime wheel, else `$ORT_DYLIB_PATH`), else [`RuntimeError::NotFound`] saying what was tried.
 pub fn onnx_runtime_library() -> Result<PathBuf, RuntimeError> {
-    affgrasp_cell::onnx_runtime::onnx_runtime_library()
+    affgrasp_core::onnx_runtime::onnx_runtime_library()
         .map_err(|e| RuntimeError::NotFound { tried: e.tried })
 }
 
 /// The process's ONNX Runtime environment (ort allows one per process): the workspace's one,
-/// [`affgrasp_cell::onnx_runtime::environment`], started on first use from the library
+/// [`affgrasp_core::onnx_runtime::environment`], started on first use from the library
 /// [`onnx_runtime_library`] finds. Later calls return the same environment, or the same error.
 pub fn onnx_environment() -> Result<&'static Environment, RuntimeError> {
-    affgrasp_cell::onnx_runtime::environment().map_err(|e| match e {
+    affgrasp_core::onnx_runtime::environment().map_err(|e| match e {
         OnnxRuntimeError::NotFound(e) => RuntimeError::NotFound { tried: e.tried },
         OnnxRuntimeError::Load { path, reason } => RuntimeError::Load {
             path,
@@ -48,7 +48,7 @@ mod tests {
     #[test]
     fn the_runtime_is_found() {
         // the tests run with the cell venv (scripts/test.sh): a run without it fails here; what
-        // a missing runtime says is affgrasp_cell::onnx_runtime's test
+        // a missing runtime says is affgrasp_core::onnx_runtime's test
         onnx_runtime_library().unwrap_or_else(|e| {
             panic!("{e} (run the tests through scripts/test.sh, which sets AFFGRASP_VENV)")
         });

@@ -1,8 +1,8 @@
 //! The detector interface: a task's target word matched to a class, in a colour image with
 //! class-agnostic proposals.
 
-use affgrasp_cell::rgbd_crop::PixelBox;
-use affgrasp_cell::vocabulary::resolve_class;
+use affgrasp_core::rgbd_crop::PixelBox;
+use affgrasp_core::vocabulary::resolve_class;
 
 use super::RecognitionError;
 

@@ -6,7 +6,7 @@
 // `!(x > 0.0)` is meant: a NaN parameter must fail validation too.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use affgrasp_cell::robot::{JointKind, RobotError, RobotModel, Shape};
+use affgrasp_core::robot::{JointKind, RobotError, RobotModel, Shape};
 use nalgebra::{Isometry3, Vector3};
 
 /// Link and joint names of the gripper in the URDF.

@@ -8,7 +8,7 @@
 //! target": [`cut`] (knife, scissors), [`pound`] (hammer) and [`pour`] (cup, pan). The other
 //! affordances are refused until their primitives exist.
 
-use affgrasp_cell::task::Affordance;
+use affgrasp_core::task::Affordance;
 use std::f64::consts::PI;
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -364,7 +364,7 @@ impl<'a> Plan<'a> {
 #[cfg(test)]
 pub(crate) mod test_support {
     use super::*;
-    use affgrasp_cell::robot::RobotModel;
+    use affgrasp_core::robot::RobotModel;
 
     use crate::config::Config;
 

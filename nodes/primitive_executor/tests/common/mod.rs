@@ -2,7 +2,7 @@
 //! with the default parameters, and top-down grasp poses.
 #![allow(dead_code)]
 
-use affgrasp_cell::robot::RobotModel;
+use affgrasp_core::robot::RobotModel;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use primitive_executor::config::Config;
 use primitive_executor::stages::Planner;
