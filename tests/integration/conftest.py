@@ -136,6 +136,16 @@ def launch(request):
             print("\n".join(l.lines[-200:]))
 
 
+def _serves(writer, reader) -> bool:
+    """Whether a writer of QoS `writer` can match a reader of QoS `reader` (DDS request/offered:
+    durability and reliability)."""
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    if writer.durability == DurabilityPolicy.VOLATILE and reader.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+        return False
+    return not (writer.reliability == ReliabilityPolicy.BEST_EFFORT and reader.reliability == ReliabilityPolicy.RELIABLE)
+
+
 class Client:
     """A real rclpy node on the launch's domain, with helpers to wait on the graph."""
 
@@ -163,6 +173,21 @@ class Client:
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.05)
+
+    def wait_matched(self, pub, node: str = "primitive_executor", timeout: float = 30.0):
+        """Waits until `pub` has matched every reader of its topic the graph shows that its QoS can
+        serve, `node`'s among them. A count above zero is not enough: `/affgrasp/task` has two
+        such readers (the executor's and debug_overlay's), and a volatile writer never sends a
+        sample to a reader it matched after the write. Under packet loss the overlay's match can
+        come first by seconds, and a task published then never reached the executor."""
+        topic = pub.topic_name
+
+        def matched():
+            readers = [e for e in self.node.get_subscriptions_info_by_topic(topic)
+                       if _serves(pub.qos_profile, e.qos_profile)]
+            return any(e.node_name == node for e in readers) and pub.get_subscription_count() >= len(readers)
+
+        self.spin_until(matched, timeout, f"{node}'s reader of {topic} to match")
 
     def call(self, srv_type, name: str, request=None, timeout: float = 20.0):
         cli = self.node.create_client(srv_type, name)

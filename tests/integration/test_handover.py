@@ -71,7 +71,7 @@ def test_pass_the_knife_lying_flat_is_refused_at_its_grasp_without_motion(launch
     c.node.create_subscription(JointTrajectory, "/arm_controller/joint_trajectory", commands.append, 50)
     before = list(states[-1].position)
     pub = c.node.create_publisher(String, "/affgrasp/task", 10)
-    c.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the executor's task reader")
+    c.wait_matched(pub)
     pub.publish(String(data="pass the knife"))
 
     failure = c.spin_until(status.failure, 60, "the refusal")

@@ -55,7 +55,7 @@ class StatusLog:
 
 def send_goal(client, goal: PoseStamped):
     pub = client.node.create_publisher(PoseStamped, PICK_TOPIC, 10)
-    client.spin_until(lambda: pub.get_subscription_count() > 0, 60, f"the executor subscribing to {PICK_TOPIC}")
+    client.wait_matched(pub, timeout=60)
     pub.publish(goal)
     return pub
 

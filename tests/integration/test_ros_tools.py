@@ -100,7 +100,7 @@ def test_tf_robot_description_and_markers_of_a_running_task(launch, client_for):
 
     status = StatusLog(c)
     pub = n.create_publisher(String, "/affgrasp/task", 10)
-    c.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the executor's task reader")
+    c.wait_matched(pub)
     pub.publish(String(data="cut cake"))
     c.spin_until(lambda: status.find("grasp chosen", "done") or status.failure(), 150, "the grasp chosen")
     assert status.failure() is None, status.text()

@@ -32,7 +32,7 @@ class TaskSession:
         self.status = StatusLog(c)
         self.commands = _arm_commands(c)
         self.pub = c.node.create_publisher(String, "/affgrasp/task", 10)
-        c.spin_until(lambda: self.pub.get_subscription_count() > 0, 30, "the executor's task reader")
+        c.wait_matched(self.pub)
 
     def refusal(self, text: str, timeout: float = 30):
         return task_refusal(self.client, self.status, self.pub, text, timeout)

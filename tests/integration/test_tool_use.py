@@ -46,7 +46,7 @@ def start_task(launch, client_for, scene, task: str, *arguments):
     wait_for_robot(c)
     status = StatusLog(c)
     pub = c.node.create_publisher(String, "/affgrasp/task", 10)
-    c.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the executor's task reader")
+    c.wait_matched(pub)
     pub.publish(String(data=task))
     return c, status, l
 
