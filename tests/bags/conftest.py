@@ -10,13 +10,12 @@ from __future__ import annotations
 import itertools
 import json
 import os
-import signal
 import subprocess
-import threading
 import time
 from pathlib import Path
 
 import pytest
+from cell_harness import ProcessOutput, RosClient
 
 REPO = Path(__file__).resolve().parents[2]
 SCENE = REPO / "tests" / "data" / "scenes" / "pick_block"
@@ -53,52 +52,14 @@ def env_for(domain: int) -> dict:
     return env
 
 
-class BagProc:
+class BagProc(ProcessOutput):
     """`affgrasp_bag ...` running in the background, its output collected."""
 
     def __init__(self, *args: str, domain: int):
-        self.args = [str(bag_binary()), *map(str, args)]
-        self.lines: list[str] = []
-        self._cv = threading.Condition()
-        self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, env=env_for(domain), start_new_session=True)
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self):
-        for line in self.proc.stdout:
-            with self._cv:
-                self.lines.append(line.rstrip("\n"))
-                self._cv.notify_all()
-        with self._cv:
-            self._cv.notify_all()
-
-    def output(self) -> str:
-        with self._cv:
-            return "\n".join(self.lines)
+        super().__init__([bag_binary(), *args], env_for(domain))
 
     def wait_for(self, predicate, timeout: float, what: str):
-        deadline = time.monotonic() + timeout
-        with self._cv:
-            while not predicate(self.lines):
-                left = deadline - time.monotonic()
-                if left <= 0 or self.proc.poll() is not None and not self._reader.is_alive():
-                    raise AssertionError(f"timed out waiting for {what}; output:\n{self.output()}")
-                self._cv.wait(min(left, 0.2))
-
-    def signal(self, sig=signal.SIGINT):
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-
-    def wait(self, timeout: float) -> int:
-        rc = self.proc.wait(timeout=timeout)
-        self._reader.join(timeout=5)
-        return rc
-
-    def kill(self):
-        if self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-            self.proc.wait(timeout=5)
+        self.wait_until(predicate, timeout, lambda: f"timed out waiting for {what}; output:\n{self.output()}")
 
 
 def run_bag(*args: str, domain: int | None = None, timeout: float = 60) -> subprocess.CompletedProcess:
@@ -113,19 +74,11 @@ def info_json(bag: Path, verify: bool = True) -> dict:
     return json.loads(r.stdout)
 
 
-class RosNode:
-    """A real rclpy node on one domain, in its own context."""
+class RosNode(RosClient):
+    """A real rclpy node on one domain, in its own context, that can keep raw messages."""
 
     def __init__(self, domain: int, name: str = "bag_test"):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__(domain, name)
         self.received: dict[str, list[tuple[float, bytes]]] = {}
 
     def subscribe_raw(self, topic: str, msg_cls, qos):
@@ -134,24 +87,8 @@ class RosNode:
         self.node.create_subscription(msg_cls, topic, lambda raw: box.append((time.monotonic(), bytes(raw))),
                                       qos, raw=True)
 
-    def spin_until(self, predicate, timeout: float, what: str = "a condition"):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.02)
-            if predicate():
-                return
-        raise AssertionError(f"timed out after {timeout} s waiting for {what}; received "
-                             + str({k: len(v) for k, v in self.received.items()}))
-
-    def spin_for(self, seconds: float):
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.02)
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.rclpy.shutdown(context=self.context)
+    def waited_detail(self) -> str:
+        return "; received " + str({k: len(v) for k, v in self.received.items()})
 
 
 @pytest.fixture
@@ -186,6 +123,6 @@ def bag_proc(domain):
     for p in procs:
         p.signal()
         try:
-            p.wait(10)
+            p.wait_exit(10)
         except subprocess.TimeoutExpired:
             p.kill()

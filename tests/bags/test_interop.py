@@ -97,7 +97,7 @@ def test_a_rosbags_bag_plays_into_subscribers_byte_for_byte_with_its_qos(rosbags
         assert infos, f"no publisher of {topic}"
         expect = ReliabilityPolicy.RELIABLE if topic in ("/joint_states", "/clock") else ReliabilityPolicy.BEST_EFFORT
         assert {i.qos_profile.reliability for i in infos} == {expect}, topic
-    assert p.wait(20) == 0, p.output()
+    assert p.wait_exit(20) == 0, p.output()
     for topic, data in want.items():
         got = [unpad(raw, len(orig)) for (_t, raw), orig in zip(n.received[topic], data)]
         assert got == data, f"{topic}: {len(got)} received, {len(data)} in the bag, not byte-identical"
@@ -132,7 +132,7 @@ def test_what_the_cell_records_reads_back_in_rosbags_byte_for_byte(tmp_path, ros
         n.spin_for(0.05)
     n.spin_for(1.0)
     rec.signal(signal.SIGINT)
-    assert rec.wait(20) == 0, rec.output()
+    assert rec.wait_exit(20) == 0, rec.output()
 
     got = read_rosbags(out)
     for t, (_ty, m, _rel) in topics.items():
@@ -182,7 +182,7 @@ def test_a_killed_recorder_leaves_a_bag_that_opens_with_every_flushed_message(tm
         n.spin_for(0.02)
     n.spin_for(0.6)  # more than the flush interval: everything sent is on disk
     rec.proc.send_signal(signal.SIGKILL)
-    rec.wait(10)
+    rec.wait_exit(10)
     info = info_json(out, verify=True)
     assert info["interrupted"] is True
     assert info["problems"] == [], info["problems"]  # an interrupted recording is not damage
@@ -265,7 +265,7 @@ def test_a_recorder_killed_mid_write_loses_at_most_one_second(tmp_path, ros_node
         if with_camera and k % 10 == 0:
             publish(camera, frames[k // 10])
         k += 1
-    rec.wait(10)
+    rec.wait_exit(10)
     assert rec.proc.returncode == -signal.SIGKILL
 
     info = info_json(out, verify=True)
@@ -316,7 +316,7 @@ def test_the_kept_scene_feeds_the_camera_topics(ros_node, bag_proc):
     p = bag_proc("play", SCENE, "--delay", "2.5", "--rate", "2")
     n.spin_until(lambda: all(len(n.received.get(t, [])) >= counts[t] for t in scene_msgs.CAMERA_TOPICS), 30,
                  "every camera message of the scene")
-    assert p.wait(20) == 0, p.output()
+    assert p.wait_exit(20) == 0, p.output()
     Image = msg_class("sensor_msgs/msg/Image")
     color = deserialize_message(n.received["/camera/color/image_raw"][0][1], Image)
     depth = deserialize_message(n.received["/camera/depth/image_raw"][0][1], Image)
@@ -351,7 +351,7 @@ def test_play_filters_remaps_skips_and_speeds_up(strings_bag, ros_node, bag_proc
     p = bag_proc("play", strings_bag, "--topics", "/a", "--remap", "/a:=/renamed", "--rate", "2",
                  "--start-offset", "0.5", "--delay", "2.5")
     n.spin_until(lambda: len(n.received.get("/renamed", [])) >= 15, 30, "15 messages on /renamed")
-    assert p.wait(20) == 0, p.output()
+    assert p.wait_exit(20) == 0, p.output()
     n.spin_for(0.3)
     texts = [deserialize_message(raw, String).data for _t, raw in n.received["/renamed"]]
     assert texts == [f"a{i}" for i in range(5, 20)]
@@ -373,7 +373,7 @@ def test_play_loops_and_publishes_the_bag_time_on_clock(strings_bag, ros_node, b
     p = bag_proc("play", strings_bag, "--topics", "/b", "--loop", "--clock", "20", "--rate", "4", "--delay", "2.5")
     n.spin_until(lambda: len(n.received.get("/b", [])) >= 30, 30, "a second pass through the bag")
     p.signal(signal.SIGINT)
-    assert p.wait(20) == 0, p.output()
+    assert p.wait_exit(20) == 0, p.output()
     texts = [deserialize_message(raw, String).data for _t, raw in n.received["/b"]]
     assert texts[:30] == [f"b{i}" for i in range(20)] + [f"b{i}" for i in range(10)]
     clocks = [deserialize_message(raw, Clock).clock for _t, raw in n.received["/clock"]]

@@ -10,13 +10,10 @@ import itertools
 import json
 import os
 import re
-import signal
-import subprocess
-import threading
-import time
 from pathlib import Path
 
 import pytest
+from cell_harness import ProcessOutput, RosClient
 
 REPO = Path(__file__).resolve().parents[2]
 LAUNCH_DIR = REPO / "launch_configs"
@@ -40,68 +37,24 @@ def next_domain() -> int:
     return next(_domains) % 200 + 1
 
 
-class Launch:
+class Launch(ProcessOutput):
     """The launcher running one launch file, its output collected line by line."""
 
     def __init__(self, launch_file, *arguments: str, domain: int | None = None, extra_env=None):
         self.domain = domain if domain is not None else next_domain()
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain))
         env.update(extra_env or {})
-        self.lines: list[str] = []
-        self._cv = threading.Condition()
-        cmd = [str(Path(os.environ["AFFGRASP_BIN_DIR"]) / "affgrasp_launch"), str(launch_file), *arguments]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     env=env, start_new_session=True)
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self):
-        for line in self.proc.stdout:
-            with self._cv:
-                self.lines.append(line.rstrip("\n"))
-                self._cv.notify_all()
-        with self._cv:
-            self._cv.notify_all()
-
-    def output(self) -> str:
-        with self._cv:
-            return "\n".join(self.lines)
+        super().__init__([Path(os.environ["AFFGRASP_BIN_DIR"]) / "affgrasp_launch", launch_file, *arguments], env)
 
     def wait_for(self, pattern: str, timeout: float) -> re.Match:
-        """Waits until a line matches; fails with the whole output otherwise."""
+        """Waits until a line matches; fails with the output's last lines otherwise."""
         rx = re.compile(pattern)
-        deadline = time.monotonic() + timeout
-        seen = 0
-        with self._cv:
-            while True:
-                for line in self.lines[seen:]:
-                    m = rx.search(line)
-                    if m:
-                        return m
-                seen = len(self.lines)
-                left = deadline - time.monotonic()
-                if left <= 0 or (self.proc.poll() is not None and not self._reader.is_alive()):
-                    raise AssertionError(f"no line matching {pattern!r} within {timeout} s; output:\n"
-                                         + "\n".join(self.lines[-80:]))
-                self._cv.wait(min(left, 0.5))
+        return self.wait_until(lambda lines: next((m for m in map(rx.search, lines) if m), None), timeout,
+                               lambda: f"no line matching {pattern!r} within {timeout} s; output:\n"
+                               + "\n".join(self.lines[-80:]))
 
     def wait_up(self, timeout: float = 90.0):
         self.wait_for(r"\[launch\] all \d+ nodes up", timeout)
-
-    def wait_exit(self, timeout: float) -> int:
-        rc = self.proc.wait(timeout=timeout)
-        self._reader.join(timeout=5)
-        return rc
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(timeout=5)
-        self._reader.join(timeout=5)
 
 
 @pytest.hookimpl(hookwrapper=True)
@@ -146,33 +99,11 @@ def _serves(writer, reader) -> bool:
     return not (writer.reliability == ReliabilityPolicy.BEST_EFFORT and reader.reliability == ReliabilityPolicy.RELIABLE)
 
 
-class Client:
+class Client(RosClient):
     """A real rclpy node on the launch's domain, with helpers to wait on the graph."""
 
     def __init__(self, domain: int, name: str = "test_client"):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def spin_until(self, predicate, timeout: float, what: str):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.05)
-            value = predicate()
-            if value:
-                return value
-        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-    def spin_for(self, seconds: float):
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.05)
+        super().__init__(domain, name)
 
     def wait_matched(self, pub, node: str = "primitive_executor", timeout: float = 30.0):
         """Waits until `pub` has matched every reader of its topic the graph shows that its QoS can
@@ -204,10 +135,6 @@ class Client:
         assert r.success, r.message
         return json.loads(r.message)
 
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.rclpy.shutdown(context=self.context)
 
 
 @pytest.fixture
