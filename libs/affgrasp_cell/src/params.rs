@@ -41,10 +41,11 @@ pub enum ParamError {
     },
     #[error("parameter `use_sim_time` must be true or false, got {0:?}")]
     UseSimTime(Value),
-    #[error("parameters of node {node}: {source}")]
+    /// The serde error is in the text, not a source: a log of the error chain would say it twice.
+    #[error("parameters of node {node}: {error}")]
     Invalid {
         node: String,
-        source: serde_yaml::Error,
+        error: serde_yaml::Error,
     },
     #[error("parameters of node {node}: {what}")]
     Rejected { node: String, what: String },
@@ -181,9 +182,9 @@ impl Parameters {
 
     /// Reads the parameters into a configuration struct.
     pub fn into_config<T: DeserializeOwned>(self, node: &str) -> Result<T, ParamError> {
-        serde_yaml::from_value(Value::Mapping(self.values)).map_err(|source| ParamError::Invalid {
+        serde_yaml::from_value(Value::Mapping(self.values)).map_err(|error| ParamError::Invalid {
             node: node.to_string(),
-            source,
+            error,
         })
     }
 }

@@ -7,6 +7,7 @@ use affgrasp_cell::params::Validate;
 use serde::Deserialize;
 
 use crate::recognition::Precision;
+use crate::recognizer::RecognizerKind;
 
 fn d_height() -> f64 {
     0.25
@@ -33,7 +34,12 @@ fn d_precision() -> Precision {
 pub struct Config {
     /// The robot description: the camera's pose in the base frame comes from it.
     pub urdf_path: PathBuf,
-    /// The target classifier's model directory (model ONNX + metadata.json).
+    /// What names the proposals: `classifier` (the crop classifier, default) or `open_vocab` (an
+    /// open-vocabulary detector exported to ONNX).
+    #[serde(default)]
+    pub recognizer: RecognizerKind,
+    /// The recognizer's model directory: the classifier's (model ONNX + metadata.json), or the
+    /// open-vocabulary detector's (open_vocab.json + its model).
     pub model_dir: PathBuf,
     /// The camera service's shared settings (`camera.base_frame`, `camera.max_frame_age_s`,
     /// `camera.first_frame_wait_s`).
@@ -54,7 +60,7 @@ pub struct Config {
     /// first task is as fast as the next ones (0: no warm-up).
     #[serde(default = "d_warmup")]
     pub warmup_crops: usize,
-    /// The classifier file to run: `int8` (the quantised one, default) or `fp32`.
+    /// The classifier file to run: `int8` (the quantised one, default) or `fp32` (the classifier only).
     #[serde(default = "d_precision")]
     pub precision: Precision,
 }

@@ -1,5 +1,6 @@
 //! One DetectObjects request answered from one RGB-D frame, with no DDS: proposals from depth,
-//! a class for each from the crop classifier, and the task's target among them.
+//! a class for each from the recognizer (the crop classifier, or an open-vocabulary detector),
+//! and the task's target among them.
 
 use affgrasp_core::camera::{CameraError, PinholeCamera};
 use affgrasp_core::image::{depth_metres, rgb_bytes, ImageError};
@@ -8,7 +9,8 @@ use affgrasp_wire::standard::{CameraInfo, Image, Point, RegionOfInterest, Vector
 use nalgebra::{Isometry3, Point3};
 
 use crate::proposals::{propose, Proposal, ProposalError, ProposalParams};
-use crate::recognition::{RecognitionError, RgbImage, TargetRecognizer};
+use crate::recognition::{RecognitionError, RgbImage};
+use crate::recognizer::Recognizer;
 
 /// Why a frame gives no detections. The text reaches `/affgrasp/status` unchanged.
 #[derive(Debug, thiserror::Error)]
@@ -37,6 +39,8 @@ pub enum DetectError {
     Crops(RecognitionError),
     #[error("classifier: {0}")]
     Classifier(RecognitionError),
+    #[error("open-vocabulary detector: {0}")]
+    OpenVocab(RecognitionError),
     /// `seen`: each detection's label and score.
     #[error("no `{target}` in the scene (seen: {})", seen.join(", "))]
     NoTarget { target: String, seen: Vec<String> },
@@ -81,7 +85,7 @@ pub fn detect(
     info: &CameraInfo,
     camera_in_base: &Isometry3<f64>,
     params: &ProposalParams,
-    recognizer: &mut TargetRecognizer,
+    recognizer: &mut Recognizer,
     target: &str,
 ) -> Result<ObjectDetectionArray, DetectError> {
     if (color.width, color.height) != (depth.width, depth.height) {
@@ -107,18 +111,11 @@ pub fn detect(
     };
     let t_proposals = t0.elapsed();
     let boxes: Vec<_> = proposals.iter().map(|p| p.bbox).collect();
-    let crops = recognizer
-        .crops(&image, &boxes)
-        .map_err(DetectError::Crops)?;
-    let t_crops = t0.elapsed();
-    let scores = recognizer
-        .classify(&crops)
-        .map_err(DetectError::Classifier)?;
+    let scores = recognizer.label(&image, &boxes)?;
     let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
     tracing::debug!(
         proposals_ms = ms(t_proposals),
-        crops_ms = ms(t_crops - t_proposals),
-        classify_ms = ms(t0.elapsed() - t_crops),
+        label_ms = ms(t0.elapsed() - t_proposals),
         objects = proposals.len(),
         "detect stages"
     );
@@ -162,8 +159,8 @@ pub fn detect(
         String::new()
     } else {
         recognizer
-            .match_target(target, &scores)
-            .map(|m| detections[m.proposal].id.clone())
+            .target(&image, &boxes, &scores, target)?
+            .map(|i| detections[i].id.clone())
             .ok_or_else(|| DetectError::NoTarget {
                 target: target.to_string(),
                 seen: (detections.iter())

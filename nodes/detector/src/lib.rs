@@ -7,5 +7,6 @@ pub mod detect;
 pub mod node;
 pub mod proposals;
 pub mod recognition;
+pub mod recognizer;
 
 pub use node::run;

@@ -26,16 +26,15 @@ use nalgebra::Point3;
 use crate::config::Config;
 use crate::detect::{detect, DetectError};
 use crate::proposals::{Aabb, ProposalParams};
-use crate::recognition::TargetRecognizer;
+use crate::recognizer::Recognizer;
 
 pub const NODE_NAME: &str = "detector";
 
 /// Detects the objects of a frame, and the request's target among them.
 struct Detector {
-    recognizer: TargetRecognizer,
+    recognizer: Recognizer,
     params: ProposalParams,
     warmup_crops: usize,
-    precision: String,
 }
 
 impl CameraHandler for Detector {
@@ -47,15 +46,11 @@ impl CameraHandler for Detector {
     fn warm_up(&mut self) -> anyhow::Result<()> {
         let recognizer = &mut self.recognizer;
         startup::warm_up(self.warmup_crops, |n| recognizer.warm_up(n))
-            .context("warming the target classifier up")
+            .context("warming the recognizer up")
     }
 
     fn describe(&self) -> String {
-        format!(
-            "{} classes ({} classifier)",
-            self.recognizer.classes().len(),
-            self.precision
-        )
+        self.recognizer.describe()
     }
 
     /// Detection answers from the newest frame.
@@ -119,13 +114,14 @@ impl CameraHandler for Detector {
 pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let (cfg, sim_time) = load_config::<Config>(&args, &args.node_fqn(NODE_NAME))?;
     let robot = RobotModel::from_file(&cfg.urdf_path).context("loading the robot description")?;
-    let recognizer = TargetRecognizer::load_with(&cfg.model_dir, cfg.threads, cfg.precision)
+    let recognizer = Recognizer::load(cfg.recognizer, &cfg.model_dir, cfg.threads, cfg.precision)
         .with_context(|| {
-            format!(
-                "loading the target classifier from {}",
-                cfg.model_dir.display()
-            )
-        })?;
+        format!(
+            "loading the recognizer ({:?}) from {}",
+            cfg.recognizer,
+            cfg.model_dir.display()
+        )
+    })?;
     let params = ProposalParams {
         max_height: cfg.max_object_height,
         workspace: Some(Aabb {
@@ -149,7 +145,6 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         recognizer,
         params,
         warmup_crops: cfg.warmup_crops,
-        precision: cfg.precision.to_string(),
     };
     camera_service::serve(node, &robot, spec, detector).await
 }

@@ -31,6 +31,7 @@ use detector::recognition::{
     box_iou, onnx_runtime_library, OpenVocabDetector, Precision, RecognitionError, RgbImage,
     TargetDetector, TargetMatch, TargetRecognizer,
 };
+use detector::recognizer::Recognizer;
 use nalgebra::Point3;
 
 fn classifier() -> TargetRecognizer {
@@ -176,7 +177,7 @@ struct Detect {
     fx: Fixture,
     base: Frame,
     params: ProposalParams,
-    recognizer: std::cell::RefCell<TargetRecognizer>,
+    recognizer: std::cell::RefCell<Recognizer>,
 }
 
 impl Detect {
@@ -187,7 +188,10 @@ impl Detect {
             fx,
             base,
             params: node_params(),
-            recognizer: std::cell::RefCell::new(classifier()),
+            recognizer: std::cell::RefCell::new(Recognizer::Classifier {
+                model: classifier(),
+                precision: Precision::Int8,
+            }),
         }
     }
 

@@ -2,6 +2,7 @@
 
 use detector::config::Config;
 use detector::recognition::Precision;
+use detector::recognizer::RecognizerKind;
 
 #[test]
 fn readme_parameter_table_matches_config() {
@@ -9,6 +10,7 @@ fn readme_parameter_table_matches_config() {
         concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"),
         |t| {
             t.trace_simple_type::<Precision>().unwrap();
+            t.trace_simple_type::<RecognizerKind>().unwrap();
         },
     );
 }

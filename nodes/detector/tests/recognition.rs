@@ -12,6 +12,7 @@ use detector::recognition::{
     onnx_runtime_library, OpenVocabDetector, Precision, RecognitionError, RgbImage, TargetDetector,
     TargetRecognizer,
 };
+use detector::recognizer::{Recognizer, RecognizerKind};
 
 fn model_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -434,4 +435,88 @@ fn open_vocab_loader_runs_an_owlvit_style_model() {
         det.detect(&image, &["purple"]),
         Err(RecognitionError::UnknownQuery(_))
     ));
+}
+
+#[test]
+fn the_recognizer_parameter_picks_the_classifier_or_the_open_vocabulary_detector() {
+    require_runtime();
+    let load = |kind, dir: &Path| Recognizer::load(kind, dir, 1, Precision::Int8);
+    let classifier = load(RecognizerKind::Classifier, &model_dir()).unwrap();
+    assert!(matches!(classifier, Recognizer::Classifier { .. }));
+    assert_eq!(classifier.describe(), "21 classes (int8 classifier)");
+    let open = load(RecognizerKind::OpenVocab, &open_vocab_dir()).unwrap();
+    let Recognizer::OpenVocab(det) = &open else {
+        panic!("{open:?}")
+    };
+    let n = det.queries().count();
+    assert!(
+        open.describe()
+            .starts_with(&format!("{n} queries (open-vocabulary detector: toy")),
+        "{}",
+        open.describe()
+    );
+    // each kind refuses the other's model directory, naming the file it looked for
+    let e = load(RecognizerKind::OpenVocab, &model_dir()).unwrap_err();
+    assert!(e.to_string().contains("open_vocab.json"), "{e}");
+    let e = load(RecognizerKind::Classifier, &open_vocab_dir()).unwrap_err();
+    assert!(e.to_string().contains("metadata.json"), "{e}");
+}
+
+#[test]
+fn the_open_vocabulary_detector_names_each_proposal_and_finds_the_target() {
+    require_runtime();
+    let mut rec = Recognizer::load(
+        RecognizerKind::OpenVocab,
+        &open_vocab_dir(),
+        1,
+        Precision::Int8,
+    )
+    .unwrap();
+    rec.warm_up(8).unwrap();
+    let rgb = quadrant_image();
+    let image = RgbImage {
+        rgb: &rgb,
+        width: 64,
+        height: 48,
+    };
+    // proposals over the green quadrant, the red one, and the grey one
+    let b = |x, y| PixelBox { x, y, w: 30, h: 22 };
+    let boxes = [b(1, 25), b(33, 1), b(1, 1)];
+    let labels = rec.label(&image, &boxes).unwrap();
+    let top = |i: usize| {
+        labels[i]
+            .iter()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(q, s)| (q.clone(), *s))
+    };
+    let (green, sg) = top(0).unwrap();
+    let (red, sr) = top(1).unwrap();
+    assert!(green == "green" && sg > 0.5, "{labels:?}");
+    assert!((red == "red" || red == "cake") && sr > 0.5, "{labels:?}");
+    assert_eq!(
+        labels[2],
+        vec![],
+        "the grey quadrant scores no query: {labels:?}"
+    );
+    assert_eq!(rec.target(&image, &boxes, &labels, "red").unwrap(), Some(1));
+    assert_eq!(
+        rec.target(&image, &boxes, &labels, "green").unwrap(),
+        Some(0)
+    );
+    assert_eq!(rec.target(&image, &boxes, &labels, "blue").unwrap(), None);
+    assert_eq!(
+        rec.target(&image, &boxes, &labels, "unicorn").unwrap(),
+        None
+    );
+    // a damaged image is an error of the open-vocabulary detector, not a panic
+    let bad = RgbImage {
+        rgb: &rgb[..10],
+        width: 64,
+        height: 48,
+    };
+    let e = rec.label(&bad, &boxes).unwrap_err();
+    assert!(
+        e.to_string().starts_with("open-vocabulary detector: "),
+        "{e}"
+    );
 }

@@ -5,10 +5,11 @@
 //! - [`TargetRecognizer`]: a closed-vocabulary crop classifier (ImageNet MobileNetV2 + a linear head
 //!   over the object library's types, trained on sim-rendered crops by
 //!   `training/target_classifier`). Each proposal's box is cut with the crate's crop rule
-//!   ([`crate::crops`]), classified, and the task's target word is mapped to classes
+//!   (`affgrasp_core::rgbd_crop`), classified, and the task's target word is mapped to classes
 //!   ([`resolve_class`]: synonyms such as "nail" -> `board_with_nail`, "bread" -> `loaf`).
 //! - [`OpenVocabDetector`]: an open-vocabulary detector exported to ONNX (OWL-ViT style), for users
-//!   who have such a file. See its documentation for the expected inputs and outputs.
+//!   who have such a file (the node's `recognizer: open_vocab`, [`crate::recognizer`]). See its
+//!   documentation for the expected inputs and outputs.
 //!
 //! Both run on ONNX Runtime through `ort` with the runtime library loaded at run time: see
 //! [`onnx_runtime_library`] and [`onnx_environment`] (reusable by other nodes).

@@ -231,6 +231,11 @@ impl OpenVocabDetector {
         })
     }
 
+    /// The smallest IoU of a detected box with a proposal for the two to be the same object.
+    pub fn match_iou(&self) -> f32 {
+        self.cfg.match_iou
+    }
+
     /// The config's free-text description of the model, if any.
     pub fn description(&self) -> Option<&str> {
         self.cfg.description.as_deref()
