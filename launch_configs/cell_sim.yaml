@@ -23,7 +23,7 @@ nodes:
       cpu_idle: "$(arg sim_idle)"         # SCHED_IDLE: a waking perception thread takes the core at once
     environment:
       # The source tree's package, also where it is not pip-installed.
-      PYTHONPATH: "$(dirname)/../nodes/sim_bridge"
+      PYTHONPATH: "$(dirname)/../nodes/sim_bridge:$(dirname)/../libs/affgrasp_objects"
       # Fast DDS default socket buffers drop most Rust -> rclpy images; 4 MB receive them all
       # (shared/notes/dds.md, "Large messages").
       FASTDDS_BUILTIN_TRANSPORTS: "DEFAULT?sockets_size=4MB"

@@ -65,8 +65,9 @@ fi
 # same sources (a hash of msgs/tf2_msgs).
 bash "$repo/scripts/build_msgs.sh" "$venv"
 # The venv is shared by every checkout (it is cached by its pins), so the project's own Python
-# package comes from this checkout's source tree, not from an install into the venv.
-export PYTHONPATH="$repo/nodes/sim_bridge${PYTHONPATH:+:$PYTHONPATH}"
+# packages (the sim bridge, the object library) come from this checkout's source tree, not from
+# an install into the venv.
+export PYTHONPATH="$repo/nodes/sim_bridge:$repo/libs/affgrasp_objects${PYTHONPATH:+:$PYTHONPATH}"
 export AFFGRASP_VENV="$venv"
 export AFFGRASP_PYTHON="$venv/bin/python"
 

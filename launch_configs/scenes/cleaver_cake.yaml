@@ -1,5 +1,5 @@
 # Generalization: "cut cake" with a meat cleaver, a kind of tool no model was trained on
-# (sim_bridge objects.held_out_types), beside the cake. launch_configs/trials/generalization.yaml.
+# (affgrasp_objects.held_out_types), beside the cake. launch_configs/trials/generalization.yaml.
 description: "cut the cake with a cleaver"
 target: cake_1
 objects:

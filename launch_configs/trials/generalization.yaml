@@ -1,5 +1,5 @@
 # The paper's generalization evaluation: kinds of tool that no model was trained on and that the
-# object library lacks (sim_bridge objects.held_out_types: cleaver, mallet, jug), each alone with
+# object library lacks (affgrasp_objects.held_out_types: cleaver, mallet, jug), each alone with
 # its target, every object moved up to 2 cm and turned up to 0.2 rad by each seed.
 #   scripts/bench.sh trials launch_configs/trials/generalization.yaml --jobs 2
 # Each trial runs again as each baseline, on the same scene, seed and layout (tests/bench/trials.py).

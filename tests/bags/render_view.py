@@ -38,9 +38,10 @@ from PIL import Image, ImageDraw, ImageFont
 
 REPO = Path(__file__).resolve().parents[2]
 URDF = REPO / "urdf" / "affgrasp_arm.urdf"
-SIM_BRIDGE = REPO / "nodes" / "sim_bridge"  # the sim bridge package (not installed: PYTHONPATH or this)
-if str(SIM_BRIDGE) not in sys.path:
-    sys.path.append(str(SIM_BRIDGE))
+# the sim bridge package and the object library it imports (not installed: PYTHONPATH or these)
+for _pkg in (REPO / "nodes" / "sim_bridge", REPO / "libs" / "affgrasp_objects"):
+    if str(_pkg) not in sys.path:
+        sys.path.append(str(_pkg))
 ROOT_FRAME = "base_link"
 # The depth panel's range in the layout (docs/foxglove/make_layout.py DEPTH_RANGE_M), metres: the
 # sim bridge's own depth PNG range (sim_bridge.frames.DEPTH_PNG_RANGE, the table under the camera).

@@ -35,6 +35,7 @@ REPO = Path(__file__).resolve().parents[2]
 def camera_qos() -> tuple[QoSProfile, str]:
     """The sim bridge's camera QoS, and where it came from."""
     sys.path.insert(0, str(REPO / "nodes" / "sim_bridge"))
+    sys.path.insert(0, str(REPO / "libs" / "affgrasp_objects"))
     try:
         from sim_bridge.node import QOS_SENSOR  # noqa: PLC0415 (imports MuJoCo; fine here)
         return QOS_SENSOR, "sim_bridge.node.QOS_SENSOR"

@@ -235,7 +235,7 @@ def scene_file(trial: dict, tmp: Path) -> Path:
 
 
 def right_tools(outcome: dict, affordance: str) -> set[str]:
-    from sim_bridge import objects as objlib
+    import affgrasp_objects as objlib
 
     tools = {t for t in objlib.types() + objlib.held_out_types() if objlib.type_info(t).category == "tool"
              and objlib.type_info(t).affordance == affordance}

@@ -18,7 +18,7 @@ from judge import touched
 from test_pick import StatusLog, wait_for_robot
 
 SEEDS = [int(s) for s in os.environ.get("AFFGRASP_TOOL_SEEDS", "1,2").split(",")]
-# Object variants of the tool (sim_bridge/objects.py: other lengths, widths, masses), each with
+# Object variants of the tool (affgrasp_objects: other lengths, widths, masses), each with
 # one seed; variant 0 runs with every seed of SEEDS.
 VARIANTS = [int(v) for v in os.environ.get("AFFGRASP_TOOL_VARIANTS", "1,2").split(",") if v]
 TRIALS = [(0, s) for s in SEEDS] + [(v, SEEDS[0]) for v in VARIANTS]
@@ -98,7 +98,7 @@ def test_pound_the_nail_uses_the_hammer(launch, client_for, tmp_path, variant, s
     assert at_grasp["holding"] == "hammer_1", at_grasp["holding"]
     for finger, geoms in at_grasp["finger_contacts"].items():
         assert geoms and all(g.startswith("hammer_1/grasp/") for g in geoms), (finger, geoms)
-    # the board's geoms in sim_bridge/objects.py's order: 0 the board, 1 the nail's shank, 2 its head
+    # the board's geoms in affgrasp_objects' order: 0 the board, 1 the nail's shank, 2 its head
     nail = ("board_1/target/1", "board_1/target/2")
     assert any(touched(touches, "hammer_1/pound/", g) for g in nail), "the head never struck the nail"
 

@@ -8,7 +8,7 @@ from gat_training.datagen.render import render_scene
 
 
 def test_vocabulary_matches_the_object_library():
-    from sim_bridge import objects
+    import affgrasp_objects as objects
 
     assert tuple(objects.AFFORDANCES) == AFFORDANCES
     assert set(objects.TOOL_AFFORDANCE) == set(TOOLS)

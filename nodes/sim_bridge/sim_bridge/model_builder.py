@@ -13,7 +13,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from . import objects as objlib
+import affgrasp_objects as objlib
 from .urdf import UrdfError, UrdfInfo, load_urdf
 
 ARM_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",

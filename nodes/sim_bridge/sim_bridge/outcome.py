@@ -8,7 +8,7 @@ import numpy as np
 import mujoco
 
 from .model_builder import FINGER_LINKS, BuiltModel
-from .objects import ITEM_LABEL
+from affgrasp_objects import ITEM_LABEL
 
 LIFT_THRESHOLD = 0.05  # m: an object counts as lifted above this
 HOLD_FORCE = 0.5  # N: per finger, to count as touching with force

@@ -13,7 +13,7 @@
 xyz places the object in base_link: x, y of its body origin (the centre of its bounding box) and
 z = the height of its lowest point above the table top: 0 rests it on the table, z > 0 drops it from
 that height (the builder lifts the body origin by the object's rest height). yaw in rad about z.
-`contents` fills a container (cup, pan, ladle, bowl) with `count` loose items (sim_bridge.objects
+`contents` fills a container (cup, pan, ladle, bowl) with `count` loose items (affgrasp_objects
 item types; optional `variant`): free bodies `<id>_<type>_<k>` dropped in layers into its cavity.
 `disturb` moves one object by `by` (m, base_link; |by| <= 0.3, z >= 0) the moment the first arm
 trajectory arrives: after the cell perceived the scene and before its grasp closes, so the first
@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import objects as objlib
+import affgrasp_objects as objlib
 
 # The table top, in base_link (top surface at z = 0).
 TABLE_X = (-0.2, 0.9)

@@ -6,7 +6,8 @@ import pytest
 
 PKG_ROOT = Path(__file__).resolve().parents[1]
 REPO_ROOT = PKG_ROOT.parents[1]
-sys.path.insert(0, str(PKG_ROOT))
+OBJECTS_ROOT = REPO_ROOT / "libs" / "affgrasp_objects"  # the object library the package imports
+sys.path[:0] = [str(PKG_ROOT), str(OBJECTS_ROOT)]
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 URDF = REPO_ROOT / "urdf" / "affgrasp_arm.urdf"

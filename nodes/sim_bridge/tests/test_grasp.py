@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from sim_bridge import objects as ol, scripted
+import affgrasp_objects as ol
+from sim_bridge import scripted
 from sim_bridge.scene import load_scene, parse_scene
 from sim_bridge.sim import Simulator
 

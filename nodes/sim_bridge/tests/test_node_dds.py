@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import PKG_ROOT, SCENES, URDF
+from conftest import OBJECTS_ROOT, PKG_ROOT, SCENES, URDF
 
 pytestmark = [pytest.mark.dds]  # run inside a loopback-only namespace, else they fail (conftest.py)
 
@@ -30,7 +30,7 @@ DOMAIN = random.Random(os.getpid() ^ int(time.time())).randrange(20, 200)
 def _env():
     env = dict(os.environ)
     env.update(ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", MUJOCO_GL="osmesa",
-               PYTHONPATH=str(PKG_ROOT) + os.pathsep + env.get("PYTHONPATH", ""), PYTHONUNBUFFERED="1")
+               PYTHONPATH=os.pathsep.join([str(PKG_ROOT), str(OBJECTS_ROOT), env.get("PYTHONPATH", "")]), PYTHONUNBUFFERED="1")
     return env
 
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import yaml
 
-from sim_bridge import model_builder as mb, objects as ol
+import affgrasp_objects as ol
+from sim_bridge import model_builder as mb
 from sim_bridge.scene import parse_scene
 
 # The cell's one vocabulary: the library must be it.
@@ -123,7 +124,7 @@ def test_describe_parts_names_geoms():
 
 
 def test_cli_lists_the_library():
-    out = subprocess.run([sys.executable, "-m", "sim_bridge.objects", "--list", "--json"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "affgrasp_objects", "--list", "--json"], capture_output=True,
                          text=True, check=True, cwd=str(__import__("conftest").PKG_ROOT))
     lib = json.loads(out.stdout)
     assert {e["type"] for e in lib} >= set(TOOLS)

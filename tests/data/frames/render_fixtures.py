@@ -24,6 +24,7 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 REPO = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(REPO / "nodes" / "sim_bridge"))
+sys.path.insert(0, str(REPO / "libs" / "affgrasp_objects"))
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
@@ -31,7 +32,7 @@ from PIL import Image  # noqa: E402
 
 from sim_bridge.camera import CameraRenderer, Intrinsics  # noqa: E402
 from sim_bridge.model_builder import CAMERA_NAME  # noqa: E402
-from sim_bridge.objects import parse_geom_name  # noqa: E402
+from affgrasp_objects import parse_geom_name  # noqa: E402
 from sim_bridge.scene import Scene, load_scene  # noqa: E402
 from sim_bridge.sim import Simulator  # noqa: E402
 

@@ -47,7 +47,7 @@ def frame_name(frame: int) -> str:
 
 
 def draw_spec(rng: np.random.Generator, split: str, index: int):
-    from sim_bridge import objects as objlib
+    import affgrasp_objects as objlib
 
     from .scene import CLUTTER, TARGETS, SceneSpec
 

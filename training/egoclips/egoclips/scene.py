@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from sim_bridge import objects as objlib
+import affgrasp_objects as objlib
 
 from . import AFFORDANCES
 

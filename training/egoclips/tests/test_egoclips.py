@@ -13,6 +13,7 @@ from PIL import Image
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT.parents[1] / "nodes" / "sim_bridge"))
+sys.path.insert(0, str(ROOT.parents[1] / "libs" / "affgrasp_objects"))
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 import egoclips  # noqa: E402

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from PIL import Image
 
-from sim_bridge import objects as objlib
+import affgrasp_objects as objlib
 
 from .. import AFFORDANCES, TOOLS
 from .domains import CELL_FOCAL_PX, Domain

@@ -1,6 +1,6 @@
 """Recognition of the task's target (and tools) among the object library's types.
 
-Crops of sim-rendered objects, cut as the detector node cuts them (nodes/detector/src/crops.rs),
+Crops of sim-rendered objects, cut as the detector node cuts them (libs/affgrasp_core/src/rgbd_crop.rs),
 classified by a frozen ImageNet MobileNetV2 with a linear head trained on cached features.
 
     python -m target_classifier generate|train|export|all --out DIR
@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-# The object library, imported by name: the training venv installs the sim bridge package
-# (scripts/train.sh: `pip install -e nodes/sim_bridge`), and train.sh puts this checkout's first.
-from sim_bridge import objects as _objlib
+# The object library, imported by name: the training venv installs it (scripts/train.sh:
+# `pip install -e libs/affgrasp_objects`), and train.sh puts this checkout's first.
+import affgrasp_objects as _objlib
 
 REPO = Path(__file__).resolve().parents[3]
 

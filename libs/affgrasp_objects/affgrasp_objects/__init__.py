@@ -8,8 +8,11 @@ Body frame of every object: origin at the centre of its bounding box (resting up
 the lowest point is at z = -rest_height; tools lie with their long axis along +x, the handle at -x
 and the functional part at +x. Sizes in metres, masses in kilograms.
 
-    python -m sim_bridge.objects --list          # types, parts, affordances, variants
-    python -m sim_bridge.objects --describe knife --variant 1
+A package of its own, with numpy only: the sim bridge builds its scenes from it, and the training
+packages (the GAT's data, the target classifier, the egocentric clips) render the same objects.
+
+    python -m affgrasp_objects --list          # types, parts, affordances, variants
+    python -m affgrasp_objects --describe knife --variant 1
 """
 from __future__ import annotations
 
@@ -698,7 +701,7 @@ def parse_geom_name(name: str) -> tuple[str, str, int] | None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sim_bridge.objects", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m affgrasp_objects", description=__doc__.split("\n")[0])
     ap.add_argument("--list", action="store_true", help="list the object types")
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
     ap.add_argument("--describe", metavar="TYPE", help="describe one type's parts in its body frame")
@@ -722,7 +725,3 @@ def main(argv=None) -> int:
         print(f"{e['type']:<16} {e['category']:<11} {str(e['affordance'] or '-'):<10} {e['n_variants']:<8} "
               f"{', '.join(e['parts'])}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

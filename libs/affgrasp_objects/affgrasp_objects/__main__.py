@@ -1,0 +1,5 @@
+import sys
+
+from affgrasp_objects import main
+
+sys.exit(main())
