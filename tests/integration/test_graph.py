@@ -5,7 +5,7 @@ from __future__ import annotations
 NODES = {"sim_bridge", "primitive_executor", "detector", "gat_segmenter", "grasp_proposer", "state_publisher",
          "debug_overlay"}
 # What only the sim's judge (and a viewer) may read: a real cell has no such signal.
-GROUND_TRUTH_TOPICS = {"/gripper/holding", "/sim/ground_truth/tf"}
+GROUND_TRUTH_TOPICS = {"/sim/ground_truth/holding", "/sim/ground_truth/tf"}
 
 
 def is_ground_truth(topic: str) -> bool:
@@ -26,7 +26,7 @@ TOPICS = {
     "/camera/color/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, {"detector", "gat_segmenter"}),
     "/camera/depth/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, {"grasp_proposer"}),
     "/camera/pose": ("geometry_msgs/msg/PoseStamped", {"sim_bridge"}, set()),
-    "/gripper/holding": ("std_msgs/msg/Bool", {"sim_bridge"}, set()),
+    "/sim/ground_truth/holding": ("std_msgs/msg/Bool", {"sim_bridge"}, set()),
     "/arm_controller/joint_trajectory": ("trajectory_msgs/msg/JointTrajectory", {"primitive_executor"},
                                          {"sim_bridge"}),
     "/gripper_controller/joint_trajectory": ("trajectory_msgs/msg/JointTrajectory", {"primitive_executor"},

@@ -52,6 +52,7 @@ GROUND_TRUTH_PERIOD = 0.1  # 10 Hz sim time
 # The objects' true poses, for viewers and the judge: frames GROUND_TRUTH_FRAME/<object id> in
 # base_link on their own topic, which no node of the cell reads (it is not /tf).
 GROUND_TRUTH_TOPIC = "/sim/ground_truth/tf"
+HOLDING_TOPIC = "/sim/ground_truth/holding"  # whether the fingers hold an object: ground truth too
 GROUND_TRUTH_FRAME = "ground_truth"
 RTF_LOG_PERIOD = 5.0  # s wall
 SLOW_LAP = 1.0  # s: a loop iteration longer than this is logged with where its time went
@@ -178,7 +179,7 @@ class SimBridgeNode(Node):
         self.pub_rgb_info = self.create_publisher(CameraInfo, "camera/color/camera_info", QOS_SENSOR)
         self.pub_depth_info = self.create_publisher(CameraInfo, "camera/depth/camera_info", QOS_SENSOR)
         self.pub_cam_pose = self.create_publisher(PoseStamped, "camera/pose", QOS_LATCHED)
-        self.pub_holding = self.create_publisher(Bool, "gripper/holding", QOS_STATE)
+        self.pub_holding = self.create_publisher(Bool, HOLDING_TOPIC, QOS_STATE)
         self.pub_truth = self.create_publisher(TFMessage, GROUND_TRUTH_TOPIC, QOS_STATE)
         self.create_subscription(JointTrajectory, "/arm_controller/joint_trajectory",
                                  lambda m: self._jobs.put(("arm", m)), QOS_STATE)

@@ -137,7 +137,7 @@ def test_node_publishes_and_serves(node, client):
     client.create_subscription(CameraInfo, "/camera/depth/camera_info", keep("depth_info", 3),
                                qos_profile_sensor_data)
     client.create_subscription(PoseStamped, "/camera/pose", keep("pose", 10), latched)
-    client.create_subscription(Bool, "/gripper/holding", keep("holding", 1000), rel)
+    client.create_subscription(Bool, "/sim/ground_truth/holding", keep("holding", 1000), rel)
     client.create_subscription(TFMessage, "/sim/ground_truth/tf", keep("truth", 100), rel)
     ok = _spin_until(client, lambda: all(len(v) >= 1 for v in got.values()) and len(got["rgb"]) >= 2
                      and len(got["depth"]) >= 2, 40.0)
