@@ -163,3 +163,15 @@ async fn run(args: RosArgs) -> anyhow::Result<()> {
 fn main() -> std::process::ExitCode {
     run_main(NODE_NAME, run)
 }
+
+#[cfg(test)]
+mod tests {
+    /// The README's parameter table names exactly the fields of `Config` (plus `use_sim_time`).
+    #[test]
+    fn readme_parameter_table_matches_config() {
+        affgrasp_fixtures::readme::assert_readme_documents::<super::Config>(
+            concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"),
+            |_| {},
+        );
+    }
+}
