@@ -49,9 +49,16 @@ class Launch(ProcessOutput):
     def wait_for(self, pattern: str, timeout: float) -> re.Match:
         """Waits until a line matches; fails with the output's last lines otherwise."""
         rx = re.compile(pattern)
-        return self.wait_until(lambda lines: next((m for m in map(rx.search, lines) if m), None), timeout,
-                               lambda: f"no line matching {pattern!r} within {timeout} s; output:\n"
-                               + "\n".join(self.lines[-80:]))
+        seen = 0
+
+        def first_match(lines):  # called with the lines locked: each line is searched once
+            nonlocal seen
+            m = next((m for m in map(rx.search, lines[seen:]) if m), None)
+            seen = len(lines)
+            return m
+
+        return self.wait_until(first_match, timeout, lambda: f"no line matching {pattern!r} within {timeout} s; "
+                               "output:\n" + "\n".join(self.lines[-80:]))
 
     def wait_up(self, timeout: float = 90.0):
         self.wait_for(r"\[launch\] all \d+ nodes up", timeout)
@@ -105,20 +112,22 @@ class Client(RosClient):
     def __init__(self, domain: int, name: str = "test_client"):
         super().__init__(domain, name)
 
-    def wait_matched(self, pub, node: str = "primitive_executor", timeout: float = 30.0):
-        """Waits until `pub` has matched every reader of its topic the graph shows that its QoS can
-        serve, `node`'s among them. A count above zero is not enough: `/affgrasp/task` has two
-        such readers (the executor's and debug_overlay's), and a volatile writer never sends a
-        sample to a reader it matched after the write. Under packet loss the overlay's match can
-        come first by seconds, and a task published then never reached the executor."""
-        topic = pub.topic_name
+    def wait_matched(self, pub, *nodes: str, timeout: float = 30.0):
+        """Waits until `pub` has matched the readers of `nodes` (default: the executor's) and every
+        other reader of its topic the graph shows that its QoS can serve. A count above zero is
+        not enough: `/affgrasp/task` has two such readers (the executor's and debug_overlay's),
+        and a volatile writer never sends a sample to a reader it matched after the write. Under
+        packet loss one match can come seconds before the other, and a task published in between
+        never reached the reader matched late."""
+        topic, nodes = pub.topic_name, nodes or ("primitive_executor",)
 
         def matched():
             readers = [e for e in self.node.get_subscriptions_info_by_topic(topic)
                        if _serves(pub.qos_profile, e.qos_profile)]
-            return any(e.node_name == node for e in readers) and pub.get_subscription_count() >= len(readers)
+            named = {e.node_name for e in readers}
+            return all(n in named for n in nodes) and pub.get_subscription_count() >= len(readers)
 
-        self.spin_until(matched, timeout, f"{node}'s reader of {topic} to match")
+        self.spin_until(matched, timeout, f"the readers of {topic} ({', '.join(nodes)}) to match")
 
     def call(self, srv_type, name: str, request=None, timeout: float = 20.0):
         cli = self.node.create_client(srv_type, name)
