@@ -5,6 +5,11 @@
 //! announcements from many participants is not overwritten. (ros2-client's own discovery
 //! events come through a small channel that drops when full, and its discovery reader is
 //! volatile with depth 1: under load the launcher missed nodes that way.)
+//!
+//! Once in ~80 launches on a loaded 2-core CI machine the reader still never delivered one node's
+//! last announcement (the node ran and served the whole time). So while the watch lives, that is
+//! while some node is still missing, a reader that has heard nothing for [`QUIET`] is replaced by
+//! a new one: every writer matches it afresh and sends its participant's latest announcement.
 
 use affgrasp_cell::cell_node::new_context;
 use affgrasp_cell::ros2_client::builtin_topics::ros_discovery;
@@ -12,7 +17,13 @@ use affgrasp_cell::ros2_client::entities_info::ParticipantEntitiesInfo;
 use affgrasp_cell::ros2_client::Context;
 use futures::StreamExt;
 use rustdds::policy::{Durability, History, Reliability};
-use rustdds::{CDRDeserializerAdapter, QosPolicyBuilder, TopicKind};
+use rustdds::{
+    CDRDeserializerAdapter, QosPolicies, QosPolicyBuilder, Subscriber, Topic, TopicKind,
+};
+use std::time::Duration;
+
+/// How long a reader may hear no announcement before it is replaced.
+pub const QUIET: Duration = Duration::from_secs(5);
 
 /// Keeps the watcher's participant alive; dropping it leaves the graph (the reader's task is
 /// stopped first, so that nothing holds the participant).
@@ -31,7 +42,7 @@ impl Drop for GraphWatch {
 /// qualified name (repeatedly: each announcement lists every node of its participant).
 pub fn watch<F>(send: F) -> Result<GraphWatch, String>
 where
-    F: Fn(String) -> bool + Send + 'static,
+    F: Fn(String) -> bool + Send + Sync + 'static,
 {
     let context = new_context().map_err(|e| format!("cannot watch the ROS graph: {e}"))?;
     let dp = context.domain_participant();
@@ -53,30 +64,67 @@ where
     let subscriber = dp
         .create_subscriber(&qos)
         .map_err(|e| format!("cannot create the discovery subscriber: {e:?}"))?;
-    let reader = subscriber
-        .create_simple_datareader_no_key::<ParticipantEntitiesInfo, CDRDeserializerAdapter<ParticipantEntitiesInfo>>(
-            &topic,
-            Some(qos),
-        )
-        .map_err(|e| format!("cannot read {}: {e:?}", ros_discovery::TOPIC_NAME))?;
+    let mut reader = make_reader(&subscriber, &topic, &qos)?;
     let reader_task = tokio::spawn(async move {
-        let stream = reader.as_async_stream();
-        tokio::pin!(stream);
-        while let Some(change) = stream.next().await {
-            match change {
-                Ok(c) => {
-                    for n in c.into_value().nodes() {
-                        if !send(n.fully_qualified_name()) {
-                            return;
-                        }
-                    }
+        while read_until_quiet(&reader, &send).await {
+            tracing::debug!(
+                "no node announcement for {} s: reading {} with a new reader",
+                QUIET.as_secs(),
+                ros_discovery::TOPIC_NAME
+            );
+            reader = match make_reader(&subscriber, &topic, &qos) {
+                Ok(r) => r,
+                Err(e) => {
+                    tracing::error!("{e}");
+                    return;
                 }
-                Err(e) => tracing::debug!("discovery sample dropped: {e:?}"),
-            }
+            };
         }
     });
     Ok(GraphWatch {
         reader_task,
         _context: context,
     })
+}
+
+type DiscoveryReader = rustdds::no_key::SimpleDataReader<
+    ParticipantEntitiesInfo,
+    CDRDeserializerAdapter<ParticipantEntitiesInfo>,
+>;
+
+fn make_reader(
+    subscriber: &Subscriber,
+    topic: &Topic,
+    qos: &QosPolicies,
+) -> Result<DiscoveryReader, String> {
+    subscriber
+        .create_simple_datareader_no_key::<ParticipantEntitiesInfo, CDRDeserializerAdapter<ParticipantEntitiesInfo>>(
+            topic,
+            Some(qos.clone()),
+        )
+        .map_err(|e| format!("cannot read {}: {e:?}", ros_discovery::TOPIC_NAME))
+}
+
+/// Reads announcements until the reader hears nothing for [`QUIET`] (true) or `send` says that
+/// no one listens any more (false).
+async fn read_until_quiet<F>(reader: &DiscoveryReader, send: &F) -> bool
+where
+    F: Fn(String) -> bool,
+{
+    let stream = reader.as_async_stream();
+    tokio::pin!(stream);
+    loop {
+        match tokio::time::timeout(QUIET, stream.next()).await {
+            Err(_) => return true,
+            Ok(None) => return false,
+            Ok(Some(Ok(c))) => {
+                for n in c.into_value().nodes() {
+                    if !send(n.fully_qualified_name()) {
+                        return false;
+                    }
+                }
+            }
+            Ok(Some(Err(e))) => tracing::debug!("discovery sample dropped: {e:?}"),
+        }
+    }
 }

@@ -40,6 +40,10 @@ except (KeyboardInterrupt, ExternalShutdownException):
 print("tiny node stopping", flush=True)
 "#;
 
+/// A node that joins the graph only after 12 s: longer than the launcher's watch stays quiet.
+const LATE_NODE: &str =
+    "import time\ntime.sleep(12)\nexec(open(__file__.replace('late_node', 'tiny_node')).read())\n";
+
 /// A node that never joins the graph.
 const NEVER_JOINS: &str = "import time\nprint('not joining', flush=True)\ntime.sleep(50)\n";
 
@@ -103,6 +107,7 @@ impl TempDir {
         std::fs::create_dir_all(&p).unwrap();
         std::fs::write(p.join("tiny_node.py"), TINY_NODE).unwrap();
         std::fs::write(p.join("never_joins.py"), NEVER_JOINS).unwrap();
+        std::fs::write(p.join("late_node.py"), LATE_NODE).unwrap();
         std::fs::write(p.join("finishes.py"), FINISHES).unwrap();
         TempDir(p)
     }
@@ -130,12 +135,21 @@ struct Launch {
 
 impl Launch {
     fn start(file: &Path, args: &[&str]) -> Launch {
-        let mut child = Command::new(launcher())
+        Launch::start_logging(file, args, None)
+    }
+
+    /// Starts the launcher with `RUST_LOG` set to `log` (unset if None).
+    fn start_logging(file: &Path, args: &[&str], log: Option<&str>) -> Launch {
+        let mut cmd = Command::new(launcher());
+        match log {
+            Some(l) => cmd.env("RUST_LOG", l),
+            None => cmd.env_remove("RUST_LOG"),
+        };
+        let mut child = cmd
             .arg(file)
             .args(args)
             .env("ROS_DOMAIN_ID", domain_id().to_string())
             .env("AFFGRASP_PYTHON", python())
-            .env_remove("RUST_LOG")
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -479,6 +493,41 @@ fn a_node_that_never_joins_ends_the_launch_with_2() {
     assert!(
         out.contains("not in the ROS graph after 3.0 s (startup_timeout_s): never_joins"),
         "{out}"
+    );
+}
+
+#[test]
+fn a_node_joining_after_the_watch_went_quiet_is_still_seen() {
+    require_loopback_only();
+    let dir = TempDir::new("late");
+    let file = dir.write(
+        "t.yaml",
+        "startup_timeout_s: 40\nenvironment: {PYTHONPATH: \"$(dirname)\"}\n\
+         nodes: [{name: tiny, python_module: late_node}]\n",
+    );
+    let mut l = Launch::start_logging(
+        &file,
+        &[],
+        Some("info,affgrasp_launch::graph=debug,rustdds=off,ros2_client=error"),
+    );
+    l.wait_for("all 1 nodes up", Duration::from_secs(45));
+    let out = l.output();
+    let renewed = out
+        .lines()
+        .filter(|x| {
+            x.contains("no node announcement for 5 s: reading ros_discovery_info with a new reader")
+        })
+        .count();
+    assert!(
+        renewed >= 2,
+        "the watch was not renewed while the node was missing:\n{out}"
+    );
+    l.signal(libc::SIGINT);
+    assert_eq!(
+        l.wait_exit(Duration::from_secs(30)).code(),
+        Some(0),
+        "{}",
+        l.output()
     );
 }
 
