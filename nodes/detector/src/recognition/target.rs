@@ -15,8 +15,10 @@ pub struct TargetScore {
     pub score: f32,
 }
 
-/// The proposal whose score for the class `target` names is highest, if that score is at least
-/// `threshold`; `None` for an unknown word or when no proposal scores high enough.
+/// The proposal whose score for the class `target` names is highest among those that are that
+/// class: whose score for it is at least `threshold`, or is their best score (a crop the
+/// classifier calls a bowl at 0.46, with every other class below, is a bowl); `None` for an
+/// unknown word or when no proposal is the class.
 /// `scores[i]` are proposal i's (class, score) pairs (as [`TargetRecognizer::classify`] gives).
 pub fn match_target(
     target: &str,
@@ -30,7 +32,8 @@ pub fn match_target(
         let Some((_, p)) = s.iter().find(|(c, _)| *c == class) else {
             continue;
         };
-        if *p >= threshold && best.as_ref().is_none_or(|b| *p > b.score) {
+        let top = s.iter().all(|(_, q)| q <= p);
+        if (*p >= threshold || top) && best.as_ref().is_none_or(|b| *p > b.score) {
             best = Some(TargetScore {
                 proposal: i,
                 class: class.clone(),
@@ -100,7 +103,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn match_target_takes_the_best_proposal_above_threshold() {
+    fn match_target_takes_the_best_proposal_above_threshold_or_top_of_its_own() {
         let c: Vec<String> = ["knife", "cake", "bowl"].map(String::from).to_vec();
         let s =
             |cake: f32, knife: f32| vec![("cake".to_string(), cake), ("knife".to_string(), knife)];
@@ -108,7 +111,12 @@ mod tests {
         let m = match_target("cake", &c, &scores, 0.5).unwrap();
         assert_eq!((m.proposal, m.class.as_str()), (1, "cake"));
         assert_eq!(match_target("knife", &c, &scores, 0.5).unwrap().proposal, 0);
-        assert_eq!(match_target("knife", &c, &scores, 0.8), None);
+        // Below the threshold, proposal 0 is still a knife: knife is its best class.
+        assert_eq!(match_target("knife", &c, &scores, 0.8).unwrap().proposal, 0);
+        // A crop that is a cake at 0.6 and a bowl at 0.4 is no bowl, and a cake below 0.9.
+        let bowl = vec![vec![("cake".to_string(), 0.6), ("bowl".to_string(), 0.4)]];
+        assert_eq!(match_target("bowl", &c, &bowl, 0.5), None);
+        assert_eq!(match_target("cake", &c, &bowl, 0.9).unwrap().score, 0.6);
         assert_eq!(match_target("unicorn", &c, &scores, 0.0), None);
         assert_eq!(match_target("cake", &c, &[], 0.0), None);
     }
