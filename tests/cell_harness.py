@@ -1,6 +1,7 @@
 """What the pytest suites that drive real processes share (tests/integration, tests/bags): a
-child process whose output is collected line by line, and a real rclpy node in a context of its
-own. `pytest.ini` puts this folder on the import path."""
+child process whose output is collected line by line, a real rclpy node in a context of its
+own, and when a one-shot message can be published. `pytest.ini` puts this folder on the import
+path (the benchmark drivers in tests/bench put it there themselves)."""
 from __future__ import annotations
 
 import os
@@ -8,6 +9,28 @@ import signal
 import subprocess
 import threading
 import time
+
+
+def serves(writer, reader) -> bool:
+    """Whether a writer of QoS `writer` can match a reader of QoS `reader` (DDS request/offered:
+    durability and reliability)."""
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    if writer.durability == DurabilityPolicy.VOLATILE and reader.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+        return False
+    return not (writer.reliability == ReliabilityPolicy.BEST_EFFORT and reader.reliability == ReliabilityPolicy.RELIABLE)
+
+
+def readers_matched(node, pub, nodes=("primitive_executor",)) -> bool:
+    """Whether `pub` has matched the readers of `nodes` and every other reader of its topic the
+    graph of `node` shows that its QoS can serve. A count above zero is not enough:
+    `/affgrasp/task` has two such readers (the executor's and debug_overlay's), and a volatile
+    writer never sends a sample to a reader it matched after the write. Under packet loss one
+    match can come seconds before the other, and a task published in between never reached the
+    reader matched late."""
+    readers = [e for e in node.get_subscriptions_info_by_topic(pub.topic_name) if serves(pub.qos_profile, e.qos_profile)]
+    named = {e.node_name for e in readers}
+    return all(n in named for n in nodes) and pub.get_subscription_count() >= len(readers)
 
 
 class ProcessOutput:

@@ -39,6 +39,8 @@ REPO = Path(__file__).resolve().parents[2]
 LAUNCH = REPO / "launch_configs"
 SCENE = LAUNCH / "scenes" / "knife_cake_clutter.yaml"
 BIN = Path(os.environ.get("AFFGRASP_BIN_DIR", REPO / "target" / "debug"))
+sys.path.insert(0, str(REPO / "tests"))
+from cell_harness import readers_matched  # noqa: E402
 TASK = "cut cake"
 # the nodes a sim trial waits for (their `ready:` log line) before it publishes the task
 READY_NODES = ["detector", "gat_segmenter", "grasp_proposer", "primitive_executor"]
@@ -212,7 +214,7 @@ def sim_trial(domain: int, seed: int, args: list[str]) -> dict:
                     return
             raise RuntimeError(f"timed out waiting for {what}; statuses: {sorted(events)}")
 
-        spin_until(lambda: "last" in q and pub.get_subscription_count() > 0, 60, "joint states and the executor")
+        spin_until(lambda: "last" in q and readers_matched(node, pub), 60, "joint states and the task's readers")
         l.wait_ready(READY_NODES)
         settle = time.monotonic() + 1.0  # the perception nodes take a few camera frames
         spin_until(lambda: time.monotonic() > settle, 5, "")

@@ -69,6 +69,8 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "integration"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from cell_harness import readers_matched  # noqa: E402
 from judge import collateral, touched  # noqa: E402
 from part_iou import IOU_FLOOR, first_segmentation, judge_parts, labels_from_json, overlay  # noqa: E402
 from task_latency import BIN, LAUNCH, READY_NODES, REPO, Launch  # noqa: E402
@@ -299,8 +301,8 @@ def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = 
         def outcome() -> dict:
             return call(outcome_cli, "trial outcome")
 
-        if not spin_until(lambda: pub.get_subscription_count() > 0 and outcome_cli.service_is_ready(), 60):
-            raise RuntimeError("the executor's task reader or the sim's outcome service did not appear")
+        if not spin_until(lambda: readers_matched(node, pub) and outcome_cli.service_is_ready(), 60):
+            raise RuntimeError("the task's readers or the sim's outcome service did not appear")
         l.wait_ready(READY_NODES)
         recorder = Recorder(tmp / "masks", domain)
         before = outcome()

@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 
 import pytest
-from cell_harness import ProcessOutput, RosClient
+from cell_harness import ProcessOutput, RosClient, readers_matched
 
 REPO = Path(__file__).resolve().parents[2]
 LAUNCH_DIR = REPO / "launch_configs"
@@ -96,16 +96,6 @@ def launch(request):
             print("\n".join(l.lines[-200:]))
 
 
-def _serves(writer, reader) -> bool:
-    """Whether a writer of QoS `writer` can match a reader of QoS `reader` (DDS request/offered:
-    durability and reliability)."""
-    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
-
-    if writer.durability == DurabilityPolicy.VOLATILE and reader.durability == DurabilityPolicy.TRANSIENT_LOCAL:
-        return False
-    return not (writer.reliability == ReliabilityPolicy.BEST_EFFORT and reader.reliability == ReliabilityPolicy.RELIABLE)
-
-
 class Client(RosClient):
     """A real rclpy node on the launch's domain, with helpers to wait on the graph."""
 
@@ -113,21 +103,11 @@ class Client(RosClient):
         super().__init__(domain, name)
 
     def wait_matched(self, pub, *nodes: str, timeout: float = 30.0):
-        """Waits until `pub` has matched the readers of `nodes` (default: the executor's) and every
-        other reader of its topic the graph shows that its QoS can serve. A count above zero is
-        not enough: `/affgrasp/task` has two such readers (the executor's and debug_overlay's),
-        and a volatile writer never sends a sample to a reader it matched after the write. Under
-        packet loss one match can come seconds before the other, and a task published in between
-        never reached the reader matched late."""
-        topic, nodes = pub.topic_name, nodes or ("primitive_executor",)
-
-        def matched():
-            readers = [e for e in self.node.get_subscriptions_info_by_topic(topic)
-                       if _serves(pub.qos_profile, e.qos_profile)]
-            named = {e.node_name for e in readers}
-            return all(n in named for n in nodes) and pub.get_subscription_count() >= len(readers)
-
-        self.spin_until(matched, timeout, f"the readers of {topic} ({', '.join(nodes)}) to match")
+        """Waits until `pub` may publish a one-shot message: see `cell_harness.readers_matched`
+        (`nodes` default: the executor)."""
+        nodes = nodes or ("primitive_executor",)
+        self.spin_until(lambda: readers_matched(self.node, pub, nodes), timeout,
+                        f"the readers of {pub.topic_name} ({', '.join(nodes)}) to match")
 
     def call(self, srv_type, name: str, request=None, timeout: float = 20.0):
         cli = self.node.create_client(srv_type, name)
