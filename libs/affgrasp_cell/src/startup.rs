@@ -48,15 +48,20 @@ impl<T> FirstFrameGate<T> {
     }
 }
 
-/// Runs a model's warm-up (`crops`: the largest batch it runs) and logs how long it took.
-pub fn warm_up<E>(crops: usize, run: impl FnOnce(usize) -> Result<(), E>) -> Result<(), E> {
+/// Runs a model's warm-up (`crops`: the largest batch it runs; none when 0) and logs what it ran
+/// (`what`, as "warmed up on {what}") and how long it took.
+pub fn warm_up<E>(
+    crops: usize,
+    what: &str,
+    run: impl FnOnce(usize) -> Result<(), E>,
+) -> Result<(), E> {
     if crops == 0 {
         return Ok(());
     }
     let started = Instant::now();
     run(crops)?;
     tracing::info!(
-        "warmed up on batches of 1 to {crops} crops in {:.0} ms",
+        "warmed up on {what} in {:.0} ms",
         started.elapsed().as_secs_f64() * 1e3
     );
     Ok(())
@@ -94,18 +99,18 @@ mod tests {
     #[test]
     fn warm_up_runs_unless_zero_and_passes_errors_on() {
         let mut ran = None;
-        warm_up::<()>(0, |n| {
+        warm_up::<()>(0, "nothing", |n| {
             ran = Some(n);
             Ok(())
         })
         .unwrap();
         assert_eq!(ran, None);
-        warm_up::<()>(8, |n| {
+        warm_up::<()>(8, "eight", |n| {
             ran = Some(n);
             Ok(())
         })
         .unwrap();
         assert_eq!(ran, Some(8));
-        assert_eq!(warm_up(3, |_| Err("broken")), Err("broken"));
+        assert_eq!(warm_up(3, "three", |_| Err("broken")), Err("broken"));
     }
 }

@@ -45,7 +45,8 @@ impl CameraHandler for Detector {
 
     fn warm_up(&mut self) -> anyhow::Result<()> {
         let recognizer = &mut self.recognizer;
-        startup::warm_up(self.warmup_crops, |n| recognizer.warm_up(n))
+        let what = recognizer.warm_up_scope(self.warmup_crops);
+        startup::warm_up(self.warmup_crops, &what, |n| recognizer.warm_up(n))
             .context("warming the recognizer up")
     }
 

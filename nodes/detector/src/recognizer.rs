@@ -71,6 +71,16 @@ impl Recognizer {
         }
     }
 
+    /// What [`warm_up`](Self::warm_up) runs, for its log line.
+    pub fn warm_up_scope(&self, max_batch: usize) -> String {
+        match self {
+            Recognizer::Classifier { .. } => format!("batches of 1 to {max_batch} crops"),
+            Recognizer::OpenVocab(det) => {
+                format!("one image with all {} queries", det.queries().count())
+            }
+        }
+    }
+
     /// Runs the model once for each batch size up to `max_batch` (the classifier), or once on the
     /// whole query table (the open-vocabulary detector, which sees the whole image each time).
     pub fn warm_up(&mut self, max_batch: usize) -> Result<(), RecognitionError> {

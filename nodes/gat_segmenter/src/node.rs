@@ -43,8 +43,11 @@ impl CameraHandler for Segmenter {
 
     fn warm_up(&mut self) -> anyhow::Result<()> {
         let model = &mut self.model;
-        startup::warm_up(self.cfg.warmup_crops, |n| model.warm_up(n))
-            .context("warming the GAT model up")
+        let n = self.cfg.warmup_crops;
+        startup::warm_up(n, &format!("batches of 1 to {n} crops"), |n| {
+            model.warm_up(n)
+        })
+        .context("warming the GAT model up")
     }
 
     fn describe(&self) -> String {
