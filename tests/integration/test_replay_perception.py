@@ -84,8 +84,8 @@ def test_replayed_scene_gives_the_same_grasps_for_the_same_frame(launch, tmp_pat
 
 def test_debug_overlay_draws_the_results_on_its_topic_and_into_a_png(launch, client_for, tmp_path):
     """The overlay node of the launch publishes /debug_overlay/image to a subscriber (bgr8, the
-    camera frame's header), and `debug_overlay --once PATH` writes the next overlay that has
-    detections as a PNG."""
+    camera frame's header), and `debug_overlay --once PATH`, started after the results were
+    published, writes the next overlay that has detections as a PNG."""
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Image
 
@@ -93,10 +93,6 @@ def test_debug_overlay_draws_the_results_on_its_topic_and_into_a_png(launch, cli
     l.wait_up()
     env = dict(os.environ, ROS_DOMAIN_ID=str(l.domain))
     png = tmp_path / "overlay.png"
-    once = subprocess.Popen([str(Path(os.environ["AFFGRASP_BIN_DIR"]) / "debug_overlay"), "--once", str(png),
-                             "--timeout", "120", "--ros-args", "-r", "__node:=overlay_once",
-                             "-p", f"urdf_path:={REPO / 'urdf' / 'affgrasp_arm.urdf'}", "-p", "use_sim_time:=true"],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     c = client_for(l)
     raw, overlays = {}, []
 
@@ -106,10 +102,13 @@ def test_debug_overlay_draws_the_results_on_its_topic_and_into_a_png(launch, cli
     c.node.create_subscription(Image, "/camera/color/image_raw", keep_raw, qos_profile_sensor_data)
     c.node.create_subscription(Image, "/debug_overlay/image", overlays.append, qos_profile_sensor_data)
     c.spin_until(lambda: overlays, 60, "an overlay image")
-    # the results are published once (volatile): both overlays must have joined before the probe
-    c.spin_until(lambda: c.node.count_subscribers("/detector/detections") >= 2, 60,
-                 "the --once overlay to subscribe to the detections")
     probe(l.domain, tmp_path / "probe.json", 1)  # detections, masks and grasps get published
+    # the results are latched (transient local, depth 1): an overlay started after they were
+    # published still gets the last of each, and draws them
+    once = subprocess.Popen([str(Path(os.environ["AFFGRASP_BIN_DIR"]) / "debug_overlay"), "--once", str(png),
+                             "--timeout", "120", "--ros-args", "-r", "__node:=overlay_once",
+                             "-p", f"urdf_path:={REPO / 'urdf' / 'affgrasp_arm.urdf'}", "-p", "use_sim_time:=true"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     n = len(overlays)
 
     # each overlay is a camera frame's (its header), drawn over: most pixels are the frame's (the

@@ -8,7 +8,7 @@
 //! | in | `/camera/color/image_raw` (colour nodes) | sensor_msgs/Image | sensor data |
 //! | in | `/camera/depth/image_raw` | sensor_msgs/Image | sensor data |
 //! | in | `/camera/color/camera_info` (colour nodes), `/camera/depth/camera_info` (depth only) | sensor_msgs/CameraInfo | sensor data |
-//! | out | the node's answer topic | the handler's `Published` | reliable, depth 5 |
+//! | out | the node's answer topic | the handler's `Published` | reliable, transient local, depth 1 (a late reader gets the last) |
 //! | service | the node's service | the handler's `Service` | services |
 //!
 //! Every name is a ROS name, remappable with `--ros-args -r` or a launch file's `remappings`.
@@ -237,7 +237,7 @@ pub async fn serve<H: CameraHandler>(
         Streams::DepthOnly => DEPTH_INFO_TOPIC,
     };
     let info_sub = node.subscription::<CameraInfo>(info_topic, qos::sensor_data())?;
-    let answers = node.publisher::<H::Published>(&spec.answers, qos::reliable(5))?;
+    let answers = node.publisher::<H::Published>(&spec.answers, qos::latched())?;
     let server = node.server::<H::Service>(&spec.service)?;
     // after subscribing: the camera's first frames arrive while the model warms up
     handler.warm_up()?;

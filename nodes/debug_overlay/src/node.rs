@@ -10,9 +10,9 @@
 //! | in | `/camera/depth/image_raw`, `/camera/depth/camera_info` | sensor_msgs | sensor data |
 //! | in | `/affgrasp/task` | std_msgs/String | reliable, depth 1 |
 //! | in | `/primitive_executor/chosen_grasp` | geometry_msgs/PoseStamped | reliable, transient local, depth 1 |
-//! | in | `/detector/detections` | affgrasp_msgs/ObjectDetectionArray | reliable, depth 5 |
-//! | in | `/gat_segmenter/affordance_masks` | affgrasp_msgs/AffordanceSegmentation | reliable, depth 5 |
-//! | in | `/grasp_proposer/grasp_candidates` | affgrasp_msgs/GraspCandidateArray | reliable, depth 5 |
+//! | in | `/detector/detections` | affgrasp_msgs/ObjectDetectionArray | reliable, transient local, depth 1 |
+//! | in | `/gat_segmenter/affordance_masks` | affgrasp_msgs/AffordanceSegmentation | reliable, transient local, depth 1 |
+//! | in | `/grasp_proposer/grasp_candidates` | affgrasp_msgs/GraspCandidateArray | reliable, transient local, depth 1 |
 //! | out | `~/image` | sensor_msgs/Image (bgr8) | sensor data |
 //! | out | `~/markers` | visualization_msgs/MarkerArray | reliable, transient local, depth 1 |
 
@@ -123,14 +123,14 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let color_sub = node.subscription::<Image>(COLOR_TOPIC, qos::sensor_data())?;
     let info_sub = node.subscription::<CameraInfo>(COLOR_INFO_TOPIC, qos::sensor_data())?;
     let det_sub =
-        node.subscription::<ObjectDetectionArray>("/detector/detections", qos::reliable(5))?;
+        node.subscription::<ObjectDetectionArray>("/detector/detections", qos::latched())?;
     let seg_sub = node.subscription::<AffordanceSegmentation>(
         "/gat_segmenter/affordance_masks",
-        qos::reliable(5),
+        qos::latched(),
     )?;
     let grasp_sub = node.subscription::<GraspCandidateArray>(
         "/grasp_proposer/grasp_candidates",
-        qos::reliable(5),
+        qos::latched(),
     )?;
     let depth_sub = node.subscription::<Image>(DEPTH_TOPIC, qos::sensor_data())?;
     let depth_info_sub = node.subscription::<CameraInfo>(DEPTH_INFO_TOPIC, qos::sensor_data())?;

@@ -6,7 +6,7 @@
 //! | in | `/camera/color/image_raw` | sensor_msgs/Image | sensor data |
 //! | in | `/camera/depth/image_raw` | sensor_msgs/Image | sensor data |
 //! | in | `/camera/color/camera_info` | sensor_msgs/CameraInfo | sensor data |
-//! | out | `~/detections` | affgrasp_msgs/ObjectDetectionArray | reliable, depth 5 |
+//! | out | `~/detections` | affgrasp_msgs/ObjectDetectionArray | reliable, transient local, depth 1 |
 //! | service | `~/detect_objects` | affgrasp_msgs/DetectObjects | services |
 
 use affgrasp_cell::camera_frames::Streams;

@@ -6,7 +6,7 @@
 //! | in | `/camera/color/image_raw` | sensor_msgs/Image | sensor data |
 //! | in | `/camera/depth/image_raw` | sensor_msgs/Image | sensor data |
 //! | in | `/camera/color/camera_info` | sensor_msgs/CameraInfo | sensor data |
-//! | out | `~/affordance_masks` | affgrasp_msgs/AffordanceSegmentation | reliable, depth 5 |
+//! | out | `~/affordance_masks` | affgrasp_msgs/AffordanceSegmentation | reliable, transient local, depth 1 |
 //! | service | `~/segment_affordances` | affgrasp_msgs/SegmentAffordances | services |
 
 use affgrasp_cell::camera_frames::Streams;

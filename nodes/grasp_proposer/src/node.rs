@@ -5,7 +5,7 @@
 //! |---|---|---|---|
 //! | in | `/camera/depth/image_raw` | sensor_msgs/Image | sensor data |
 //! | in | `/camera/depth/camera_info` | sensor_msgs/CameraInfo | sensor data |
-//! | out | `~/grasp_candidates` | affgrasp_msgs/GraspCandidateArray | reliable, depth 5 |
+//! | out | `~/grasp_candidates` | affgrasp_msgs/GraspCandidateArray | reliable, transient local, depth 1 |
 //! | service | `~/propose_grasps` | affgrasp_msgs/ProposeGrasps | services |
 
 use affgrasp_cell::camera_frames::Streams;
