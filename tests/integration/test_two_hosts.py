@@ -49,7 +49,9 @@ class PerceptionHost(ProcessOutput):
 
     def __init__(self, domain: int):
         self.domain = domain
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), LINK=PERCEPTION[0], ADDR=PERCEPTION[1], MTU=str(LINK_MTU))
+        # its Rust nodes announce the link's address only, as on a real host (docs/conventions.md)
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), LINK=PERCEPTION[0], ADDR=PERCEPTION[1], MTU=str(LINK_MTU),
+                   AFFGRASP_DDS_INTERFACES=PERCEPTION[1].split("/")[0])
         launcher = Path(os.environ["AFFGRASP_BIN_DIR"]) / "affgrasp_launch"
         super().__init__(["unshare", "-n", "bash", "-c", HOST_SETUP, "perception_host", launcher,
                           LAUNCH_DIR / "perception.yaml"], env)

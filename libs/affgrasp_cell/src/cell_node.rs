@@ -3,9 +3,11 @@
 //! node's remapping rules applied.
 
 use ros2_client::{
-    Client, Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions,
-    ParameterValue, Publisher, QosProfile, Server, ServiceMapping, ServiceTypeName, Subscription,
+    Client, Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
+    QosProfile, Server, ServiceMapping, ServiceTypeName, Subscription,
 };
+use rustdds::DomainParticipantBuilder;
+use std::net::IpAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
@@ -30,6 +32,40 @@ pub enum StartError {
     },
     #[error("cannot start the DDS participant: {0}")]
     Context(String),
+    #[error("{INTERFACES_VAR}={value:?}: {what:?} is not an IP address (a comma-separated list of this host's addresses, such as 10.0.0.2)")]
+    Interfaces { value: String, what: String },
+}
+
+/// The environment variable naming the addresses (of this host's interfaces) a Rust node's DDS
+/// participant uses and announces, the loopback only if listed; unset, every interface. On a host with a LAN interface beside
+/// the loopback, a participant otherwise also announces 127.0.0.1, and a Fast DDS peer on
+/// another host sends to that address: to whichever participant of its own host has the port.
+pub const INTERFACES_VAR: &str = "AFFGRASP_DDS_INTERFACES";
+
+/// The addresses of [`INTERFACES_VAR`] (None when it is unset or empty).
+pub fn interfaces_from_env() -> Result<Option<Vec<IpAddr>>, StartError> {
+    let Ok(value) = std::env::var(INTERFACES_VAR) else {
+        return Ok(None);
+    };
+    parse_interfaces(&value)
+}
+
+fn parse_interfaces(value: &str) -> Result<Option<Vec<IpAddr>>, StartError> {
+    if value.trim().is_empty() {
+        return Ok(None);
+    }
+    value
+        .split(',')
+        .map(|a| {
+            a.trim()
+                .parse::<IpAddr>()
+                .map_err(|_| StartError::Interfaces {
+                    value: value.to_string(),
+                    what: a.trim().to_string(),
+                })
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
 }
 
 /// `ROS_DOMAIN_ID`, read here because ros2-client does not read it. Unset or empty means 0.
@@ -51,8 +87,18 @@ pub fn new_context() -> Result<Context, StartError> {
         std::env::set_var("ROS_DISTRO", "kilted");
     }
     let domain = domain_id_from_env()?;
-    Context::with_options(ContextOptions::new().domain_id(domain))
-        .map_err(|e| StartError::Context(format!("{e:?}")))
+    let mut participant = DomainParticipantBuilder::new(domain);
+    if let Some(addrs) = interfaces_from_env()? {
+        // RustDDS's same-host loopback would still announce 127.0.0.1 and send SPDP there
+        let loopback = addrs.iter().any(IpAddr::is_loopback);
+        participant = participant
+            .with_only_networks(addrs)
+            .same_host_loopback(loopback);
+    }
+    let participant = participant
+        .build()
+        .map_err(|e| StartError::Context(format!("{e:?}")))?;
+    Context::from_domain_participant(participant).map_err(|e| StartError::Context(format!("{e:?}")))
 }
 
 /// A running node of the cell.
@@ -352,5 +398,24 @@ mod tests {
         assert!(domain_id_from_env().is_err());
         std::env::remove_var("ROS_DOMAIN_ID");
         assert_eq!(domain_id_from_env().unwrap(), 0);
+    }
+
+    #[test]
+    fn interfaces_are_a_list_of_addresses_or_unset() {
+        assert_eq!(parse_interfaces("").unwrap(), None);
+        assert_eq!(parse_interfaces("  ").unwrap(), None);
+        let a = parse_interfaces("10.77.0.2, 127.0.0.1").unwrap().unwrap();
+        assert_eq!(
+            a,
+            vec![
+                "10.77.0.2".parse::<IpAddr>().unwrap(),
+                "127.0.0.1".parse().unwrap()
+            ]
+        );
+        let e = parse_interfaces("10.77.0.2,eth0").unwrap_err().to_string();
+        assert!(
+            e.contains("AFFGRASP_DDS_INTERFACES=\"10.77.0.2,eth0\": \"eth0\" is not an IP address"),
+            "{e}"
+        );
     }
 }

@@ -128,10 +128,8 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         "/gat_segmenter/affordance_masks",
         qos::latched(),
     )?;
-    let grasp_sub = node.subscription::<GraspCandidateArray>(
-        "/grasp_proposer/grasp_candidates",
-        qos::latched(),
-    )?;
+    let grasp_sub = node
+        .subscription::<GraspCandidateArray>("/grasp_proposer/grasp_candidates", qos::latched())?;
     let depth_sub = node.subscription::<Image>(DEPTH_TOPIC, qos::sensor_data())?;
     let depth_info_sub = node.subscription::<CameraInfo>(DEPTH_INFO_TOPIC, qos::sensor_data())?;
     let task_sub = node.subscription::<String>("/affgrasp/task", qos::reliable(1))?;
