@@ -15,6 +15,8 @@
 //! `BENCH_RATES` (15,30), `BENCH_DURATION_S` (10), `BENCH_PATHS` (all: rclpy-rust,rust-rust,
 //! rust-rclpy,rclpy-rclpy), `BENCH_SIM_RATES` (15,30), `BENCH_SIM_DURATION_S` (15),
 //! `BENCH_MEM_DURATION_S` (15), `BENCH_MEM_RATE` (15.0), `BENCH_PARTS` (transport,sim,memory),
+//! `BENCH_LINKS` (loopback; `loopback,veth` adds each transport row with the subscriber on a
+//! second host, a network namespace joined by a veth pair: [`link`]),
 //! `BENCH_SCENE` (launch_configs/scenes/pick_block.yaml), `BENCH_RCLPY_TRANSPORTS`
 //! (`DEFAULT?sockets_size=4MB`, FASTDDS_BUILTIN_TRANSPORTS of every rclpy process; `-` = unset),
 //! `BENCH_KEEP_TMP=1` keeps the logs of every process. Needs `AFFGRASP_PYTHON` (rclpy venv) and
@@ -22,6 +24,7 @@
 //!
 //! Internally the same binary is also each Rust side: `image_transport --role rust-pub|rust-sub ...`.
 
+mod link;
 mod procs;
 mod roles;
 mod stats;
@@ -89,6 +92,7 @@ struct Config {
     mem_duration: f64,
     mem_rate: f64,
     parts: Vec<String>,
+    links: Vec<String>,
     scene: PathBuf,
     rclpy_transports: Option<String>,
     keep_tmp: bool,
@@ -129,6 +133,7 @@ impl Config {
             "BENCH_MEM_DURATION_S",
             "BENCH_MEM_RATE",
             "BENCH_PARTS",
+            "BENCH_LINKS",
             "BENCH_SCENE",
             "BENCH_RCLPY_TRANSPORTS",
             "BENCH_KEEP_TMP",
@@ -167,6 +172,7 @@ impl Config {
             "BENCH_MEM_DURATION_S",
             "BENCH_MEM_RATE",
             "BENCH_PARTS",
+            "BENCH_LINKS",
             "BENCH_SCENE",
             "BENCH_RCLPY_TRANSPORTS",
             "BENCH_KEEP_TMP",
@@ -191,6 +197,13 @@ impl Config {
         {
             bail!("BENCH_PARTS: unknown part {p} (transport, sim, memory)");
         }
+        let links = list(&get("BENCH_LINKS", "loopback"));
+        if let Some(l) = links
+            .iter()
+            .find(|l| !["loopback", "veth"].contains(&l.as_str()))
+        {
+            bail!("BENCH_LINKS: unknown link {l} (loopback, veth)");
+        }
         let scene = PathBuf::from(get("BENCH_SCENE", "launch_configs/scenes/pick_block.yaml"));
         let scene = if scene.is_absolute() {
             scene
@@ -210,6 +223,7 @@ impl Config {
             mem_duration: num(&get("BENCH_MEM_DURATION_S", "15"), "BENCH_MEM_DURATION_S")?,
             mem_rate: num(&get("BENCH_MEM_RATE", "15.0"), "BENCH_MEM_RATE")?,
             parts,
+            links,
             scene,
             rclpy_transports: (transports != "-").then_some(transports),
             keep_tmp: get("BENCH_KEEP_TMP", "0") == "1",
@@ -288,9 +302,9 @@ fn read_json(p: &Path) -> anyhow::Result<Value> {
 
 // ------------------------------------------------------------------------------ 1. transport
 
-fn transport_one(ctx: &mut Ctx, path: &PathSpec, rate: f64) -> anyhow::Result<Value> {
+fn transport_one(ctx: &mut Ctx, path: &PathSpec, rate: f64, link: &str) -> anyhow::Result<Value> {
     let domain = ctx.next_domain();
-    let dir = ctx.dir(&format!("{}-{rate}", path.key))?;
+    let dir = ctx.dir(&format!("{}-{rate}-{link}", path.key))?;
     let (ready, stop) = (dir.join("ready"), dir.join("stop"));
     let (pub_out, sub_out) = (dir.join("pub.json"), dir.join("sub.json"));
     let duration = ctx.cfg.duration;
@@ -307,9 +321,15 @@ fn transport_one(ctx: &mut Ctx, path: &PathSpec, rate: f64) -> anyhow::Result<Va
     };
     let mut sub_opts = common(&sub_out);
     sub_opts.push(("--stop-file", stop.display().to_string()));
-    let sub_cmd = ctx.side(path.subscriber, "sub", domain, &sub_opts);
+    let mut sub_cmd = ctx.side(path.subscriber, "sub", domain, &sub_opts);
+    if link == "veth" {
+        sub_cmd = link::on_other_host(&sub_cmd);
+    }
     let pub_cmd = ctx.side(path.publisher, "pub", domain, &common(&pub_out));
     let mut sub = Proc::spawn("subscriber", sub_cmd, &dir.join("sub.log"))?;
+    if link == "veth" {
+        link::connect(sub.pid())?;
+    }
     let mut publ = Proc::spawn("publisher", pub_cmd, &dir.join("pub.log"))?;
     let t0 = Instant::now();
     let status = publ.wait_timeout(Duration::from_secs_f64(duration + 90.0))?;
@@ -358,7 +378,7 @@ fn transport_one(ctx: &mut Ctx, path: &PathSpec, rate: f64) -> anyhow::Result<Va
         _ => None,
     };
     Ok(json!({
-        "path": path.key, "label": path.label, "rate_hz": rate, "domain": domain,
+        "path": path.key, "label": label(path, link), "link": link, "rate_hz": rate, "domain": domain,
         "sent": sent, "send_rate_hz": pub_result["send_rate_hz"], "frames_late": pub_result["frames_late"],
         "pairs_received": pairs, "loss_pct": loss_pct, "recv_rate_hz": recv_hz,
         "latency_ms": {"p50": percentile(&pooled, 50.0), "p99": percentile(&pooled, 99.0)},
@@ -372,6 +392,14 @@ fn transport_one(ctx: &mut Ctx, path: &PathSpec, rate: f64) -> anyhow::Result<Va
     }))
 }
 
+/// The row's name: the path, and the link when it is not the loopback.
+fn label(path: &PathSpec, link: &str) -> String {
+    match link {
+        "veth" => format!("{}, two hosts (veth, MTU {})", path.label, link::MTU),
+        _ => path.label.to_string(),
+    }
+}
+
 fn transport(ctx: &mut Ctx) -> Vec<Value> {
     let mut rows = Vec::new();
     let rates = ctx.cfg.rates.clone();
@@ -379,19 +407,25 @@ fn transport(ctx: &mut Ctx) -> Vec<Value> {
         .iter()
         .filter(|p| ctx.cfg.paths.iter().any(|k| k == p.key))
         .collect();
+    let links = ctx.cfg.links.clone();
     for rate in rates {
-        for path in &paths {
+        for (link, path) in links.iter().flat_map(|l| paths.iter().map(move |p| (l, p))) {
+            let name = label(path, link);
             println!(
-                "[bench] transport {} at {rate} Hz for {} s: start",
-                path.label, ctx.cfg.duration
+                "[bench] transport {name} at {rate} Hz for {} s: start",
+                ctx.cfg.duration
             );
             let t0 = Instant::now();
-            match transport_one(ctx, path, rate) {
+            let result = transport_one(ctx, path, rate, link);
+            if link == "veth" {
+                link::disconnect();
+            }
+            match result {
                 Ok(row) => {
                     println!(
-                        "[bench] transport {} at {rate} Hz: done in {:.1} s: sent {}, received {}/{}, \
+                        "[bench] transport {name} at {rate} Hz: done in {:.1} s: sent {}, received {}/{}, \
                          loss {:.1} %, p50 {} ms",
-                        path.label, t0.elapsed().as_secs_f64(), row["sent"],
+                        t0.elapsed().as_secs_f64(), row["sent"],
                         row["color"]["received"], row["depth"]["received"],
                         row["loss_pct"].as_f64().unwrap_or(f64::NAN),
                         fmt_opt(row["latency_ms"]["p50"].as_f64(), 1)
@@ -399,12 +433,9 @@ fn transport(ctx: &mut Ctx) -> Vec<Value> {
                     rows.push(row);
                 }
                 Err(e) => {
-                    println!(
-                        "[bench] transport {} at {rate} Hz: FAILED: {e:#}",
-                        path.label
-                    );
+                    println!("[bench] transport {name} at {rate} Hz: FAILED: {e:#}");
                     rows.push(
-                        json!({"path": path.key, "label": path.label, "rate_hz": rate,
+                        json!({"path": path.key, "label": name, "link": link, "rate_hz": rate,
                                      "error": format!("{e:#}")}),
                     );
                 }
@@ -769,7 +800,7 @@ fn markdown(res: &Value) -> String {
              Camera QoS (BEST_EFFORT, KEEP_LAST 1) on both sides; rclpy processes with \
              FASTDDS_BUILTIN_TRANSPORTS={}. Latency: receive wall time - send wall time (header.stamp). \
              Loss over both images. Receive rate: the slower image, first to last frame. \
-             Ratio: latency p50 (both images) / that of rclpy -> rclpy at the same rate. \
+             Ratio: latency p50 (both images) / that of rclpy -> rclpy at the same rate on the same link. \
              VmHWM: peak resident memory of the publisher and the subscriber process.\n\n",
             st["duration_s"], st["rclpy_fastdds_builtin_transports"].as_str().unwrap_or("(unset)")
         );
@@ -786,7 +817,10 @@ fn markdown(res: &Value) -> String {
                 continue;
             }
             let base = rows.iter().find(|b| {
-                b["path"] == BASELINE && b["rate_hz"] == r["rate_hz"] && b["error"].is_null()
+                b["path"] == BASELINE
+                    && b["rate_hz"] == r["rate_hz"]
+                    && b["link"] == r["link"]
+                    && b["error"].is_null()
             });
             let ratio = match (
                 base.and_then(|b| b["latency_ms"]["p50"].as_f64()),
@@ -945,7 +979,7 @@ fn run(args: &[String]) -> anyhow::Result<()> {
     let mut res = json!({
         "machine": machine(&repo),
         "settings": {
-            "rates_hz": ctx.cfg.rates, "duration_s": ctx.cfg.duration, "paths": ctx.cfg.paths,
+            "rates_hz": ctx.cfg.rates, "duration_s": ctx.cfg.duration, "paths": ctx.cfg.paths, "links": ctx.cfg.links,
             "image": {"width": WIDTH, "height": HEIGHT, "color": "rgb8", "depth": "32FC1"},
             "qos": "BEST_EFFORT, KEEP_LAST 1 (affgrasp_cell::qos::sensor_data; sim_bridge.node.QOS_SENSOR)",
             "rclpy_fastdds_builtin_transports": ctx.cfg.rclpy_transports,
