@@ -17,7 +17,9 @@
 #
 # Settings (environment; see the bench's doc comment for all): BENCH_RATES=15,30
 # BENCH_DURATION_S=10 BENCH_PATHS=rclpy-rust,rust-rust,rust-rclpy,rclpy-rclpy BENCH_SIM_RATES=15,30
-# BENCH_SIM_DURATION_S=15 BENCH_MEM_DURATION_S=15 BENCH_PARTS=transport,sim,memory BENCH_KEEP_TMP=1.
+# BENCH_SIM_DURATION_S=15 BENCH_MEM_DURATION_S=15 BENCH_PARTS=transport,sim,memory BENCH_KEEP_TMP=1
+# BENCH_LINKS=loopback (loopback,veth: each transport row again with the subscriber on a second
+# host, a network namespace joined by a veth pair).
 # Extra arguments go to the bench binary (`scripts/bench.sh --duration 5 --parts transport`).
 #
 # AFFGRASP_SETUP=0 skips scripts/setup.sh where the environment is already there: then
