@@ -37,9 +37,10 @@ pub enum StartError {
 }
 
 /// The environment variable naming the addresses (of this host's interfaces) a Rust node's DDS
-/// participant uses and announces, the loopback only if listed; unset, every interface. On a host with a LAN interface beside
-/// the loopback, a participant otherwise also announces 127.0.0.1, and a Fast DDS peer on
-/// another host sends to that address: to whichever participant of its own host has the port.
+/// participant uses and announces, the loopback only if listed; unset, every interface. On a
+/// host with a LAN interface beside the loopback, a participant otherwise also announces
+/// 127.0.0.1, and a Fast DDS peer on another host sends to that address: to whichever
+/// participant of its own host has the port.
 pub const INTERFACES_VAR: &str = "AFFGRASP_DDS_INTERFACES";
 
 /// The addresses of [`INTERFACES_VAR`] (None when it is unset or empty).
