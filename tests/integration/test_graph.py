@@ -60,7 +60,10 @@ def test_rclpy_sees_every_node_topic_and_service_with_its_type(launch, client_fo
         names = {name for name, _ns in n.get_node_names_and_namespaces()}
         topics = dict(n.get_topic_names_and_types())
         services = dict(n.get_service_names_and_types())
-        return NODES <= names and set(TOPICS) <= set(topics) and set(SERVICES) <= set(services)
+        # a writer shows as _NODE_NAME_UNKNOWN_ until its node's latest announcement arrived
+        named = all(i.node_name != "_NODE_NAME_UNKNOWN_"
+                    for t in TOPICS for i in n.get_publishers_info_by_topic(t))
+        return NODES <= names and set(TOPICS) <= set(topics) and set(SERVICES) <= set(services) and named
 
     try:
         c.spin_until(graph_complete, 30, "the whole graph")

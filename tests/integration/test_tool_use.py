@@ -64,6 +64,14 @@ def run_task(launch, client_for, scene, seed: int, task: str, contact_stage: str
     """Runs `task` to its end; returns the statuses, the sim's outcome at the grasp, and the
     contacts seen while a `contact_stage` ran."""
     c, status, l = start_task(launch, client_for, scene, task, f"seed:={seed}")
+    at_grasp, touches = follow_task(c, status, contact_stage)
+    assert_no_error_lines(l)
+    return status, at_grasp, touches
+
+
+def follow_task(c, status, contact_stage: str):
+    """Follows a published task to its end; returns the sim's outcome at the grasp and the
+    contacts seen while a `contact_stage` ran."""
     c.spin_until(lambda: status.find("grasped", "done") or status.failure(), 150, "the grasp")
     assert status.failure() is None, status.text()
     at_grasp = c.trial_outcome()
@@ -77,8 +85,7 @@ def run_task(launch, client_for, scene, seed: int, task: str, contact_stage: str
         return False
     c.spin_until(applied, 150, "the tool to be applied")
     assert status.failure() is None, status.text()
-    assert_no_error_lines(l)
-    return status, at_grasp, touches
+    return at_grasp, touches
 
 
 @pytest.mark.parametrize("variant,seed", TRIALS)

@@ -7,7 +7,8 @@ Nothing leaves the two namespaces: the pair is their only link and ends with the
 
 The link runs at MTU 65535, as the loopback does: at MTU 1500 RustDDS 0.15.1 packs large
 messages into datagrams by the path MTU, and its readers failed to parse the detector's reply
-("RTPS deserialize error"), so the task failed at `detect` (docs/limitations.md, "Two hosts")."""
+("RTPS deserialize error"), so the task failed at `detect` (docs/limitations.md, "Two hosts and
+secured DDS")."""
 from __future__ import annotations
 
 import os
@@ -21,7 +22,7 @@ from cell_harness import ProcessOutput
 from conftest import LAUNCH_DIR, next_domain
 from judge import touched
 from test_pick import StatusLog, wait_for_robot
-from test_tool_use import assert_no_error_lines
+from test_tool_use import assert_no_error_lines, follow_task
 
 LINK_MTU = int(os.environ.get("AFFGRASP_LINK_MTU", "65535"))  # other values: to see the limitation below
 CONTROL, PERCEPTION = ("ctl0", "10.77.0.1/24"), ("per0", "10.77.0.2/24")
@@ -105,30 +106,22 @@ def test_cut_cake_with_perception_on_another_host(launch, client_for):
         wait_for_robot(c)
         status = StatusLog(c)
         pub = c.node.create_publisher(String, "/affgrasp/task", 10)
-        # the task's readers of both hosts, the overlay's on the other one among them
-        c.wait_matched(pub, "primitive_executor", "debug_overlay")
+        # The executor's reader. This client may not see the other host at all: an rclpy
+        # participant made in a process whose first participants predate the link did not
+        # discover across it (this test failed so after test_graph.py in one pytest run), and
+        # the cell's own processes, started after the link, are what the test is about.
+        c.wait_matched(pub)
         sent = link_bytes_sent()
         pub.publish(String(data="cut cake"))
-        c.spin_until(lambda: status.find("grasped", "done") or status.failure(), 150, "the grasp")
-        assert status.failure() is None, status.text() + "\n" + host.output()[-4000:]
-        at_grasp = c.trial_outcome()
+        at_grasp, touches = follow_task(c, status, "saw")
         assert at_grasp["holding"] == "knife_1", at_grasp["holding"]
-        touches = []
-
-        def applied():
-            if status.find("all stages", "done") or status.failure():
-                return True
-            last = status.items[-1]
-            if StatusLog.value(last, "stage") == "saw" and StatusLog.value(last, "state") == "running":
-                touches.append(c.trial_outcome()["contacts"])
-            return False
-
-        c.spin_until(applied, 150, "the knife to be applied")
-        assert status.failure() is None, status.text()
         assert touched(touches, "knife_1/cut/", "cake_1/"), "the blade never touched the cake"
         # the camera crossed the link: megabytes of frames went out to the perception host
         assert link_bytes_sent() - sent > 5_000_000, link_bytes_sent() - sent
         assert_no_error_lines(l)
         assert_no_error_lines(host)
+    except AssertionError:
+        print("--- the perception host's last 200 lines:\n" + "\n".join(host.lines[-200:]))
+        raise
     finally:
         host.stop()
