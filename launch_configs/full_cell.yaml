@@ -10,6 +10,7 @@ arguments:
   sim_idle: {default: "true", description: "run the simulator under SCHED_IDLE (cell_sim.yaml)"}
   gat_spin: {default: "true", description: "let the GAT segmenter's idle ONNX Runtime threads spin-wait (perception.yaml)"}
   gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter (perception.yaml)"}
+  gat_precision: {default: "int8", description: "the GAT model's file: int8 or fp32 (perception.yaml)"}
   warmup_crops: {default: "8", description: "model warm-up of detector and segmenter at start-up (perception.yaml)"}
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory"}
   gat_depth: {default: "true", description: "run GAT's depth feature injector (false: RGB only; perception.yaml)"}
@@ -21,7 +22,7 @@ include:
     arguments: {scene: "$(arg scene)", seed: "$(arg seed)", rate: "$(arg rate)", sim_nice: "$(arg sim_nice)",
                   sim_idle: "$(arg sim_idle)", object_choice: "$(arg object_choice)"}
   - file: "$(dirname)/perception.yaml"
-    arguments: {gat_model: "$(arg gat_model)", gat_threads: "$(arg gat_threads)",
+    arguments: {gat_model: "$(arg gat_model)", gat_threads: "$(arg gat_threads)", gat_precision: "$(arg gat_precision)",
                   warmup_crops: "$(arg warmup_crops)", gat_spin: "$(arg gat_spin)",
                   gat_depth: "$(arg gat_depth)", grasp_area: "$(arg grasp_area)",
                   gat_min_score: "$(arg gat_min_score)"}

@@ -14,6 +14,7 @@ arguments:
   gat_model: {default: "$(dirname)/../nodes/gat_segmenter/models/gat_mobilenetv2_sim_v5", description: "the GAT model directory (ONNX + metadata.json)"}
   gat_depth: {default: "true", description: "run GAT's depth feature injector (false: RGB only, the injector dropped)"}
   gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
+  gat_precision: {default: "int8", description: "the GAT model's file: int8 (quantised, the model folder's default) or fp32"}
   gat_min_score: {default: "0.75", description: "least GAT score for an object to be chosen (0..1)"}
   grasp_area: {default: "part", description: "where grasps are sampled: part (the graspable part) or whole_object (both parts: the trials' grasp-only baseline)"}
   detector_precision: {default: "int8", description: "the detector's target classifier file: int8 (quantised) or fp32"}
@@ -37,6 +38,7 @@ nodes:
       model_dir: "$(arg gat_model)"
       use_depth: "$(arg gat_depth)"       # run the depth feature injector (the full GAT)
       min_score: "$(arg gat_min_score)"   # least score for an object to be chosen
+      precision: "$(arg gat_precision)"   # int8 (quantised) or fp32
       threads: "$(arg gat_threads)"       # ONNX Runtime intra-op threads
       spin_wait: "$(arg gat_spin)"        # idle intra-op threads spin (faster on free cores, costly on busy ones)
       warmup_crops: "$(arg warmup_crops)" # the first task as fast as the next ones

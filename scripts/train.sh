@@ -5,8 +5,10 @@
 #   scripts/train.sh venv       build the training venv (PyTorch from PyPI, pinned: training/requirements*.txt)
 #   scripts/train.sh data       render the training, validation and AED-sim crops
 #   scripts/train.sh train      train the shipped model (configs/$GAT_CONFIG.yaml, ~52 min on 2 cores)
-#   scripts/train.sh export     choose tau on the validation split, export to nodes/gat_segmenter/models/$GAT_MODEL
-#   scripts/train.sh eval       evaluate the exported model on AED-sim in Rust (gat_eval, through ort)
+#   scripts/train.sh export     choose tau on the validation split, export to nodes/gat_segmenter/models/$GAT_MODEL,
+#                               then quantize
+#   scripts/train.sh quantize   add the int8 files (QDQ, calibrated on the validation split) to the exported model
+#   scripts/train.sh eval       evaluate the exported model on AED-sim in Rust (gat_eval, through ort), fp32 and int8
 #   scripts/train.sh ablate     the ablation study (configs/ablation.yaml) and its plot
 #   scripts/train.sh bench      params/FLOPs (Python) and ms per crop (Rust, ort)
 #   scripts/train.sh test       the training packages' tests (training/tests, training/target_classifier/tests)
@@ -121,17 +123,29 @@ step_export() {
     gat tau --checkpoint "$run/final.pt" --data "$data/val" --json "$run/tau.json" --threads "$threads"
     gat export --checkpoint "$run/final.pt" --out "$model_dir" --golden "$data/aed_sim" \
         --name "$model_name" --tau-from "$run/tau.json"
+    step_quantize
+}
+
+step_quantize() {
+    step_venv
+    gen train 600 2 "$data/val"
+    gat quantize --model "$model_dir" --calibration "$data/val"
 }
 
 step_eval() {
     step_venv
     ort_env
     mkdir -p "$results"
-    (cd "$repo" && cargo run --quiet -p gat_segmenter --bin gat_eval -- --model "$model_dir" \
-        --data "$data/aed_sim" --threads "$threads" --json "$results/aed_sim_eval.json" \
-        --grid "$results/aed_sim_grid.png")
-    (cd "$repo" && cargo run --quiet -p gat_segmenter --bin gat_eval -- --model "$model_dir" \
-        --data "$data/aed_sim" --threads "$threads" --no-depth --json "$results/aed_sim_eval_no_depth.json")
+    local p suffix
+    for p in fp32 int8; do
+        suffix="$([ "$p" = fp32 ] || echo "_$p")"
+        (cd "$repo" && cargo run --quiet -p gat_segmenter --bin gat_eval -- --model "$model_dir" \
+            --data "$data/aed_sim" --threads "$threads" --precision "$p" --json "$results/aed_sim_eval$suffix.json" \
+            --grid "$results/aed_sim_grid$suffix.png")
+        (cd "$repo" && cargo run --quiet -p gat_segmenter --bin gat_eval -- --model "$model_dir" \
+            --data "$data/aed_sim" --threads "$threads" --precision "$p" --no-depth \
+            --json "$results/aed_sim_eval_no_depth$suffix.json")
+    done
 }
 
 step_ablate() {
@@ -171,18 +185,19 @@ step_test() {
         MUJOCO_GL="${MUJOCO_GL:-osmesa}" "$py" -m pytest -q -p no:cacheprovider tests)
 }
 
-[ $# -ge 1 ] || { sed -n '2,20p' "$0"; exit 2; }
+[ $# -ge 1 ] || { sed -n '2,22p' "$0"; exit 2; }
 for s in "$@"; do
     case "$s" in
         venv) step_venv ;;
         data) step_data ;;
         train) step_train ;;
         export) step_export ;;
+        quantize) step_quantize ;;
         eval) step_eval ;;
         ablate) step_ablate ;;
         bench) step_bench ;;
         test) step_test ;;
         all) step_export; step_eval ;;
-        *) log "unknown step $s"; sed -n '2,20p' "$0"; exit 2 ;;
+        *) log "unknown step $s"; sed -n '2,22p' "$0"; exit 2 ;;
     esac
 done

@@ -146,7 +146,8 @@ SIM_CONFIGS = [("defaults: sim bridge under SCHED_IDLE at nice 19, GAT 2 threads
                ("sim bridge at nice 19, not SCHED_IDLE (the default until 2026-12-16, 21:30)", ["sim_idle:=false"]),
                ("sim bridge at nice 0, not SCHED_IDLE, no spin-wait (the defaults until 2026-12-16, 20:00)",
                 ["sim_nice:=0", "sim_idle:=false", "gat_spin:=false"]),
-               ("GAT 1 thread", ["gat_threads:=1"])]
+               ("GAT 1 thread", ["gat_threads:=1"]),
+               ("GAT in fp32 (the float graph, not the int8 one)", ["gat_precision:=fp32"])]
 
 
 def sim_trial_in_netns(seed: int, args: list[str]) -> dict:
@@ -245,20 +246,22 @@ def sim_trial(domain: int, seed: int, args: list[str]) -> dict:
         l.stop()
 
 
-# (GAT depth injector, ort threads of the segmenter, detector classifier precision, model warm-up
-# crops); the first is the cell's default and the base of the ratios
-REPLAY_CONFIGS = [(True, 2, "int8", 8), (True, 1, "int8", 8), (False, 2, "int8", 8), (False, 1, "int8", 8),
-                  (True, 2, "fp32", 8), (True, 2, "int8", 0)]
+# (GAT depth injector, GAT precision, ort threads of the segmenter, detector classifier precision,
+# model warm-up crops); the first is the cell's default and the base of the ratios
+REPLAY_CONFIGS = [(True, "int8", 2, "int8", 8), (True, "fp32", 2, "int8", 8), (True, "int8", 1, "int8", 8),
+                  (False, "int8", 2, "int8", 8), (False, "fp32", 2, "int8", 8), (True, "int8", 2, "fp32", 8),
+                  (True, "int8", 2, "int8", 0)]
 
 
-def replay_config(domain: int, depth: bool, threads: int, precision: str, warmup: int, runs: int,
-                  out_dir: Path) -> dict:
+def replay_config(domain: int, depth: bool, gat_precision: str, threads: int, precision: str, warmup: int,
+                  runs: int, out_dir: Path) -> dict:
     l = Launch(LAUNCH / "replay_perception.yaml", [f"gat_depth:={str(depth).lower()}", f"gat_threads:={threads}",
+                                                   f"gat_precision:={gat_precision}",
                                                    f"detector_precision:={precision}", f"warmup_crops:={warmup}"],
                domain)
     try:
         l.wait_up()
-        out = out_dir / f"probe_depth{int(depth)}_t{threads}_{precision}_w{warmup}.json"
+        out = out_dir / f"probe_depth{int(depth)}_{gat_precision}_t{threads}_{precision}_w{warmup}.json"
         p = subprocess.run([str(BIN / "perception_probe"), "--ros-args", "-p", f"task:={TASK}",
                             "-p", f"repeat:={runs + 1}", "-p", f"output:={out}", "-p", "use_sim_time:=true"],
                            env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), capture_output=True, text=True,
@@ -273,7 +276,8 @@ def replay_config(domain: int, depth: bool, threads: int, precision: str, warmup
     crops = len(measured[0]["detections"]) - 1  # every object but the target is segmented
     stages = {k: [r["ms"][k] for r in measured] for k in ("detect", "segment", "grasps", "total")}
     stages["segment_per_crop"] = [v / crops for v in stages["segment"]]
-    return {"depth": depth, "threads": threads, "precision": precision, "warmup_crops": warmup,
+    return {"depth": depth, "gat_precision": gat_precision, "threads": threads, "precision": precision,
+            "warmup_crops": warmup,
             "runs": len(measured), "crops": crops, "chosen": measured[0]["chosen"], "ms": stages,
             "first_run_ms": doc["runs"][0]["ms"], "rss_mib": rss}
 
@@ -306,10 +310,11 @@ def main() -> int:
     if "replay" in parts:
         configs = []
         with tempfile.TemporaryDirectory() as tmp:
-            for depth, threads, precision, warmup in REPLAY_CONFIGS:
-                log(f"replay: GAT depth={depth}, {threads} ort thread(s), classifier {precision}, warm-up {warmup} "
-                    f"crops, {a.runs} runs")
-                configs.append(replay_config(domain, depth, threads, precision, warmup, a.runs, Path(tmp)))
+            for depth, gat_precision, threads, precision, warmup in REPLAY_CONFIGS:
+                log(f"replay: GAT depth={depth} {gat_precision}, {threads} ort thread(s), classifier {precision}, "
+                    f"warm-up {warmup} crops, {a.runs} runs")
+                configs.append(replay_config(domain, depth, gat_precision, threads, precision, warmup, a.runs,
+                                             Path(tmp)))
         results["replay"] = configs
     (a.out / "task_latency.json").write_text(json.dumps(results, indent=2))
     md = report(results)
@@ -346,15 +351,17 @@ def report(r: dict) -> str:
         c = r["replay"]
         base = c[0]  # the cell's defaults
         lines += ["", f"## Perception replayed from the kept bag, {c[0]['runs']} runs per row, service round trips (ms)",
-                  "", "| GAT injector | ort threads | classifier | warm-up crops | detect p50/p99 | segment p50/p99 "
+                  "", "| GAT injector | GAT | ort threads | classifier | warm-up crops | detect p50/p99 "
+                  "| segment p50/p99 "
                   "| per crop p50 | grasps p50/p99 | task to grasps p50/p99 | p50 vs the defaults (first row) "
                   "| first run after launch |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for x in c:
             m = x["ms"]
             ratio = pct(m["total"], 50) / pct(base["ms"]["total"], 50)
             lines.append(
-                f"| {'on' if x['depth'] else 'off'} | {x['threads']} | {x['precision']} | {x['warmup_crops']} "
+                f"| {'on' if x['depth'] else 'off'} | {x['gat_precision']} | {x['threads']} | {x['precision']} "
+                f"| {x['warmup_crops']} "
                 f"| {pct(m['detect'], 50):.1f} / {pct(m['detect'], 99):.1f} "
                 f"| {pct(m['segment'], 50):.1f} / {pct(m['segment'], 99):.1f} | {pct(m['segment_per_crop'], 50):.1f} "
                 f"| {pct(m['grasps'], 50):.1f} / {pct(m['grasps'], 99):.1f} | {pct(m['total'], 50):.1f} / "

@@ -43,6 +43,13 @@ def _export(a) -> int:
     return 0
 
 
+def _quantize(a) -> int:
+    from .quantize import quantize_model_dir
+
+    quantize_model_dir(a.model, a.calibration, count=a.count, precision=a.precision)
+    return 0
+
+
 def _evaluate(a) -> int:
     from .evaluate import evaluate_checkpoint
 
@@ -115,6 +122,14 @@ def main(argv=None) -> int:
                    help="background threshold (default: the training config's; choose it on the validation split)")
     e.add_argument("--tau-from", help="a `tau` command's JSON: its selected threshold (overrides --tau)")
     e.set_defaults(fn=_export)
+
+    q = sub.add_parser("quantize", help="add int8 (QDQ) files to an exported model folder")
+    q.add_argument("--model", required=True, help="model folder (an export's)")
+    q.add_argument("--calibration", required=True, help="the training-domain validation crops (never AED-sim)")
+    q.add_argument("--count", type=int, default=128, help="calibration crops")
+    q.add_argument("--precision", default="int8", choices=["fp32", "int8"],
+                   help="the folder's default precision, the one the segmenter loads")
+    q.set_defaults(fn=_quantize)
 
     u = sub.add_parser("tau", help="choose the background threshold on the validation split (best mIoU)")
     u.add_argument("--checkpoint", required=True)

@@ -94,3 +94,44 @@ def test_export_at_another_input_size_with_a_chosen_tau_and_skip(tmp_path):
     got = s.run(["scores"], {"rgb": preprocess_rgb(rgb[None]), "depth": d})[0]
     lab = np.asarray(Image.open(out / "golden" / meta["golden"]["outputs"]["with_depth"]["labels"][0]))
     assert np.array_equal(lab, decode_np(got, 0.55, False)[0])
+
+
+def test_quantize_adds_int8_files_metadata_and_goldens(tmp_path):
+    """`quantize` adds a QDQ int8 graph beside each float one, near it, and makes int8 the default."""
+    import hashlib
+
+    import onnx
+    import pytest
+
+    from gat_training.quantize import quantize_model_dir
+
+    m = GAT(ModelConfig(pretrained=False))
+    ck = tmp_path / "model.pt"
+    save_checkpoint(ck, m, {}, {"iter": 0})
+    crops = tmp_path / "crops"
+    _fake_crops(crops, n=4)
+    out = export_model_dir(ck, tmp_path / "model", golden_dir=crops)
+    float_sha = {k: f["sha256"] for k, f in json.loads((out / "metadata.json").read_text())["files"].items()}
+    meta = quantize_model_dir(out, crops, count=4)
+    assert meta == json.loads((out / "metadata.json").read_text())
+    assert meta["precision"] == "int8"
+    assert set(meta["files"]) == {"with_depth", "no_depth", "with_depth_int8", "no_depth_int8"}
+    for key in ("with_depth", "no_depth"):
+        f32, f8 = meta["files"][key], meta["files"][f"{key}_int8"]
+        assert f32["precision"] == "fp32" and f32["sha256"] == float_sha[key]
+        assert f8["precision"] == "int8" and f8["inputs"] == f32["inputs"]
+        path = out / f8["file"]
+        assert f8["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+        ops = {n.op_type for n in onnx.load(str(path)).graph.node}
+        assert {"QuantizeLinear", "DequantizeLinear"} <= ops
+        assert path.stat().st_size < 0.8 * (out / f32["file"]).stat().st_size
+        q = f8["quantization"]
+        assert q["calibration"]["crops"] == 4 and q["calibration"]["domain"] == "test"
+        assert q["vs_fp32_on_golden"]["mean_abs_diff"] < 0.05
+        g = meta["golden"]["outputs"][f"{key}_int8"]
+        assert (out / "golden" / g["scores"]).exists()
+    # rerunning is idempotent: the float files stay the source
+    again = quantize_model_dir(out, crops, count=4)
+    assert set(again["files"]) == set(meta["files"])
+    with pytest.raises(ValueError, match="precision"):
+        quantize_model_dir(out, crops, precision="int4")

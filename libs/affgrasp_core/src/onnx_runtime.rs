@@ -1,13 +1,52 @@
 //! Where the ONNX Runtime shared library is: the `onnxruntime` wheel of the cell venv
 //! (`scripts/setup.sh`), or `ORT_DYLIB_PATH`; and the process's one ONNX Runtime environment,
 //! loaded from it ([`environment`]). Every crate that loads ONNX Runtime (`ort` with
-//! `load-dynamic`) finds it and starts it here.
+//! `load-dynamic`) finds it and starts it here. [`Precision`] names which of a model folder's
+//! graphs runs: the float export or its int8 quantisation.
 
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use ort::environment::Environment;
+
+/// A model folder's float graph or its statically quantised int8 (QDQ) one; `fp32` and `int8` in
+/// parameter files and metadata.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    #[default]
+    Fp32,
+    Int8,
+}
+
+impl Precision {
+    pub const NAMES: [&'static str; 2] = ["fp32", "int8"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::Fp32 => "fp32",
+            Precision::Int8 => "int8",
+        }
+    }
+}
+
+impl std::fmt::Display for Precision {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Precision {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "fp32" => Ok(Precision::Fp32),
+            "int8" => Ok(Precision::Int8),
+            _ => Err(format!("precision {s:?}: one of {:?}", Precision::NAMES)),
+        }
+    }
+}
 
 /// The ONNX Runtime release the `ort` binding targets (`api-31`), as the PyPI wheel names its library.
 pub const ONNX_RUNTIME_LIBRARY_NAME: &str = "libonnxruntime.so.1.31.1";

@@ -1,6 +1,6 @@
-//! GAT inference per 224x224 crop through ort, with and without the depth feature injector,
-//! 1 and 2 intra-op threads (and 2 with ONNX Runtime's spin-waiting on, its default; the node
-//! turns it off) side by side in one run.
+//! GAT inference per 224x224 crop through ort, fp32 and int8 (the model folder's QDQ files), with
+//! and without the depth feature injector, 1 and 2 intra-op threads (and 2 with ONNX Runtime's
+//! spin-waiting on, its default; the node turns it off) side by side in one run.
 //!
 //!     cargo bench -p gat_segmenter --bench gat_infer            # the shipped model
 //!     GAT_MODEL_DIR=<dir> GAT_BENCH_ITERS=50 GAT_BENCH_JSON=bench.json cargo bench -p gat_segmenter --bench gat_infer
@@ -8,13 +8,13 @@
 //! Needs ONNX Runtime (AFFGRASP_VENV or ORT_DYLIB_PATH). Measures batch 1 with 1 and 2 threads and
 //! batch 8 with 2 threads, for each graph, in the same process one after another; prints a table of
 //! mean / median / p90 ms per crop with the ratios (1 thread / 2 threads; with / without the
-//! injector), and GAT_BENCH_JSON=<file> writes the same as JSON. Put the machine and its load beside
+//! injector; fp32 / int8), and GAT_BENCH_JSON=<file> writes the same as JSON. Put the machine and its load beside
 //! any number you report: this is a wall-clock measurement, not a test.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
-use gat_segmenter::model::{Crop, DepthMode, GatModel, GatOptions};
+use gat_segmenter::model::{Crop, DepthMode, GatModel, GatOptions, Precision};
 
 /// (threads, batch, spin-waiting)
 const CONFIGS: [(usize, usize, bool); 4] =
@@ -70,16 +70,19 @@ fn main() {
     let rgb: Vec<u8> = (0..w * h * 3).map(|i| ((i * 7) % 251) as u8).collect();
     let depth: Vec<f32> = (0..w * h).map(|i| 0.6 + 0.001 * ((i / w) as f32)).collect();
     let modes = [
-        (DepthMode::WithDepth, "with injector"),
-        (DepthMode::NoDepth, "without injector"),
+        (DepthMode::WithDepth, Precision::Fp32, "fp32, injector"),
+        (DepthMode::NoDepth, Precision::Fp32, "fp32, no injector"),
+        (DepthMode::WithDepth, Precision::Int8, "int8, injector"),
+        (DepthMode::NoDepth, Precision::Int8, "int8, no injector"),
     ];
     let mut rows: Vec<Row> = Vec::new();
-    for (mode, name) in modes {
+    for (mode, precision, name) in modes {
         for (threads, batch, spinning) in CONFIGS {
             let opts = GatOptions {
                 threads,
                 spinning,
                 depth: mode,
+                precision: Some(precision),
                 runtime_library: None,
             };
             let mut model = match GatModel::load(&dir, &opts) {
@@ -130,29 +133,29 @@ fn main() {
         dir.display()
     );
     println!(
-        "{:<17} {:>5} {:>7} {:>5} {:>9} {:>9} {:>9}",
+        "{:<18} {:>5} {:>7} {:>5} {:>9} {:>9} {:>9}",
         "graph", "batch", "threads", "spin", "mean", "median", "p90"
     );
     for r in &rows {
         println!(
-            "{:<17} {:>5} {:>7} {:>5} {:>9.2} {:>9.2} {:>9.2}",
+            "{:<18} {:>5} {:>7} {:>5} {:>9.2} {:>9.2} {:>9.2}",
             r.mode, r.batch, r.threads, r.spinning, r.mean, r.median, r.p90
         );
     }
     println!();
     println!("side by side, median ms per crop, batch 1:");
     println!(
-        "{:<17} {:>9} {:>9} {:>13} {:>14} {:>14}",
+        "{:<18} {:>9} {:>9} {:>13} {:>14} {:>14}",
         "graph", "1 thread", "2 threads", "1t/2t ratio", "2t spinning", "batch 8 (2t)"
     );
     let mut json_modes = Vec::new();
-    for (_, name) in modes {
+    for (_, _, name) in modes {
         let t1 = find(&rows, name, 1, 1, false);
         let t2 = find(&rows, name, 2, 1, false);
         let t2s = find(&rows, name, 2, 1, true);
         let b8 = find(&rows, name, 2, 8, false);
         println!(
-            "{:<17} {:>9} {:>9} {:>13} {:>14} {:>14}",
+            "{:<18} {:>9} {:>9} {:>13} {:>14} {:>14}",
             name,
             fmt(t1),
             fmt(t2),
@@ -169,20 +172,41 @@ fn main() {
             json_num(b8)
         ));
     }
+    // (what, numerator graph, denominator graph)
+    let pairs = [
+        (
+            "with / without injector, fp32",
+            "fp32, injector",
+            "fp32, no injector",
+        ),
+        (
+            "with / without injector, int8",
+            "int8, injector",
+            "int8, no injector",
+        ),
+        ("fp32 / int8, injector", "fp32, injector", "int8, injector"),
+        (
+            "fp32 / int8, no injector",
+            "fp32, no injector",
+            "int8, no injector",
+        ),
+    ];
     let mut json_ratios = Vec::new();
-    for (threads, batch, spinning) in CONFIGS {
-        let r = ratio(
-            find(&rows, "with injector", threads, batch, spinning),
-            find(&rows, "without injector", threads, batch, spinning),
-        );
-        println!(
-            "with / without injector, batch {batch}, {threads} thread(s), spinning {spinning}: {}",
-            fmt(r)
-        );
-        json_ratios.push(format!(
-            "{{\"threads\":{threads},\"batch\":{batch},\"spinning\":{spinning},\"with_over_without\":{}}}",
-            json_num(r)
-        ));
+    for (what, num, den) in pairs {
+        for (threads, batch, spinning) in CONFIGS {
+            let r = ratio(
+                find(&rows, num, threads, batch, spinning),
+                find(&rows, den, threads, batch, spinning),
+            );
+            println!(
+                "{what}, batch {batch}, {threads} thread(s), spinning {spinning}: {}",
+                fmt(r)
+            );
+            json_ratios.push(format!(
+                "{{\"ratio\":\"{what}\",\"threads\":{threads},\"batch\":{batch},\"spinning\":{spinning},\"value\":{}}}",
+                json_num(r)
+            ));
+        }
     }
 
     if let Some(path) = std::env::var_os("GAT_BENCH_JSON") {
@@ -196,7 +220,7 @@ fn main() {
             })
             .collect();
         let body = format!(
-            "{{\"model_dir\":{:?},\"input\":[224,224],\"unit\":\"ms per crop\",\"results\":[{}],\"side_by_side\":[{}],\"injector_ratio\":[{}]}}\n",
+            "{{\"model_dir\":{:?},\"input\":[224,224],\"unit\":\"ms per crop\",\"results\":[{}],\"side_by_side\":[{}],\"ratios\":[{}]}}\n",
             dir.display().to_string(),
             results.join(","),
             json_modes.join(","),

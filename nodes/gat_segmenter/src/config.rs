@@ -6,6 +6,8 @@ use affgrasp_cell::camera_service::CameraServiceConfig;
 use affgrasp_cell::params::Validate;
 use serde::Deserialize;
 
+use crate::model::Precision;
+
 fn d_true() -> bool {
     true
 }
@@ -38,6 +40,10 @@ pub struct Config {
     /// Run the graph with the depth feature injector (false: the RGB-only export).
     #[serde(default = "d_true")]
     pub use_depth: bool,
+    /// The graph's arithmetic, `fp32` or `int8` (absent: the model folder's default,
+    /// `metadata.json` `precision`; the shipped model's is int8).
+    #[serde(default)]
+    pub precision: Option<Precision>,
     /// ONNX Runtime intra-op threads.
     #[serde(default = "d_threads")]
     pub threads: usize,

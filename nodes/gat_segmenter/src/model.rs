@@ -4,7 +4,10 @@
 //! (schema `affgrasp-gat-model/1`: classes, input size, RGB mean/std, tau, files) and one or two
 //! ONNX files: `model.onnx` takes `rgb` (N,3,H,W float32, normalised) and `depth` (N,1,H,W float32,
 //! metres, 0 = no return); `model_no_depth.onnx` takes `rgb` only (the depth feature injector
-//! dropped). Both output `scores` (N,L,H,W) in [0, 1].
+//! dropped). Both output `scores` (N,L,H,W) in [0, 1]. `python -m gat_training quantize` adds an
+//! int8 file of each (`model_int8.onnx`, `model_no_depth_int8.onnx`: QDQ, the same inputs and
+//! output) and names the folder's default [`Precision`], the one loaded unless
+//! [`GatOptions::precision`] says otherwise.
 //!
 //! Crops of another size than the model's input are resized (RGB bilinear, depth nearest) and
 //! the scores resized back to the crop (bilinear); pass square crops: the model was trained on
@@ -16,6 +19,7 @@
 
 use std::path::{Path, PathBuf};
 
+pub use affgrasp_core::onnx_runtime::Precision;
 use affgrasp_core::onnx_runtime::{self, OnnxRuntime, OnnxRuntimeError};
 use ndarray::Array4;
 use ort::session::Session;
@@ -76,6 +80,8 @@ pub struct GatOptions {
     /// stages run one after another, so nothing else waits for the core while the segmenter runs.
     pub spinning: bool,
     pub depth: DepthMode,
+    /// The graph's arithmetic; `None`: the model folder's default (`metadata.json` `precision`).
+    pub precision: Option<Precision>,
     /// An explicit path to libonnxruntime.so.* (else AFFGRASP_VENV, then ORT_DYLIB_PATH).
     pub runtime_library: Option<PathBuf>,
 }
@@ -86,6 +92,7 @@ impl Default for GatOptions {
             threads: 2,
             spinning: false,
             depth: DepthMode::WithDepth,
+            precision: None,
             runtime_library: None,
         }
     }
@@ -115,6 +122,28 @@ pub struct ModelFile {
 pub struct ModelFiles {
     pub with_depth: Option<ModelFile>,
     pub no_depth: Option<ModelFile>,
+    #[serde(default)]
+    pub with_depth_int8: Option<ModelFile>,
+    #[serde(default)]
+    pub no_depth_int8: Option<ModelFile>,
+}
+
+impl ModelFiles {
+    /// The file for a depth mode and a precision, with the key it has in `files`.
+    pub fn get(
+        &self,
+        depth: DepthMode,
+        precision: Precision,
+    ) -> (&'static str, Option<&ModelFile>) {
+        match (depth, precision) {
+            (DepthMode::WithDepth, Precision::Fp32) => ("with_depth", self.with_depth.as_ref()),
+            (DepthMode::NoDepth, Precision::Fp32) => ("no_depth", self.no_depth.as_ref()),
+            (DepthMode::WithDepth, Precision::Int8) => {
+                ("with_depth_int8", self.with_depth_int8.as_ref())
+            }
+            (DepthMode::NoDepth, Precision::Int8) => ("no_depth_int8", self.no_depth_int8.as_ref()),
+        }
+    }
 }
 
 /// The parts of `metadata.json` the node relies on.
@@ -133,6 +162,9 @@ pub struct ModelMetadata {
     pub depth: DepthInput,
     pub tau: f32,
     pub files: ModelFiles,
+    /// The precision loaded by default (absent in folders exported before int8: fp32).
+    #[serde(default)]
+    pub precision: Precision,
 }
 
 impl ModelMetadata {
@@ -185,6 +217,15 @@ impl ModelMetadata {
         }
         if self.files.with_depth.is_none() && self.files.no_depth.is_none() {
             return Err("files lists no model".into());
+        }
+        let default_listed = [DepthMode::WithDepth, DepthMode::NoDepth]
+            .into_iter()
+            .any(|d| self.files.get(d, self.precision).1.is_some());
+        if !default_listed {
+            return Err(format!(
+                "precision {} is the default but files lists no {} model",
+                self.precision, self.precision
+            ));
         }
         Ok(())
     }
@@ -248,6 +289,7 @@ pub struct GatModel {
     session: Session,
     meta: ModelMetadata,
     depth_mode: DepthMode,
+    precision: Precision,
     model_path: PathBuf,
     depth_input: Option<String>,
 }
@@ -257,6 +299,7 @@ impl std::fmt::Debug for GatModel {
         f.debug_struct("GatModel")
             .field("model", &self.model_path)
             .field("depth", &self.depth_mode)
+            .field("precision", &self.precision)
             .finish()
     }
 }
@@ -272,20 +315,18 @@ impl GatModel {
         }
         let meta_path = dir.join(METADATA_FILE);
         let meta = ModelMetadata::read(&meta_path)?;
-        let file = match opts.depth {
-            DepthMode::WithDepth => meta.files.with_depth.as_ref().ok_or_else(|| {
-                bad(
-                    &meta_path,
-                    "no with_depth model listed (this model has no depth injector: use NoDepth)"
-                        .into(),
-                )
-            })?,
-            DepthMode::NoDepth => meta
-                .files
-                .no_depth
-                .as_ref()
-                .ok_or_else(|| bad(&meta_path, "no no_depth model listed".into()))?,
-        };
+        let precision = opts.precision.unwrap_or(meta.precision);
+        let (key, file) = meta.files.get(opts.depth, precision);
+        let file = file.ok_or_else(|| {
+            let hint = match (opts.depth, precision) {
+                (DepthMode::WithDepth, Precision::Fp32) => {
+                    " (this model has no depth injector: use NoDepth)"
+                }
+                (_, Precision::Int8) => " (add it with `python -m gat_training quantize`)",
+                _ => "",
+            };
+            bad(&meta_path, format!("no {key} model listed{hint}"))
+        })?;
         let model_path = dir.join(&file.file);
         if !model_path.is_file() {
             return Err(ModelError::MissingFile(model_path));
@@ -340,6 +381,7 @@ impl GatModel {
             session,
             meta,
             depth_mode: opts.depth,
+            precision,
             model_path,
             depth_input,
         })
@@ -367,6 +409,10 @@ impl GatModel {
 
     pub fn metadata(&self) -> &ModelMetadata {
         &self.meta
+    }
+
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     pub fn depth_mode(&self) -> DepthMode {

@@ -131,10 +131,17 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         } else {
             DepthMode::NoDepth
         },
+        precision: cfg.precision,
         runtime_library: None,
     };
     let model = GatModel::load(&cfg.model_dir, &opts)
         .with_context(|| format!("loading the GAT model from {}", cfg.model_dir.display()))?;
+    tracing::info!(
+        file = %model.model_path().display(),
+        precision = %model.precision(),
+        depth = ?model.depth_mode(),
+        "GAT model loaded"
+    );
     let node = CellNode::start(NODE_NAME, &args, sim_time)?;
     // the detections' frame, else the nearest complete one kept: the scene is still while the
     // cell perceives, and a lost image must not fail the task

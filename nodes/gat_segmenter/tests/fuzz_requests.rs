@@ -51,6 +51,7 @@ fn model() -> GatModel {
         threads: 2,
         spinning: false,
         depth: DepthMode::WithDepth,
+        precision: None,
         runtime_library: None,
     };
     GatModel::load(&dir, &opts).unwrap_or_else(|e| {

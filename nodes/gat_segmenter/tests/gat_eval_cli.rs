@@ -49,18 +49,33 @@ fn labels(path: &Path) -> Vec<u8> {
         .data
 }
 
-/// The golden predictions (decoded labels) recorded at export time for crop `id`.
+/// The golden predictions (decoded labels) of the fp32 graph recorded at export time for crop `id`.
 fn golden_prediction(id: &str, depth: bool) -> Vec<u8> {
+    golden_prediction_of(id, depth, "fp32")
+}
+
+fn golden_prediction_of(id: &str, depth: bool, precision: &str) -> Vec<u8> {
     let mode = if depth { "with_depth" } else { "no_depth" };
+    let suffix = if precision == "fp32" { "" } else { "_int8" };
     labels(
         &golden_dir()
             .join("expected")
-            .join(format!("labels_{mode}_{id}.png")),
+            .join(format!("labels_{mode}{suffix}_{id}.png")),
     )
 }
 
-/// Runs gat_eval on `data` and returns its JSON report.
+/// Runs gat_eval (fp32) on `data` and returns its JSON report.
 fn run_eval(data: &Path, depth: bool, out_dir: &Path, grid: Option<&Path>) -> serde_json::Value {
+    run_eval_at(data, depth, "fp32", out_dir, grid)
+}
+
+fn run_eval_at(
+    data: &Path,
+    depth: bool,
+    precision: &str,
+    out_dir: &Path,
+    grid: Option<&Path>,
+) -> serde_json::Value {
     let json = out_dir.join("eval.json");
     let _ = std::fs::remove_file(&json);
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_gat_eval"));
@@ -70,7 +85,7 @@ fn run_eval(data: &Path, depth: bool, out_dir: &Path, grid: Option<&Path>) -> se
         .arg(data)
         .arg("--json")
         .arg(&json)
-        .args(["--threads", "1"]);
+        .args(["--threads", "1", "--precision", precision]);
     if !depth {
         cmd.arg("--no-depth");
     }
@@ -268,6 +283,46 @@ fn gat_eval_reports_the_shipped_models_golden_scores_and_writes_a_grid() {
         let png = std::fs::read(&grid).expect("grid");
         assert_eq!(&png[1..4], b"PNG");
         std::fs::remove_file(&grid).expect("remove grid");
+    }
+}
+
+#[test]
+fn gat_eval_runs_the_int8_graphs_and_reports_their_golden_predictions() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let ids = golden_ids();
+    let gt: Vec<Vec<u8>> = ids
+        .iter()
+        .map(|id| labels(&golden_dir().join("label").join(format!("{id}.png"))))
+        .collect();
+    for depth in [true, false] {
+        let report = run_eval_at(&golden_dir(), depth, "int8", tmp.path(), None);
+        assert_eq!(report["precision"], "int8");
+        assert!(report["model_file"]
+            .as_str()
+            .is_some_and(|f| f.ends_with("_int8.onnx")));
+        check_consistent(&report, &gt);
+        let pairs: Vec<(Vec<u8>, Vec<u8>)> = ids
+            .iter()
+            .zip(&gt)
+            .map(|(id, g)| (g.clone(), golden_prediction_of(id, depth, "int8")))
+            .collect();
+        let (_, want_miou) = ious(&confusion(&pairs));
+        let miou = report["miou"].as_f64().expect("miou");
+        // model_golden.rs lets 1 % of the int8 labels differ across CPUs
+        assert!(
+            (miou - want_miou).abs() <= 10.0 * IOU_TOLERANCE,
+            "depth {depth}: int8 mIoU {miou}, its golden predictions give {want_miou}"
+        );
+        // and within a point or two of the float graph's on these crops
+        let fp32 = RECORDED_MIOU
+            .iter()
+            .find(|(d, _)| *d == depth)
+            .expect("recorded")
+            .1;
+        assert!(
+            (miou - fp32).abs() <= 0.03,
+            "depth {depth}: int8 mIoU {miou}, fp32 {fp32}"
+        );
     }
 }
 

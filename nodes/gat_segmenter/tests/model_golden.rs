@@ -1,5 +1,7 @@
 //! The shipped model through ort matches the golden outputs computed by onnxruntime in Python at
-//! export time (within 1e-4); missing or corrupt models and metadata give typed errors.
+//! export time (fp32 within 1e-4; int8 within the tolerance below); the folder's default precision
+//! is int8 and an explicit one is honoured; missing or corrupt models and metadata give typed
+//! errors.
 //!
 //! Needs ONNX Runtime: AFFGRASP_VENV (scripts/setup.sh) or ORT_DYLIB_PATH.
 
@@ -7,7 +9,8 @@ use std::path::{Path, PathBuf};
 
 use gat_segmenter::crops::{read_gray8, CropDataset};
 use gat_segmenter::model::{
-    decode, Crop, DepthMode, GatModel, GatOptions, ModelError, ModelMetadata, AFFORDANCES,
+    decode, Crop, DepthMode, GatModel, GatOptions, ModelError, ModelMetadata, Precision,
+    AFFORDANCES,
 };
 
 pub const SHIPPED: &str = "gat_mobilenetv2_sim_v5";
@@ -26,7 +29,12 @@ fn read_f32(path: &Path) -> Vec<f32> {
         .collect()
 }
 
-fn check_golden(mode: DepthMode, key: &str) {
+/// How far the int8 graphs may be from their goldens: integer arithmetic is exact, but ONNX
+/// Runtime requantises in float with the CPU's own kernels (AVX2, AVX-512, VNNI), so a value on a
+/// rounding boundary may move by one step on another machine and carry a little further.
+const INT8_MAX_DIFF: f32 = 0.05;
+
+fn check_golden(mode: DepthMode, precision: Precision, key: &str) {
     let dir = shipped_dir();
     let meta_json: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.join("metadata.json")).expect("metadata"),
@@ -65,11 +73,17 @@ fn check_golden(mode: DepthMode, key: &str) {
         threads: 2,
         spinning: false,
         depth: mode,
+        precision: Some(precision),
         runtime_library: None,
     };
     let mut model =
         GatModel::load(&dir, &opts).unwrap_or_else(|e| panic!("loading the shipped model: {e}"));
     assert_eq!(model.metadata().classes, AFFORDANCES);
+    assert_eq!(model.precision(), precision);
+    let (max_allowed, labels_per_mille) = match precision {
+        Precision::Fp32 => (1e-4, 1),
+        Precision::Int8 => (INT8_MAX_DIFF, 10),
+    };
     let maps = model.infer(&crops).expect("inference");
     let (l, gh, gw) = (shape[1], shape[2], shape[3]);
     let mut max_diff = 0f32;
@@ -101,22 +115,110 @@ fn check_golden(mode: DepthMode, key: &str) {
             .filter(|(a, b)| a != b)
             .count();
         assert!(
-            differ * 1000 <= labels.data.len(),
-            "crop {b}: {differ} labels differ from the golden ones"
+            differ * 1000 <= labels_per_mille * labels.data.len(),
+            "{key}, crop {b}: {differ} labels differ from the golden ones"
         );
     }
-    assert!(max_diff <= 1e-4, "{key}: max |ort - golden| = {max_diff}");
+    assert!(
+        max_diff <= max_allowed,
+        "{key}: max |ort - golden| = {max_diff}"
+    );
     println!("{key}: max |ort - golden| = {max_diff:e}");
 }
 
 #[test]
 fn golden_outputs_with_depth_injector() {
-    check_golden(DepthMode::WithDepth, "with_depth");
+    check_golden(DepthMode::WithDepth, Precision::Fp32, "with_depth");
 }
 
 #[test]
 fn golden_outputs_without_depth_injector() {
-    check_golden(DepthMode::NoDepth, "no_depth");
+    check_golden(DepthMode::NoDepth, Precision::Fp32, "no_depth");
+}
+
+#[test]
+fn golden_outputs_int8_with_depth_injector() {
+    check_golden(DepthMode::WithDepth, Precision::Int8, "with_depth_int8");
+}
+
+#[test]
+fn golden_outputs_int8_without_depth_injector() {
+    check_golden(DepthMode::NoDepth, Precision::Int8, "no_depth_int8");
+}
+
+#[test]
+fn the_folder_default_is_int8_and_an_explicit_precision_wins() {
+    let load = |precision| {
+        GatModel::load(
+            shipped_dir(),
+            &GatOptions {
+                threads: 1,
+                precision,
+                ..GatOptions::default()
+            },
+        )
+        .expect("shipped model")
+    };
+    let default = load(None);
+    assert_eq!(default.precision(), Precision::Int8);
+    assert!(default.model_path().ends_with("model_int8.onnx"));
+    let fp32 = load(Some(Precision::Fp32));
+    assert!(fp32.model_path().ends_with("model.onnx"));
+
+    // the two agree on the golden crops' decoded labels but for a few boundary pixels
+    let data =
+        gat_segmenter::crops::CropDataset::open(shipped_dir().join("golden")).expect("crops");
+    let s = data.load(0).expect("crop");
+    let crop = Crop {
+        width: s.rgb.width,
+        height: s.rgb.height,
+        rgb: &s.rgb.data,
+        depth: Some(&s.depth_m),
+    };
+    let (mut a, mut b) = (default, fp32);
+    let sa = a.infer(&[crop]).expect("int8");
+    let sb = b.infer(&[crop]).expect("fp32");
+    let (la, lb) = (a.decode(&sa[0]), b.decode(&sb[0]));
+    let same = la.data.iter().zip(&lb.data).filter(|(x, y)| x == y).count();
+    assert!(
+        same * 100 >= 98 * la.data.len(),
+        "int8 and fp32 labels agree on {same} of {} pixels",
+        la.data.len()
+    );
+}
+
+#[test]
+fn a_missing_int8_file_names_the_quantize_step() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    copy_model(tmp.path());
+    let text = std::fs::read_to_string(shipped_dir().join("metadata.json")).expect("read");
+    let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    v["files"]
+        .as_object_mut()
+        .expect("files")
+        .remove("no_depth_int8");
+    std::fs::write(tmp.path().join("metadata.json"), v.to_string()).expect("write");
+    let opts = GatOptions {
+        depth: DepthMode::NoDepth,
+        ..GatOptions::default()
+    };
+    let e = GatModel::load(tmp.path(), &opts).unwrap_err();
+    assert!(
+        matches!(e, ModelError::BadMetadata { ref reason, .. }
+            if reason.contains("no_depth_int8") && reason.contains("gat_training quantize")),
+        "{e}"
+    );
+    // a default precision with no file of it at all is refused when the metadata is read
+    v["files"]
+        .as_object_mut()
+        .expect("files")
+        .remove("with_depth_int8");
+    std::fs::write(tmp.path().join("metadata.json"), v.to_string()).expect("write");
+    let e = GatModel::load(tmp.path(), &GatOptions::default()).unwrap_err();
+    assert!(
+        matches!(e, ModelError::BadMetadata { ref reason, .. } if reason.contains("precision int8")),
+        "{e}"
+    );
 }
 
 #[test]
@@ -125,6 +227,7 @@ fn warm_up_leaves_the_outputs_unchanged() {
         threads: 1,
         spinning: false,
         depth: DepthMode::WithDepth,
+        precision: None,
         runtime_library: None,
     };
     let (w, h) = (224usize, 224usize);
@@ -159,6 +262,7 @@ fn crops_of_another_size_are_resized_both_ways() {
         threads: 1,
         spinning: false,
         depth: DepthMode::NoDepth,
+        precision: None,
         runtime_library: None,
     };
     let mut model = GatModel::load(shipped_dir(), &opts).expect("shipped model");
@@ -187,6 +291,7 @@ fn bad_crops_are_errors_not_panics() {
         threads: 1,
         spinning: false,
         depth: DepthMode::WithDepth,
+        precision: None,
         runtime_library: None,
     };
     let mut model = GatModel::load(shipped_dir(), &opts).expect("shipped model");
@@ -215,6 +320,15 @@ fn bad_crops_are_errors_not_panics() {
     );
 }
 
+/// The float graphs, which the typed-error tests below load (`precision: fp32`).
+const FP32: GatOptions = GatOptions {
+    threads: 2,
+    spinning: false,
+    depth: DepthMode::WithDepth,
+    precision: Some(Precision::Fp32),
+    runtime_library: None,
+};
+
 fn copy_model(dst: &Path) {
     let src = shipped_dir();
     for f in ["metadata.json", "model.onnx", "model_no_depth.onnx"] {
@@ -224,7 +338,7 @@ fn copy_model(dst: &Path) {
 
 #[test]
 fn missing_model_folder_and_files_are_typed_errors() {
-    let opts = GatOptions::default();
+    let opts = FP32;
     let e = GatModel::load("/nonexistent/gat_model", &opts).unwrap_err();
     assert!(matches!(e, ModelError::MissingDir(_)), "{e}");
 
@@ -246,7 +360,7 @@ fn missing_model_folder_and_files_are_typed_errors() {
 
 #[test]
 fn corrupt_metadata_is_a_typed_error() {
-    let opts = GatOptions::default();
+    let opts = FP32;
     let tmp = tempfile::tempdir().expect("tempdir");
     copy_model(tmp.path());
     std::fs::write(tmp.path().join("metadata.json"), "{ not json").expect("write");
@@ -273,7 +387,7 @@ fn corrupt_metadata_is_a_typed_error() {
 
 #[test]
 fn corrupt_onnx_file_is_a_typed_error() {
-    let opts = GatOptions::default();
+    let opts = FP32;
     let tmp = tempfile::tempdir().expect("tempdir");
     copy_model(tmp.path());
     std::fs::write(tmp.path().join("model.onnx"), b"this is not an ONNX model").expect("write");
@@ -293,4 +407,6 @@ fn metadata_of_the_shipped_model_reads() {
     assert!(!m.background_channel);
     assert!((m.tau - 0.6).abs() < 1e-6); // chosen on the validation split (`gat_training tau`)
     assert!(m.files.with_depth.is_some() && m.files.no_depth.is_some());
+    assert!(m.files.with_depth_int8.is_some() && m.files.no_depth_int8.is_some());
+    assert_eq!(m.precision, Precision::Int8);
 }

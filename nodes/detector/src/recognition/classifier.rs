@@ -7,6 +7,10 @@ use ort::session::Session;
 use ort::value::TensorRef;
 use serde::Deserialize;
 
+/// Which of a classifier directory's ONNX files to run: `model` (fp32) or `int8.model` (the
+/// statically quantised file; its accuracy beside the fp32 one is in `metadata.json`; an error
+/// when the directory has none).
+pub use affgrasp_core::onnx_runtime::Precision;
 use affgrasp_core::rgbd_crop::{crop_rgbd, Crop, CropParams, PixelBox};
 use affgrasp_core::vocabulary::resolve_class;
 
@@ -59,26 +63,6 @@ struct ClassifierMetadata {
 #[derive(Debug, Clone, Deserialize)]
 struct Int8Spec {
     model: String,
-}
-
-/// Which of a classifier directory's ONNX files to run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Precision {
-    /// `model`: the float32 export.
-    Fp32,
-    /// `int8.model`: the statically quantised file (about 3x faster on CPUs with VNNI; its
-    /// accuracy beside the fp32 one is in `metadata.json`). An error when the directory has none.
-    Int8,
-}
-
-impl std::fmt::Display for Precision {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Precision::Fp32 => "fp32",
-            Precision::Int8 => "int8",
-        })
-    }
 }
 
 pub const CLASSIFIER_SCHEMA: &str = "affgrasp-target-classifier/1";

@@ -13,7 +13,7 @@ use anyhow::{bail, Context};
 use clap::Parser;
 use gat_segmenter::crops::{write_rgb, CropDataset, CropSample, Image};
 use gat_segmenter::metrics::ConfusionMatrix;
-use gat_segmenter::model::{Crop, DepthMode, GatModel, GatOptions, LabelMap};
+use gat_segmenter::model::{Crop, DepthMode, GatModel, GatOptions, LabelMap, Precision};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -30,6 +30,9 @@ struct Args {
     /// Run the graph without the depth feature injector
     #[arg(long)]
     no_depth: bool,
+    /// The graph's arithmetic: fp32 or int8 (default: the model folder's)
+    #[arg(long)]
+    precision: Option<Precision>,
     /// ONNX Runtime intra-op threads
     #[arg(long, default_value_t = 2)]
     threads: usize,
@@ -100,6 +103,7 @@ fn run(a: Args) -> anyhow::Result<()> {
         threads: a.threads,
         spinning: false,
         depth,
+        precision: a.precision,
         runtime_library: None,
     };
     let mut model = GatModel::load(&a.model, &opts)?;
@@ -191,8 +195,9 @@ fn run(a: Args) -> anyhow::Result<()> {
         100.0 * s.acc
     );
     println!(
-        "inference: {:.2} ms per crop (batch {batch}, {} threads); total {:.1} s",
+        "inference: {:.2} ms per crop ({}, batch {batch}, {} threads); total {:.1} s",
         1000.0 * infer_s / n as f64,
+        model.precision(),
         a.threads,
         wall
     );
@@ -215,6 +220,7 @@ fn run(a: Args) -> anyhow::Result<()> {
             "dataset_generator": data.generator,
             "count": n,
             "depth_injector": depth == DepthMode::WithDepth,
+            "precision": model.precision().name(),
             "classes": meta.classes,
             "miou": s.miou, "f1": s.f1, "acc": s.acc,
             "per_class": s.per_class.iter().enumerate().map(|(k, c)| serde_json::json!({
