@@ -10,8 +10,9 @@ depth injector's attention and the embedder's MLP (``FLOAT_MODULES``) stay float
 quantise/dequantise pairs around small matmuls and layer norms cost more than int8 saved. Weights
 int8 per output channel with 7 bits
 (``reduce_range``: an AVX2 CPU without VNNI multiplies uint8 x int8 pairs into int16 and saturates
-at 8 bits, which cost the detector's classifier 7 points there), activations uint8 with MinMax
-ranges from crops of the training-domain validation split. Never calibrate on AED-sim.
+at 8 bits, which cost the detector's classifier 7 points there), activations uint8 with ranges
+from the 99.999th percentile of their values over crops of the training-domain validation split
+(MinMax ranges, stretched by rare outliers, cost the mug's handle). Never calibrate on AED-sim.
 """
 from __future__ import annotations
 
@@ -93,7 +94,7 @@ def quantize_file(src: Path, dst: Path, inputs: list[str], rgb: np.ndarray, dept
                         quant_format=QuantFormat.QDQ, per_channel=True, reduce_range=True,
                         op_types_to_quantize=list(QUANTIZED_OPS), nodes_to_exclude=float_nodes(src),
                         activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        calibrate_method=CalibrationMethod.MinMax)
+                        calibrate_method=CalibrationMethod.Percentile)
 
 
 def _agreement(model_dir: Path, f32: dict, f8: dict, rgb: np.ndarray, depth: np.ndarray, tau: float,
@@ -142,7 +143,7 @@ def quantize_model_dir(model_dir: str | Path, calib_dir: str | Path, count: int 
                 "ops": list(QUANTIZED_OPS),
                 "float": list(FLOAT_MODULES),
                 "weights": "int8, per output channel, 7 bits (reduce_range)",
-                "activations": "uint8, MinMax",
+                "activations": "uint8, ranges from the 99.999th percentile (Percentile)",
                 "calibration": {"crops": count, "domain": calib.get("generator", {}).get("domain"),
                                 "seed": calib.get("generator", {}).get("seed")},
                 "vs_fp32_on_golden": _agreement(model_dir, f, f8, g_rgb, g_depth, meta["tau"],
