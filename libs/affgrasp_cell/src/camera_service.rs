@@ -24,6 +24,7 @@ use crate::cell_node::{shutdown_signal, CellNode};
 use crate::qos;
 use crate::startup::FirstFrameGate;
 use affgrasp_core::robot::{RobotError, RobotModel};
+use affgrasp_wire::affgrasp::Outcome;
 use affgrasp_wire::standard::{CameraInfo, Image, Time};
 use affgrasp_wire::{RosMessage, RosService};
 
@@ -57,7 +58,7 @@ pub enum ServiceError<E: std::fmt::Display> {
 
 /// A node's answer to one request from one frame.
 pub trait CameraHandler {
-    type Service: RosService;
+    type Service: RosService<Response: Outcome>;
     /// What each answer publishes on the node's answer topic.
     type Published: RosMessage + Serialize + std::fmt::Debug + 'static;
     type Answer;
@@ -77,8 +78,9 @@ pub trait CameraHandler {
         frame: &CameraFrame<'_>,
     ) -> Result<Self::Answer, Self::Error>;
     fn published(answer: &Self::Answer) -> Self::Published;
-    /// The reply: the answer, or the failure (its text as the reply's message).
-    fn reply(answer: Result<Self::Answer, ServiceError<Self::Error>>) -> Response<Self>;
+    /// The reply to an answered request (a failed one gets [`Outcome::failed`] with the error's
+    /// text).
+    fn answered(answer: Self::Answer) -> Response<Self>;
     /// Logs an answer that took `ms` milliseconds.
     fn log_answer(req: &Request<Self>, answer: &Self::Answer, ms: f64);
     /// Words for a failed request's error line, e.g. "detection for `cake` failed".
@@ -297,7 +299,11 @@ pub async fn serve<H: CameraHandler>(
                 }
                 Err(e) => tracing::error!("{}: {e}", H::failure(&req)),
             }
-            if let Err(e) = server.async_send_response(id, H::reply(result)).await {
+            let reply = match result {
+                Ok(a) => H::answered(a),
+                Err(e) => Response::<H>::failed(e.to_string()),
+            };
+            if let Err(e) = server.async_send_response(id, reply).await {
                 tracing::warn!("response not sent: {e:?}");
             }
         }

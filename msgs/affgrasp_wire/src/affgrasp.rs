@@ -65,6 +65,23 @@ pub struct GraspCandidateArray {
 }
 ros_message!(GraspCandidateArray, "affgrasp_msgs", "GraspCandidateArray");
 
+/// A service response that says whether the call succeeded and, if not, why (`success`,
+/// `message`): the cell's perception services.
+pub trait Outcome {
+    /// The response of a failed call: `success: false`, `reason` as its message, the rest empty.
+    fn failed(reason: String) -> Self;
+}
+
+macro_rules! outcome {
+    ($($resp:ident),*) => {$(
+        impl Outcome for $resp {
+            fn failed(reason: String) -> Self {
+                Self { success: false, message: reason, ..Default::default() }
+            }
+        }
+    )*};
+}
+
 /// Declares the request and response types of a service and its `RosService` marker.
 macro_rules! ros_service {
     ($marker:ident, $name:literal, $req:ident { $($rf:ident : $rt:ty),* $(,)? }, $resp:ident { $($sf:ident : $st:ty),* $(,)? }) => {
@@ -113,4 +130,10 @@ ros_service!(
         success: bool,
         message: String
     }
+);
+
+outcome!(
+    DetectObjectsResponse,
+    SegmentAffordancesResponse,
+    ProposeGraspsResponse
 );

@@ -10,7 +10,7 @@
 //! | service | `~/detect_objects` | affgrasp_msgs/DetectObjects | services |
 
 use affgrasp_cell::camera_frames::Streams;
-use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler, ServiceError};
+use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler};
 use affgrasp_cell::cell_node::CellNode;
 use affgrasp_cell::params::load_config;
 use affgrasp_cell::ros_args::RosArgs;
@@ -80,20 +80,11 @@ impl CameraHandler for Detector {
         answer.clone()
     }
 
-    fn reply(
-        answer: Result<ObjectDetectionArray, ServiceError<DetectError>>,
-    ) -> DetectObjectsResponse {
-        match answer {
-            Ok(detections) => DetectObjectsResponse {
-                detections,
-                success: true,
-                message: String::new(),
-            },
-            Err(e) => DetectObjectsResponse {
-                success: false,
-                message: e.to_string(),
-                ..Default::default()
-            },
+    fn answered(detections: ObjectDetectionArray) -> DetectObjectsResponse {
+        DetectObjectsResponse {
+            detections,
+            success: true,
+            message: String::new(),
         }
     }
 

@@ -10,7 +10,7 @@
 //! | service | `~/segment_affordances` | affgrasp_msgs/SegmentAffordances | services |
 
 use affgrasp_cell::camera_frames::Streams;
-use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler, ServiceError};
+use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler};
 use affgrasp_cell::cell_node::CellNode;
 use affgrasp_cell::params::load_config;
 use affgrasp_cell::ros_args::RosArgs;
@@ -88,19 +88,12 @@ impl CameraHandler for Segmenter {
         s.chosen.clone()
     }
 
-    fn reply(answer: Result<Segmented, ServiceError<SegmentError>>) -> SegmentAffordancesResponse {
-        match answer {
-            Ok(s) => SegmentAffordancesResponse {
-                chosen: s.chosen,
-                scores: s.scores,
-                success: true,
-                message: String::new(),
-            },
-            Err(e) => SegmentAffordancesResponse {
-                success: false,
-                message: e.to_string(),
-                ..Default::default()
-            },
+    fn answered(s: Segmented) -> SegmentAffordancesResponse {
+        SegmentAffordancesResponse {
+            chosen: s.chosen,
+            scores: s.scores,
+            success: true,
+            message: String::new(),
         }
     }
 

@@ -9,7 +9,7 @@
 //! | service | `~/propose_grasps` | affgrasp_msgs/ProposeGrasps | services |
 
 use affgrasp_cell::camera_frames::Streams;
-use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler, ServiceError};
+use affgrasp_cell::camera_service::{self, CameraFrame, CameraHandler};
 use affgrasp_cell::cell_node::CellNode;
 use affgrasp_cell::params::load_config;
 use affgrasp_cell::ros_args::RosArgs;
@@ -75,20 +75,11 @@ impl CameraHandler for Proposer {
         grasps.clone()
     }
 
-    fn reply(
-        answer: Result<GraspCandidateArray, ServiceError<AnswerError>>,
-    ) -> ProposeGraspsResponse {
-        match answer {
-            Ok(grasps) => ProposeGraspsResponse {
-                grasps,
-                success: true,
-                message: String::new(),
-            },
-            Err(e) => ProposeGraspsResponse {
-                success: false,
-                message: e.to_string(),
-                ..Default::default()
-            },
+    fn answered(grasps: GraspCandidateArray) -> ProposeGraspsResponse {
+        ProposeGraspsResponse {
+            grasps,
+            success: true,
+            message: String::new(),
         }
     }
 
