@@ -6,7 +6,8 @@
 //!     GAT_MODEL_DIR=<dir> GAT_BENCH_ITERS=50 GAT_BENCH_JSON=bench.json cargo bench -p gat_segmenter --bench gat_infer
 //!
 //! Needs ONNX Runtime (AFFGRASP_VENV or ORT_DYLIB_PATH). Measures batch 1 with 1 and 2 threads and
-//! batch 8 with 2 threads, for each graph, in the same process one after another; prints a table of
+//! batch 8 with 2 threads, for each graph, in the same process, in turns (every row a share of its
+//! calls in each of five rounds); prints a table of
 //! mean / median / p90 ms per crop with the ratios (1 thread / 2 threads; with / without the
 //! injector; fp32 / int8), and GAT_BENCH_JSON=<file> writes the same as JSON. Put the machine and its load beside
 //! any number you report: this is a wall-clock measurement, not a test.
@@ -15,6 +16,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use gat_segmenter::model::{Crop, DepthMode, GatModel, GatOptions, Precision};
+
+/// Turns in which every row's calls are timed.
+const ROUNDS: usize = 5;
 
 /// (threads, batch, spin-waiting)
 const CONFIGS: [(usize, usize, bool); 4] =
@@ -75,7 +79,18 @@ fn main() {
         (DepthMode::WithDepth, Precision::Int8, "int8, injector"),
         (DepthMode::NoDepth, Precision::Int8, "int8, no injector"),
     ];
-    let mut rows: Vec<Row> = Vec::new();
+    // every graph and setting loaded first, then timed in turns (ROUNDS rounds of iters / ROUNDS
+    // calls each), so that a change in the machine's speed meets every row alike
+    struct Timed<'a> {
+        name: &'static str,
+        threads: usize,
+        batch: usize,
+        spinning: bool,
+        model: GatModel,
+        crops: Vec<Crop<'a>>,
+        times: Vec<f64>,
+    }
+    let mut timed: Vec<Timed<'_>> = Vec::new();
     for (mode, precision, name) in modes {
         for (threads, batch, spinning) in CONFIGS {
             let opts = GatOptions {
@@ -102,27 +117,47 @@ fn main() {
             for _ in 0..3 {
                 let _ = model.infer(&crops);
             }
-            let mut times = Vec::with_capacity(iters);
-            for _ in 0..iters {
-                let t = Instant::now();
-                if let Err(e) = model.infer(&crops) {
-                    eprintln!("gat_infer: {name}: {e}");
-                    return;
-                }
-                times.push(t.elapsed().as_secs_f64() * 1000.0 / batch as f64);
-            }
-            let (mean, median, p90) = stats(times);
-            rows.push(Row {
-                mode: name,
+            timed.push(Timed {
+                name,
                 threads,
                 batch,
                 spinning,
-                mean,
-                median,
-                p90,
+                model,
+                crops,
+                times: Vec::with_capacity(iters),
             });
         }
     }
+    let per_round = iters.div_ceil(ROUNDS);
+    for _ in 0..ROUNDS {
+        for t in &mut timed {
+            for _ in 0..per_round {
+                let start = Instant::now();
+                if let Err(e) = t.model.infer(&t.crops) {
+                    eprintln!("gat_infer: {}: {e}", t.name);
+                    return;
+                }
+                t.times
+                    .push(start.elapsed().as_secs_f64() * 1000.0 / t.batch as f64);
+            }
+        }
+    }
+    let iters = per_round * ROUNDS;
+    let rows: Vec<Row> = timed
+        .into_iter()
+        .map(|t| {
+            let (mean, median, p90) = stats(t.times);
+            Row {
+                mode: t.name,
+                threads: t.threads,
+                batch: t.batch,
+                spinning: t.spinning,
+                mean,
+                median,
+                p90,
+            }
+        })
+        .collect();
     if rows.is_empty() {
         eprintln!("gat_infer: nothing measured");
         return;
