@@ -11,9 +11,7 @@ import pytest
 from PIL import Image
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT.parents[1] / "nodes" / "sim_bridge"))
-sys.path.insert(0, str(ROOT.parents[1] / "libs" / "affgrasp_objects"))
+sys.path.insert(0, str(ROOT))  # egoclips itself; the object library and sim bridge come by name
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 import egoclips  # noqa: E402
