@@ -227,6 +227,8 @@ pub struct TaskPlan {
     /// index of the chosen grasp candidate, and its score
     pub grasp: usize,
     pub score: f32,
+    /// candidates planned, the chosen one included (the others were refused)
+    pub tried: usize,
     /// open gripper .. hold
     pub pick: Vec<Step>,
     /// the tool's primitive, from the lifted arm
@@ -600,7 +602,9 @@ where
                 return None;
             }
         };
+        let started = std::time::Instant::now();
         let scene = self.scene_of(&perceived, q_now);
+        let scene_ms = started.elapsed().as_secs_f64() * 1e3;
         let plan = match plan_task(
             &self.planner,
             params,
@@ -620,6 +624,14 @@ where
                 return None;
             }
         };
+        tracing::info!(
+            scene_ms,
+            plan_ms = started.elapsed().as_secs_f64() * 1e3 - scene_ms,
+            grasp = plan.grasp,
+            tried = plan.tried,
+            candidates = perceived.grasps.grasps.len(),
+            "planned the task among the scene"
+        );
         if let Some(g) = perceived.grasps.grasps.get(plan.grasp) {
             self.status.grasp_chosen(&perceived.grasps.header, g);
         }
@@ -1014,7 +1026,7 @@ pub fn plan_task(
     let mut order: Vec<usize> = (0..grasps.grasps.len()).collect();
     order.sort_by(|a, b| key(&grasps.grasps[*a]).total_cmp(&key(&grasps.grasps[*b])));
     let mut first_refusal = None;
-    for i in order {
+    for (tried, i) in order.into_iter().enumerate() {
         let g = &grasps.grasps[i];
         let planned = planner
             .to_base(&grasps.header.frame_id, &g.pose.to_isometry())
@@ -1047,6 +1059,7 @@ pub fn plan_task(
                 return Ok(TaskPlan {
                     grasp: i,
                     score: g.score,
+                    tried: tried + 1,
                     pick,
                     apply,
                 })
