@@ -65,6 +65,10 @@ pub fn depth_points(
     Ok(out)
 }
 
+/// Cells per side of a tile: the map also keeps each tile's highest top, so that a query for
+/// what reaches above a height skips the tiles that stay below it.
+const TILE: usize = 8;
+
 /// The highest point seen in each cell; `f32::NEG_INFINITY` where none was.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeightMap {
@@ -72,6 +76,8 @@ pub struct HeightMap {
     nx: usize,
     ny: usize,
     top: Vec<f32>,
+    /// the highest top of each TILE x TILE block of cells, row-major, `nx.div_ceil(TILE)` wide
+    tile_top: Vec<f32>,
 }
 
 impl HeightMap {
@@ -97,6 +103,7 @@ impl HeightMap {
             nx,
             ny,
             top: vec![f32::NEG_INFINITY; nx * ny],
+            tile_top: vec![f32::NEG_INFINITY; nx.div_ceil(TILE) * ny.div_ceil(TILE)],
         })
     }
 
@@ -123,24 +130,41 @@ impl HeightMap {
             .then_some((i as usize, j as usize))
     }
 
+    /// Raises cell (i, j), and its tile, to `z`.
+    fn raise(&mut self, i: usize, j: usize, z: f32) {
+        let t = &mut self.top[j * self.nx + i];
+        *t = t.max(z);
+        let tile = &mut self.tile_top[(j / TILE) * self.nx.div_ceil(TILE) + i / TILE];
+        *tile = tile.max(z);
+    }
+
     /// Raises the cell under `p` to `p.z` (points outside the grid are not kept).
     pub fn add(&mut self, p: &Point3<f64>) {
         if let Some((i, j)) = self.cell(p.x, p.y) {
-            let t = &mut self.top[j * self.nx + i];
-            *t = t.max(p.z as f32);
+            self.raise(i, j, p.z as f32);
         }
     }
 
     /// Raises every cell that overlaps the rectangle `lo`..`hi` to `z`: a box standing there.
     pub fn add_box(&mut self, lo: [f64; 2], hi: [f64; 2], z: f64) {
-        for (i, j) in self.cells_in(lo, hi) {
-            let t = &mut self.top[j * self.nx + i];
-            *t = t.max(z as f32);
+        let cells: Vec<_> = self.cells_in(lo, hi).collect();
+        for (i, j) in cells {
+            self.raise(i, j, z as f32);
         }
     }
 
     /// The cells that overlap the rectangle `lo`..`hi`, clipped to the grid.
     fn cells_in(&self, lo: [f64; 2], hi: [f64; 2]) -> impl Iterator<Item = (usize, usize)> {
+        let (xs, ys) = self.ranges(lo, hi);
+        ys.flat_map(move |j| xs.clone().map(move |i| (i, j)))
+    }
+
+    /// The column and row ranges of the cells that overlap the rectangle `lo`..`hi`.
+    fn ranges(
+        &self,
+        lo: [f64; 2],
+        hi: [f64; 2],
+    ) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
         let r = self.spec.resolution;
         let range = |a: usize, lo: f64, hi: f64, n: usize| {
             let first = ((lo - self.spec.min[a]) / r).floor();
@@ -152,9 +176,10 @@ impl HeightMap {
                 first as usize..last as usize + 1
             }
         };
-        let xs = range(0, lo[0], hi[0], self.nx);
-        let ys = range(1, lo[1], hi[1], self.ny);
-        ys.flat_map(move |j| xs.clone().map(move |i| (i, j)))
+        (
+            range(0, lo[0], hi[0], self.nx),
+            range(1, lo[1], hi[1], self.ny),
+        )
     }
 
     /// The highest point seen over the rectangle `lo`..`hi` (x, y), with the centre of its cell;
@@ -191,6 +216,38 @@ impl HeightMap {
         })
     }
 
+    /// The columns over the rectangle `lo`..`hi` whose top is above `z`: the ones of
+    /// [`columns_in`](Self::columns_in) that reach that high, found without visiting the tiles
+    /// that stay below it.
+    pub fn columns_above(
+        &self,
+        lo: [f64; 2],
+        hi: [f64; 2],
+        z: f64,
+    ) -> impl Iterator<Item = ([f64; 2], [f64; 2], f64)> + '_ {
+        let r = self.spec.resolution;
+        let (xs, ys) = self.ranges(lo, hi);
+        let tiles_x = self.nx.div_ceil(TILE);
+        let (tx, ty) = (
+            xs.start / TILE..xs.end.div_ceil(TILE),
+            ys.start / TILE..ys.end.div_ceil(TILE),
+        );
+        let above = move |t: f32| f64::from(t) > z;
+        ty.flat_map(move |tj| tx.clone().map(move |ti| (ti, tj)))
+            .filter(move |&(ti, tj)| above(self.tile_top[tj * tiles_x + ti]))
+            .flat_map(move |(ti, tj)| {
+                let cx = (ti * TILE).max(xs.start)..((ti + 1) * TILE).min(xs.end);
+                let cy = (tj * TILE).max(ys.start)..((tj + 1) * TILE).min(ys.end);
+                cy.flat_map(move |j| cx.clone().map(move |i| (i, j)))
+            })
+            .filter_map(move |(i, j)| {
+                let t = self.top[j * self.nx + i];
+                let x = self.spec.min[0] + i as f64 * r;
+                let y = self.spec.min[1] + j as f64 * r;
+                above(t).then_some(([x, y], [x + r, y + r], f64::from(t)))
+            })
+    }
+
     /// How many cells hold a point.
     pub fn occupied(&self) -> usize {
         self.top.iter().filter(|t| t.is_finite()).count()
@@ -225,6 +282,35 @@ mod tests {
         // a rectangle wholly outside the grid sees nothing; one that is not finite too
         assert_eq!(m.highest_in([2.0, 2.0], [3.0, 3.0]), None);
         assert_eq!(m.highest_in([f64::NAN, 0.0], [1.0, 0.2]), None);
+    }
+
+    #[test]
+    fn columns_above_a_height_are_the_columns_that_reach_it() {
+        let mut m = HeightMap::new(spec()).unwrap();
+        // boxes of many heights, some across tile borders, some at the grid's edges
+        let mut seed = 7u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..40 {
+            let (x, y) = (next() * 1.1 - 0.05, next() * 1.1 - 0.55);
+            let (w, d) = (next() * 0.12, next() * 0.12);
+            m.add_box([x, y], [x + w, y + d], next() * 0.3);
+        }
+        for _ in 0..500 {
+            let (x, y, r) = (next() * 1.2 - 0.1, next() * 1.2 - 0.6, next() * 0.2);
+            let z = next() * 0.35 - 0.02;
+            let (lo, hi) = ([x - r, y - r], [x + r, y + r]);
+            let want: Vec<_> = m.columns_in(lo, hi).filter(|c| c.2 > z).collect();
+            let mut got: Vec<_> = m.columns_above(lo, hi, z).collect();
+            let key = |c: &([f64; 2], [f64; 2], f64)| (c.0[1], c.0[0]);
+            got.sort_by(|a, b| key(a).partial_cmp(&key(b)).unwrap());
+            assert_eq!(got, want, "rectangle {lo:?}..{hi:?}, z {z}");
+        }
+        assert_eq!(m.columns_above([0.0, -0.5], [1.0, 0.5], 0.31).count(), 0);
     }
 
     #[test]

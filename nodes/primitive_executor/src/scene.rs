@@ -220,13 +220,16 @@ impl Scene {
     pub fn hit(&self, centre: &Point3<f64>, radius: f64) -> Option<Point3<f64>> {
         let r = radius + self.margin;
         let (lo, hi) = ([centre.x - r, centre.y - r], [centre.x + r, centre.y + r]);
-        self.map.columns_in(lo, hi).find_map(|(a, b, top)| {
-            let dx = (a[0] - centre.x).max(centre.x - b[0]).max(0.0);
-            let dy = (a[1] - centre.y).max(centre.y - b[1]).max(0.0);
-            let dz = (centre.z - top).max(0.0);
-            (dx * dx + dy * dy + dz * dz < r * r)
-                .then(|| Point3::new((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0, top))
-        })
+        // a column whose top is not above centre.z - r is at least r below the centre
+        self.map
+            .columns_above(lo, hi, centre.z - r)
+            .find_map(|(a, b, top)| {
+                let dx = (a[0] - centre.x).max(centre.x - b[0]).max(0.0);
+                let dy = (a[1] - centre.y).max(centre.y - b[1]).max(0.0);
+                let dz = (centre.z - top).max(0.0);
+                (dx * dx + dy * dy + dz * dz < r * r)
+                    .then(|| Point3::new((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0, top))
+            })
     }
 }
 
