@@ -10,7 +10,8 @@
 #   scripts/train.sh quantize   add the int8 files (QDQ, calibrated on the validation split) to the exported model
 #   scripts/train.sh eval       evaluate the exported model on AED-sim in Rust (gat_eval, through ort), fp32 and int8
 #   scripts/train.sh ablate     the ablation study (configs/ablation.yaml) and its plot
-#   scripts/train.sh bench      params/FLOPs (Python) and ms per crop (Rust, ort)
+#   scripts/train.sh bench      params/FLOPs (Python), ms per crop (Rust, ort), and the same crops through
+#                               ort from Rust, onnxruntime from Python and PyTorch eager (gat runtimes)
 #   scripts/train.sh test       the training packages' tests (training/tests, training/target_classifier/tests)
 #   scripts/train.sh all        venv data train export eval
 #
@@ -174,6 +175,11 @@ step_bench() {
         --out "$results/cost_vit_b14_224.json"
     (cd "$repo" && GAT_MODEL_DIR="$model_dir" GAT_BENCH_JSON="$results/bench.json" \
         cargo bench --quiet ${GAT_BENCH_PROFILE:+--profile "$GAT_BENCH_PROFILE"} -p gat_segmenter --bench gat_infer)
+    # the same crops through ort from Rust, onnxruntime from Python and PyTorch eager, with their mIoU
+    step_data
+    (cd "$repo" && cargo build --quiet -p gat_segmenter --bin gat_eval)
+    gat runtimes --model "$model_dir" --data "$data/aed_sim" --count 720 \
+        --gat-eval "${CARGO_TARGET_DIR:-$repo/target}/debug/gat_eval" --json "$results/runtimes.json"
 }
 
 step_test() {
@@ -185,7 +191,7 @@ step_test() {
         MUJOCO_GL="${MUJOCO_GL:-osmesa}" "$py" -m pytest -q -p no:cacheprovider tests)
 }
 
-[ $# -ge 1 ] || { sed -n '2,22p' "$0"; exit 2; }
+[ $# -ge 1 ] || { sed -n '2,24p' "$0"; exit 2; }
 for s in "$@"; do
     case "$s" in
         venv) step_venv ;;
@@ -198,6 +204,6 @@ for s in "$@"; do
         bench) step_bench ;;
         test) step_test ;;
         all) step_export; step_eval ;;
-        *) log "unknown step $s"; sed -n '2,22p' "$0"; exit 2 ;;
+        *) log "unknown step $s"; sed -n '2,24p' "$0"; exit 2 ;;
     esac
 done

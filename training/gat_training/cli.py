@@ -50,6 +50,13 @@ def _quantize(a) -> int:
     return 0
 
 
+def _runtimes(a) -> int:
+    from .runtimes import compare
+
+    compare(a.model, a.data, a.gat_eval, count=a.count, rounds=a.rounds, out_json=a.json)
+    return 0
+
+
 def _evaluate(a) -> int:
     from .evaluate import evaluate_checkpoint
 
@@ -171,6 +178,15 @@ def main(argv=None) -> int:
                    help="override a config key (with --config), e.g. model.encoder=vit_b14")
     c.add_argument("--out")
     c.set_defaults(fn=_bench)
+
+    r = sub.add_parser("runtimes", help="ms per crop and mIoU: ort from Rust, onnxruntime from Python, PyTorch eager")
+    r.add_argument("--model", required=True, help="model folder (with its int8 files)")
+    r.add_argument("--data", required=True, help="crops to time and score (AED-sim)")
+    r.add_argument("--gat-eval", required=True, help="the gat_eval binary (cargo build -p gat_segmenter)")
+    r.add_argument("--count", type=int, default=96)
+    r.add_argument("--rounds", type=int, default=3)
+    r.add_argument("--json")
+    r.set_defaults(fn=_runtimes)
 
     a = ap.parse_args(argv)
     return a.fn(a)

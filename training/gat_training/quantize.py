@@ -80,7 +80,10 @@ def _feeds(inputs: list[str], rgb: np.ndarray, depth: np.ndarray, batch: int) ->
 
 
 def quantize_file(src: Path, dst: Path, inputs: list[str], rgb: np.ndarray, depth: np.ndarray,
-                  batch: int = 8) -> None:
+                  batch: int = 8) -> str:
+    """Quantises ``src`` into ``dst``; returns how the activation ranges were calibrated (the
+    percentile, or MinMax where onnxruntime's histogram cannot take a tensor: one that is constant
+    on every calibration crop)."""
     from onnxruntime.quantization import CalibrationDataReader, CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
@@ -90,11 +93,20 @@ def quantize_file(src: Path, dst: Path, inputs: list[str], rgb: np.ndarray, dept
     with tempfile.TemporaryDirectory() as tmp:
         pre = Path(tmp) / "pre.onnx"
         quant_pre_process(str(src), str(pre), skip_symbolic_shape=True)
-        quantize_static(str(pre), str(dst), Reader(_feeds(inputs, rgb, depth, batch)),
-                        quant_format=QuantFormat.QDQ, per_channel=True, reduce_range=True,
-                        op_types_to_quantize=list(QUANTIZED_OPS), nodes_to_exclude=float_nodes(src),
-                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        calibrate_method=CalibrationMethod.Percentile)
+        for method, said in ((CalibrationMethod.Percentile, "uint8, ranges from the 99.999th percentile (Percentile)"),
+                             (CalibrationMethod.MinMax, "uint8, MinMax (the percentile's histogram failed)")):
+            try:
+                quantize_static(str(pre), str(dst), Reader(_feeds(inputs, rgb, depth, batch)),
+                                quant_format=QuantFormat.QDQ, per_channel=True, reduce_range=True,
+                                op_types_to_quantize=list(QUANTIZED_OPS), nodes_to_exclude=float_nodes(src),
+                                activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                                calibrate_method=method)
+                return said
+            except ValueError as e:
+                if method != CalibrationMethod.Percentile:
+                    raise
+                log.warning("%s: percentile calibration failed (%s); MinMax ranges instead", src, e)
+    raise AssertionError("unreachable")
 
 
 def _agreement(model_dir: Path, f32: dict, f8: dict, rgb: np.ndarray, depth: np.ndarray, tau: float,
@@ -136,14 +148,14 @@ def quantize_model_dir(model_dir: str | Path, calib_dir: str | Path, count: int 
             stem = Path(f["file"]).stem
             f8 = {"file": f"{stem}_int8.onnx", "inputs": f["inputs"], "precision": "int8"}
             dst = model_dir / f8["file"]
-            quantize_file(model_dir / f["file"], dst, f["inputs"], rgb, depth)
+            activations = quantize_file(model_dir / f["file"], dst, f["inputs"], rgb, depth)
             f8["sha256"] = hashlib.sha256(dst.read_bytes()).hexdigest()
             f8["quantization"] = {
                 "format": "QDQ (onnxruntime.quantization.quantize_static)",
                 "ops": list(QUANTIZED_OPS),
                 "float": list(FLOAT_MODULES),
                 "weights": "int8, per output channel, 7 bits (reduce_range)",
-                "activations": "uint8, ranges from the 99.999th percentile (Percentile)",
+                "activations": activations,
                 "calibration": {"crops": count, "domain": calib.get("generator", {}).get("domain"),
                                 "seed": calib.get("generator", {}).get("seed")},
                 "vs_fp32_on_golden": _agreement(model_dir, f, f8, g_rgb, g_depth, meta["tau"],

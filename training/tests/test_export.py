@@ -106,6 +106,9 @@ def test_quantize_adds_int8_files_metadata_and_goldens(tmp_path):
     from gat_training.quantize import quantize_model_dir
 
     m = GAT(ModelConfig(pretrained=False))
+    with torch.no_grad():  # no branch left constant: a constant tensor has no range to calibrate
+        for p in m.parameters():
+            p.add_(torch.randn_like(p) * 0.02)
     ck = tmp_path / "model.pt"
     save_checkpoint(ck, m, {}, {"iter": 0})
     crops = tmp_path / "crops"
@@ -135,3 +138,42 @@ def test_quantize_adds_int8_files_metadata_and_goldens(tmp_path):
     assert set(again["files"]) == set(meta["files"])
     with pytest.raises(ValueError, match="precision"):
         quantize_model_dir(out, crops, precision="int4")
+
+
+def test_the_exported_graph_loads_back_into_pytorch(tmp_path):
+    """`runtimes` runs PyTorch eager on the exported graph's own weights: they must give the scores."""
+    from gat_training.runtimes import torch_from_onnx
+
+    m = GAT(ModelConfig(pretrained=False, dfi_locality=False))
+    with torch.no_grad():  # every parameter its own value, as in a trained model
+        for p in m.parameters():
+            p.add_(torch.randn_like(p) * 0.02)
+    ck = tmp_path / "model.pt"
+    save_checkpoint(ck, m, {}, {"iter": 0})
+    crops = tmp_path / "crops"
+    _fake_crops(crops)
+    out = export_model_dir(ck, tmp_path / "model", golden_dir=crops)
+    back, meta = torch_from_onnx(out)
+    rgb = torch.randn(2, 3, 224, 224)
+    depth = torch.rand(2, 1, 224, 224) * 0.3 + 0.6
+    m.eval()
+    with torch.no_grad():
+        want = m.probabilities(m(rgb, depth, use_dfi=True))
+        got = back(rgb, depth)
+    assert meta["name"] == "model"
+    assert (got - want).abs().max() < 1e-4
+
+
+def test_quantize_falls_back_to_minmax_where_a_tensor_is_constant(tmp_path):
+    """A fresh GAT's zero-initialised branches give constant tensors, which onnxruntime's percentile
+    histogram refuses: the quantiser then takes MinMax ranges and says so."""
+    from gat_training.quantize import quantize_model_dir
+
+    ck = tmp_path / "model.pt"
+    save_checkpoint(ck, GAT(ModelConfig(pretrained=False)), {}, {"iter": 0})
+    crops = tmp_path / "crops"
+    _fake_crops(crops, n=2)
+    out = export_model_dir(ck, tmp_path / "model", golden_dir=crops)
+    meta = quantize_model_dir(out, crops, count=2)
+    assert "MinMax" in meta["files"]["with_depth_int8"]["quantization"]["activations"]
+    assert (out / meta["files"]["with_depth_int8"]["file"]).exists()
