@@ -18,6 +18,11 @@ Runtime with 1 and 2 threads, the detector's classifier in int8 (default) and fp
 start-up warm-up on and off. The first run of each launch is reported alone and left out of the
 percentiles.
 
+Part "scaling": the whole cell with the defaults on the same task with 2, 3, 5, 10 and 15 objects
+in view (launch_configs/scenes/scaling/knife_cake_N.yaml; "cut cake" needs the knife and the cake,
+so 2 is the fewest), `--trials` launches per scene, interleaved; a table and a PNG plot
+(task_latency_scaling.png) of the milestones against the objects in view.
+
 Writes out/bench/task_latency.{json,md} and prints the markdown table. Run it through
 `scripts/bench.sh task` (private network namespace, set-up included).
 """
@@ -150,20 +155,27 @@ SIM_CONFIGS = [("defaults: sim bridge under SCHED_IDLE at nice 19, GAT 2 threads
                ("GAT in fp32 (the float graph, not the int8 one)", ["gat_precision:=fp32"])]
 
 
-def sim_trial_in_netns(seed: int, args: list[str]) -> dict:
+SCALING = [2, 3, 5, 10, 15]
+
+
+def scaling_scene(n: int) -> Path:
+    return LAUNCH / "scenes" / "scaling" / f"knife_cake_{n}.yaml"
+
+
+def sim_trial_in_netns(seed: int, args: list[str], scene: Path = SCENE) -> dict:
     """sim_trial in a network namespace of its own (this script again, under scripts/netns.sh), so
     that no trial sees the DDS participants a previous one left behind (and that a user's
     AFFGRASP_NETNS_MULTICAST applies to every trial)."""
     env = {k: v for k, v in os.environ.items() if k != "AFFGRASP_NETNS"}
     p = subprocess.run([str(REPO / "scripts" / "netns.sh"), sys.executable, __file__, "--one-sim-trial",
-                        json.dumps({"seed": seed, "args": args})], env=env, capture_output=True, text=True,
+                        json.dumps({"seed": seed, "args": args, "scene": str(scene)})], env=env, capture_output=True, text=True,
                        timeout=300)
     if p.returncode != 0:
         raise RuntimeError(f"sim trial failed:\n{p.stdout[-4000:]}\n{p.stderr[-4000:]}")
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-def sim_trial(domain: int, seed: int, args: list[str]) -> dict:
+def sim_trial(domain: int, seed: int, args: list[str], scene: Path = SCENE) -> dict:
     """One launch of the whole cell; the task published once; times up to the first motion."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
@@ -172,7 +184,7 @@ def sim_trial(domain: int, seed: int, args: list[str]) -> dict:
     from std_msgs.msg import String
     from trajectory_msgs.msg import JointTrajectory
 
-    l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={SCENE}", f"seed:={seed}", *args], domain)
+    l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={scene}", f"seed:={seed}", *args], domain)
     ctx = rclpy.Context()
     try:
         l.wait_up()
@@ -292,7 +304,7 @@ def main() -> int:
     a = ap.parse_args()
     if a.one_sim_trial:
         t = json.loads(a.one_sim_trial)
-        print(json.dumps(sim_trial(40 + os.getpid() % 50, t["seed"], t["args"])))
+        print(json.dumps(sim_trial(40 + os.getpid() % 50, t["seed"], t["args"], Path(t["scene"]))))
         return 0
     parts = a.parts.split(",")
     a.out.mkdir(parents=True, exist_ok=True)
@@ -307,6 +319,14 @@ def main() -> int:
                 log(f"sim trial {i + 1}/{a.trials}: {s['label']}")
                 s["trials"].append(sim_trial_in_netns(i + 1, s["args"]))
         results["sim"] = sims
+    if "scaling" in parts:
+        rows = [{"objects": n, "scene": str(scaling_scene(n).relative_to(REPO)), "trials": []} for n in SCALING]
+        for i in range(a.trials):
+            for row in rows:
+                log(f"scaling trial {i + 1}/{a.trials}: {row['objects']} objects in view")
+                row["trials"].append(sim_trial_in_netns(i + 1, [], scaling_scene(row["objects"])))
+        results["scaling"] = rows
+        plot_scaling(rows, a.out / "task_latency_scaling.png")
     if "replay" in parts:
         configs = []
         with tempfile.TemporaryDirectory() as tmp:
@@ -321,6 +341,53 @@ def main() -> int:
     (a.out / "task_latency.md").write_text(md)
     print(md)
     return 0
+
+
+MILESTONES = [("detected", "detected"), ("segmented", "segmented"), ("grasp_chosen", "grasp chosen"),
+              ("first_command", "first arm trajectory"), ("first_motion", "first arm motion")]
+
+
+def plot_scaling(rows: list[dict], path: Path) -> None:
+    """A PNG line plot (PIL): each milestone's p50 against the objects in view, grasp chosen's p99
+    dashed, and the issue's 250 ms line."""
+    from PIL import Image, ImageDraw
+
+    w, h, left, right, top, bottom = 760, 460, 70, 190, 30, 50
+    xs = [r["objects"] for r in rows]
+    series = [(label, [pct([t[key] for t in r["trials"]], 50) for r in rows], False) for key, label in MILESTONES]
+    series.append(("grasp chosen p99", [pct([t["grasp_chosen"] for t in r["trials"]], 99) for r in rows], True))
+    ymax = max(300.0, max(max(v) for _, v, _ in series)) * 1.1
+    img = Image.new("RGB", (w, h), "white")
+    d = ImageDraw.Draw(img)
+
+    def at(x, y):
+        return (left + (x - xs[0]) / (xs[-1] - xs[0]) * (w - left - right), h - bottom - y / ymax * (h - top - bottom))
+
+    d.rectangle([left, top, w - right, h - bottom], outline="black")
+    for yv in range(0, int(ymax) + 1, 50):
+        d.line([at(xs[0], yv), at(xs[-1], yv)], fill=(230, 230, 230))
+        d.text((left - 40, at(xs[0], yv)[1] - 6), f"{yv}", fill="black")
+    for x in xs:
+        d.text((at(x, 0)[0] - 4, h - bottom + 6), str(x), fill="black")
+    d.text((left + 150, h - 22), "objects in view; ms from the task's publication (p50)", fill="black")
+    d.line([at(xs[0], 250), at(xs[-1], 250)], fill=(200, 0, 0))
+    d.text((w - right + 8, at(xs[-1], 250)[1] - 6), "250 ms", fill=(200, 0, 0))
+    colours = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75), (44, 160, 44)]
+    for k, (label, v, dashed) in enumerate(series):
+        pts = [at(x, y) for x, y in zip(xs, v)]
+        for a_, b_ in zip(pts, pts[1:]):
+            if dashed:
+                for f in range(0, 10, 2):
+                    p0 = (a_[0] + (b_[0] - a_[0]) * f / 10, a_[1] + (b_[1] - a_[1]) * f / 10)
+                    p1 = (a_[0] + (b_[0] - a_[0]) * (f + 1) / 10, a_[1] + (b_[1] - a_[1]) * (f + 1) / 10)
+                    d.line([p0, p1], fill=colours[k], width=2)
+            else:
+                d.line([a_, b_], fill=colours[k], width=2)
+        for p_ in pts:
+            d.ellipse([p_[0] - 3, p_[1] - 3, p_[0] + 3, p_[1] + 3], fill=colours[k])
+        d.line([(w - right + 8, top + 12 + 18 * k), (w - right + 28, top + 12 + 18 * k)], fill=colours[k], width=2)
+        d.text((w - right + 34, top + 6 + 18 * k), label, fill="black")
+    img.save(path)
 
 
 def report(r: dict) -> str:
@@ -347,6 +414,17 @@ def report(r: dict) -> str:
         for n in names:
             v = [x["rss_mib"].get(n) for x in t if x["rss_mib"].get(n) is not None]
             lines.append(f"| {n} | {max(v):.0f} |")
+    if "scaling" in r:
+        rows = r["scaling"]
+        lines += ["", f"## Objects in view, the defaults ({len(rows[0]['trials'])} launches per scene), ms from the "
+                  "task's publication (p50; p99 for grasp chosen)", "",
+                  "| objects | " + " | ".join(label for _, label in MILESTONES) + " | grasp chosen p99 |",
+                  "|---|" + "---|" * (len(MILESTONES) + 1)]
+        for row in rows:
+            t = row["trials"]
+            lines.append(f"| {row['objects']} | " + " | ".join(f"{pct([x[k] for x in t], 50):.1f}" for k, _ in MILESTONES)
+                         + f" | {pct([x['grasp_chosen'] for x in t], 99):.1f} |")
+        lines += ["", "Plot: task_latency_scaling.png."]
     if "replay" in r:
         c = r["replay"]
         base = c[0]  # the cell's defaults
