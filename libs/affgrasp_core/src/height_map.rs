@@ -147,9 +147,11 @@ impl HeightMap {
 
     /// Raises every cell that overlaps the rectangle `lo`..`hi` to `z`: a box standing there.
     pub fn add_box(&mut self, lo: [f64; 2], hi: [f64; 2], z: f64) {
-        let cells: Vec<_> = self.cells_in(lo, hi).collect();
-        for (i, j) in cells {
-            self.raise(i, j, z as f32);
+        let (xs, ys) = self.ranges(lo, hi);
+        for j in ys {
+            for i in xs.clone() {
+                self.raise(i, j, z as f32);
+            }
         }
     }
 

@@ -49,6 +49,13 @@ fn labels(path: &Path) -> Vec<u8> {
         .data
 }
 
+/// The ground-truth labels of the golden crops `ids`.
+fn golden_truth(ids: &[String]) -> Vec<Vec<u8>> {
+    ids.iter()
+        .map(|id| labels(&golden_dir().join("label").join(format!("{id}.png"))))
+        .collect()
+}
+
 /// The golden predictions (decoded labels) of the fp32 graph recorded at export time for crop `id`.
 fn golden_prediction(id: &str, depth: bool) -> Vec<u8> {
     golden_prediction_of(id, depth, "fp32")
@@ -223,10 +230,7 @@ fn gat_eval_reports_the_shipped_models_golden_scores_and_writes_a_grid() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let grid = tmp.path().join("grid.png");
     let ids = golden_ids();
-    let gt: Vec<Vec<u8>> = ids
-        .iter()
-        .map(|id| labels(&golden_dir().join("label").join(format!("{id}.png"))))
-        .collect();
+    let gt = golden_truth(&ids);
     for depth in [true, false] {
         let report = run_eval(&golden_dir(), depth, tmp.path(), Some(&grid));
         assert_eq!(report["count"], ids.len());
@@ -290,10 +294,7 @@ fn gat_eval_reports_the_shipped_models_golden_scores_and_writes_a_grid() {
 fn gat_eval_runs_the_int8_graphs_and_reports_their_golden_predictions() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let ids = golden_ids();
-    let gt: Vec<Vec<u8>> = ids
-        .iter()
-        .map(|id| labels(&golden_dir().join("label").join(format!("{id}.png"))))
-        .collect();
+    let gt = golden_truth(&ids);
     for depth in [true, false] {
         let report = run_eval_at(&golden_dir(), depth, "int8", tmp.path(), None);
         assert_eq!(report["precision"], "int8");
