@@ -23,11 +23,11 @@ def serves(writer, reader) -> bool:
 
 def readers_matched(node, pub, nodes=("primitive_executor",)) -> bool:
     """Whether `pub` has matched the readers of `nodes` and every other reader of its topic the
-    graph of `node` shows that its QoS can serve. A count above zero is not enough:
-    `/affgrasp/task` has two such readers (the executor's and debug_overlay's), and a volatile
-    writer never sends a sample to a reader it matched after the write. Under packet loss one
-    match can come seconds before the other, and a task published in between never reached the
-    reader matched late."""
+    graph of `node` shows that its QoS can serve. A count above zero is not enough: a topic may
+    have several such readers (the executor reads `/affgrasp/task` twice, volatile and transient
+    local), and a volatile writer never sends a sample to a reader it matched after the write.
+    Under packet loss one match can come seconds before the other, and a message published in
+    between never reached the reader matched late."""
     readers = [e for e in node.get_subscriptions_info_by_topic(pub.topic_name) if serves(pub.qos_profile, e.qos_profile)]
     named = {e.node_name for e in readers}
     return all(n in named for n in nodes) and pub.get_subscription_count() >= len(readers)

@@ -31,6 +31,7 @@ TOPICS = {
                                          {"sim_bridge"}),
     "/gripper_controller/joint_trajectory": ("trajectory_msgs/msg/JointTrajectory", {"primitive_executor"},
                                              {"sim_bridge"}),
+    "/primitive_executor/task": ("std_msgs/msg/String", {"primitive_executor"}, {"debug_overlay"}),
     "/affgrasp/status": ("diagnostic_msgs/msg/DiagnosticStatus", {"primitive_executor"}, set()),
     "/affgrasp/task": ("std_msgs/msg/String", set(), {"primitive_executor"}),
     "/primitive_executor/pick_pose": ("geometry_msgs/msg/PoseStamped", set(), {"primitive_executor"}),

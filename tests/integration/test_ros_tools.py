@@ -100,7 +100,7 @@ def test_tf_robot_description_and_markers_of_a_running_task(launch, client_for):
 
     status = StatusLog(c)
     pub = n.create_publisher(String, "/affgrasp/task", 10)
-    c.wait_matched(pub, "primitive_executor", "debug_overlay")  # the overlay marks the task's target
+    c.wait_matched(pub)
     pub.publish(String(data="cut cake"))
     c.spin_until(lambda: status.find("grasp chosen", "done") or status.failure(), 150, "the grasp chosen")
     assert status.failure() is None, status.text()

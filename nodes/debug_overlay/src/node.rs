@@ -8,7 +8,7 @@
 //! | in | `/camera/color/image_raw` | sensor_msgs/Image | sensor data |
 //! | in | `/camera/color/camera_info` | sensor_msgs/CameraInfo | sensor data |
 //! | in | `/camera/depth/image_raw`, `/camera/depth/camera_info` | sensor_msgs | sensor data |
-//! | in | `/affgrasp/task` | std_msgs/String | reliable, depth 1 |
+//! | in | `/primitive_executor/task` | std_msgs/String (the task the executor accepted) | reliable, transient local, depth 1 |
 //! | in | `/primitive_executor/chosen_grasp` | geometry_msgs/PoseStamped | reliable, transient local, depth 1 |
 //! | in | `/detector/detections` | affgrasp_msgs/ObjectDetectionArray | reliable, transient local, depth 1 |
 //! | in | `/gat_segmenter/affordance_masks` | affgrasp_msgs/AffordanceSegmentation | reliable, transient local, depth 1 |
@@ -132,7 +132,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         .subscription::<GraspCandidateArray>("/grasp_proposer/grasp_candidates", qos::latched())?;
     let depth_sub = node.subscription::<Image>(DEPTH_TOPIC, qos::sensor_data())?;
     let depth_info_sub = node.subscription::<CameraInfo>(DEPTH_INFO_TOPIC, qos::sensor_data())?;
-    let task_sub = node.subscription::<String>("/affgrasp/task", qos::reliable(1))?;
+    let task_sub = node.subscription::<String>("/primitive_executor/task", qos::latched())?;
     let chosen_sub =
         node.subscription::<PoseStamped>("/primitive_executor/chosen_grasp", qos::latched())?;
     let image_pub = node.publisher::<Image>("~/image", qos::sensor_data())?;

@@ -10,6 +10,7 @@
 //! | out | `/gripper_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
 //! | out | `/affgrasp/status` | diagnostic_msgs/DiagnosticStatus | reliable, depth 50 |
 //! | out | `~/chosen_grasp` | geometry_msgs/PoseStamped (the tcp at the grasp a task chose) | reliable, transient local, depth 1 |
+//! | out | `~/task` | std_msgs/String (the task string last accepted) | reliable, transient local, depth 1 |
 
 use std::future::Future;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -412,6 +413,9 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         last: Default::default(),
     };
 
+    // The task being run, latched: a viewer that matched `/affgrasp/task`'s publisher late (or
+    // started after it) still labels the scene with it.
+    let accepted_task = node.publisher::<String>("~/task", qos::latched())?;
     let (job_tx, mut job_rx) = mpsc::channel::<Goal>(1);
     let refusals = Status {
         publisher: node.publisher::<DiagnosticStatus>("/affgrasp/status", qos::reliable(50))?,
@@ -496,6 +500,11 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
             continue;
         }
         refusals.say(job.kind(), Stage::Accept, GoalState::Done, "");
+        if let Goal::Task(t) = &job {
+            if let Err(e) = accepted_task.publish(t.clone()) {
+                tracing::warn!("accepted task not published: {e:?}");
+            }
+        }
         if job_tx.send(job).await.is_err() {
             break;
         }
