@@ -16,6 +16,7 @@ arguments:
   gat_depth: {default: "true", description: "run GAT's depth feature injector (false: RGB only; perception.yaml)"}
   grasp_area: {default: "part", description: "grasps on the graspable part, or whole_object (perception.yaml)"}
   gat_min_score: {default: "0.75", description: "least GAT score for an object to be chosen (perception.yaml)"}
+  gat_skip_non_tools: {default: "true", description: "no GAT crop for a candidate the classifier surely names as no tool (perception.yaml)"}
   object_choice: {default: "gat", description: "who chooses the object: gat, or classifier (cell_sim.yaml)"}
 include:
   - file: "$(dirname)/cell_sim.yaml"
@@ -25,4 +26,4 @@ include:
     arguments: {gat_model: "$(arg gat_model)", gat_threads: "$(arg gat_threads)", gat_precision: "$(arg gat_precision)",
                   warmup_crops: "$(arg warmup_crops)", gat_spin: "$(arg gat_spin)",
                   gat_depth: "$(arg gat_depth)", grasp_area: "$(arg grasp_area)",
-                  gat_min_score: "$(arg gat_min_score)"}
+                  gat_min_score: "$(arg gat_min_score)", gat_skip_non_tools: "$(arg gat_skip_non_tools)"}

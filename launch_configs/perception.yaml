@@ -16,6 +16,7 @@ arguments:
   gat_threads: {default: "2", description: "ONNX Runtime intra-op threads of the GAT segmenter"}
   gat_precision: {default: "int8", description: "the GAT model's file: int8 (quantised, the model folder's default) or fp32"}
   gat_min_score: {default: "0.75", description: "least GAT score for an object to be chosen (0..1)"}
+  gat_skip_non_tools: {default: "true", description: "no GAT crop for a candidate the classifier surely names as no tool (a target or distractor kind)"}
   grasp_area: {default: "part", description: "where grasps are sampled: part (the graspable part) or whole_object (both parts: the trials' grasp-only baseline)"}
   detector_precision: {default: "int8", description: "the detector's target classifier file: int8 (quantised) or fp32"}
   gat_spin: {default: "true", description: "the GAT segmenter's idle ONNX Runtime threads spin-wait for work during a run (false: they sleep)"}
@@ -38,6 +39,7 @@ nodes:
       model_dir: "$(arg gat_model)"
       use_depth: "$(arg gat_depth)"       # run the depth feature injector (the full GAT)
       min_score: "$(arg gat_min_score)"   # least score for an object to be chosen
+      skip_non_tools: "$(arg gat_skip_non_tools)"  # no crop for a bottle named surely
       precision: "$(arg gat_precision)"   # int8 (quantised) or fp32
       threads: "$(arg gat_threads)"       # ONNX Runtime intra-op threads
       spin_wait: "$(arg gat_spin)"        # idle intra-op threads spin (faster on free cores, costly on busy ones)

@@ -3,7 +3,8 @@ first motion, with five objects in view (launch_configs/scenes/knife_cake_clutte
 
 Part "sim": the whole cell (full_cell.yaml) in simulation, once per trial and configuration
 (SIM_CONFIGS, interleaved: the defaults, GAT threads without spin-waiting, the sim bridge at
-niceness 19 or 0 without SCHED_IDLE, GAT at 1 thread), each trial in a network namespace of its own
+niceness 19 or 0 without SCHED_IDLE, GAT at 1 thread, GAT in fp32, every
+candidate segmented), each trial in a network namespace of its own
 (scripts/netns.sh). Once the nodes have logged `ready:` (after their warm-up) and a
 second has passed, a real rclpy client
 publishes "cut cake" on /affgrasp/task and times, on its own clock, the executor's statuses
@@ -18,10 +19,15 @@ Runtime with 1 and 2 threads, the detector's classifier in int8 (default) and fp
 start-up warm-up on and off. The first run of each launch is reported alone and left out of the
 percentiles.
 
-Part "scaling": the whole cell with the defaults on the same task with 2, 3, 5, 10 and 15 objects
-in view (launch_configs/scenes/scaling/knife_cake_N.yaml; "cut cake" needs the knife and the cake,
-so 2 is the fewest), `--trials` launches per scene, interleaved; a table and a PNG plot
-(task_latency_scaling.png) of the milestones against the objects in view.
+Part "scaling": the whole cell on the same task with 2, 3, 5, 10 and 15 objects in view
+(launch_configs/scenes/scaling/knife_cake_N.yaml; "cut cake" needs the knife and the cake, so 2 is
+the fewest), with the defaults and with every candidate segmented (SCALING_CONFIGS), `--trials`
+launches per scene and row, interleaved; a table and a PNG plot (task_latency_scaling.png) of the
+milestones against the objects in view.
+
+Part "idle": the whole cell given no task, once every node is ready: the CPU of each process of the
+launch over `--idle-seconds` (utime + stime from /proc), with the defaults, the camera at 5 Hz and
+camera frames by unicast (IDLE_CONFIGS), `--trials` launches per row, interleaved.
 
 Writes out/bench/task_latency.{json,md} and prints the markdown table. Run it through
 `scripts/bench.sh task` (private network namespace, set-up included).
@@ -152,10 +158,14 @@ SIM_CONFIGS = [("defaults: sim bridge under SCHED_IDLE at nice 19, GAT 2 threads
                ("sim bridge at nice 0, not SCHED_IDLE, no spin-wait (the defaults until 2026-12-16, 20:00)",
                 ["sim_nice:=0", "sim_idle:=false", "gat_spin:=false"]),
                ("GAT 1 thread", ["gat_threads:=1"]),
-               ("GAT in fp32 (the float graph, not the int8 one)", ["gat_precision:=fp32"])]
+               ("GAT in fp32 (the float graph, not the int8 one)", ["gat_precision:=fp32"]),
+               ("every candidate segmented (no skipping of surely named non-tools)", ["gat_skip_non_tools:=false"])]
 
 
 SCALING = [2, 3, 5, 10, 15]
+# Part scaling, side by side: (label, full_cell.yaml arguments); the first is the cell's defaults.
+SCALING_CONFIGS = [("defaults", []),
+                   ("every candidate segmented", ["gat_skip_non_tools:=false"])]
 
 
 def scaling_scene(n: int) -> Path:
@@ -258,6 +268,64 @@ def sim_trial(domain: int, seed: int, args: list[str], scene: Path = SCENE) -> d
         l.stop()
 
 
+# Part idle, side by side: (label, full_cell.yaml arguments, environment); the first is the defaults.
+IDLE_CONFIGS = [("defaults: camera at 15 Hz", [], {}),
+                ("camera at 5 Hz", ["rate:=5.0"], {}),
+                ("camera frames by unicast (AFFGRASP_NETNS_MULTICAST=off)", [], {"AFFGRASP_NETNS_MULTICAST": "off"})]
+
+
+def cpu_ticks(pgid: int) -> dict[str, int]:
+    """utime + stime (clock ticks, all threads) of every process in the process group `pgid`, by
+    its command name."""
+    out: dict[str, int] = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        comm = stat[stat.index("(") + 1:stat.rindex(")")]
+        f = stat.rsplit(")", 1)[1].split()
+        if int(f[2]) != pgid:  # fields after the name: state, ppid, pgrp, ... utime (12), stime (13)
+            continue
+        out[f"{comm} ({entry.name})"] = int(f[11]) + int(f[12])
+    return out
+
+
+def idle_trial(domain: int, args: list[str], seconds: float) -> dict:
+    """One launch of the whole cell that is given no task: once every node is ready and 3 s have
+    passed, the CPU each process of the launch uses over `seconds`, in % of one core."""
+    l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={SCENE}", *args], domain)
+    try:
+        l.wait_up()
+        l.wait_ready(READY_NODES)
+        time.sleep(3.0)
+        names = {pid: name for name, pid in l.node_pids().items()}
+        t0, a = time.monotonic(), cpu_ticks(l.proc.pid)
+        time.sleep(seconds)
+        t1, b = time.monotonic(), cpu_ticks(l.proc.pid)
+    finally:
+        l.stop()
+    hz = os.sysconf("SC_CLK_TCK")
+    per = {}
+    for key, ticks in b.items():
+        pid = int(key.rsplit("(", 1)[1].rstrip(")"))
+        name = names.get(pid, "affgrasp_launch" if pid == l.proc.pid else key)
+        per[name] = per.get(name, 0.0) + (ticks - a.get(key, 0)) / hz / (t1 - t0) * 100
+    return {"cpu_pct": per, "total_pct": sum(per.values())}
+
+
+def idle_trial_in_netns(args: list[str], env_extra: dict, seconds: float) -> dict:
+    env = {k: v for k, v in os.environ.items() if k != "AFFGRASP_NETNS"} | env_extra
+    p = subprocess.run([str(REPO / "scripts" / "netns.sh"), sys.executable, __file__, "--one-idle-trial",
+                        json.dumps({"args": args, "seconds": seconds})], env=env, capture_output=True, text=True,
+                       timeout=300)
+    if p.returncode != 0:
+        raise RuntimeError(f"idle trial failed:\n{p.stdout[-4000:]}\n{p.stderr[-4000:]}")
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
 # (GAT depth injector, GAT precision, ort threads of the segmenter, detector classifier precision,
 # model warm-up crops); the first is the cell's default and the base of the ratios
 REPLAY_CONFIGS = [(True, "int8", 2, "int8", 8), (True, "fp32", 2, "int8", 8), (True, "int8", 1, "int8", 8),
@@ -285,9 +353,9 @@ def replay_config(domain: int, depth: bool, gat_precision: str, threads: int, pr
     finally:
         l.stop()
     measured = doc["runs"][1:]
-    crops = len(measured[0]["detections"]) - 1  # every object but the target is segmented
+    crops = measured[0]["crops"]  # the candidates the GAT segmented
     stages = {k: [r["ms"][k] for r in measured] for k in ("detect", "segment", "grasps", "total")}
-    stages["segment_per_crop"] = [v / crops for v in stages["segment"]]
+    stages["segment_per_crop"] = [v / r["crops"] for v, r in zip(stages["segment"], measured)]
     return {"depth": depth, "gat_precision": gat_precision, "threads": threads, "precision": precision,
             "warmup_crops": warmup,
             "runs": len(measured), "crops": crops, "chosen": measured[0]["chosen"], "ms": stages,
@@ -300,11 +368,17 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=30, help="perception runs per configuration (part replay)")
     ap.add_argument("--parts", default="sim,replay")
     ap.add_argument("--out", type=Path, default=REPO / "out" / "bench")
+    ap.add_argument("--idle-seconds", type=float, default=10.0, help="CPU sampling window of part idle")
     ap.add_argument("--one-sim-trial", metavar="JSON", help=argparse.SUPPRESS)  # sim_trial_in_netns
+    ap.add_argument("--one-idle-trial", metavar="JSON", help=argparse.SUPPRESS)  # idle_trial_in_netns
     a = ap.parse_args()
     if a.one_sim_trial:
         t = json.loads(a.one_sim_trial)
         print(json.dumps(sim_trial(40 + os.getpid() % 50, t["seed"], t["args"], Path(t["scene"]))))
+        return 0
+    if a.one_idle_trial:
+        t = json.loads(a.one_idle_trial)
+        print(json.dumps(idle_trial(40 + os.getpid() % 50, t["args"], t["seconds"])))
         return 0
     parts = a.parts.split(",")
     a.out.mkdir(parents=True, exist_ok=True)
@@ -320,13 +394,21 @@ def main() -> int:
                 s["trials"].append(sim_trial_in_netns(i + 1, s["args"]))
         results["sim"] = sims
     if "scaling" in parts:
-        rows = [{"objects": n, "scene": str(scaling_scene(n).relative_to(REPO)), "trials": []} for n in SCALING]
+        rows = [{"objects": n, "scene": str(scaling_scene(n).relative_to(REPO)), "label": label, "args": args,
+                 "trials": []} for label, args in SCALING_CONFIGS for n in SCALING]
         for i in range(a.trials):
             for row in rows:
-                log(f"scaling trial {i + 1}/{a.trials}: {row['objects']} objects in view")
-                row["trials"].append(sim_trial_in_netns(i + 1, [], scaling_scene(row["objects"])))
+                log(f"scaling trial {i + 1}/{a.trials}: {row['objects']} objects in view, {row['label']}")
+                row["trials"].append(sim_trial_in_netns(i + 1, row["args"], scaling_scene(row["objects"])))
         results["scaling"] = rows
         plot_scaling(rows, a.out / "task_latency_scaling.png")
+    if "idle" in parts:
+        idles = [{"label": label, "args": args, "env": env, "trials": []} for label, args, env in IDLE_CONFIGS]
+        for i in range(a.trials):
+            for x in idles:
+                log(f"idle trial {i + 1}/{a.trials}: {x['label']}")
+                x["trials"].append(idle_trial_in_netns(x["args"], x["env"], a.idle_seconds))
+        results["idle"] = idles
     if "replay" in parts:
         configs = []
         with tempfile.TemporaryDirectory() as tmp:
@@ -352,10 +434,15 @@ def plot_scaling(rows: list[dict], path: Path) -> None:
     dashed, and the issue's 250 ms line."""
     from PIL import Image, ImageDraw
 
-    w, h, left, right, top, bottom = 760, 460, 70, 190, 30, 50
-    xs = [r["objects"] for r in rows]
-    series = [(label, [pct([t[key] for t in r["trials"]], 50) for r in rows], False) for key, label in MILESTONES]
-    series.append(("grasp chosen p99", [pct([t["grasp_chosen"] for t in r["trials"]], 99) for r in rows], True))
+    w, h, left, right, top, bottom = 760, 460, 70, 250, 30, 50
+    configs = list(dict.fromkeys(r.get("label", "defaults") for r in rows))
+    defaults = [r for r in rows if r.get("label", "defaults") == configs[0]]
+    xs = [r["objects"] for r in defaults]
+    series = [(label, [pct([t[key] for t in r["trials"]], 50) for r in defaults], False) for key, label in MILESTONES]
+    series.append(("grasp chosen p99", [pct([t["grasp_chosen"] for t in r["trials"]], 99) for r in defaults], True))
+    for c in configs[1:]:
+        series.append((f"grasp chosen, {c}", [pct([t["grasp_chosen"] for t in r["trials"]], 50)
+                                              for r in rows if r.get("label") == c], True))
     ymax = max(300.0, max(max(v) for _, v, _ in series)) * 1.1
     img = Image.new("RGB", (w, h), "white")
     d = ImageDraw.Draw(img)
@@ -372,7 +459,8 @@ def plot_scaling(rows: list[dict], path: Path) -> None:
     d.text((left + 150, h - 22), "objects in view; ms from the task's publication (p50)", fill="black")
     d.line([at(xs[0], 250), at(xs[-1], 250)], fill=(200, 0, 0))
     d.text((w - right + 8, at(xs[-1], 250)[1] - 6), "250 ms", fill=(200, 0, 0))
-    colours = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75), (44, 160, 44)]
+    colours = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75), (44, 160, 44),
+               (127, 127, 127), (23, 190, 207)]
     for k, (label, v, dashed) in enumerate(series):
         pts = [at(x, y) for x, y in zip(xs, v)]
         for a_, b_ in zip(pts, pts[1:]):
@@ -416,15 +504,33 @@ def report(r: dict) -> str:
             lines.append(f"| {n} | {max(v):.0f} |")
     if "scaling" in r:
         rows = r["scaling"]
-        lines += ["", f"## Objects in view, the defaults ({len(rows[0]['trials'])} launches per scene), ms from the "
+        base = {row["objects"]: row for row in rows if row.get("label", "defaults") == rows[0].get("label", "defaults")}
+        lines += ["", f"## Objects in view ({len(rows[0]['trials'])} launches per scene and row), ms from the "
                   "task's publication (p50; p99 for grasp chosen)", "",
-                  "| objects | " + " | ".join(label for _, label in MILESTONES) + " | grasp chosen p99 |",
-                  "|---|" + "---|" * (len(MILESTONES) + 1)]
+                  "| objects | configuration | " + " | ".join(label for _, label in MILESTONES)
+                  + " | grasp chosen p99 | grasp chosen p50 vs the defaults |",
+                  "|---|---|" + "---|" * (len(MILESTONES) + 2)]
         for row in rows:
             t = row["trials"]
-            lines.append(f"| {row['objects']} | " + " | ".join(f"{pct([x[k] for x in t], 50):.1f}" for k, _ in MILESTONES)
-                         + f" | {pct([x['grasp_chosen'] for x in t], 99):.1f} |")
+            ratio = pct([x["grasp_chosen"] for x in t], 50) / pct([x["grasp_chosen"] for x in base[row["objects"]]["trials"]], 50)
+            lines.append(f"| {row['objects']} | {row.get('label', 'defaults')} | "
+                         + " | ".join(f"{pct([x[k] for x in t], 50):.1f}" for k, _ in MILESTONES)
+                         + f" | {pct([x['grasp_chosen'] for x in t], 99):.1f} | {ratio:.2f} |")
         lines += ["", "Plot: task_latency_scaling.png."]
+    if "idle" in r:
+        idles = r["idle"]
+        names = sorted({n for x in idles for t in x["trials"] for n in t["cpu_pct"]})
+        base = pct([t["total_pct"] for t in idles[0]["trials"]], 50)
+        lines += ["", f"## The idle cell (no task; {len(idles[0]['trials'])} launches per row, interleaved), CPU in % "
+                  "of one core, median over launches", "",
+                  "| configuration | " + " | ".join(names) + " | all | all vs the defaults |",
+                  "|---|" + "---|" * (len(names) + 2)]
+        for x in idles:
+            t = x["trials"]
+            total = pct([y["total_pct"] for y in t], 50)
+            lines.append(f"| {x['label']} | " + " | ".join(f"{pct([y['cpu_pct'].get(n, 0.0) for y in t], 50):.1f}"
+                                                         for n in names)
+                         + f" | **{total:.1f}** | {total / base:.2f} |")
     if "replay" in r:
         c = r["replay"]
         base = c[0]  # the cell's defaults
@@ -444,7 +550,7 @@ def report(r: dict) -> str:
                 f"| {pct(m['segment'], 50):.1f} / {pct(m['segment'], 99):.1f} | {pct(m['segment_per_crop'], 50):.1f} "
                 f"| {pct(m['grasps'], 50):.1f} / {pct(m['grasps'], 99):.1f} | {pct(m['total'], 50):.1f} / "
                 f"{pct(m['total'], 99):.1f} | {ratio:.2f} | {x['first_run_ms']['total']:.1f} |")
-        lines += ["", f"Crops per scene: {c[0]['crops']} (every detection but the target). Chosen: "
+        lines += ["", f"Crops per scene: {c[0]['crops']} (of the detections but the target, those the GAT segmented). Chosen: "
                   f"{c[0]['chosen']['object_id']}."]
     return "\n".join(lines) + "\n"
 

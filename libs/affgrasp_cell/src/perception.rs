@@ -180,6 +180,9 @@ pub struct Perceived {
     pub target: ObjectDetection,
     pub chosen: AffordanceSegmentation,
     pub grasps: GraspCandidateArray,
+    /// How many candidates the segmenter ran the GAT on (those with a score: it skips the ones
+    /// the classifier surely names as no tool).
+    pub crops: usize,
     pub times: StageTimes,
 }
 
@@ -290,6 +293,7 @@ impl PerceptionClients {
             return Err(fail("segment", r.message));
         }
         let chosen = r.chosen;
+        let crops = r.scores.iter().filter(|s| !s.is_nan()).count();
         on_milestone(Milestone::Segmented { chosen: &chosen });
 
         let t = Instant::now();
@@ -314,6 +318,7 @@ impl PerceptionClients {
             target: target_det,
             chosen,
             grasps: r.grasps,
+            crops,
             times,
         })
     }

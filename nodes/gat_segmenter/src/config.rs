@@ -7,6 +7,7 @@ use affgrasp_cell::params::Validate;
 use serde::Deserialize;
 
 use crate::model::Precision;
+use crate::segment::SegmentParams;
 
 fn d_true() -> bool {
     true
@@ -28,6 +29,9 @@ fn d_min_score() -> f32 {
 }
 fn d_margin() -> f64 {
     0.15
+}
+fn d_non_tool_score() -> f32 {
+    0.9
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -64,6 +68,13 @@ pub struct Config {
     /// Margin around an object's box in its crop, as a fraction of the box's long side.
     #[serde(default = "d_margin")]
     pub crop_margin: f64,
+    /// Skip the crops of candidates the detector's classifier names as no tool (a target or a
+    /// distractor kind of the object library) with at least `non_tool_min_score`.
+    #[serde(default = "d_true")]
+    pub skip_non_tools: bool,
+    /// The least classifier score for `skip_non_tools` (0..1).
+    #[serde(default = "d_non_tool_score")]
+    pub non_tool_min_score: f32,
     /// The camera service's shared settings (`camera.base_frame`, `camera.max_frame_age_s`,
     /// `camera.first_frame_wait_s`).
     #[serde(default)]
@@ -78,10 +89,25 @@ impl Validate for Config {
         if !(0.0..=1.0).contains(&self.min_score) {
             return Err("`min_score` must be in [0, 1]".into());
         }
+        if !(0.0..=1.0).contains(&self.non_tool_min_score) {
+            return Err("`non_tool_min_score` must be in [0, 1]".into());
+        }
         self.camera.validate()?;
         if !(self.crop_margin >= 0.0) {
             return Err("`crop_margin` must not be negative".into());
         }
         Ok(())
+    }
+}
+
+impl Config {
+    /// The parameters of each request's segmentation.
+    pub fn segment_params(&self) -> SegmentParams {
+        SegmentParams {
+            crop_margin: self.crop_margin,
+            min_area_px: self.min_area_px,
+            min_score: self.min_score,
+            skip_non_tools_above: self.skip_non_tools.then_some(self.non_tool_min_score),
+        }
     }
 }

@@ -78,9 +78,7 @@ impl CameraHandler for Segmenter {
             f.frame.info,
             &f.camera_in_base,
             &mut self.model,
-            self.cfg.crop_margin,
-            self.cfg.min_area_px,
-            self.cfg.min_score,
+            &self.cfg.segment_params(),
         )
     }
 

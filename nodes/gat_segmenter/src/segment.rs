@@ -10,7 +10,7 @@ use affgrasp_wire::standard::{CameraInfo, Image, Point};
 use nalgebra::{Isometry3, Point3};
 
 use crate::model::{Crop, GatModel, ModelError};
-use crate::selection::{choose, object_parts, Candidate};
+use crate::selection::{choose, object_parts, worth_segmenting, Candidate};
 
 /// Why a request has no segmentation. The text reaches `/affgrasp/status` unchanged.
 #[derive(Debug, thiserror::Error)]
@@ -181,7 +181,23 @@ fn centroid(
     })
 }
 
-#[allow(clippy::too_many_arguments)]
+/// How a request is segmented and its object chosen (the node's parameters).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentParams {
+    /// Margin around an object's box in its crop, as a fraction of the box's long side.
+    pub crop_margin: f64,
+    /// An object needs at least this many pixels decoded as the affordance to score.
+    pub min_area_px: usize,
+    /// No object is chosen below this score.
+    pub min_score: f32,
+    /// Candidates the detector's classifier names at least this confidently as no tool are not
+    /// segmented (`selection::worth_segmenting`); `None`: every candidate is.
+    pub skip_non_tools_above: Option<f32>,
+}
+
+/// Answers one request from its frame: crops the candidates worth segmenting, runs the GAT on
+/// them in one batch and chooses the object that best affords the request's affordance. The
+/// scores are in the request's order; a candidate not segmented scores NaN.
 pub fn segment(
     req: &SegmentAffordancesRequest,
     color: &Image,
@@ -189,10 +205,14 @@ pub fn segment(
     info: &CameraInfo,
     camera_in_base: &Isometry3<f64>,
     model: &mut GatModel,
-    crop_margin: f64,
-    min_area_px: usize,
-    min_score: f32,
+    params: &SegmentParams,
 ) -> Result<Segmented, SegmentError> {
+    let SegmentParams {
+        crop_margin,
+        min_area_px,
+        min_score,
+        skip_non_tools_above,
+    } = *params;
     let classes = model.metadata().classes.clone();
     let aff = classes
         .iter()
@@ -214,12 +234,19 @@ pub fn segment(
         return Err(SegmentError::NoCandidates);
     }
     check_request(dets, color, depth, info)?;
+    // a handover segments the one object it hands over, whatever the classifier calls it
+    let labels: Vec<(&str, f32)> = dets.iter().map(|d| (d.label.as_str(), d.score)).collect();
+    let worth = worth_segmenting(&labels, skip_non_tools_above.filter(|_| !req.handover));
+    let all = dets;
+    let dets: Vec<&ObjectDetection> = (all.iter().zip(&worth))
+        .filter_map(|(d, w)| w.then_some(d))
+        .collect();
     let (w, h) = (color.width, color.height);
     let camera = PinholeCamera::from_camera_info(info)?;
     let depth_m = depth_metres(depth).map_err(SegmentError::Depth)?;
     let rgb = rgb_bytes(color).map_err(SegmentError::Color)?;
     let [size_h, size_w] = model.metadata().input_size;
-    let params = CropParams {
+    let crop = CropParams {
         size: size_w.max(size_h) as u32,
         margin: crop_margin,
         min_side: 32,
@@ -228,7 +255,7 @@ pub fn segment(
     let t0 = std::time::Instant::now();
     let masks: Vec<Vec<bool>> = dets.iter().map(|d| full_mask(d, w, h)).collect();
     let mut crops = Vec::with_capacity(dets.len());
-    for d in dets {
+    for d in &dets {
         let b = PixelBox {
             x: d.r#box.x_offset,
             y: d.r#box.y_offset,
@@ -236,7 +263,7 @@ pub fn segment(
             h: d.r#box.height,
         };
         crops.push(
-            crop_rgbd(&rgb, Some(&depth_m), w, h, b, &params).map_err(|source| {
+            crop_rgbd(&rgb, Some(&depth_m), w, h, b, &crop).map_err(|source| {
                 SegmentError::Crop {
                     id: d.id.clone(),
                     source,
@@ -247,8 +274,8 @@ pub fn segment(
     let inputs: Vec<Crop<'_>> = crops
         .iter()
         .map(|c| Crop {
-            width: params.size as usize,
-            height: params.size as usize,
+            width: crop.size as usize,
+            height: crop.size as usize,
             rgb: &c.rgb,
             depth: c.depth.as_deref(),
         })
@@ -277,19 +304,29 @@ pub fn segment(
             object_parts(&c, w, h, aff, grasp, min_area_px)
         })
         .collect();
-    let scores: Vec<f32> = parts.iter().map(|p| p.score).collect();
+    let mut segmented = parts.iter().map(|p| p.score);
+    let scores: Vec<f32> = (worth.iter())
+        .map(|w| match w {
+            true => segmented.next().unwrap_or(f32::NAN),
+            false => f32::NAN,
+        })
+        .collect();
     let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
     tracing::debug!(
         crops_ms = ms(t_crops),
         infer_ms = ms(t_infer - t_crops),
         parts_ms = ms(t0.elapsed() - t_infer),
         crops = dets.len(),
+        skipped = all.len() - dets.len(),
         "segment stages"
     );
     let best = choose(&parts, min_score).ok_or_else(|| SegmentError::NoObjectAffords {
         affordance: req.affordance.clone(),
-        scores: (dets.iter().zip(&scores))
-            .map(|(d, s)| format!("{} {:.2}", d.id, s))
+        scores: (all.iter().zip(&scores))
+            .map(|(d, s)| match s.is_nan() {
+                true => format!("{} not segmented ({} {:.2})", d.id, d.label, d.score),
+                false => format!("{} {:.2}", d.id, s),
+            })
             .collect(),
         min_score,
     })?;

@@ -7,6 +7,8 @@
 //! model is about the area it would use. The object with the highest score is chosen.
 
 use affgrasp_core::rgbd_crop::CropWindow;
+use affgrasp_core::task::Affordance;
+use affgrasp_core::vocabulary::library_class;
 
 use crate::model::{LabelMap, ScoreMap};
 
@@ -98,6 +100,30 @@ pub fn choose(parts: &[ObjectParts], min_score: f32) -> Option<usize> {
         .filter(|(_, p)| p.score >= min_score && p.score > 0.0)
         .max_by(|a, b| a.1.score.total_cmp(&b.1.score))
         .map(|(i, _)| i)
+}
+
+/// Which candidates are worth a crop: not those the detector's classifier names, with at least
+/// `min_label_score`, as a kind of the object library that is no tool (a target such as the cake
+/// or the hand, a distractor such as a bottle): no such object affords a verb, and the GAT would
+/// segment it for nothing. A label outside the library, or one named less confidently, keeps
+/// its crop (an unseen tool is the GAT's to judge); `None` keeps every crop, and so does a scene
+/// where the rule would keep none. `candidates`: each detection's (label, score).
+pub fn worth_segmenting(candidates: &[(&str, f32)], min_label_score: Option<f32>) -> Vec<bool> {
+    let Some(min) = min_label_score else {
+        return vec![true; candidates.len()];
+    };
+    let keep: Vec<bool> = (candidates.iter())
+        .map(|(label, score)| {
+            let no_tool =
+                library_class(label).is_some_and(|class| Affordance::of_tool(class).is_none());
+            !(no_tool && *score >= min)
+        })
+        .collect();
+    if keep.contains(&true) {
+        keep
+    } else {
+        vec![true; candidates.len()]
+    }
 }
 
 #[cfg(test)]
@@ -198,5 +224,28 @@ mod tests {
         assert_eq!(choose(&parts, 0.5), Some(0));
         assert_eq!(choose(&parts[1..], 0.8), None);
         assert_eq!(choose(&parts[2..], 0.0), None);
+    }
+
+    #[test]
+    fn confident_non_tools_are_not_worth_a_crop_and_the_rest_are() {
+        let c = [
+            ("knife", 0.61),  // a tool, however sure: the GAT's to judge
+            ("bottle", 0.99), // a distractor, named surely
+            ("bottle", 0.80), // named less surely than the least
+            ("cake", 0.95),   // a target kind
+            ("hand", 0.90),   // at the least score
+            ("gizmo", 0.99),  // outside the library
+        ];
+        assert_eq!(
+            worth_segmenting(&c, Some(0.9)),
+            [true, false, true, false, false, true]
+        );
+        assert_eq!(worth_segmenting(&c, None), [true; 6]);
+        // a scene the rule would empty keeps every crop
+        assert_eq!(
+            worth_segmenting(&[("bottle", 0.99), ("box", 0.95)], Some(0.9)),
+            [true, true]
+        );
+        assert!(worth_segmenting(&[], Some(0.9)).is_empty());
     }
 }

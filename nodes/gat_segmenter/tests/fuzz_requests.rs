@@ -28,6 +28,8 @@ use std::path::Path;
 
 use affgrasp_core::camera::PinholeCamera;
 use affgrasp_core::image::depth_metres;
+use affgrasp_core::task::Affordance;
+use affgrasp_core::vocabulary::library_class;
 use affgrasp_fixtures::frame_damage::{
     any_u32, bad_reading, damage_frame, frame_damage, set_depth, FrameDamage,
 };
@@ -37,13 +39,14 @@ use affgrasp_fuzz::proptest::prelude::*;
 use affgrasp_wire::affgrasp::{ObjectDetection, ObjectDetectionArray, SegmentAffordancesRequest};
 use affgrasp_wire::standard::{CameraInfo, Header, Image, Point, RegionOfInterest, Time};
 use gat_segmenter::model::{DepthMode, GatModel, GatOptions};
-use gat_segmenter::segment::{segment, Segmented};
+use gat_segmenter::segment::{segment, SegmentParams, Segmented};
 use nalgebra::{Isometry3, Point3};
 
 /// The node's defaults (config.rs).
 const CROP_MARGIN: f64 = 0.15;
 const MIN_AREA_PX: usize = 20;
 const MIN_SCORE: f32 = 0.75;
+const NON_TOOL_MIN_SCORE: f32 = 0.9;
 
 fn model() -> GatModel {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/gat_mobilenetv2_sim_v5");
@@ -167,6 +170,8 @@ const AFFORDANCES: [&str; 10] = [
     "\u{1F52A}",
 ];
 
+const LABELS: [&str; 6] = ["knife", "cake", "bottle", "hand", "thing", ""];
+
 const IDS: [&str; 4] = ["", "knife_1", " ", "\u{0}\u{1F52A}"];
 
 /// Parts of the knife a depth patch can cover: its handle, its blade, all of it.
@@ -183,6 +188,9 @@ enum Damage {
     Duplicate(usize),
     Drop(usize),
     Id(usize, &'static str),
+    /// The classifier's label and score of detection `i % n` (a non-tool named surely is not
+    /// segmented; `NaN` and out-of-range scores are what a damaged message may hold).
+    Label(usize, &'static str, f32),
     MaskSize(usize, u32, u32),
     MaskStep(usize, u32),
     MaskEncoding(usize, &'static str),
@@ -212,6 +220,12 @@ fn damage() -> impl Strategy<Value = Damage> {
         1 => any::<usize>().prop_map(D::Duplicate),
         1 => any::<usize>().prop_map(D::Drop),
         1 => (any::<usize>(), prop::sample::select(IDS.to_vec())).prop_map(|(i, s)| D::Id(i, s)),
+        1 => (
+            any::<usize>(),
+            prop::sample::select(LABELS.to_vec()),
+            prop_oneof![0.0f32..=1.0, Just(f32::NAN), Just(-1.0f32), Just(7.0f32)]
+        )
+            .prop_map(|(i, l, s)| D::Label(i, l, s)),
         1 => (any::<usize>(), 0u32..300, 0u32..300).prop_map(|(i, w, h)| D::MaskSize(i, w, h)),
         1 => (any::<usize>(), any_u32()).prop_map(|(i, s)| D::MaskStep(i, s)),
         1 => (
@@ -284,6 +298,9 @@ fn apply(b: &Base, damages: &[Damage]) -> Request {
                 dets.remove(i % n);
             }
             Damage::Id(i, id) if n > 0 => dets[i % n].id = id.into(),
+            Damage::Label(i, label, score) if n > 0 => {
+                (dets[i % n].label, dets[i % n].score) = (label.into(), score)
+            }
             Damage::MaskSize(i, w, h) if n > 0 => {
                 (dets[i % n].mask.width, dets[i % n].mask.height) = (w, h)
             }
@@ -299,6 +316,7 @@ fn apply(b: &Base, damages: &[Damage]) -> Request {
             | Damage::Duplicate(_)
             | Damage::Drop(_)
             | Damage::Id(..)
+            | Damage::Label(..)
             | Damage::MaskSize(..)
             | Damage::MaskStep(..)
             | Damage::MaskEncoding(..)
@@ -387,14 +405,25 @@ fn check_answer(
     };
     let a = &s.chosen;
     prop_assert_eq!(s.scores.len(), used.len());
-    prop_assert!(
-        s.scores.iter().all(|v| (0.0..=1.0).contains(v)),
-        "{:?}",
-        s.scores
-    );
+    // NaN: not segmented, which only a candidate the classifier surely names as no tool may be
+    for (d, v) in used.iter().zip(&s.scores) {
+        let no_tool =
+            library_class(&d.label).is_some_and(|class| Affordance::of_tool(class).is_none());
+        if v.is_nan() {
+            prop_assert!(
+                !r.req.handover && no_tool && d.score >= NON_TOOL_MIN_SCORE,
+                "{} ({} {}) not segmented",
+                d.id,
+                d.label,
+                d.score
+            );
+        } else {
+            prop_assert!((0.0..=1.0).contains(v), "{:?}", s.scores);
+        }
+    }
     prop_assert!(a.score >= MIN_SCORE && a.score <= 1.0, "{}", a.score);
     prop_assert!(
-        s.scores.iter().all(|v| *v <= a.score),
+        s.scores.iter().all(|v| !(*v > a.score)),
         "{} of {:?}",
         a.score,
         s.scores
@@ -482,9 +511,12 @@ impl Segmenter {
             &r.info,
             &self.base.fx.camera_in_base,
             &mut self.model.borrow_mut(),
-            CROP_MARGIN,
-            MIN_AREA_PX,
-            MIN_SCORE,
+            &SegmentParams {
+                crop_margin: CROP_MARGIN,
+                min_area_px: MIN_AREA_PX,
+                min_score: MIN_SCORE,
+                skip_non_tools_above: Some(NON_TOOL_MIN_SCORE),
+            },
         )
         .map_err(|e| e.to_string())
     }
@@ -549,6 +581,63 @@ fn fuzz_segment_affordances_requests_with_damaged_detections_frames_and_words() 
             ran.get()
         );
     }
+}
+
+/// The fixture's candidates are named surely (0.9): the block, the bottle and the cake are no tools
+/// and get no crop, the knife is segmented and chosen with the score it has when every crop runs;
+/// named less surely, the block is segmented again.
+#[test]
+fn candidates_surely_named_as_no_tool_get_no_crop_and_the_choice_stays() {
+    let t = Segmenter::new();
+    let r = apply(&t.base, &[]);
+    let labels: Vec<&str> = (r.req.detections.detections.iter())
+        .map(|d| d.label.as_str())
+        .collect();
+    assert_eq!(labels, ["block", "bottle", "cake", "knife"]);
+    let run = |r: &Request, skip: Option<f32>| {
+        segment(
+            &r.req,
+            &r.color,
+            &r.depth,
+            &r.info,
+            &t.base.fx.camera_in_base,
+            &mut t.model.borrow_mut(),
+            &SegmentParams {
+                crop_margin: CROP_MARGIN,
+                min_area_px: MIN_AREA_PX,
+                min_score: MIN_SCORE,
+                skip_non_tools_above: skip,
+            },
+        )
+        .unwrap()
+    };
+    let skipped = run(&r, Some(NON_TOOL_MIN_SCORE));
+    let every = run(&r, None);
+    assert_eq!(skipped.chosen.object_id, "knife_1");
+    assert_eq!(every.chosen.object_id, "knife_1");
+    assert!(
+        skipped.scores[0].is_nan() && skipped.scores[2].is_nan(),
+        "{:?}",
+        skipped.scores
+    );
+    assert!(
+        every.scores.iter().all(|s| s.is_finite()),
+        "{:?}",
+        every.scores
+    );
+    assert!(
+        (skipped.scores[3] - every.scores[3]).abs() < 1e-3,
+        "{:?} {:?}",
+        skipped.scores,
+        every.scores
+    );
+    let unsure = apply(&t.base, &[Damage::Label(0, "block", 0.6)]);
+    let s = run(&unsure, Some(NON_TOOL_MIN_SCORE));
+    assert!(
+        s.scores[0].is_finite() && s.scores[2].is_nan(),
+        "{:?}",
+        s.scores
+    );
 }
 
 // ------------------------------------------------------------------------------------------------

@@ -352,6 +352,7 @@ fn perceived() -> impl Strategy<Value = Perceived> {
                             })
                             .collect(),
                     },
+                    crops: 1,
                     times: StageTimes::default(),
                 }
             },

@@ -312,6 +312,7 @@ fn perceived(tool: &str) -> Perceived {
             },
             grasps: vec![grasp(0.38, 0.8), grasp(0.41, 0.7)],
         },
+        crops: 1,
         times: StageTimes::default(),
     }
 }

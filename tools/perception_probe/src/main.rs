@@ -133,6 +133,7 @@ async fn run(args: RosArgs) -> anyhow::Result<()> {
                         .map(|d| json!({"id": d.id, "label": d.label, "score": d.score, "box": d.r#box}))
                         .collect::<Vec<_>>(),
                     "chosen": {"object_id": p.chosen.object_id, "score": p.chosen.score},
+                    "crops": p.crops,
                     "grasps": p.grasps.grasps,
                     "ms": {"detect": ms(p.times.detect), "segment": ms(p.times.segment),
                            "grasps": ms(p.times.grasps), "total": ms(total)},
