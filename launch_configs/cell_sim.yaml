@@ -7,6 +7,7 @@ arguments:
   scene: {default: "$(dirname)/scenes/pick_block.yaml", description: "scene YAML for the sim bridge (objects, target)"}
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
   rate: {default: "15.0", description: "camera rate, Hz (a float: 10.0, not 10)"}
+  real_time_factor: {default: "1.0", description: "sim time per wall time (a float; 0.0: as fast as the simulator can)"}
   sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19): the simulated world yields the cores to the cell's nodes"}
   sim_idle: {default: "true", description: "run the simulator under SCHED_IDLE: it gets a core only when the cell's nodes leave it idle"}
   object_choice: {default: "gat", description: "who chooses the object to use: gat (the GAT's affordance score) or classifier (the detector's classifier alone: a baseline)"}
@@ -17,6 +18,7 @@ nodes:
       urdf_path: "$(arg urdf)"
       scene: "$(arg scene)"
       seed: "$(arg seed)"                 # int; not 0: overrides the scene's `seed` (sim_bridge/scene.py)
+      real_time_factor: "$(arg real_time_factor)"  # the nodes time on /clock: faster than 1 shortens trials
       camera_rate_hz: "$(arg rate)"       # Hz; 15 is the most rclpy -> Rust delivers without loss at
                                           # 640x480 RELIABLE (shared/notes/dds.md: 20-30 Hz lost 10-50 %)
       nice: "$(arg sim_nice)"             # above 0 the sim's renderer and physics yield the cores to perception

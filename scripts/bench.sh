@@ -2,11 +2,13 @@
 #   scripts/bench.sh [transport] [ARGS]   the image-transport benchmark (below)
 #   scripts/bench.sh trials SPEC [ARGS]   seeded whole-task trials judged from ground truth
 #                                         (tests/bench/trials.py: out/trials/<spec>/trials.jsonl,
-#                                         report.{md,json,png}; resumable; --jobs N --limit-s S)
+#                                         report.{md,json,png}; resumable; --jobs N --limit-s S
+#                                         --real-time-factor X)
 #   scripts/bench.sh task [ARGS]          task-to-grasp latency (tests/bench/task_latency.py: per-stage
 #                                         p50/p99, task to first arm motion, GAT with and without the
-#                                         depth injector, ort 1 and 2 threads, node peak memory; out/bench/
-#                                         task_latency.{json,md}; about 10 minutes; --trials N --runs N)
+#                                         depth injector, ort 1 and 2 threads, node peak memory, objects
+#                                         in view, the idle cell's CPU; out/bench/task_latency.{json,md};
+#                                         about 10 minutes; --parts sim,replay,scaling,idle --trials N --runs N)
 #
 # The image-transport benchmark (libs/affgrasp_cell/benches/image_transport): camera-sized image
 # pairs over rclpy -> Rust, Rust -> Rust, Rust -> rclpy, rclpy -> rclpy at 15 and 30 Hz, the sim

@@ -2,6 +2,7 @@
 sim's ground truth, as the paper's robot evaluations count them.
 
     scripts/bench.sh trials launch_configs/trials/smoke.yaml [--jobs N] [--out DIR] [--limit-s S]
+        [--real-time-factor X]
 
 A spec lists entries; each entry is a task on a scene over seeds and tool variants:
 
@@ -16,7 +17,10 @@ right tools (every scene object whose library type affords it), or `tool` names 
 variants, and each variant of `variants` runs with the first seed. Every trial is a launch of the
 whole cell (full_cell.yaml) in a network namespace and on a DDS domain of its own
 (scripts/netns.sh), a real rclpy client publishing the task; up to `--jobs` run at once. A trial
-past `--limit-s` is killed and counted as failed with the cause "timeout".
+past `--limit-s` is killed and counted as failed with the cause "timeout". `--real-time-factor`
+sets every trial's sim time per wall time (launch argument `real_time_factor`; 1 by default, 0 as
+fast as the simulator can), and the report gives the trials per hour; a resumed run keeps the
+factor it was started with only if it is given again.
 
 A spec may also list `baselines` beside `trials`: each trial then runs again, on the same scene,
 seed and layout, with the cell changed as the baseline says (launch arguments of full_cell.yaml),
@@ -56,6 +60,7 @@ import argparse
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -244,7 +249,8 @@ def right_tools(outcome: dict, affordance: str) -> set[str]:
     return {oid for oid, o in outcome["objects"].items() if o["type"] in tools}
 
 
-def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = None) -> dict:
+def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = None,
+            real_time_factor: float = 1.0) -> dict:
     """One launch of the whole cell, the task published once, judged from ground truth."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
@@ -255,6 +261,7 @@ def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = 
     t_start = time.monotonic()
     tmp = Path(tempfile.mkdtemp(prefix="trial_"))
     l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={scene_file(trial, tmp)}", f"seed:={trial['seed']}",
+                                           f"real_time_factor:={float(real_time_factor)}",
                                            *BASELINES.get(trial.get("system", CELL), [])], domain)
     ctx = rclpy.Context()
     recorder = None
@@ -330,6 +337,7 @@ def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = 
             rclpy.shutdown(context=ctx)
         l.stop()
     seg = first_segmentation(tmp / "masks")
+    shutil.rmtree(tmp, ignore_errors=True)
     parts = NO_PARTS
     if seg is not None:
         labels, legend = labels_from_json(part_labels)
@@ -418,12 +426,13 @@ def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_
             "statuses": statuses[-3:]}
 
 
-def run_in_netns(trial: dict, domain: int, limit_s: float, overlay_png: Path) -> dict:
+def run_in_netns(trial: dict, domain: int, limit_s: float, overlay_png: Path, real_time_factor: float) -> dict:
     """run_one in a network namespace of its own (this script again, under scripts/netns.sh); killed
     at the time limit (plus start-up and shut-down slack) and then counted as a timeout."""
     env = {k: v for k, v in os.environ.items() if k != "AFFGRASP_NETNS"}
     cmd = [str(REPO / "scripts" / "netns.sh"), sys.executable, __file__, "--one",
-           json.dumps({"trial": trial, "domain": domain, "limit_s": limit_s, "overlay": str(overlay_png)})]
+           json.dumps({"trial": trial, "domain": domain, "limit_s": limit_s, "overlay": str(overlay_png),
+                       "real_time_factor": real_time_factor})]
     t0 = time.monotonic()
     try:
         p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=limit_s + 90,
@@ -506,8 +515,10 @@ def report_md(name: str, s: dict, meta: dict) -> str:
         return " | ".join(out)
 
     lines = [f"# Trials: {name}", "",
-             f"{meta['date']}, `{meta['command']}`, {meta['machine']}, {meta['duration_min']:.1f} min; "
-             "counts with their percentage and 95 % Wilson interval.", "",
+             f"{meta['date']}, `{meta['command']}`, {meta['machine']}, {meta['duration_min']:.1f} min"
+             + (f" for {meta['trials_run']} trials ({meta['trials_run'] / (meta['duration_min'] / 60):.0f} per hour)"
+                if meta.get("trials_run") and meta["duration_min"] > 0 else "")
+             + "; counts with their percentage and 95 % Wilson interval.", "",
              "| tasks | trials | correct affordance | right tool | grasp | interaction | no collateral | graspable IoU (median) | functional IoU (median) |",
              "|---|---|---|---|---|---|---|---|---|",
              f"| all | {cells(s['all'])} |"]
@@ -575,11 +586,14 @@ def main() -> int:
     ap.add_argument("--out", type=Path)
     ap.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2) // 2))
     ap.add_argument("--limit-s", type=float, default=300.0)
+    ap.add_argument("--real-time-factor", type=float, default=1.0,
+                    help="sim time per wall time of every trial's simulator (0: as fast as it can)")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.one:
         job = json.loads(a.one)
-        print(json.dumps(run_one(job["trial"], job["domain"], job["limit_s"], job.get("overlay"))))
+        print(json.dumps(run_one(job["trial"], job["domain"], job["limit_s"], job.get("overlay"),
+                                 job.get("real_time_factor", 1.0))))
         return 0
     if a.spec is None:
         ap.error("a spec file is needed")
@@ -605,7 +619,7 @@ def main() -> int:
     def work(k_trial):
         k, trial = k_trial
         name = "".join(c if c.isalnum() else "_" for c in trial["id"]).strip("_")
-        r = run_in_netns(trial, 1 + k % 200, a.limit_s, out / "parts" / f"{name}.png")
+        r = run_in_netns(trial, 1 + k % 200, a.limit_s, out / "parts" / f"{name}.png", a.real_time_factor)
         with lock:
             with results_file.open("a") as f:
                 f.write(json.dumps(r) + "\n")
@@ -622,10 +636,10 @@ def main() -> int:
     results = [done[t["id"]] for t in trials]
     s = summarise(results)
     meta = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-            "command": f"scripts/bench.sh trials {a.spec} --jobs {a.jobs}",
+            "command": f"scripts/bench.sh trials {a.spec} --jobs {a.jobs} --real-time-factor {a.real_time_factor:g}",
             "machine": f"{os.cpu_count()} cores, {Path('/proc/cpuinfo').read_text().split('model name')[1].split(':')[1].splitlines()[0].strip()}"
             if Path("/proc/cpuinfo").exists() else "unknown",
-            "duration_min": (time.monotonic() - t0) / 60}
+            "duration_min": (time.monotonic() - t0) / 60, "trials_run": len(todo)}
     (out / "report.json").write_text(json.dumps({"meta": meta, "summary": s, "trials": results}, indent=1))
     md = report_md(a.spec.stem, s, meta)
     (out / "report.md").write_text(md)
