@@ -19,11 +19,13 @@ arguments:
   gat_min_score: {default: "0.75", description: "least GAT score for an object to be chosen (perception.yaml)"}
   gat_skip_non_tools: {default: "true", description: "no GAT crop for a candidate the classifier surely names as no tool (perception.yaml)"}
   object_choice: {default: "gat", description: "who chooses the object: gat, or classifier (cell_sim.yaml)"}
+  exact_task_parsing: {default: "false", description: "tasks read by the exact parser alone, no sentence encoder (cell_sim.yaml)"}
 include:
   - file: "$(dirname)/cell_sim.yaml"
     arguments: {scene: "$(arg scene)", seed: "$(arg seed)", rate: "$(arg rate)", real_time_factor: "$(arg real_time_factor)",
                   sim_nice: "$(arg sim_nice)",
-                  sim_idle: "$(arg sim_idle)", object_choice: "$(arg object_choice)"}
+                  sim_idle: "$(arg sim_idle)", object_choice: "$(arg object_choice)",
+                  exact_task_parsing: "$(arg exact_task_parsing)"}
   - file: "$(dirname)/perception.yaml"
     arguments: {gat_model: "$(arg gat_model)", gat_threads: "$(arg gat_threads)", gat_precision: "$(arg gat_precision)",
                   warmup_crops: "$(arg warmup_crops)", gat_spin: "$(arg gat_spin)",

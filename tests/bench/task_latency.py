@@ -26,8 +26,9 @@ launches per scene and row, interleaved; a table and a PNG plot (task_latency_sc
 milestones against the objects in view.
 
 Part "idle": the whole cell given no task, once every node is ready: the CPU of each process of the
-launch over `--idle-seconds` (utime + stime from /proc), with the defaults, the camera at 5 Hz and
-camera frames by unicast (IDLE_CONFIGS), `--trials` launches per row, interleaved.
+launch over `--idle-seconds` (utime + stime from /proc) and each node's peak memory, with the
+defaults, the camera at 5 Hz, camera frames by unicast and the executor without its sentence
+encoder (IDLE_CONFIGS), `--trials` launches per row, interleaved.
 
 Writes out/bench/task_latency.{json,md} and prints the markdown table. Run it through
 `scripts/bench.sh task` (private network namespace, set-up included).
@@ -271,7 +272,8 @@ def sim_trial(domain: int, seed: int, args: list[str], scene: Path = SCENE) -> d
 # Part idle, side by side: (label, full_cell.yaml arguments, environment); the first is the defaults.
 IDLE_CONFIGS = [("defaults: camera at 15 Hz", [], {}),
                 ("camera at 5 Hz", ["rate:=5.0"], {}),
-                ("camera frames by unicast (AFFGRASP_NETNS_MULTICAST=off)", [], {"AFFGRASP_NETNS_MULTICAST": "off"})]
+                ("camera frames by unicast (AFFGRASP_NETNS_MULTICAST=off)", [], {"AFFGRASP_NETNS_MULTICAST": "off"}),
+                ("tasks by the exact parser alone (no sentence encoder in the executor)", ["exact_task_parsing:=true"], {})]
 
 
 def cpu_ticks(pgid: int) -> dict[str, int]:
@@ -305,6 +307,7 @@ def idle_trial(domain: int, args: list[str], seconds: float) -> dict:
         t0, a = time.monotonic(), cpu_ticks(l.proc.pid)
         time.sleep(seconds)
         t1, b = time.monotonic(), cpu_ticks(l.proc.pid)
+        rss = {name: peak_rss_mib(pid) for name, pid in l.node_pids().items()}
     finally:
         l.stop()
     hz = os.sysconf("SC_CLK_TCK")
@@ -313,7 +316,7 @@ def idle_trial(domain: int, args: list[str], seconds: float) -> dict:
         pid = int(key.rsplit("(", 1)[1].rstrip(")"))
         name = names.get(pid, "affgrasp_launch" if pid == l.proc.pid else key)
         per[name] = per.get(name, 0.0) + (ticks - a.get(key, 0)) / hz / (t1 - t0) * 100
-    return {"cpu_pct": per, "total_pct": sum(per.values())}
+    return {"cpu_pct": per, "total_pct": sum(per.values()), "rss_mib": rss}
 
 
 def idle_trial_in_netns(args: list[str], env_extra: dict, seconds: float) -> dict:
@@ -531,6 +534,12 @@ def report(r: dict) -> str:
             lines.append(f"| {x['label']} | " + " | ".join(f"{pct([y['cpu_pct'].get(n, 0.0) for y in t], 50):.1f}"
                                                          for n in names)
                          + f" | **{total:.1f}** | {total / base:.2f} |")
+        names = sorted({n for x in idles for t in x["trials"] for n in t.get("rss_mib", {})})
+        lines += ["", "Peak resident memory of the idle cell per node (VmHWM, MiB, max over launches):", "",
+                  "| configuration | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+        for x in idles:
+            lines.append(f"| {x['label']} | " + " | ".join(
+                f"{max((t['rss_mib'].get(n) or 0.0) for t in x['trials']):.0f}" for n in names) + " |")
     if "replay" in r:
         c = r["replay"]
         base = c[0]  # the cell's defaults

@@ -50,7 +50,8 @@ Counted per trial (ground truth only):
 - grasp: the right tool is held after the lift and the hold, with every finger contact on its
   graspable part;
 - interaction: every stage done and the task's criterion: cut and pound, the tool's functional part
-  touched the target while the primitive ran; pour, >= 80 % of the container's items in the target
+  touched the target during the task (the sim's record of touching geoms, kept in sim time, and the
+  contacts polled while the primitive ran); pour, >= 80 % of the container's items in the target
   and none spilled before the tip;
 - collateral: another object than the tool and the target moved > 2 cm or tipped > 20 degrees.
 """
@@ -401,8 +402,12 @@ def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_
     else:
         ttype = before["objects"].get(target, {}).get("type") if target else None
         geoms = TARGET_GEOMS.get(ttype, ("",))
+        # the contacts polled while the primitive ran, and those the sim recorded (in sim time,
+        # every few steps) since the task began: polling alone misses short ones on a fast sim
+        seen = {(k["geom1"], k["geom2"]) for k in before.get("touched_geoms", [])}
+        recorded = [k for k in after.get("touched_geoms", []) if (k["geom1"], k["geom2"]) not in seen]
         on_target = bool(held and target) and any(
-            touched(touches, f"{held}/{trial['affordance']}/", f"{target}/{g}") for g in geoms)
+            touched([*touches, recorded], f"{held}/{trial['affordance']}/", f"{target}/{g}") for g in geoms)
     interaction = done and grasp and on_target
     hit = collateral(before, after, {held or "", target or ""})
     if timed_out:

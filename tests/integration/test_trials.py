@@ -5,6 +5,7 @@ against the sim's part labels too), and a second run resumes from the results fi
 any trial again."""
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -128,3 +129,32 @@ def test_a_trial_past_its_time_limit_is_killed_and_counted_as_a_timeout(tmp_path
     assert r.returncode == 0, r.stderr[-3000:]
     (t,) = [json.loads(l) for l in (tmp_path / "out" / "trials.jsonl").read_text().splitlines()]
     assert t["cause"] == "timeout" and not t["interaction"], t
+
+
+def test_the_judge_counts_a_stroke_the_sim_recorded_that_polling_missed():
+    """A saw stroke shorter than the runner's poll (a sim faster than real time) is in the sim's
+    record of touching geoms: the interaction counts; a record the scene held before the task
+    (the knife resting against the cake) does not, nor a touch by the handle."""
+    spec = importlib.util.spec_from_file_location("trials", RUNNER)
+    trials = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(trials)
+
+    rest = {"position": [0.4, 0.0, 0.02], "quaternion": [1.0, 0.0, 0.0, 0.0]}
+    objects = {"knife_1": {"type": "knife", **rest}, "cake_1": {"type": "cake", **rest}}
+    grasped = {"holding": "knife_1", "finger_contacts": {"left_finger_link": ["knife_1/grasp/0"],
+                                                         "right_finger_link": ["knife_1/grasp/0"]}}
+    blade = {"geom1": "cake_1/body/0", "geom2": "knife_1/cut/0"}
+    handle = {"geom1": "cake_1/body/0", "geom2": "knife_1/grasp/0"}
+    trial = {"task": "cut cake", "affordance": "cut", "target": "cake_1", "tool": None}
+    final = {"stage": "all stages", "state": "done"}
+    parts = {"chosen": "knife_1", "iou_grasp": 0.9, "iou_functional": 0.9}
+
+    def interaction(before_record, after_record):
+        before = {"objects": objects, "touched_geoms": before_record}
+        after = {"objects": objects, "touched_geoms": after_record, "loose_items": [], "contents": {}}
+        r = trials.judge(trial, before, grasped, None, [[], []], after, {}, final, False, [], 1.0, parts)
+        return r["interaction"], r["cause"]
+
+    assert interaction([], [blade]) == (True, None)
+    assert interaction([blade], [blade]) == (False, "primitive missed the target")
+    assert interaction([], [handle]) == (False, "primitive missed the target")

@@ -37,15 +37,20 @@ def geom_owners(bm: BuiltModel) -> list[str]:
             for g in range(m.ngeom)]
 
 
-def touching(owners: list[str], data: mujoco.MjData) -> set[tuple[str, str]]:
-    """The pairs of owners (sorted) in contact now, two parts of one owner not counted."""
-    out = set()
+def touching(owners: list[str], names: list[str],
+             data: mujoco.MjData) -> tuple[set[tuple[str, str]], set[tuple[str, str]]]:
+    """The pairs of owners in contact now, two parts of one owner not counted, and the pairs of
+    their geoms' names (`names`, per geom id), each pair sorted."""
+    pairs, geoms = set(), set()
     for i in range(data.ncon):
         c = data.contact[i]
-        a, b = owners[int(c.geom1)], owners[int(c.geom2)]
+        g1, g2 = int(c.geom1), int(c.geom2)
+        a, b = owners[g1], owners[g2]
         if a != b:
-            out.add((a, b) if a < b else (b, a))
-    return out
+            pairs.add((a, b) if a < b else (b, a))
+            x, y = names[g1], names[g2]
+            geoms.add((x, y) if x < y else (y, x))
+    return pairs, geoms
 
 
 def finger_contacts(bm: BuiltModel, data: mujoco.MjData) -> dict[str, dict[str, float]]:
@@ -175,9 +180,12 @@ def _pose_in(p_ref, R_ref, p, R) -> list[float]:
 
 
 def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[str, np.ndarray],
-                  sim_time: float | None = None, touched: set[tuple[str, str]] | None = None) -> dict:
+                  sim_time: float | None = None, touched: set[tuple[str, str]] | None = None,
+                  touched_geoms: set[tuple[str, str]] | None = None) -> dict:
     """The JSON-able outcome: objects, lifted ids, contacts, finger contacts, holding, and every
-    pair of things that touched since the scene was loaded ("a|b")."""
+    pair of things that touched since the scene was loaded ("a|b"), and of their geoms (as
+    `contacts` names them), looked at every few physics steps in sim time: a judge that polls
+    `contacts` in wall time sees fewer of them the faster the sim runs."""
     p_tcp = data.xpos[bm.tcp_body].copy()
     R_tcp = data.xmat[bm.tcp_body].reshape(3, 3).copy()
     objs = {}
@@ -208,6 +216,7 @@ def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[s
         "tcp_pose": [float(v) for v in p_tcp] + [float(v) for v in data.xquat[bm.tcp_body]],
         "contacts": contacts(bm, data),
         "touched": sorted(f"{a}|{b}" for a, b in (touched or set())),
+        "touched_geoms": [{"geom1": a, "geom2": b} for a, b in sorted(touched_geoms or set())],
         "finger_contacts": {ln: sorted(g) for ln, g in fc.items()},
         "handover": {o: handover_state(bm, data, o) for o, t in bm.object_types.items() if t == "hand"},
         # loose items: per container the ones in it, and the spilled ones

@@ -107,7 +107,9 @@ class Simulator:
         self.people = [Person(bm, o) for o, t in bm.object_types.items() if t == "hand"]
         self._steps = 0
         self._owners = outcome.geom_owners(bm)
+        self._geom_names = [bm.geom_name(g) for g in range(bm.model.ngeom)]
         self.touched: set[tuple[str, str]] = set()
+        self.touched_geoms: set[tuple[str, str]] = set()
         self._disturb = scene.disturb
         self._slip = scene.slip
         # the scene's `slip`: sim time its object has been held, and since when it has not been
@@ -147,7 +149,9 @@ class Simulator:
             mujoco.mj_step(m, d)
             self._steps += 1
             if self._steps % TOUCH_EVERY == 0 and d.ncon:
-                self.touched |= outcome.touching(self._owners, d)
+                pairs, geoms = outcome.touching(self._owners, self._geom_names, d)
+                self.touched |= pairs
+                self.touched_geoms |= geoms
             if self.people and self._steps % PERSON_EVERY == 0:
                 for p in self.people:
                     p.update(self.bm, d)
@@ -241,7 +245,8 @@ class Simulator:
         return outcome.held_object(self.bm, self.data) is not None
 
     def outcome(self) -> dict:
-        return outcome.trial_outcome(self.bm, self.data, self.initial_positions, touched=self.touched)
+        return outcome.trial_outcome(self.bm, self.data, self.initial_positions, touched=self.touched,
+                                     touched_geoms=self.touched_geoms)
 
     def object_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Ground truth, for the judge and viewers only: each scene object's body pose in base_link,

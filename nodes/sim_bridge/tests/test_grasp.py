@@ -53,7 +53,7 @@ def test_knife_top_grasp_holds_through_lift_and_hold(urdf_path, scenes_dir):
 
 def test_the_record_of_touches_holds_every_pair_that_touched_since_the_load(urdf_path, scenes_dir):
     """`touched` keeps the finger-on-handle contact after the knife is let go, and never pairs
-    the arm with an object it did not reach."""
+    the arm with an object it did not reach; `touched_geoms` holds the same by geom."""
     sim = Simulator(urdf_path, load_scene(scenes_dir / "knife_cake.yaml"))
     at_rest = set(sim.outcome()["touched"])
     assert {"cake_1|world", "knife_1|world"} <= at_rest, at_rest
@@ -65,6 +65,11 @@ def test_the_record_of_touches_holds_every_pair_that_touched_since_the_load(urdf
     touched = set(after["touched"])
     assert {"knife_1|left_finger_link", "knife_1|right_finger_link"} <= touched, touched
     assert not any(t.startswith(("bottle_1|", "block_1|")) and "link" in t for t in touched), touched
+    # the same record by geom, as `contacts` names them: the fingers on the handle's geoms only
+    geoms = [(k["geom1"], k["geom2"]) for k in after["touched_geoms"]]
+    on_knife = {g for pair in geoms if any("finger" in x for x in pair) for g in pair if g.startswith("knife_1/")}
+    assert on_knife and all(g.startswith("knife_1/grasp/") for g in on_knife), on_knife
+    assert all(a < b for a, b in geoms) and len(set(geoms)) == len(geoms), geoms
 
 
 def test_block_pick_at_its_reported_position(urdf_path, scenes_dir):
