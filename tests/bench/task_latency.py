@@ -173,17 +173,20 @@ def scaling_scene(n: int) -> Path:
     return LAUNCH / "scenes" / "scaling" / f"knife_cake_{n}.yaml"
 
 
-def sim_trial_in_netns(seed: int, args: list[str], scene: Path = SCENE) -> dict:
-    """sim_trial in a network namespace of its own (this script again, under scripts/netns.sh), so
-    that no trial sees the DDS participants a previous one left behind (and that a user's
-    AFFGRASP_NETNS_MULTICAST applies to every trial)."""
-    env = {k: v for k, v in os.environ.items() if k != "AFFGRASP_NETNS"}
-    p = subprocess.run([str(REPO / "scripts" / "netns.sh"), sys.executable, __file__, "--one-sim-trial",
-                        json.dumps({"seed": seed, "args": args, "scene": str(scene)})], env=env, capture_output=True, text=True,
-                       timeout=300)
+def in_netns(flag: str, job: dict, env_extra: dict | None = None) -> dict:
+    """One trial in a network namespace of its own (this script again with `flag`, under
+    scripts/netns.sh), so that no trial sees the DDS participants a previous one left behind (and
+    that a user's AFFGRASP_NETNS_MULTICAST, or `env_extra`'s, applies to every trial)."""
+    env = {k: v for k, v in os.environ.items() if k != "AFFGRASP_NETNS"} | (env_extra or {})
+    p = subprocess.run([str(REPO / "scripts" / "netns.sh"), sys.executable, __file__, flag, json.dumps(job)],
+                       env=env, capture_output=True, text=True, timeout=300)
     if p.returncode != 0:
-        raise RuntimeError(f"sim trial failed:\n{p.stdout[-4000:]}\n{p.stderr[-4000:]}")
+        raise RuntimeError(f"{flag} failed:\n{p.stdout[-4000:]}\n{p.stderr[-4000:]}")
     return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def sim_trial_in_netns(seed: int, args: list[str], scene: Path = SCENE) -> dict:
+    return in_netns("--one-sim-trial", {"seed": seed, "args": args, "scene": str(scene)})
 
 
 def sim_trial(domain: int, seed: int, args: list[str], scene: Path = SCENE) -> dict:
@@ -320,13 +323,7 @@ def idle_trial(domain: int, args: list[str], seconds: float) -> dict:
 
 
 def idle_trial_in_netns(args: list[str], env_extra: dict, seconds: float) -> dict:
-    env = {k: v for k, v in os.environ.items() if k != "AFFGRASP_NETNS"} | env_extra
-    p = subprocess.run([str(REPO / "scripts" / "netns.sh"), sys.executable, __file__, "--one-idle-trial",
-                        json.dumps({"args": args, "seconds": seconds})], env=env, capture_output=True, text=True,
-                       timeout=300)
-    if p.returncode != 0:
-        raise RuntimeError(f"idle trial failed:\n{p.stdout[-4000:]}\n{p.stderr[-4000:]}")
-    return json.loads(p.stdout.strip().splitlines()[-1])
+    return in_netns("--one-idle-trial", {"args": args, "seconds": seconds}, env_extra)
 
 
 # (GAT depth injector, GAT precision, ort threads of the segmenter, detector classifier precision,
@@ -438,14 +435,14 @@ def plot_scaling(rows: list[dict], path: Path) -> None:
     from PIL import Image, ImageDraw
 
     w, h, left, right, top, bottom = 760, 460, 70, 250, 30, 50
-    configs = list(dict.fromkeys(r.get("label", "defaults") for r in rows))
-    defaults = [r for r in rows if r.get("label", "defaults") == configs[0]]
+    configs = list(dict.fromkeys(r["label"] for r in rows))
+    defaults = [r for r in rows if r["label"] == configs[0]]
     xs = [r["objects"] for r in defaults]
     series = [(label, [pct([t[key] for t in r["trials"]], 50) for r in defaults], False) for key, label in MILESTONES]
     series.append(("grasp chosen p99", [pct([t["grasp_chosen"] for t in r["trials"]], 99) for r in defaults], True))
     for c in configs[1:]:
         series.append((f"grasp chosen, {c}", [pct([t["grasp_chosen"] for t in r["trials"]], 50)
-                                              for r in rows if r.get("label") == c], True))
+                                              for r in rows if r["label"] == c], True))
     ymax = max(300.0, max(max(v) for _, v, _ in series)) * 1.1
     img = Image.new("RGB", (w, h), "white")
     d = ImageDraw.Draw(img)
@@ -507,7 +504,7 @@ def report(r: dict) -> str:
             lines.append(f"| {n} | {max(v):.0f} |")
     if "scaling" in r:
         rows = r["scaling"]
-        base = {row["objects"]: row for row in rows if row.get("label", "defaults") == rows[0].get("label", "defaults")}
+        base = {row["objects"]: row for row in rows if row["label"] == rows[0]["label"]}
         lines += ["", f"## Objects in view ({len(rows[0]['trials'])} launches per scene and row), ms from the "
                   "task's publication (p50; p99 for grasp chosen)", "",
                   "| objects | configuration | " + " | ".join(label for _, label in MILESTONES)
@@ -516,7 +513,7 @@ def report(r: dict) -> str:
         for row in rows:
             t = row["trials"]
             ratio = pct([x["grasp_chosen"] for x in t], 50) / pct([x["grasp_chosen"] for x in base[row["objects"]]["trials"]], 50)
-            lines.append(f"| {row['objects']} | {row.get('label', 'defaults')} | "
+            lines.append(f"| {row['objects']} | {row['label']} | "
                          + " | ".join(f"{pct([x[k] for x in t], 50):.1f}" for k, _ in MILESTONES)
                          + f" | {pct([x['grasp_chosen'] for x in t], 99):.1f} | {ratio:.2f} |")
         lines += ["", "Plot: task_latency_scaling.png."]
@@ -534,12 +531,12 @@ def report(r: dict) -> str:
             lines.append(f"| {x['label']} | " + " | ".join(f"{pct([y['cpu_pct'].get(n, 0.0) for y in t], 50):.1f}"
                                                          for n in names)
                          + f" | **{total:.1f}** | {total / base:.2f} |")
-        names = sorted({n for x in idles for t in x["trials"] for n in t.get("rss_mib", {})})
+        names = sorted({n for x in idles for t in x["trials"] for n in t["rss_mib"]})
         lines += ["", "Peak resident memory of the idle cell per node (VmHWM, MiB, max over launches):", "",
                   "| configuration | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
         for x in idles:
             lines.append(f"| {x['label']} | " + " | ".join(
-                f"{max((t['rss_mib'].get(n) or 0.0) for t in x['trials']):.0f}" for n in names) + " |")
+                f"{max(t['rss_mib'].get(n) or 0.0 for t in x['trials']):.0f}" for n in names) + " |")
     if "replay" in r:
         c = r["replay"]
         base = c[0]  # the cell's defaults

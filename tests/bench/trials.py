@@ -20,7 +20,8 @@ whole cell (full_cell.yaml) in a network namespace and on a DDS domain of its ow
 past `--limit-s` is killed and counted as failed with the cause "timeout". `--real-time-factor`
 sets every trial's sim time per wall time (launch argument `real_time_factor`; 1 by default, 0 as
 fast as the simulator can), and the report gives the trials per hour; a resumed run keeps the
-factor it was started with only if it is given again.
+factor it was started with only if it is given again (and so for `--launch-arg NAME:=VALUE`, a
+full_cell.yaml argument for every trial).
 
 A spec may also list `baselines` beside `trials`: each trial then runs again, on the same scene,
 seed and layout, with the cell changed as the baseline says (launch arguments of full_cell.yaml),
@@ -251,7 +252,7 @@ def right_tools(outcome: dict, affordance: str) -> set[str]:
 
 
 def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = None,
-            real_time_factor: float = 1.0) -> dict:
+            real_time_factor: float = 1.0, launch_args: tuple[str, ...] = ()) -> dict:
     """One launch of the whole cell, the task published once, judged from ground truth."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
@@ -262,7 +263,7 @@ def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = 
     t_start = time.monotonic()
     tmp = Path(tempfile.mkdtemp(prefix="trial_"))
     l = Launch(LAUNCH / "full_cell.yaml", [f"scene:={scene_file(trial, tmp)}", f"seed:={trial['seed']}",
-                                           f"real_time_factor:={float(real_time_factor)}",
+                                           f"real_time_factor:={float(real_time_factor)}", *launch_args,
                                            *BASELINES.get(trial.get("system", CELL), [])], domain)
     ctx = rclpy.Context()
     recorder = None
@@ -431,13 +432,14 @@ def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_
             "statuses": statuses[-3:]}
 
 
-def run_in_netns(trial: dict, domain: int, limit_s: float, overlay_png: Path, real_time_factor: float) -> dict:
+def run_in_netns(trial: dict, domain: int, limit_s: float, overlay_png: Path, real_time_factor: float,
+                 launch_args: list[str]) -> dict:
     """run_one in a network namespace of its own (this script again, under scripts/netns.sh); killed
     at the time limit (plus start-up and shut-down slack) and then counted as a timeout."""
     env = {k: v for k, v in os.environ.items() if k != "AFFGRASP_NETNS"}
     cmd = [str(REPO / "scripts" / "netns.sh"), sys.executable, __file__, "--one",
            json.dumps({"trial": trial, "domain": domain, "limit_s": limit_s, "overlay": str(overlay_png),
-                       "real_time_factor": real_time_factor})]
+                       "real_time_factor": real_time_factor, "launch_args": launch_args})]
     t0 = time.monotonic()
     try:
         p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=limit_s + 90,
@@ -593,12 +595,14 @@ def main() -> int:
     ap.add_argument("--limit-s", type=float, default=300.0)
     ap.add_argument("--real-time-factor", type=float, default=1.0,
                     help="sim time per wall time of every trial's simulator (0: as fast as it can)")
+    ap.add_argument("--launch-arg", action="append", default=[], metavar="NAME:=VALUE",
+                    help="a full_cell.yaml argument for every trial (repeatable), e.g. gat_precision:=fp32")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.one:
         job = json.loads(a.one)
         print(json.dumps(run_one(job["trial"], job["domain"], job["limit_s"], job.get("overlay"),
-                                 job.get("real_time_factor", 1.0))))
+                                 job.get("real_time_factor", 1.0), tuple(job.get("launch_args", ())))))
         return 0
     if a.spec is None:
         ap.error("a spec file is needed")
@@ -624,7 +628,8 @@ def main() -> int:
     def work(k_trial):
         k, trial = k_trial
         name = "".join(c if c.isalnum() else "_" for c in trial["id"]).strip("_")
-        r = run_in_netns(trial, 1 + k % 200, a.limit_s, out / "parts" / f"{name}.png", a.real_time_factor)
+        r = run_in_netns(trial, 1 + k % 200, a.limit_s, out / "parts" / f"{name}.png", a.real_time_factor,
+                         a.launch_arg)
         with lock:
             with results_file.open("a") as f:
                 f.write(json.dumps(r) + "\n")
@@ -641,7 +646,8 @@ def main() -> int:
     results = [done[t["id"]] for t in trials]
     s = summarise(results)
     meta = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-            "command": f"scripts/bench.sh trials {a.spec} --jobs {a.jobs} --real-time-factor {a.real_time_factor:g}",
+            "command": f"scripts/bench.sh trials {a.spec} --jobs {a.jobs} --real-time-factor {a.real_time_factor:g}"
+                       + "".join(f" --launch-arg {x}" for x in a.launch_arg),
             "machine": f"{os.cpu_count()} cores, {Path('/proc/cpuinfo').read_text().split('model name')[1].split(':')[1].splitlines()[0].strip()}"
             if Path("/proc/cpuinfo").exists() else "unknown",
             "duration_min": (time.monotonic() - t0) / 60, "trials_run": len(todo)}
