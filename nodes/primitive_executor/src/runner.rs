@@ -1040,8 +1040,12 @@ pub fn plan_task(
                 };
                 let pick = picking.plan_pick(q_now, &grasp)?;
                 let q_lifted = last_arm_positions(&pick).unwrap_or_else(|| q_now.to_vec());
-                // the grasp the pick carries out (it may be `grasp` turned half a turn)
-                let carried = tool.as_held(&planner.ik.chain.forward(&q_lifted)).grasp;
+                // the tool is carried from where the fingers close on it: the tcp at the end of
+                // the approach as the arm's joints put it (the IK's answer, not the asked pose)
+                let carried = planner
+                    .ik
+                    .chain
+                    .forward(&approach_end(&pick).unwrap_or_else(|| q_lifted.clone()));
                 let held = match &scene.tool {
                     Some(b) => HeldTool::from_oriented_box(&carried, &b.centre, b.yaw, &b.size),
                     None => HeldTool::from_box(&carried, &tool_box.0, &tool_box.1),
@@ -1094,6 +1098,17 @@ fn grasp_tcp(planner: &Planner, pick: &[Step]) -> Option<Isometry3<f64>> {
         } => trajectory
             .last_positions()
             .map(|q| planner.ik.chain.forward(q)),
+        _ => None,
+    })
+}
+
+/// Where the arm is when the fingers close: the end of the pick's approach.
+fn approach_end(steps: &[Step]) -> Option<Vec<f64>> {
+    steps.iter().find_map(|s| match s {
+        Step::Move {
+            stage: Stage::Approach,
+            trajectory,
+        } => trajectory.last_positions().map(<[f64]>::to_vec),
         _ => None,
     })
 }
