@@ -503,7 +503,13 @@ impl Segmenter {
         }
     }
 
+    /// `segment` with the node's defaults.
     fn run(&self, r: &Request) -> Result<Segmented, String> {
+        self.run_with(r, Some(NON_TOOL_MIN_SCORE))
+    }
+
+    /// `segment` with the node's defaults but `skip_non_tools_above`.
+    fn run_with(&self, r: &Request, skip: Option<f32>) -> Result<Segmented, String> {
         segment(
             &r.req,
             &r.color,
@@ -515,7 +521,7 @@ impl Segmenter {
                 crop_margin: CROP_MARGIN,
                 min_area_px: MIN_AREA_PX,
                 min_score: MIN_SCORE,
-                skip_non_tools_above: Some(NON_TOOL_MIN_SCORE),
+                skip_non_tools_above: skip,
             },
         )
         .map_err(|e| e.to_string())
@@ -594,23 +600,7 @@ fn candidates_surely_named_as_no_tool_get_no_crop_and_the_choice_stays() {
         .map(|d| d.label.as_str())
         .collect();
     assert_eq!(labels, ["block", "bottle", "cake", "knife"]);
-    let run = |r: &Request, skip: Option<f32>| {
-        segment(
-            &r.req,
-            &r.color,
-            &r.depth,
-            &r.info,
-            &t.base.fx.camera_in_base,
-            &mut t.model.borrow_mut(),
-            &SegmentParams {
-                crop_margin: CROP_MARGIN,
-                min_area_px: MIN_AREA_PX,
-                min_score: MIN_SCORE,
-                skip_non_tools_above: skip,
-            },
-        )
-        .unwrap()
-    };
+    let run = |r: &Request, skip: Option<f32>| t.run_with(r, skip).unwrap();
     let skipped = run(&r, Some(NON_TOOL_MIN_SCORE));
     let every = run(&r, None);
     assert_eq!(skipped.chosen.object_id, "knife_1");
