@@ -25,7 +25,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use affgrasp_core::vocabulary::library_class;
 
 use crate::body::HeldTool;
-use crate::primitives::{has_primitive, plan_handover, plan_primitive, PrimitiveParams, ToolUse};
+use crate::primitives::{check_primitive, plan_handover, plan_primitive, PrimitiveParams, ToolUse};
 use crate::scene::{DepthView, TaskScene};
 use crate::stages::{Planner, RefusedGoal, Step};
 use crate::status::{GoalKind, GoalState, Stage, StatusSink};
@@ -394,9 +394,10 @@ where
                 (affordance, "hand".to_string(), Some(object.clone()), true)
             }
         };
-        if !handover && !has_primitive(affordance) {
-            let why = RefusedGoal::NoPrimitive(affordance).to_string();
-            return self.say(kind, Stage::Parse, GoalState::Refused, &why);
+        if let Task::Use { verb, .. } = &task {
+            if let Err(why) = check_primitive(affordance, verb) {
+                return self.say(kind, Stage::Parse, GoalState::Refused, &why.to_string());
+            }
         }
         let mut read = task.to_string();
         for g in &guesses {

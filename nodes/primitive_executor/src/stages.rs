@@ -68,8 +68,16 @@ pub enum RefusedGoal {
     BadToolBox,
     #[error("the gripper cannot open to {want:.3} m (at most {max:.3} m)")]
     GripperWidth { want: f64, max: f64 },
-    #[error("there is no `{0}` primitive yet (cut, pound and pour work)")]
+    #[error("there is no `{0}` primitive yet (cut, pound, pour and support work)")]
     NoPrimitive(affgrasp_core::task::Affordance),
+    #[error(
+        "`{verb}` is not planned yet: the `{affordance}` primitive slides the blade under the \
+         target and lifts it (say \"slide the spatula under the pancake\")"
+    )]
+    VerbNotPlanned {
+        verb: String,
+        affordance: affgrasp_core::task::Affordance,
+    },
 }
 
 /// Why a planner cannot be made for a URDF.

@@ -68,6 +68,10 @@ pub enum Stage {
     Pour,
     Drain,
     Untip,
+    MoveBesideTarget,
+    LowerBesideTarget,
+    SlideUnder,
+    LiftOnBlade,
     Raise,
     Applied,
     // handover
@@ -79,7 +83,7 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 37] = [
+    pub const ALL: [Stage; 41] = [
         Stage::Accept,
         Stage::Plan,
         Stage::AllStages,
@@ -110,6 +114,10 @@ impl Stage {
         Stage::Pour,
         Stage::Drain,
         Stage::Untip,
+        Stage::MoveBesideTarget,
+        Stage::LowerBesideTarget,
+        Stage::SlideUnder,
+        Stage::LiftOnBlade,
         Stage::Raise,
         Stage::Applied,
         Stage::MoveToHand,
@@ -151,6 +159,10 @@ impl Stage {
             Stage::Pour => "pour",
             Stage::Drain => "drain",
             Stage::Untip => "untip",
+            Stage::MoveBesideTarget => "move beside target",
+            Stage::LowerBesideTarget => "lower beside target",
+            Stage::SlideUnder => "slide under",
+            Stage::LiftOnBlade => "lift on blade",
             Stage::Raise => "raise",
             Stage::Applied => "applied",
             Stage::MoveToHand => "move to hand",

@@ -363,7 +363,13 @@ fn perceived() -> impl Strategy<Value = Perceived> {
 fn fuzz_every_planned_command_of_a_task_passes_the_gate() {
     let p = planner();
     let params = PrimitiveParams::default();
-    let task = prop::sample::select(vec![Some(Affordance::Cut), Some(Affordance::Pound), None]);
+    let task = prop::sample::select(vec![
+        Some(Affordance::Cut),
+        Some(Affordance::Pound),
+        Some(Affordance::Contain),
+        Some(Affordance::Support),
+        None,
+    ]);
     let strategy = (start(&p), task, perceived());
     fuzz(
         "task plans (random perception)",

@@ -287,7 +287,8 @@ fn handover(words: &[String], text: &str) -> Result<Option<Task>, TaskError> {
 }
 
 /// The tool named before the verb: "use the knife to cut the cake", "take the scissors and cut
-/// the cake", "with the hammer, pound the nail". `None` when the words do not have that shape.
+/// the cake", "with the hammer, pound the nail", "use the spatula to lift the pancake" (a verb
+/// that says what to do only through the tool). `None` when the words do not have that shape.
 fn tool_first(words: &[String], text: &str) -> Result<Option<Task>, TaskError> {
     let (lead, to_or_and) = match words[0].as_str() {
         "use" | "take" | "grab" => (1, true),
@@ -304,7 +305,7 @@ fn tool_first(words: &[String], text: &str) -> Result<Option<Task>, TaskError> {
         } else {
             &words[k..]
         };
-        if verb_at(task).is_none() {
+        if verb_at(task).is_none() && tool_verb_at(task).is_none() {
             continue;
         }
         // "with the hammer, pound the nail": "hammer" is a verb too, but the tool comes first
@@ -524,6 +525,49 @@ mod tests {
             matches!(t, Task::Use { tool: Some(ref k), .. } if k == "knife"),
             "{t:?}"
         );
+    }
+
+    /// The support primitive's phrasings: the tool slid under the target, or the target lifted
+    /// with the tool; the verb the runner reads ("flip" asks for another motion) stays as written.
+    #[test]
+    fn sliding_under_and_lifting_with_a_blade_are_support() {
+        for (s, verb, tool) in [
+            (
+                "slide the spatula under the pancake",
+                "slide",
+                Some("spatula"),
+            ),
+            ("slide under the pancake", "slide under", None),
+            ("lift the pancake with the spatula", "lift", Some("spatula")),
+            (
+                "use the spatula to lift the pancake",
+                "lift",
+                Some("spatula"),
+            ),
+            (
+                "pick up the cookie with the shovel",
+                "pick up",
+                Some("shovel"),
+            ),
+            ("flip the pancake", "flip", None),
+        ] {
+            match parse_task(s) {
+                Ok(Task::Use {
+                    affordance: Affordance::Support,
+                    verb: v,
+                    target,
+                    tool: t,
+                }) => {
+                    assert_eq!(v, verb, "{s:?}");
+                    assert_eq!(t.as_deref(), tool, "{s:?}");
+                    assert!(
+                        target == "pancake" || target == "cookie",
+                        "{s:?} -> {target}"
+                    );
+                }
+                other => panic!("{s:?} -> {other:?}"),
+            }
+        }
     }
 
     fn tool_of(s: &str) -> (Affordance, String, Option<String>) {

@@ -5,8 +5,10 @@
 //! lifted arm's tcp orientation says which ([`ToolUse::as_held`]).
 //!
 //! One file per primitive, each planning its own named stages after a common "move above
-//! target": [`cut`] (knife, scissors), [`pound`] (hammer) and [`pour`] (cup, pan). The other
-//! affordances are refused until their primitives exist.
+//! target": [`cut`] (knife, scissors), [`pound`] (hammer), [`pour`] (cup, pan) and [`support`]
+//! (spatula, shovel, trowel: slide under and lift). The other affordances, and the verbs of an
+//! affordance whose motion its primitive is not ("flip"), are refused until their primitives
+//! exist.
 
 use affgrasp_core::task::Affordance;
 use std::f64::consts::PI;
@@ -20,6 +22,7 @@ mod cut;
 mod handover;
 mod pound;
 mod pour;
+mod support;
 
 /// Where the tool and the target are, from perception, in the base frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,6 +76,19 @@ pub struct PrimitiveParams {
     /// pour: the lowest the tipped container's rim, which its contents run over, passes over
     /// the target's top (m)
     pub lip_clearance: f64,
+    /// support: how far the held tool is pitched front-down for the slide (rad)
+    pub support_pitch: f64,
+    /// support: the held tool's lowest point above the surface the target rests on, as the
+    /// blade slides under the target (m)
+    pub support_clearance: f64,
+    /// support: how far short of the target's near edge the blade's front is lowered, and how
+    /// far past its far edge the slide takes it (m)
+    pub support_margin: f64,
+    pub support_past: f64,
+    /// support: how far the blade is raised with the target on it, and how long it is held
+    /// there (m, s)
+    pub support_lift: f64,
+    pub support_hold_s: f64,
 }
 
 impl Default for PrimitiveParams {
@@ -94,6 +110,12 @@ impl Default for PrimitiveParams {
             pour_angle: 135f64.to_radians(),
             pour_s: 2.0,
             lip_clearance: 0.02,
+            support_pitch: 22f64.to_radians(),
+            support_clearance: 0.004,
+            support_margin: 0.015,
+            support_past: 0.005,
+            support_lift: 0.06,
+            support_hold_s: 2.0,
         }
     }
 }
@@ -193,8 +215,25 @@ impl ToolUse {
 pub fn has_primitive(affordance: Affordance) -> bool {
     matches!(
         affordance,
-        Affordance::Cut | Affordance::Pound | Affordance::Contain
+        Affordance::Cut | Affordance::Pound | Affordance::Contain | Affordance::Support
     )
+}
+
+/// Verbs of the support affordance that ask for another motion than sliding under and lifting:
+/// turning the target over, spreading, digging.
+const SUPPORT_VERBS_NOT_PLANNED: &[&str] = &["flip", "turn over", "turn", "spread", "dig"];
+
+/// Whether the primitive of `affordance` carries out what `verb` (as the task wrote it) asks:
+/// the affordance has a primitive, and the verb is not one whose motion that primitive is not.
+pub fn check_primitive(affordance: Affordance, verb: &str) -> Result<(), RefusedGoal> {
+    if !has_primitive(affordance) {
+        return Err(RefusedGoal::NoPrimitive(affordance));
+    }
+    let verb = verb.to_lowercase();
+    if affordance == Affordance::Support && SUPPORT_VERBS_NOT_PLANNED.contains(&verb.as_str()) {
+        return Err(RefusedGoal::VerbNotPlanned { verb, affordance });
+    }
+    Ok(())
 }
 
 /// Plans the primitive of `affordance` from the arm at `q_now` (holding the tool, lifted).
@@ -222,6 +261,7 @@ pub fn plan_primitive(
                     Affordance::Cut => cut::plan(&mut plan, params),
                     Affordance::Pound => pound::plan(&mut plan, params),
                     Affordance::Contain => pour::plan(&mut plan, params),
+                    Affordance::Support => support::plan(&mut plan, params),
                     other => Err(RefusedGoal::NoPrimitive(other)),
                 });
         match planned {
@@ -325,7 +365,17 @@ impl<'a> Plan<'a> {
 
     /// A straight-line move to a tcp pose.
     pub fn line_pose(&mut self, stage: Stage, pose: &Isometry3<f64>) -> Result<(), RefusedGoal> {
-        let (s, q) = self.planner.line_to_settled(stage, &self.q, pose, 0.0)?;
+        self.line_pose_settled(stage, pose, 0.0)
+    }
+
+    /// A straight-line move to a tcp pose that rests `settle` s at its goal.
+    pub fn line_pose_settled(
+        &mut self,
+        stage: Stage,
+        pose: &Isometry3<f64>,
+        settle: f64,
+    ) -> Result<(), RefusedGoal> {
+        let (s, q) = self.planner.line_to_settled(stage, &self.q, pose, settle)?;
         self.push(s, q);
         Ok(())
     }
@@ -441,6 +491,25 @@ mod tests {
             },
             p
         );
+    }
+
+    #[test]
+    fn a_verb_is_refused_where_its_affordances_primitive_does_another_motion() {
+        assert!(check_primitive(Affordance::Support, "slide").is_ok());
+        assert!(check_primitive(Affordance::Support, "lift").is_ok());
+        assert!(check_primitive(Affordance::Cut, "cut").is_ok());
+        for verb in ["flip", "Turn over", "spread"] {
+            let e = check_primitive(Affordance::Support, verb).unwrap_err();
+            assert!(
+                matches!(&e, RefusedGoal::VerbNotPlanned { verb: v, .. } if *v == verb.to_lowercase()),
+                "{e:?}"
+            );
+            assert!(e.to_string().contains("slide"), "{e}");
+        }
+        assert!(matches!(
+            check_primitive(Affordance::Stick, "skewer"),
+            Err(RefusedGoal::NoPrimitive(Affordance::Stick))
+        ));
     }
 
     #[test]

@@ -1,0 +1,286 @@
+//! Support (spatula, shovel, trowel): the blade goes under a flat target (a pancake, a cookie)
+//! and lifts it. The held tool is pitched front-down by `support_pitch` about the horizontal
+//! across its axis, carried to beside the target on the handle's side with the blade's front
+//! `support_margin` short of the target's edge ("move beside target"), lowered until the tool's
+//! lowest point is `support_clearance` above the surface the target rests on ("lower beside
+//! target"), slid along its axis until the front is `support_past` beyond the target's far edge
+//! ("slide under"), then raised by `support_lift` while turned level again, and held still
+//! there ("lift on blade").
+//!
+//! Pitched, the blade meets the target's rim with its top face, a ramp the target rides up,
+//! rather than with its front edge, which would push the target along the table. The front and
+//! the lowest point are the held tool's, from the box perception fitted to the tool.
+
+use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
+
+use super::{Plan, PrimitiveParams, ToolUse};
+use crate::stages::RefusedGoal;
+use crate::status::Stage;
+
+/// Without a model of the held tool, its front is taken this far past the functional point
+/// along the tool's axis, at the functional part's underside (m): a spatula's blade, about half
+/// of it.
+const FRONT_WITHOUT_MODEL: f64 = 0.06;
+
+pub(crate) fn plan(plan: &mut Plan<'_>, params: &PrimitiveParams) -> Result<(), RefusedGoal> {
+    let tool = plan.tool;
+    let points = held_points(
+        tool,
+        plan.planner()
+            .limits
+            .held
+            .as_ref()
+            .map(|h| &h.points_in_tcp[..]),
+    );
+    let axis = tool.tool_axis();
+    let reach = half_extent_along(&tool.target_size, &axis);
+    let blade = Blade {
+        tool,
+        points: &points,
+        rotation: pitched(&tool.grasp.rotation, &axis, params.support_pitch),
+        low: tool.support_height() + params.support_clearance,
+    };
+    let start = -(reach + params.support_margin);
+    plan.line_pose(Stage::MoveBesideTarget, &blade.pose(start, params.hover))?;
+    plan.line_pose(Stage::LowerBesideTarget, &blade.pose(start, 0.0))?;
+    let under = blade.pose(reach + params.support_past, 0.0);
+    plan.line_pose(Stage::SlideUnder, &under)?;
+    let lifted = Isometry3::from_parts(
+        Translation3::from(under.translation.vector + Vector3::z() * params.support_lift),
+        tool.grasp.rotation,
+    );
+    plan.line_pose_settled(Stage::LiftOnBlade, &lifted, params.support_hold_s)
+}
+
+/// The held tool's points in the tcp frame: the corners of its box, or without it one point at
+/// the blade's front and underside as [`FRONT_WITHOUT_MODEL`] guesses it.
+fn held_points(tool: &ToolUse, box_corners: Option<&[Vector3<f64>]>) -> Vec<Vector3<f64>> {
+    match box_corners {
+        Some(c) if !c.is_empty() => c.to_vec(),
+        _ => {
+            let front = tool.functional_point + tool.tool_axis() * FRONT_WITHOUT_MODEL
+                - Vector3::z() * tool.functional_depth();
+            vec![(tool.grasp.inverse() * front).coords]
+        }
+    }
+}
+
+/// `rotation` turned about the horizontal across the horizontal unit vector `axis` so that
+/// `axis` points `pitch` (rad) below the horizontal.
+fn pitched(rotation: &UnitQuaternion<f64>, axis: &Vector3<f64>, pitch: f64) -> UnitQuaternion<f64> {
+    let across = Unit::new_normalize(Vector3::z().cross(axis));
+    UnitQuaternion::from_axis_angle(&across, pitch) * rotation
+}
+
+/// The held tool at one orientation, placed by its front and its lowest point.
+struct Blade<'a> {
+    tool: &'a ToolUse,
+    points: &'a [Vector3<f64>],
+    rotation: UnitQuaternion<f64>,
+    /// where the lowest point goes (m, base frame)
+    low: f64,
+}
+
+impl Blade<'_> {
+    /// The tcp pose with the tool's front `along` the tool's axis from the target's centre, its
+    /// functional point on the line through the centre along the axis, and its lowest point
+    /// `up` above [`Blade::low`].
+    fn pose(&self, along: f64, up: f64) -> Isometry3<f64> {
+        let axis = self.tool.tool_axis();
+        let across = Vector3::z().cross(&axis);
+        let rel: Vec<Vector3<f64>> = self.points.iter().map(|p| self.rotation * p).collect();
+        let front = rel
+            .iter()
+            .map(|r| r.dot(&axis))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let lowest = rel.iter().map(|r| r.z).fold(f64::INFINITY, f64::min);
+        let functional =
+            self.rotation * (self.tool.grasp.inverse() * self.tool.functional_point).coords;
+        let c = self.tool.target_centre;
+        let h =
+            Vector3::new(c.x, c.y, 0.0) + axis * (along - front) - across * functional.dot(&across);
+        Isometry3::from_parts(
+            Translation3::new(h.x, h.y, self.low + up - lowest),
+            self.rotation,
+        )
+    }
+}
+
+/// Half the extent along the horizontal unit vector `axis` of an axis-aligned box of edge
+/// lengths `size`.
+fn half_extent_along(size: &Vector3<f64>, axis: &Vector3<f64>) -> f64 {
+    (axis.x.abs() * size.x + axis.y.abs() * size.y) / 2.0
+}
+
+/// A point of the held tool at `pose`, given in the tcp frame.
+#[cfg(test)]
+fn at(pose: &Isometry3<f64>, p: &Vector3<f64>) -> Point3<f64> {
+    pose * Point3::from(*p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_support::*;
+    use super::super::*;
+    use super::*;
+    use crate::body::HeldTool;
+    use crate::stages::Step;
+
+    /// A spatula lying along +x: the handle grasped at x = 0.42 (the tcp 2 cm up), the blade's
+    /// visible top 13 cm further at 3 mm, the tool's box from x = 0.30 to 0.60; a pancake 9 cm
+    /// across and 1 cm thick.
+    fn spatula(grasp: Isometry3<f64>) -> (ToolUse, HeldTool) {
+        let tool = ToolUse {
+            grasp,
+            functional_point: Point3::new(0.55, 0.14, 0.003),
+            graspable_point: Point3::new(0.40, 0.14, 0.0125),
+            target_centre: Point3::new(0.55, -0.08, 0.005),
+            target_size: Vector3::new(0.09, 0.09, 0.010),
+        };
+        let held = HeldTool::from_box(
+            &grasp,
+            &Point3::new(0.45, 0.14, 0.0125),
+            &Vector3::new(0.30, 0.07, 0.025),
+        )
+        .unwrap();
+        (tool, held)
+    }
+
+    fn move_ends(steps: &[Step], p: &Planner) -> Vec<(Stage, Isometry3<f64>)> {
+        steps
+            .iter()
+            .filter_map(|s| match s {
+                Step::Move { trajectory, .. } => trajectory
+                    .last_positions()
+                    .map(|q| (s.stage(), p.ik.chain.forward(q))),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_pitched_blade_goes_down_beside_the_target_slides_under_it_and_lifts_it_level() {
+        let mut p = planner();
+        let g = top_grasp(0.42, 0.14, 0.02, 0.0);
+        let (tool, held) = spatula(g);
+        p.limits.held = Some(held.clone());
+        let params = PrimitiveParams::default();
+        let lifted = Translation3::new(0.0, 0.0, p.config.lift_height) * g;
+        let q_lifted = p.ik.solve(&lifted, &HOME).unwrap();
+        let steps = plan_primitive(&p, &q_lifted, Affordance::Support, &tool, &params).unwrap();
+        let ends = move_ends(&steps, &p);
+        let stages: Vec<Stage> = ends.iter().map(|(s, _)| *s).collect();
+        assert_eq!(
+            stages,
+            [
+                Stage::MoveAboveTarget,
+                Stage::MoveBesideTarget,
+                Stage::LowerBesideTarget,
+                Stage::SlideUnder,
+                Stage::LiftOnBlade
+            ]
+        );
+        // The tool as the arm holds it (the pick may have turned the grasp half a turn), and
+        // turned about the target if the first way did not plan: its axis is where the tcp says.
+        let held_grasp = tool.as_held(&p.ik.chain.forward(&q_lifted)).grasp;
+        let to_tcp = held_grasp.inverse();
+        let corners: Vec<Vector3<f64>> = held.points_in_tcp.clone();
+        let (_, beside) = ends[2];
+        let (_, under) = ends[3];
+        let (_, top) = ends[4];
+        let axis = {
+            let a = under.translation.vector - beside.translation.vector;
+            Vector3::new(a.x, a.y, 0.0).normalize()
+        };
+        let front = |pose: &Isometry3<f64>| {
+            corners
+                .iter()
+                .map(|c| at(pose, c))
+                .max_by(|a, b| a.coords.dot(&axis).total_cmp(&b.coords.dot(&axis)))
+                .unwrap()
+        };
+        let lowest = |pose: &Isometry3<f64>| {
+            corners
+                .iter()
+                .map(|c| at(pose, c).z)
+                .fold(f64::INFINITY, f64::min)
+        };
+        // the tool's axis in the tcp frame: the same however the tool was turned for the plan
+        let axis_in_tcp = to_tcp.rotation * tool.tool_axis();
+        let centre = Vector3::new(0.55, -0.08, 0.0);
+        // the pancake's box reaches this far along the axis (its radius along x or y)
+        let reach = (axis.x.abs() + axis.y.abs()) * 0.045;
+        for (pose, along) in [
+            (&beside, -(reach + params.support_margin)),
+            (&under, reach + params.support_past),
+        ] {
+            // the tool's lowest point just above the table, its front where it should be
+            assert!(
+                (lowest(pose) - params.support_clearance).abs() < 1e-3,
+                "{}",
+                lowest(pose)
+            );
+            let f = front(pose).coords - centre;
+            assert!(
+                (f.dot(&axis) - along).abs() < 2e-3,
+                "front at {} along, want {along}",
+                f.dot(&axis)
+            );
+            // pitched front-down, the same as at the grasp otherwise
+            let pitch = (pose.rotation * axis_in_tcp).z.asin();
+            assert!((pitch + params.support_pitch).abs() < 0.02, "pitch {pitch}");
+        }
+        // the functional point passes the target's centre on the slide (the blade under it)
+        let f_in_tcp = to_tcp * tool.functional_point;
+        let (fb, fu) = (beside * f_in_tcp, under * f_in_tcp);
+        let across = Vector3::z().cross(&axis);
+        assert!(((fb.coords - centre).dot(&across)).abs() < 2e-3);
+        assert!((fb.coords - centre).dot(&axis) < 0.0 && (fu.coords - centre).dot(&axis) > 0.0);
+        // the lift ends level, `support_lift` up, and holds there
+        let level = (top.rotation * axis_in_tcp).z;
+        assert!(level.abs() < 0.02, "the lifted blade's axis at {level} rad");
+        assert!((top.translation.z - under.translation.z - params.support_lift).abs() < 1e-3);
+        let Some(Step::Move { trajectory, .. }) = steps.last() else {
+            panic!()
+        };
+        let n = trajectory.points.len();
+        let (a, b) = (&trajectory.points[n - 2], &trajectory.points[n - 1]);
+        assert_eq!(a.positions, b.positions);
+        assert!((b.time - a.time - params.support_hold_s).abs() < 1e-9);
+    }
+
+    #[test]
+    fn without_a_model_of_the_tool_its_front_is_guessed_past_the_functional_point() {
+        let g = top_grasp(0.42, 0.14, 0.02, 0.0);
+        let (tool, held) = spatula(g);
+        let guessed = held_points(&tool, None);
+        assert_eq!(guessed.len(), 1);
+        let front = g * Point3::from(guessed[0]);
+        assert!((front - Point3::new(0.55 + FRONT_WITHOUT_MODEL, 0.14, 0.0)).norm() < 1e-9);
+        assert_eq!(
+            held_points(&tool, Some(&held.points_in_tcp)),
+            held.points_in_tcp
+        );
+    }
+
+    #[test]
+    fn a_round_target_reaches_its_radius_along_any_axis_and_a_long_one_further_along_it() {
+        let round = Vector3::new(0.09, 0.09, 0.01);
+        let long = Vector3::new(0.20, 0.06, 0.01);
+        assert!((half_extent_along(&round, &Vector3::x()) - 0.045).abs() < 1e-12);
+        assert!((half_extent_along(&round, &-Vector3::y()) - 0.045).abs() < 1e-12);
+        assert!((half_extent_along(&long, &Vector3::x()) - 0.10).abs() < 1e-12);
+        assert!((half_extent_along(&long, &Vector3::y()) - 0.03).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pitching_turns_the_axis_below_the_horizontal_about_the_line_across_it() {
+        let r = UnitQuaternion::identity();
+        let axis = Vector3::new(0.6, 0.8, 0.0);
+        let q = pitched(&r, &axis, 0.3);
+        let a = q * axis;
+        assert!((a.z + 0.3f64.sin()).abs() < 1e-12, "{a:?}");
+        let across = Vector3::z().cross(&axis);
+        assert!((q * across - across).norm() < 1e-12);
+    }
+}
