@@ -23,7 +23,7 @@ tools:
   - [cup, contain]
 
 # What tools are used on, and the person's hand of a handover.
-targets: [cake, bowl, board_with_nail, loaf, hand]
+targets: [cake, bowl, board_with_nail, loaf, hand, pancake]
 
 # Objects that are in the way.
 distractors: [block, ball, bottle, box]

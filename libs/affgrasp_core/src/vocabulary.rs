@@ -29,6 +29,11 @@ const SYNONYMS: &[(&str, &str)] = &[
     ("bread", "loaf"),
     ("loaf_of_bread", "loaf"),
     ("baguette", "loaf"),
+    ("pancake", "pancake"),
+    ("crepe", "pancake"),
+    ("flapjack", "pancake"),
+    ("cookie", "pancake"),
+    ("biscuit", "pancake"),
     // tools
     ("knife", "knife"),
     ("knives", "knife"),
@@ -178,6 +183,7 @@ mod tests {
             "bowl",
             "board_with_nail",
             "loaf",
+            "pancake",
             "block",
             "ball",
             "bottle",
@@ -206,6 +212,9 @@ mod tests {
             ("boxes", "box"),
             ("frying pan", "pan"),
             ("mug", "cup"),
+            ("pancake", "pancake"),
+            ("the pancakes", "pancake"),
+            ("a cookie", "pancake"),
         ] {
             assert_eq!(resolve_class(word, &c).as_deref(), Some(class), "{word}");
         }

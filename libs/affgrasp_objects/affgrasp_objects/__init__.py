@@ -59,6 +59,9 @@ class GeomSpec:
     rgba: tuple[float, float, float, float]
     mass: float
     quat: tuple[float, float, float, float] = _Q_ID
+    # sliding friction of this geom's contacts where it is not the cell's default: a smooth
+    # metal blade (the sim gives such a geom's own value precedence over the other geom's)
+    friction: float | None = None
 
 
 @dataclass(frozen=True)
@@ -284,13 +287,23 @@ def _ladle(v, s):
     return g, Cavity((cx, 0.0), r - 0.003, 0.004, h)
 
 
+# A smooth metal blade: what a blade slides under lies on it with less friction than on the table,
+# so the blade goes under a pancake rather than pushing it along.
+BLADE_FRICTION = 0.6
+
+
+def _slick(geoms):
+    """The geoms with the blade's friction on the `support` part."""
+    return [replace(g, friction=BLADE_FRICTION) if g.part == "support" else g for g in geoms]
+
+
 def _spatula(v, s):
     hl, nl, bl, bw = [(0.12, 0.04, 0.09, 0.07), (0.11, 0.035, 0.08, 0.06), (0.13, 0.045, 0.10, 0.08)][v]
     hl = hl * s
     c = _handle_colour(v, 4)
-    return [_handle(hl, 0.022, 0.025, c, 0.05),
-            _bar("support", nl, 0.012, 0.003, 0.0, DARK_STEEL, 0.008),
-            _bar("support", bl, bw, 0.003, nl, DARK_STEEL, 0.03)]
+    return _slick([_handle(hl, 0.022, 0.025, c, 0.05),
+                   _bar("support", nl, 0.012, 0.003, 0.0, DARK_STEEL, 0.008),
+                   _bar("support", bl, bw, 0.003, nl, DARK_STEEL, 0.03)])
 
 
 def _shovel(v, s):
@@ -298,11 +311,11 @@ def _shovel(v, s):
     hl = hl * s
     c = _handle_colour(v, 5)
     metal = [(0.20, 0.30, 0.20, 1.0), DARK_STEEL, (0.55, 0.15, 0.10, 1.0)][v]
-    return [_handle(hl, 0.026, 0.028, c, 0.08),
-            _bar("support", nl, 0.014, 0.006, 0.0, metal, 0.02),
-            _bar("support", bl, bw, 0.003, nl, metal, 0.06),
-            _bar("support", bl, 0.004, 0.018, nl, metal, 0.01, y=bw / 2 - 0.002),
-            _bar("support", bl, 0.004, 0.018, nl, metal, 0.01, y=-bw / 2 + 0.002)]
+    return _slick([_handle(hl, 0.026, 0.028, c, 0.08),
+                   _bar("support", nl, 0.014, 0.006, 0.0, metal, 0.02),
+                   _bar("support", bl, bw, 0.003, nl, metal, 0.06),
+                   _bar("support", bl, 0.004, 0.018, nl, metal, 0.01, y=bw / 2 - 0.002),
+                   _bar("support", bl, 0.004, 0.018, nl, metal, 0.01, y=-bw / 2 + 0.002)])
 
 
 def _trowel(v, s):
@@ -310,11 +323,12 @@ def _trowel(v, s):
     hl = hl * s
     c = _handle_colour(v, 0)
     side = bw / (2 * math.sqrt(2)) * 1.0
-    return [_handle(hl, 0.024, 0.026, c, 0.07),
-            _bar("support", nl, 0.012, 0.006, 0.0, DARK_STEEL, 0.015),
-            _bar("support", bl, bw, 0.003, nl, STEEL, 0.04),
-            # the pointed tip: a square turned 45 degrees
-            _box("support", (side, side, 0.0015), (nl + bl, 0.0, 0.0015), STEEL, 0.015, _yaw_quat(math.pi / 4))]
+    return _slick([_handle(hl, 0.024, 0.026, c, 0.07),
+                   _bar("support", nl, 0.012, 0.006, 0.0, DARK_STEEL, 0.015),
+                   _bar("support", bl, bw, 0.003, nl, STEEL, 0.04),
+                   # the pointed tip: a square turned 45 degrees
+                   _box("support", (side, side, 0.0015), (nl + bl, 0.0, 0.0015), STEEL, 0.015,
+                        _yaw_quat(math.pi / 4))])
 
 
 def _screwdriver(v, s):
@@ -419,6 +433,14 @@ def _loaf(v, s):
             _ell("target", (lx / 2, ly / 2, 0.03), (0.0, 0.0, lz), crust, 0.1)]
 
 
+def _pancake(v, s):
+    """A pancake (variants 0, 1) or a cookie (variant 2) lying flat: an ellipsoid, so a blade
+    slid at it along the table meets its curved underside and lifts it onto itself."""
+    r, h = [(0.045, 0.010), (0.04, 0.009), (0.035, 0.010)][v]
+    col = [(0.88, 0.66, 0.32, 1.0), (0.80, 0.55, 0.25, 1.0), (0.62, 0.40, 0.20, 1.0)][v]
+    return [_ell("target", (r * s, r * s, h / 2), (0.0, 0.0, h / 2), col, 0.03)]
+
+
 def _block(v, s):
     size = [(0.04, 0.04, 0.06), (0.05, 0.05, 0.05), (0.03, 0.06, 0.04)][v]
     col = [(0.90, 0.20, 0.20, 1.0), (0.20, 0.70, 0.30, 1.0), (0.95, 0.80, 0.20, 1.0)][v]
@@ -497,6 +519,7 @@ _reg("bowl", "target", _bowl, "open bowl")
 _reg("board_with_nail", "target", _board_with_nail, "wooden board with a nail sticking up")
 _reg("loaf", "target", _loaf, "loaf of bread")
 _reg("hand", "target", _hand, "a person's open hand, palm up, waiting for a tool", kinematic=True)
+_reg("pancake", "target", _pancake, "pancake or cookie lying flat, 7-9 cm across, 1 cm thick")
 _reg("block", "distractor", _block, "wooden block (variant 0: 4x4x6 cm, 0.1 kg)")
 _reg("ball", "distractor", _ball, "ball")
 _reg("bottle", "distractor", _bottle, "upright bottle")

@@ -54,7 +54,7 @@ impl Recognizer {
         })
     }
 
-    /// For the node's ready line: "21 classes (int8 classifier)", "3 queries (open-vocabulary
+    /// For the node's ready line: "22 classes (int8 classifier)", "3 queries (open-vocabulary
     /// detector: ...)".
     pub fn describe(&self) -> String {
         match self {

@@ -443,7 +443,7 @@ fn the_recognizer_parameter_picks_the_classifier_or_the_open_vocabulary_detector
     let load = |kind, dir: &Path| Recognizer::load(kind, dir, 1, Precision::Int8);
     let classifier = load(RecognizerKind::Classifier, &model_dir()).unwrap();
     assert!(matches!(classifier, Recognizer::Classifier { .. }));
-    assert_eq!(classifier.describe(), "21 classes (int8 classifier)");
+    assert_eq!(classifier.describe(), "22 classes (int8 classifier)");
     let open = load(RecognizerKind::OpenVocab, &open_vocab_dir()).unwrap();
     let Recognizer::OpenVocab(det) = &open else {
         panic!("{open:?}")

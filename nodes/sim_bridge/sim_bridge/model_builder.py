@@ -267,10 +267,13 @@ def build_model(urdf_path: str | Path, placed_objects=(), config: ModelConfig | 
         for g in p.spec.geoms:
             k = counters.get(g.part, 0)
             counters[g.part] = k + 1
+            friction, priority = list(contact["friction"]), contact.get("priority", 0)
+            if g.friction is not None:  # its own friction governs its contacts
+                friction[0], priority = g.friction, max(priority, 1)
             body.add_geom(name=objlib.geom_name(p.id, g.part, k), type=_GEOM_TYPES[g.type],
                           size=_mj_size(g), pos=list(g.pos), quat=list(g.quat), rgba=list(g.rgba),
-                          mass=float(g.mass), condim=contact["condim"], friction=list(contact["friction"]),
-                          priority=contact.get("priority", 0),
+                          mass=float(g.mass), condim=contact["condim"], friction=friction,
+                          priority=priority,
                           solref=list(contact.get("solref", (0.02, 1.0))),
                           contype=_WORLD_CONTYPE, conaffinity=_WORLD_CONAFF)
 

@@ -182,8 +182,8 @@ def _pose_in(p_ref, R_ref, p, R) -> list[float]:
 def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[str, np.ndarray],
                   sim_time: float | None = None, touched: set[tuple[str, str]] | None = None,
                   touched_geoms: set[tuple[str, str]] | None = None) -> dict:
-    """The JSON-able outcome: objects, lifted ids, contacts, finger contacts, holding, and every
-    pair of things that touched since the scene was loaded ("a|b"), and of their geoms (as
+    """The JSON-able outcome: objects, lifted ids, contacts, finger contacts, holding, what each
+    object touches now, and every pair of things that touched since the scene was loaded ("a|b"), and of their geoms (as
     `contacts` names them), looked at every few physics steps in sim time: a judge that polls
     `contacts` in wall time sees fewer of them the faster the sim runs."""
     p_tcp = data.xpos[bm.tcp_body].copy()
@@ -207,6 +207,8 @@ def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[s
             lifted.append(oid)
     fc = finger_contacts(bm, data)
     inside, loose = contents(bm, data)
+    owners = geom_owners(bm)
+    now, _ = touching(owners, owners, data)
     return {
         "sim_time": float(data.time if sim_time is None else sim_time),
         "objects": objs,
@@ -216,6 +218,10 @@ def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[s
         "tcp_pose": [float(v) for v in p_tcp] + [float(v) for v in data.xquat[bm.tcp_body]],
         "contacts": contacts(bm, data),
         "touched": sorted(f"{a}|{b}" for a, b in (touched or set())),
+        # per object, what it touches now: objects by id, robot links by name, the table "world"
+        # (what a tool's blade lifted off the table rests on only the tool)
+        "touching": {oid: sorted(b if a == oid else a for a, b in now if oid in (a, b))
+                     for oid in bm.object_bodies},
         "touched_geoms": [{"geom1": a, "geom2": b} for a, b in sorted(touched_geoms or set())],
         "finger_contacts": {ln: sorted(g) for ln, g in fc.items()},
         "handover": {o: handover_state(bm, data, o) for o, t in bm.object_types.items() if t == "hand"},
