@@ -78,9 +78,10 @@ pub struct PrimitiveParams {
     pub lip_clearance: f64,
     /// support: how far the held tool is pitched front-down for the slide (rad)
     pub support_pitch: f64,
-    /// support: the held tool's lowest point above the surface the target rests on, as the
-    /// blade slides under the target (m)
-    pub support_clearance: f64,
+    /// support: how far below the surface the target rests on the blade's front is planned as
+    /// it slides under the target (m): pressed on the surface, as a spatula is scraped along a
+    /// pan, whatever the few millimetres the front's estimate is off by
+    pub support_press: f64,
     /// support: how far short of the target's near edge the blade's front is lowered, and how
     /// far past its far edge the slide takes it (m)
     pub support_margin: f64,
@@ -111,9 +112,9 @@ impl Default for PrimitiveParams {
             pour_s: 2.0,
             lip_clearance: 0.02,
             support_pitch: 22f64.to_radians(),
-            support_clearance: 0.004,
+            support_press: 0.004,
             support_margin: 0.015,
-            support_past: 0.005,
+            support_past: 0.02,
             support_lift: 0.06,
             support_hold_s: 2.0,
         }

@@ -2,25 +2,31 @@
 //! and lifts it. The held tool is pitched front-down by `support_pitch` about the horizontal
 //! across its axis, carried to beside the target on the handle's side with the blade's front
 //! `support_margin` short of the target's edge ("move beside target"), lowered until the tool's
-//! lowest point is `support_clearance` above the surface the target rests on ("lower beside
-//! target"), slid along its axis until the front is `support_past` beyond the target's far edge
+//! lowest point, the blade's front, is `support_press` below the surface the target rests on:
+//! pressed on it ("lower beside target"), slid along its axis until the front is `support_past` beyond the target's far edge
 //! ("slide under"), then raised by `support_lift` while turned level again, and held still
 //! there ("lift on blade").
 //!
 //! Pitched, the blade meets the target's rim with its top face, a ramp the target rides up,
 //! rather than with its front edge, which would push the target along the table. The front and
-//! the lowest point are the held tool's, from the box perception fitted to the tool.
+//! the lowest point are the furthest and lowest of the held tool's points: the corners of the box
+//! perception fitted to the tool, and the blade's front as the functional part puts it. The box
+//! holds the points over a centimetre above the table (a handle); a blade 3 mm thin is not in it.
+//! The box is what the motion limits check against the table (kept 1 mm above it); the blade's
+//! front is meant to touch the table, as a spatula's does.
 
-use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::{Plan, PrimitiveParams, ToolUse};
 use crate::stages::RefusedGoal;
 use crate::status::Stage;
 
-/// Without a model of the held tool, its front is taken this far past the functional point
-/// along the tool's axis, at the functional part's underside (m): a spatula's blade, about half
-/// of it.
-const FRONT_WITHOUT_MODEL: f64 = 0.06;
+/// The blade's front is taken this far past the functional point (the centroid of the
+/// functional part's visible surface) along the tool's axis, at the part's underside (m): the
+/// spatulas of the object library reach 44 to 55 mm past it. Pitched, a front that reaches
+/// further than taken is lower than planned (it presses on the table), one that reaches less is
+/// higher (and may pass over the target's rim), by the difference times the pitch's sine.
+const FRONT_PAST_FUNCTIONAL: f64 = 0.045;
 
 pub(crate) fn plan(plan: &mut Plan<'_>, params: &PrimitiveParams) -> Result<(), RefusedGoal> {
     let tool = plan.tool;
@@ -38,7 +44,7 @@ pub(crate) fn plan(plan: &mut Plan<'_>, params: &PrimitiveParams) -> Result<(), 
         tool,
         points: &points,
         rotation: pitched(&tool.grasp.rotation, &axis, params.support_pitch),
-        low: tool.support_height() + params.support_clearance,
+        low: tool.support_height() - params.support_press,
     };
     let start = -(reach + params.support_margin);
     plan.line_pose(Stage::MoveBesideTarget, &blade.pose(start, params.hover))?;
@@ -52,17 +58,14 @@ pub(crate) fn plan(plan: &mut Plan<'_>, params: &PrimitiveParams) -> Result<(), 
     plan.line_pose_settled(Stage::LiftOnBlade, &lifted, params.support_hold_s)
 }
 
-/// The held tool's points in the tcp frame: the corners of its box, or without it one point at
-/// the blade's front and underside as [`FRONT_WITHOUT_MODEL`] guesses it.
+/// The held tool's points in the tcp frame: the corners of its box (if any), and the blade's
+/// front at the functional part's underside, [`FRONT_PAST_FUNCTIONAL`] past the functional point.
 fn held_points(tool: &ToolUse, box_corners: Option<&[Vector3<f64>]>) -> Vec<Vector3<f64>> {
-    match box_corners {
-        Some(c) if !c.is_empty() => c.to_vec(),
-        _ => {
-            let front = tool.functional_point + tool.tool_axis() * FRONT_WITHOUT_MODEL
-                - Vector3::z() * tool.functional_depth();
-            vec![(tool.grasp.inverse() * front).coords]
-        }
-    }
+    let front = tool.functional_point + tool.tool_axis() * FRONT_PAST_FUNCTIONAL
+        - Vector3::z() * tool.functional_depth();
+    let mut points = box_corners.unwrap_or_default().to_vec();
+    points.push((tool.grasp.inverse() * front).coords);
+    points
 }
 
 /// `rotation` turned about the horizontal across the horizontal unit vector `axis` so that
@@ -112,12 +115,6 @@ fn half_extent_along(size: &Vector3<f64>, axis: &Vector3<f64>) -> f64 {
     (axis.x.abs() * size.x + axis.y.abs() * size.y) / 2.0
 }
 
-/// A point of the held tool at `pose`, given in the tcp frame.
-#[cfg(test)]
-fn at(pose: &Isometry3<f64>, p: &Vector3<f64>) -> Point3<f64> {
-    pose * Point3::from(*p)
-}
-
 #[cfg(test)]
 mod tests {
     use super::super::test_support::*;
@@ -126,8 +123,14 @@ mod tests {
     use crate::body::HeldTool;
     use crate::stages::Step;
 
-    /// A spatula lying along +x: the handle grasped at x = 0.42 (the tcp 2 cm up), the blade's
-    /// visible top 13 cm further at 3 mm, the tool's box from x = 0.30 to 0.60; a pancake 9 cm
+    /// A point of the held tool at `pose`, given in the tcp frame.
+    fn at(pose: &Isometry3<f64>, p: &Vector3<f64>) -> Point3<f64> {
+        pose * Point3::from(*p)
+    }
+
+    /// A spatula lying along +x: the handle (x = 0.30 to 0.42, 25 mm high) grasped at its front
+    /// end (the tcp 2 cm up), the blade's visible top centred 13 cm further at 3 mm; the tool's box
+    /// as perception fits it, the handle alone (the blade is below its 1 cm); a pancake 9 cm
     /// across and 1 cm thick.
     fn spatula(grasp: Isometry3<f64>) -> (ToolUse, HeldTool) {
         let tool = ToolUse {
@@ -139,8 +142,8 @@ mod tests {
         };
         let held = HeldTool::from_box(
             &grasp,
-            &Point3::new(0.45, 0.14, 0.0125),
-            &Vector3::new(0.30, 0.07, 0.025),
+            &Point3::new(0.36, 0.14, 0.0125),
+            &Vector3::new(0.12, 0.022, 0.025),
         )
         .unwrap();
         (tool, held)
@@ -184,7 +187,11 @@ mod tests {
         // turned about the target if the first way did not plan: its axis is where the tcp says.
         let held_grasp = tool.as_held(&p.ik.chain.forward(&q_lifted)).grasp;
         let to_tcp = held_grasp.inverse();
-        let corners: Vec<Vector3<f64>> = held.points_in_tcp.clone();
+        let corners = held_points(
+            &tool.as_held(&p.ik.chain.forward(&q_lifted)),
+            Some(&held.points_in_tcp),
+        );
+        assert_eq!(corners.len(), 9);
         let (_, beside) = ends[2];
         let (_, under) = ends[3];
         let (_, top) = ends[4];
@@ -214,9 +221,10 @@ mod tests {
             (&beside, -(reach + params.support_margin)),
             (&under, reach + params.support_past),
         ] {
-            // the tool's lowest point just above the table, its front where it should be
+            // the tool's lowest point (the blade's front) pressed on the table, its front where it
+            // should be
             assert!(
-                (lowest(pose) - params.support_clearance).abs() < 1e-3,
+                (lowest(pose) + params.support_press).abs() < 1e-3,
                 "{}",
                 lowest(pose)
             );
@@ -250,17 +258,17 @@ mod tests {
     }
 
     #[test]
-    fn without_a_model_of_the_tool_its_front_is_guessed_past_the_functional_point() {
+    fn the_blades_front_is_guessed_past_the_functional_point_beside_the_boxs_corners() {
         let g = top_grasp(0.42, 0.14, 0.02, 0.0);
         let (tool, held) = spatula(g);
         let guessed = held_points(&tool, None);
         assert_eq!(guessed.len(), 1);
         let front = g * Point3::from(guessed[0]);
-        assert!((front - Point3::new(0.55 + FRONT_WITHOUT_MODEL, 0.14, 0.0)).norm() < 1e-9);
-        assert_eq!(
-            held_points(&tool, Some(&held.points_in_tcp)),
-            held.points_in_tcp
-        );
+        let want = Point3::new(0.55 + FRONT_PAST_FUNCTIONAL, 0.14, 0.0);
+        assert!((front - want).norm() < 1e-9, "{front:?}");
+        let all = held_points(&tool, Some(&held.points_in_tcp));
+        assert_eq!(all[..8], held.points_in_tcp[..]);
+        assert_eq!(all[8], guessed[0]);
     }
 
     #[test]
