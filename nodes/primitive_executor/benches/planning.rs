@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use common::fixture::{depth_view, Fixture, SIM_HOME};
 use common::{planner, top_grasp};
-use primitive_executor::scene::{build, view_points};
+use primitive_executor::scene::{build, view_points, TABLE_TOLERANCE};
 use primitive_executor::stages::{Planner, Step};
 use primitive_executor::status::Stage;
 use primitive_executor::trajectory::{check, joint_move};
@@ -106,14 +106,14 @@ fn main() {
         let mut build_ms: Vec<f64> = (0..10)
             .map(|_| {
                 let t = Instant::now();
-                let points = view_points(&blind, &depth_view(&fx)).unwrap();
+                let points = view_points(&blind, &depth_view(&fx), TABLE_TOLERANCE).unwrap();
                 let s = build(&blind, &points, &SIM_HOME, &[knife]).unwrap();
                 std::hint::black_box(s);
                 t.elapsed().as_secs_f64() * 1e3
             })
             .collect();
         build_ms.sort_by(f64::total_cmp);
-        let points = view_points(&blind, &depth_view(&fx)).unwrap();
+        let points = view_points(&blind, &depth_view(&fx), TABLE_TOLERANCE).unwrap();
         let scene = build(&blind, &points, &SIM_HOME, &[knife]).unwrap();
         let cells = scene.map.occupied();
         println!(

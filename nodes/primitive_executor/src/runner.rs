@@ -1024,6 +1024,10 @@ pub fn plan_task(
         .find(|d| d.id == chosen.object_id)
         .map(|d| (point(&d.base_centroid), vector(&d.base_size)))
         .ok_or_else(|| TaskPlanError::UnknownObject(chosen.object_id.clone()))?;
+    // how far the tool reaches past its functional part, from its outline with the flat parts
+    let reach = scene
+        .tool_outline
+        .map(|b| b.reach_along(&functional, &handle_axis));
     let mut order: Vec<usize> = (0..grasps.grasps.len()).collect();
     order.sort_by(|a, b| key(&grasps.grasps[*a]).total_cmp(&key(&grasps.grasps[*b])));
     let mut first_refusal = None;
@@ -1038,6 +1042,7 @@ pub fn plan_task(
                     graspable_point: point(&chosen.graspable_point),
                     target_centre: point(&perceived.target.base_centroid),
                     target_size: vector(&perceived.target.base_size),
+                    reach,
                 };
                 let pick = picking.plan_pick(q_now, &grasp)?;
                 let q_lifted = last_arm_positions(&pick).unwrap_or_else(|| q_now.to_vec());

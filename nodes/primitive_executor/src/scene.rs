@@ -14,6 +14,9 @@ use crate::stages::Planner;
 pub const RESOLUTION: f64 = 0.01;
 /// Points this close above the table top are the table, m.
 pub const TABLE_TOLERANCE: f64 = 0.01;
+/// Points this close above the table top are the table for the tool's outline, which holds its
+/// flat parts too (a blade 3 mm thin), m.
+pub const OUTLINE_TOLERANCE: f64 = 0.0015;
 /// How far around a left-out object's box its points are left out too, m.
 pub const LEAVE_OUT_MARGIN: f64 = 0.02;
 /// How far around the arm's own shapes its points are left out (the arm in view), m.
@@ -31,6 +34,9 @@ pub struct TaskScene {
     /// the box the object to be grasped fills, fitted to its points in the depth image: what the
     /// held tool is checked as (None: the detector's axis-aligned box)
     pub tool: Option<ToolBox>,
+    /// the same fitted to its points down to [`OUTLINE_TOLERANCE`] above the table: its flat
+    /// parts too, for how far the tool reaches (a spatula's blade)
+    pub tool_outline: Option<ToolBox>,
 }
 
 /// A box standing on the table, turned about z: centre, yaw (rad), edge lengths (m).
@@ -39,6 +45,17 @@ pub struct ToolBox {
     pub centre: Point3<f64>,
     pub yaw: f64,
     pub size: Vector3<f64>,
+}
+
+impl ToolBox {
+    /// How far the box reaches past `from` along the horizontal unit vector `axis` (m): its
+    /// furthest corner's distance.
+    pub fn reach_along(&self, from: &Point3<f64>, axis: &Vector3<f64>) -> f64 {
+        let (c, s) = (self.yaw.cos(), self.yaw.sin());
+        let (u, v) = (Vector3::new(c, s, 0.0), Vector3::new(-s, c, 0.0));
+        let d = (self.centre - from).dot(axis);
+        d + (self.size.x * u.dot(axis).abs() + self.size.y * v.dot(axis).abs()) / 2.0
+    }
 }
 
 /// The box, turned about z along the points' main direction in x, y, from the table (`floor`) up
@@ -91,11 +108,13 @@ impl TaskScene {
         target: (Point3<f64>, Vector3<f64>),
     ) -> Result<TaskScene, SceneError> {
         let floor = planner.config.cell_min[2];
-        let points = view_points(planner, view)?;
+        let points = view_points(planner, view, TABLE_TOLERANCE)?;
+        let low = view_points(planner, view, OUTLINE_TOLERANCE)?;
         Ok(TaskScene {
             pick: Some(build(planner, &points, q_now, &[tool])?),
             apply: Some(build(planner, &points, q_now, &[tool, target])?),
             tool: fit_box(&points_in_box(&points, tool), floor),
+            tool_outline: fit_box(&points_in_box(&low, tool), floor),
         })
     }
 }
@@ -118,14 +137,19 @@ pub enum SceneError {
     Map(#[from] HeightMapError),
 }
 
-/// The points `view` saw above the table, in the base frame: every [`STRIDE`]-th pixel each way.
-pub fn view_points(planner: &Planner, view: &DepthView) -> Result<Vec<Point3<f64>>, SceneError> {
+/// The points `view` saw more than `above` over the table, in the base frame: every
+/// [`STRIDE`]-th pixel each way.
+pub fn view_points(
+    planner: &Planner,
+    view: &DepthView,
+    above: f64,
+) -> Result<Vec<Point3<f64>>, SceneError> {
     let cfg = &planner.config;
     let camera_in_base = planner
         .robot
         .fixed_transform(&cfg.base_link, &view.frame)
         .map_err(|_| SceneError::UnknownFrame(view.frame.clone()))?;
-    let floor = cfg.cell_min[2] + TABLE_TOLERANCE;
+    let floor = cfg.cell_min[2] + above;
     Ok(depth_points(
         &view.depth,
         &view.camera,
@@ -298,6 +322,19 @@ fn along(centre: &Point3<f64>, half: &Vector3<f64>, radius: f64) -> Vec<Sphere> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_turned_box_reaches_its_furthest_corner_along_an_axis() {
+        let b = ToolBox {
+            centre: Point3::new(0.5, 0.0, 0.01),
+            yaw: std::f64::consts::FRAC_PI_2,
+            size: Vector3::new(0.30, 0.06, 0.02),
+        };
+        // long along y: 15 cm past its centre along y, 3 cm along x
+        let from = Point3::new(0.5, -0.05, 0.0);
+        assert!((b.reach_along(&from, &Vector3::y()) - 0.20).abs() < 1e-12);
+        assert!((b.reach_along(&from, &Vector3::x()) - 0.03).abs() < 1e-12);
+    }
     use affgrasp_core::height_map::GridSpec;
 
     fn scene_with_block() -> Scene {

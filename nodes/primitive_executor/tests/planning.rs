@@ -261,6 +261,7 @@ fn cut_and_pound_primitives_plan_from_the_lifted_arm() {
         graspable_point: Point3::new(0.40, -0.10, 0.02),
         target_centre: Point3::new(0.45, 0.15, 0.035),
         target_size: Vector3::new(0.12, 0.12, 0.07),
+        reach: None,
     };
     // The functional point stays where the tcp puts it.
     let want = Point3::new(0.45, 0.15, 0.2);

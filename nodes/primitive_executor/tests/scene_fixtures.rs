@@ -2,7 +2,7 @@
 //! and the pick planned around a tall bottle that stands between the arm and the knife.
 
 use nalgebra::Point3;
-use primitive_executor::scene::{build, view_points, Scene};
+use primitive_executor::scene::{build, view_points, Scene, TABLE_TOLERANCE};
 use primitive_executor::stages::{Planner, Step};
 use primitive_executor::trajectory::{check, PlanError};
 
@@ -12,7 +12,13 @@ use common::{planner, top_grasp};
 
 fn scene_without(p: &Planner, fx: &Fixture, left_out: &[&str]) -> Scene {
     let boxes: Vec<_> = left_out.iter().map(|o| fx.object_box(o)).collect();
-    build(p, &view_points(p, &depth_view(fx)).unwrap(), &HOME, &boxes).unwrap()
+    build(
+        p,
+        &view_points(p, &depth_view(fx), TABLE_TOLERANCE).unwrap(),
+        &HOME,
+        &boxes,
+    )
+    .unwrap()
 }
 
 /// Grasps across the knife's handle in knife_cake_tall.yaml, from above: every 1.5 cm along it

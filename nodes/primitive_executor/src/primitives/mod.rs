@@ -36,6 +36,9 @@ pub struct ToolUse {
     /// the target's centroid and axis-aligned size
     pub target_centre: Point3<f64>,
     pub target_size: Vector3<f64>,
+    /// how far the tool reaches past its functional point along the handle-to-functional axis
+    /// at the grasp (m), from perception's outline of it with its flat parts; None: not known
+    pub reach: Option<f64>,
 }
 
 /// Tunables of the primitives (m, m/s, counts).
@@ -79,8 +82,9 @@ pub struct PrimitiveParams {
     /// support: how far the held tool is pitched front-down for the slide (rad)
     pub support_pitch: f64,
     /// support: how far below the surface the target rests on the blade's front is planned as
-    /// it slides under the target (m): pressed on the surface, as a spatula is scraped along a
-    /// pan, whatever the few millimetres the front's estimate is off by
+    /// it slides under the target (m; 0: on it). The blade is meant to touch the surface, as a
+    /// spatula is scraped along a pan; pressed into it, the tool turns in the fingers and its
+    /// front rises.
     pub support_press: f64,
     /// support: how far short of the target's near edge the blade's front is lowered, and how
     /// far past its far edge the slide takes it (m)
@@ -112,7 +116,7 @@ impl Default for PrimitiveParams {
             pour_s: 2.0,
             lip_clearance: 0.02,
             support_pitch: 22f64.to_radians(),
-            support_press: 0.004,
+            support_press: 0.0,
             support_margin: 0.015,
             support_past: 0.02,
             support_lift: 0.06,
@@ -450,6 +454,7 @@ pub(crate) mod test_support {
             graspable_point: Point3::new(0.37, 0.14, 0.026),
             target_centre: Point3::new(0.55, -0.08, 0.0235),
             target_size: Vector3::new(0.18, 0.13, 0.047),
+            reach: None,
         }
     }
 

@@ -156,6 +156,7 @@ mod tests {
             graspable_point: Point3::new(0.44, 0.16, 0.075),
             target_centre: Point3::new(0.56, -0.10, 0.03),
             target_size: Vector3::new(0.14, 0.14, 0.06),
+            reach: None,
         }
     }
 

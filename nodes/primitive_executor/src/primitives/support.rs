@@ -2,18 +2,18 @@
 //! and lifts it. The held tool is pitched front-down by `support_pitch` about the horizontal
 //! across its axis, carried to beside the target on the handle's side with the blade's front
 //! `support_margin` short of the target's edge ("move beside target"), lowered until the tool's
-//! lowest point, the blade's front, is `support_press` below the surface the target rests on:
-//! pressed on it ("lower beside target"), slid along its axis until the front is `support_past` beyond the target's far edge
-//! ("slide under"), then raised by `support_lift` while turned level again, and held still
-//! there ("lift on blade").
+//! lowest point, the blade's front, is on the surface the target rests on (`support_press`
+//! below it; "lower beside target"), slid along its axis until the front is `support_past`
+//! beyond the target's far edge ("slide under"), then raised by `support_lift` while turned
+//! level again, and held still there ("lift on blade").
 //!
 //! Pitched, the blade meets the target's rim with its top face, a ramp the target rides up,
 //! rather than with its front edge, which would push the target along the table. The front and
 //! the lowest point are the furthest and lowest of the held tool's points: the corners of the box
-//! perception fitted to the tool, and the blade's front as the functional part puts it. The box
-//! holds the points over a centimetre above the table (a handle); a blade 3 mm thin is not in it.
-//! The box is what the motion limits check against the table (kept 1 mm above it); the blade's
-//! front is meant to touch the table, as a spatula's does.
+//! perception fitted to the tool, and the blade's front where perception's outline of the tool
+//! ends. The box holds the points over a centimetre above the table (a handle), and it is what
+//! the motion limits check against the table (kept 1 mm above it); a blade 3 mm thin is only in
+//! the outline, and its front is meant to touch the table, as a spatula's does.
 
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
@@ -21,9 +21,9 @@ use super::{Plan, PrimitiveParams, ToolUse};
 use crate::stages::RefusedGoal;
 use crate::status::Stage;
 
-/// The blade's front is taken this far past the functional point (the centroid of the
-/// functional part's visible surface) along the tool's axis, at the part's underside (m): the
-/// spatulas of the object library reach 44 to 55 mm past it. Pitched, a front that reaches
+/// Without an outline of the tool, the blade's front is taken this far past the functional point
+/// (the centroid of the functional part's visible surface) along the tool's axis, at the part's
+/// underside (m): the spatulas of the object library reach 44 to 55 mm past it. Pitched, a front that reaches
 /// further than taken is lower than planned (it presses on the table), one that reaches less is
 /// higher (and may pass over the target's rim), by the difference times the pitch's sine.
 const FRONT_PAST_FUNCTIONAL: f64 = 0.045;
@@ -59,10 +59,12 @@ pub(crate) fn plan(plan: &mut Plan<'_>, params: &PrimitiveParams) -> Result<(), 
 }
 
 /// The held tool's points in the tcp frame: the corners of its box (if any), and the blade's
-/// front at the functional part's underside, [`FRONT_PAST_FUNCTIONAL`] past the functional point.
+/// front at the functional part's underside, as far past the functional point as perception's
+/// outline of the tool reaches (without one, [`FRONT_PAST_FUNCTIONAL`]).
 fn held_points(tool: &ToolUse, box_corners: Option<&[Vector3<f64>]>) -> Vec<Vector3<f64>> {
-    let front = tool.functional_point + tool.tool_axis() * FRONT_PAST_FUNCTIONAL
-        - Vector3::z() * tool.functional_depth();
+    let past = tool.reach.unwrap_or(FRONT_PAST_FUNCTIONAL);
+    let front =
+        tool.functional_point + tool.tool_axis() * past - Vector3::z() * tool.functional_depth();
     let mut points = box_corners.unwrap_or_default().to_vec();
     points.push((tool.grasp.inverse() * front).coords);
     points
@@ -139,6 +141,7 @@ mod tests {
             graspable_point: Point3::new(0.40, 0.14, 0.0125),
             target_centre: Point3::new(0.55, -0.08, 0.005),
             target_size: Vector3::new(0.09, 0.09, 0.010),
+            reach: None,
         };
         let held = HeldTool::from_box(
             &grasp,
@@ -269,6 +272,16 @@ mod tests {
         let all = held_points(&tool, Some(&held.points_in_tcp));
         assert_eq!(all[..8], held.points_in_tcp[..]);
         assert_eq!(all[8], guessed[0]);
+        // with perception's outline of the tool, its front is where the outline ends
+        let outlined = ToolUse {
+            reach: Some(0.07),
+            ..tool
+        };
+        let front = g * Point3::from(held_points(&outlined, None)[0]);
+        assert!(
+            (front - Point3::new(0.62, 0.14, 0.0)).norm() < 1e-9,
+            "{front:?}"
+        );
     }
 
     #[test]
