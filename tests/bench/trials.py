@@ -53,7 +53,8 @@ Counted per trial (ground truth only):
 - interaction: every stage done and the task's criterion: cut and pound, the tool's functional part
   touched the target during the task (the sim's record of touching geoms, kept in sim time, and the
   contacts polled while the primitive ran); pour, >= 80 % of the container's items in the target
-  and none spilled before the tip;
+  and none spilled before the tip; support, the target >= 3 cm up resting on the tool alone when
+  the task ends and 2 s of sim time later;
 - collateral: another object than the tool and the target moved > 2 cm or tipped > 20 degrees.
 """
 from __future__ import annotations
@@ -97,6 +98,9 @@ BASELINES = {
 LAYOUT_DRAWS = 100  # draws of a jittered layout before the entry is refused
 AFFORDANCES = {"cut", "pound", "contain", "scoop", "support", "screw", "stick"}
 # the stages while which the tool is on the target, per affordance
+# support: how high the target must end up on the blade (m), and how long it stays there (s)
+SUPPORT_LIFT = 0.03
+SUPPORT_HOLD_S = 2.0
 CONTACT_STAGES = {"cut": {"saw"}, "pound": {"strike"}, "contain": {"pour", "drain"}}
 POURED = 0.8
 # the geoms of a target type that the tool must touch (`<id>/<these>`); any of its geoms otherwise
@@ -331,6 +335,11 @@ def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = 
                 touches.append(outcome()["contacts"])
         timed_out = not final
         after = outcome()
+        later = None
+        if trial["affordance"] == "support" and final.get("state") == "done":
+            # what the blade lifted is still on it 2 s of sim time later
+            spin_until(lambda: outcome()["sim_time"] >= after["sim_time"] + SUPPORT_HOLD_S, 30)
+            later = outcome()
         node.destroy_node()
     finally:
         if recorder is not None:
@@ -347,7 +356,7 @@ def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = 
         if overlay_png:
             overlay(seg, labels, legend, parts["chosen"], Path(overlay_png))
     return judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_out, statuses,
-                 time.monotonic() - t_start, parts)
+                 time.monotonic() - t_start, parts, later)
 
 
 class Recorder:
@@ -380,7 +389,7 @@ class Recorder:
 
 
 def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_out, statuses, seconds,
-          parts) -> dict:
+          parts, later=None) -> dict:
     right = {trial["tool"]} if trial.get("tool") else right_tools(before, trial["affordance"])
     correct_affordance = bool(parts["chosen"] in right and parts["iou_grasp"] >= IOU_FLOOR
                               and parts["iou_functional"] >= IOU_FLOOR) if parts["chosen"] else False
@@ -400,6 +409,14 @@ def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_
         detail = {"items": n0, "in_target": poured, "spilled_on_the_way": spilled_on_way,
                   "spilled": len(after["loose_items"])}
         on_target = n0 > 0 and poured >= POURED * n0 and spilled_on_way == 0
+    elif trial["affordance"] == "support":
+        # the target up off the table on the tool alone at the end and 2 s later
+        ends = [o for o in (after, later) if o is not None]
+        lifts = [o["objects"].get(target, {}).get("lift_height", 0.0) for o in ends]
+        detail = {"lift_m": [round(x, 3) for x in lifts],
+                  "touching": [o.get("touching", {}).get(target) for o in ends]}
+        on_target = bool(held and target) and later is not None and all(
+            x >= SUPPORT_LIFT for x in lifts) and all(t == [held] for t in detail["touching"])
     else:
         ttype = before["objects"].get(target, {}).get("type") if target else None
         geoms = TARGET_GEOMS.get(ttype, ("",))

@@ -2,8 +2,8 @@
 chooses the knife, grasps it by the handle, lifts it and touches the cake with the blade; "pound
 the nail" with a hammer, a spoon and a board with a nail chooses the hammer; "cut the cake with
 the scissors" uses the scissors though a knife lies beside them; "pour the beans into the bowl"
-tips a mug of beans over a bowl. A real rclpy client publishes the task; the sim's ground truth
-judges."""
+tips a mug of beans over a bowl; "slide the spatula under the pancake" lifts the pancake on the
+blade. A real rclpy client publishes the task; the sim's ground truth judges."""
 from __future__ import annotations
 
 import os
@@ -156,4 +156,39 @@ def test_pour_the_beans_into_the_bowl_tips_the_container_over_it_without_spillin
           f"{len(after['loose_items'])} spilled, {len(after['contents'][container])} left in the {container}")
     assert len(in_bowl) >= 0.8 * len(beans), (len(in_bowl), after["loose_items"], after["contents"][container])
     assert after["holding"] == container
+    assert_no_error_lines(l)
+
+
+# The phrasings of the support task, in turn over the seeds: the even seeds name the tool. (The
+# detector's classifier calls the spatula's variant 2 a trowel, so a task naming the spatula is
+# refused there: docs/tool_use.md.)
+SUPPORT_TASKS = ("slide the spatula under the pancake", "slide under the pancake")
+
+
+@pytest.mark.parametrize("variant,seed", TRIALS)
+def test_slide_under_the_pancake_lifts_it_on_the_spatulas_blade_and_holds_it(
+        launch, client_for, tmp_path, variant, seed):
+    scene = scene_with_variant(tmp_path, "spatula_pancake.yaml", "spatula_1", variant)
+    task = SUPPORT_TASKS[seed % 2]
+    c, status, l = start_task(launch, client_for, scene, task, f"seed:={seed}")
+    c.spin_until(lambda: status.find("grasped", "done") or status.failure(), 150, "the grasp")
+    assert status.failure() is None, status.text()
+    at_grasp = c.trial_outcome()
+    assert at_grasp["holding"] == "spatula_1", (at_grasp["holding"], status.find("segmented", "done"))
+    for finger, geoms in at_grasp["finger_contacts"].items():
+        assert geoms and all(g.startswith("spatula_1/grasp/") for g in geoms), (finger, geoms)
+    c.spin_until(lambda: status.find("all stages", "done") or status.failure(), 150, "the support")
+    assert status.failure() is None, status.text()
+    # The lift ends with the blade held still for 2 s; 2 s of sim time later the pancake is still
+    # up on the blade, touching nothing else.
+    lifted = c.trial_outcome()
+    c.spin_until(lambda: c.trial_outcome()["sim_time"] >= lifted["sim_time"] + 2.0, 60, "2 s of sim time")
+    held = c.trial_outcome()
+    for out in (lifted, held):
+        pancake = out["objects"]["pancake_1"]
+        print(f"support, spatula variant {variant}, seed {seed}, t = {out['sim_time']:.1f} s: pancake "
+              f"{pancake['lift_height'] * 100:.1f} cm up, touching {out['touching']['pancake_1']}")
+        assert pancake["lift_height"] >= 0.03, pancake
+        assert out["touching"]["pancake_1"] == ["spatula_1"], out["touching"]["pancake_1"]
+    assert held["holding"] == "spatula_1"
     assert_no_error_lines(l)

@@ -158,3 +158,36 @@ def test_the_judge_counts_a_stroke_the_sim_recorded_that_polling_missed():
     assert interaction([], [blade]) == (True, None)
     assert interaction([blade], [blade]) == (False, "primitive missed the target")
     assert interaction([], [handle]) == (False, "primitive missed the target")
+
+
+def test_the_support_judge_wants_the_target_up_on_the_tool_alone_at_the_end_and_later():
+    """Support: the pancake counts as lifted when it is >= 3 cm up touching only the spatula when
+    the task ends and 2 s later; on the table, still touching it, or fallen off later, it does not."""
+    spec = importlib.util.spec_from_file_location("trials", RUNNER)
+    trials = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(trials)
+
+    rest = {"position": [0.4, 0.0, 0.02], "quaternion": [1.0, 0.0, 0.0, 0.0]}
+    grasped = {"holding": "spatula_1", "finger_contacts": {"left_finger_link": ["spatula_1/grasp/0"],
+                                                           "right_finger_link": ["spatula_1/grasp/0"]}}
+    trial = {"task": "slide the spatula under the pancake", "affordance": "support", "target": "pancake_1",
+             "tool": None}
+    final = {"stage": "all stages", "state": "done"}
+    parts = {"chosen": "spatula_1", "iou_grasp": 0.9, "iou_functional": 0.9}
+
+    def outcome(lift, touching):
+        objects = {"spatula_1": {"type": "spatula", **rest, "lift_height": 0.1},
+                   "pancake_1": {"type": "pancake", **rest, "lift_height": lift}}
+        return {"objects": objects, "touching": {"pancake_1": touching}, "loose_items": [], "contents": {}}
+
+    def interaction(after, later):
+        before = outcome(0.0, ["world"])
+        r = trials.judge(trial, before, grasped, None, [], after, {}, final, False, [], 1.0, parts, later)
+        return r["interaction"], r["cause"]
+
+    on_blade = outcome(0.07, ["spatula_1"])
+    assert interaction(on_blade, on_blade) == (True, None)
+    assert interaction(on_blade, outcome(0.0, ["world"]))[0] is False  # fell off in the 2 s
+    assert interaction(outcome(0.02, ["spatula_1"]), on_blade)[0] is False  # too low
+    assert interaction(outcome(0.07, ["spatula_1", "world"]), on_blade)[0] is False  # on the table too
+    assert interaction(on_blade, None) == (False, "primitive missed the target")  # never looked again
