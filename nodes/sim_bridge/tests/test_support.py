@@ -17,10 +17,14 @@ PITCH = math.radians(22)
 PRESS = 0.004  # m the blade's front is driven below the table top
 
 
-def _scene(scenes_dir, spatula_variant, pancake_variant):
+def _scene(scenes_dir, spatula_variant, pancake_variant, tool="spatula"):
+    """The support scene with the tool's and the pancake's variants, the tool (id `spatula_1`)
+    of type `tool`."""
     doc = yaml.safe_load((scenes_dir / "spatula_pancake.yaml").read_text())
     for o in doc["objects"]:
         o["variant"] = {"spatula_1": spatula_variant, "pancake_1": pancake_variant}.get(o["id"], o["variant"])
+        if o["id"] == "spatula_1":
+            o["type"] = tool
     return parse_scene(doc)
 
 
@@ -71,11 +75,12 @@ def _slide_under(sim: Simulator, grip: float = 0.0) -> dict:
     return sim.outcome()
 
 
-@pytest.mark.parametrize("spatula_variant,pancake_variant,grip", [(0, 0, 0.0), (2, 1, 0.0), (1, 2, 0.035),
-                                                                (0, 1, 0.035)])
+@pytest.mark.parametrize("tool,variant,pancake_variant,grip", [
+    ("spatula", 0, 0, 0.0), ("spatula", 2, 1, 0.0), ("spatula", 1, 2, 0.035), ("spatula", 0, 1, 0.035),
+    ("trowel", 0, 0, 0.0), ("trowel", 2, 1, 0.0)])
 def test_a_pitched_blade_slides_under_the_pancake_and_lifts_it_off_the_table(
-        urdf_path, scenes_dir, spatula_variant, pancake_variant, grip):
-    sim = Simulator(urdf_path, _scene(scenes_dir, spatula_variant, pancake_variant))
+        urdf_path, scenes_dir, tool, variant, pancake_variant, grip):
+    sim = Simulator(urdf_path, _scene(scenes_dir, variant, pancake_variant, tool))
     blade = sim.bm.model.geom("spatula_1/support/1")
     assert blade.friction[0] == pytest.approx(0.6) and blade.priority[0] >= 1
     out = _slide_under(sim, grip)

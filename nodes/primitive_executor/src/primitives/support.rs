@@ -23,9 +23,10 @@ use crate::status::Stage;
 
 /// Without an outline of the tool, the blade's front is taken this far past the functional point
 /// (the centroid of the functional part's visible surface) along the tool's axis, at the part's
-/// underside (m): the spatulas of the object library reach 44 to 55 mm past it. Pitched, a front that reaches
-/// further than taken is lower than planned (it presses on the table), one that reaches less is
-/// higher (and may pass over the target's rim), by the difference times the pitch's sine.
+/// underside (m): the spatulas of the object library reach 44 to 55 mm past it. Pitched, a front
+/// that reaches further than taken is lower than planned (it presses on the table), one that
+/// reaches less is higher (and may pass over the target's rim), by the difference times the
+/// pitch's sine.
 const FRONT_PAST_FUNCTIONAL: f64 = 0.045;
 
 pub(crate) fn plan(plan: &mut Plan<'_>, params: &PrimitiveParams) -> Result<(), RefusedGoal> {
@@ -39,17 +40,18 @@ pub(crate) fn plan(plan: &mut Plan<'_>, params: &PrimitiveParams) -> Result<(), 
             .map(|h| &h.points_in_tcp[..]),
     );
     let axis = tool.tool_axis();
-    let reach = half_extent_along(&tool.target_size, &axis);
+    // how far the target's box reaches from its centre along the axis
+    let target_reach = half_extent_along(&tool.target_size, &axis);
     let blade = Blade {
         tool,
         points: &points,
         rotation: pitched(&tool.grasp.rotation, &axis, params.support_pitch),
         low: tool.support_height() - params.support_press,
     };
-    let start = -(reach + params.support_margin);
+    let start = -(target_reach + params.support_margin);
     plan.line_pose(Stage::MoveBesideTarget, &blade.pose(start, params.hover))?;
     plan.line_pose(Stage::LowerBesideTarget, &blade.pose(start, 0.0))?;
-    let under = blade.pose(reach + params.support_past, 0.0);
+    let under = blade.pose(target_reach + params.support_past, 0.0);
     plan.line_pose(Stage::SlideUnder, &under)?;
     let lifted = Isometry3::from_parts(
         Translation3::from(under.translation.vector + Vector3::z() * params.support_lift),
