@@ -349,11 +349,8 @@ impl<'a> Plan<'a> {
         along: f64,
         settle: f64,
     ) -> Result<(), RefusedGoal> {
-        let (s, q) = self
-            .planner
-            .line_to_settled(stage, &self.q, &self.at(dz, along), settle)?;
-        self.push(s, q);
-        Ok(())
+        let pose = self.at(dz, along);
+        self.line_pose_settled(stage, &pose, settle)
     }
 
     /// A joint-space move to a tcp pose at `speed` of the planning speed.
