@@ -108,8 +108,13 @@ impl TaskScene {
         target: (Point3<f64>, Vector3<f64>),
     ) -> Result<TaskScene, SceneError> {
         let floor = planner.config.cell_min[2];
-        let points = view_points(planner, view, TABLE_TOLERANCE)?;
+        // one pass over the depth image: the outline's points, and of them those above the
+        // table's tolerance for the scenes and the held tool's box
         let low = view_points(planner, view, OUTLINE_TOLERANCE)?;
+        let points: Vec<Point3<f64>> = (low.iter())
+            .filter(|p| p.z > floor + TABLE_TOLERANCE)
+            .copied()
+            .collect();
         Ok(TaskScene {
             pick: Some(build(planner, &points, q_now, &[tool])?),
             apply: Some(build(planner, &points, q_now, &[tool, target])?),
