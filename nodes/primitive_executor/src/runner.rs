@@ -25,7 +25,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use affgrasp_core::vocabulary::library_class;
 
 use crate::body::HeldTool;
-use crate::primitives::{check_primitive, plan_handover, plan_primitive, PrimitiveParams, ToolUse};
+use crate::primitives::{plan_handover, plan_primitive, Motion, PrimitiveParams, ToolUse};
 use crate::scene::{DepthView, TaskScene};
 use crate::stages::{Planner, RefusedGoal, Step};
 use crate::status::{GoalKind, GoalState, Stage, StatusSink};
@@ -394,11 +394,16 @@ where
                 (affordance, "hand".to_string(), Some(object.clone()), true)
             }
         };
-        if let Task::Use { verb, .. } = &task {
-            if let Err(why) = check_primitive(affordance, verb) {
-                return self.say(kind, Stage::Parse, GoalState::Refused, &why.to_string());
-            }
-        }
+        // what the tool does: None, handed over
+        let motion = match &task {
+            Task::Use { verb, .. } => match Motion::of(affordance, verb) {
+                Ok(m) => Some(m),
+                Err(why) => {
+                    return self.say(kind, Stage::Parse, GoalState::Refused, &why.to_string())
+                }
+            },
+            Task::Handover { .. } => None,
+        };
         let mut read = task.to_string();
         for g in &guesses {
             read.push_str(&format!("; {g}"));
@@ -417,7 +422,7 @@ where
         let mut params = self.primitive;
         loop {
             let Some(plan) = self
-                .pick_with_tries(query, q_now, handover, &params, &mut attempt)
+                .pick_with_tries(query, q_now, motion, &params, &mut attempt)
                 .await
             else {
                 return;
@@ -460,7 +465,7 @@ where
                 Ok(q) => q,
                 Err(h) => return self.say_halt(kind, &h, GoalState::Stopped),
             };
-            let left = what_is_left((!handover).then_some(affordance), &params);
+            let left = what_is_left(motion, &params);
             self.say(
                 kind,
                 Stage::Retry,
@@ -477,7 +482,7 @@ where
         &mut self,
         query: PerceptionQuery<'_>,
         mut q_now: Vec<f64>,
-        handover: bool,
+        motion: Option<Motion>,
         params: &PrimitiveParams,
         attempt: &mut u32,
     ) -> Option<TaskPlan> {
@@ -485,7 +490,7 @@ where
         let tries = self.planner.config.grasp_tries;
         loop {
             let plan = self
-                .perceive_and_plan(query, &q_now, handover, params)
+                .perceive_and_plan(query, &q_now, motion, params)
                 .await?;
             let halt = match self.run_steps(kind, &plan.pick).await {
                 Ok(()) => return Some(plan),
@@ -564,7 +569,7 @@ where
         &mut self,
         query: PerceptionQuery<'_>,
         q_now: &[f64],
-        handover: bool,
+        motion: Option<Motion>,
         params: &PrimitiveParams,
     ) -> Option<TaskPlan> {
         let kind = GoalKind::Task;
@@ -606,14 +611,7 @@ where
         let started = std::time::Instant::now();
         let scene = self.scene_of(&perceived, q_now);
         let scene_ms = started.elapsed().as_secs_f64() * 1e3;
-        let plan = match plan_task(
-            &self.planner,
-            params,
-            q_now,
-            (!handover).then_some(affordance),
-            &perceived,
-            &scene,
-        ) {
+        let plan = match plan_task(&self.planner, params, q_now, motion, &perceived, &scene) {
             Ok(p) => p,
             Err(why) => {
                 self.say(
@@ -975,8 +973,8 @@ pub enum TaskPlanError {
     },
 }
 
-/// Chooses the grasp and plans the task's motion from the arm at `q_now`: the primitive of
-/// `affordance`, or with `None` the handover of the object to the target (the hand; candidates
+/// Chooses the grasp and plans the task's motion from the arm at `q_now`: the primitive doing
+/// `motion`, or with `None` the handover of the object to the target (the hand; candidates
 /// deepest and closing along the handle first). Candidates are tried
 /// nearest the functional part first (a grasp near a heavy head keeps the tool from turning in
 /// the fingers; a container's: nearest a point [`HANDLE_OUTWARD`] past its handle's middle,
@@ -986,7 +984,7 @@ pub fn plan_task(
     planner: &Planner,
     params: &PrimitiveParams,
     q_now: &[f64],
-    affordance: Option<Affordance>,
+    motion: Option<Motion>,
     perceived: &Perceived,
     scene: &TaskScene,
 ) -> Result<TaskPlan, TaskPlanError> {
@@ -1000,10 +998,10 @@ pub fn plan_task(
             return f64::INFINITY;
         };
         let at = Point3::from(p.translation.vector);
-        let fit = match affordance {
+        let fit = match motion {
             // A container is held a little outward of its handle's middle, the fingers closing
             // across it: at the handle's root, or closing along it, a finger touches the wall.
-            Some(Affordance::Contain) => {
+            Some(Motion::Pour) => {
                 let middle = point(&chosen.graspable_point) - handle_axis * HANDLE_OUTWARD;
                 (at - middle).norm() + 0.1 * (p.rotation * Vector3::y()).dot(&handle_axis).abs()
             }
@@ -1058,8 +1056,8 @@ pub fn plan_task(
                 }
                 .ok_or(RefusedGoal::BadToolBox)?;
                 let holding = planner.holding(held).among(scene.apply.clone());
-                let apply = match affordance {
-                    Some(a) => plan_primitive(&holding, &q_lifted, a, &tool, params)?,
+                let apply = match motion {
+                    Some(m) => plan_primitive(&holding, &q_lifted, m, &tool, params)?,
                     None => plan_handover(&holding, &q_lifted, &tool, params)?,
                 };
                 Ok((pick, apply))
@@ -1086,11 +1084,11 @@ pub fn plan_task(
 }
 
 /// What a resumed primitive (`None`: the handover) still does, for the status.
-fn what_is_left(affordance: Option<Affordance>, params: &PrimitiveParams) -> String {
-    match affordance {
-        Some(Affordance::Pound) => format!("pound resumes, {} strikes left", params.strikes),
-        Some(Affordance::Cut) => format!("cut resumes, {} strokes left", params.strokes),
-        Some(a) => format!("{a} starts over"),
+fn what_is_left(motion: Option<Motion>, params: &PrimitiveParams) -> String {
+    match motion {
+        Some(Motion::Pound) => format!("pound resumes, {} strikes left", params.strikes),
+        Some(Motion::Cut) => format!("cut resumes, {} strokes left", params.strokes),
+        Some(m) => format!("{} starts over", m.affordance()),
         None => "the handover starts over".into(),
     }
 }

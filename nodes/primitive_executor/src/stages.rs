@@ -12,7 +12,8 @@ use crate::kinematics::IkSolver;
 use crate::scene::Scene;
 use crate::status::Stage;
 use crate::trajectory::{
-    cartesian_move, check, MotionLimits, PlanError, Trajectory, TrajectoryPoint, Workspace,
+    arc_move, cartesian_move, check, MotionLimits, PlanError, Trajectory, TrajectoryPoint, Turn,
+    Workspace,
 };
 
 #[derive(Debug, Clone, PartialEq)]
@@ -72,7 +73,8 @@ pub enum RefusedGoal {
     NoPrimitive(affgrasp_core::task::Affordance),
     #[error(
         "`{verb}` is not planned yet: the `{affordance}` primitive slides the blade under the \
-         target and lifts it (say \"slide the spatula under the pancake\")"
+         target and lifts it, or turns it over (say \"slide the spatula under the pancake\" or \
+         \"flip the pancake\")"
     )]
     VerbNotPlanned {
         verb: String,
@@ -260,6 +262,26 @@ impl Planner {
                 positions: last.positions,
             });
         }
+        let q1 = t.last_positions().unwrap_or(q0).to_vec();
+        Ok((self.checked(stage, q0, t)?, q1))
+    }
+
+    /// The tcp carried through `turn` from the arm at `q0` (see [`arc_move`]).
+    pub fn arc_to(
+        &self,
+        stage: Stage,
+        q0: &[f64],
+        turn: &Turn,
+    ) -> Result<(Step, Vec<f64>), RefusedGoal> {
+        let t = arc_move(
+            &self.ik,
+            q0,
+            turn,
+            self.config.cartesian_speed,
+            0.005,
+            &self.limits,
+        )
+        .map_err(|source| RefusedGoal::Plan { stage, source })?;
         let q1 = t.last_positions().unwrap_or(q0).to_vec();
         Ok((self.checked(stage, q0, t)?, q1))
     }

@@ -72,6 +72,9 @@ pub enum Stage {
     LowerBesideTarget,
     SlideUnder,
     LiftOnBlade,
+    LowerToSurface,
+    TurnOver,
+    PushOver,
     Raise,
     Applied,
     // handover
@@ -83,7 +86,7 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 41] = [
+    pub const ALL: [Stage; 44] = [
         Stage::Accept,
         Stage::Plan,
         Stage::AllStages,
@@ -118,6 +121,9 @@ impl Stage {
         Stage::LowerBesideTarget,
         Stage::SlideUnder,
         Stage::LiftOnBlade,
+        Stage::LowerToSurface,
+        Stage::TurnOver,
+        Stage::PushOver,
         Stage::Raise,
         Stage::Applied,
         Stage::MoveToHand,
@@ -163,6 +169,9 @@ impl Stage {
             Stage::LowerBesideTarget => "lower beside target",
             Stage::SlideUnder => "slide under",
             Stage::LiftOnBlade => "lift on blade",
+            Stage::LowerToSurface => "lower to surface",
+            Stage::TurnOver => "turn over",
+            Stage::PushOver => "push over",
             Stage::Raise => "raise",
             Stage::Applied => "applied",
             Stage::MoveToHand => "move to hand",

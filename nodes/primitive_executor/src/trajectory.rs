@@ -3,7 +3,7 @@
 //! final check that every trajectory passes before it is sent.
 
 use affgrasp_core::robot::{Chain, JointLimits};
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use thiserror::Error;
 
 use crate::body::{Body, BodyLimits, HeldTool, ViolationKind};
@@ -220,18 +220,79 @@ pub fn cartesian_move(
     let start = ik.chain.forward(q0);
     let dist = (target.translation.vector - start.translation.vector).norm();
     let angle = (target.rotation * start.rotation.inverse()).angle();
-    // Also sample rotations: one waypoint per ~3 degrees.
-    let n = ((dist / step).ceil() as usize)
-        .max((angle / 0.05).ceil() as usize)
+    let pose_at = |s: f64| {
+        let p = start.translation.vector.lerp(&target.translation.vector, s);
+        Isometry3::from_parts(p.into(), start.rotation.slerp(&target.rotation, s))
+    };
+    path_move(ik, q0, pose_at, (dist, angle), speed, step, limits)
+}
+
+/// A turn by `angle` (rad, right-handed) about the line through `pivot` along `axis`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Turn {
+    pub pivot: Point3<f64>,
+    pub axis: Unit<Vector3<f64>>,
+    pub angle: f64,
+}
+
+impl Turn {
+    /// `pose` turned by the fraction `s` of the turn.
+    pub fn apply(&self, pose: &Isometry3<f64>, s: f64) -> Isometry3<f64> {
+        Translation3::from(self.pivot.coords)
+            * UnitQuaternion::from_axis_angle(&self.axis, self.angle * s)
+            * Translation3::from(-self.pivot.coords)
+            * pose
+    }
+}
+
+/// The tip's pose at `q0` carried through `turn`, the tip on the arc about its line, at
+/// Cartesian `speed` as [`cartesian_move`]: a tool turned about an edge that rests on a surface.
+pub fn arc_move(
+    ik: &IkSolver,
+    q0: &[f64],
+    turn: &Turn,
+    speed: f64,
+    step: f64,
+    limits: &MotionLimits,
+) -> Result<Trajectory, PlanError> {
+    let start = ik.chain.forward(q0);
+    let radius = (start.translation.vector - turn.pivot.coords)
+        .cross(&turn.axis)
+        .norm();
+    let angle = turn.angle.abs();
+    let pose_at = |s: f64| turn.apply(&start, s);
+    path_move(
+        ik,
+        q0,
+        pose_at,
+        (radius * angle, angle),
+        speed,
+        step,
+        limits,
+    )
+}
+
+/// The tip along `pose_at(s)`, s from 0 (its pose at `q0`) to 1, a path `length` m long that
+/// turns it by `turn` rad: solved by IK every `step` metres and every ~3 degrees, timed at
+/// Cartesian `speed` with a gentle ramp at both ends, and slowed wherever a joint would exceed
+/// its velocity limit.
+fn path_move(
+    ik: &IkSolver,
+    q0: &[f64],
+    pose_at: impl Fn(f64) -> Isometry3<f64>,
+    (length, turn): (f64, f64),
+    speed: f64,
+    step: f64,
+    limits: &MotionLimits,
+) -> Result<Trajectory, PlanError> {
+    let n = ((length / step).ceil() as usize)
+        .max((turn / 0.05).ceil() as usize)
         .max(1);
     let mut qs = vec![q0.to_vec()];
     for k in 1..=n {
         let s = k as f64 / n as f64;
-        let p = start.translation.vector.lerp(&target.translation.vector, s);
-        let r = start.rotation.slerp(&target.rotation, s);
-        let pose = Isometry3::from_parts(p.into(), r);
         let prev = &qs[k - 1];
-        let q = ik.solve(&pose, prev)?;
+        let q = ik.solve(&pose_at(s), prev)?;
         let jump = q
             .iter()
             .zip(prev)
@@ -247,7 +308,7 @@ pub fn cartesian_move(
     }
     // Segment times from the Cartesian speed, stretched to the joint velocity limits, with a
     // gentle ramp at both ends (quarter speed on the first and last 10% of the path).
-    let seg_len = (dist / n as f64).max(angle / n as f64 * 0.1);
+    let seg_len = (length / n as f64).max(turn / n as f64 * 0.1);
     let mut times = vec![0.0];
     for k in 1..=n {
         let s = (k as f64 - 0.5) / n as f64;

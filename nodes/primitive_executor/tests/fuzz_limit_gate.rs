@@ -15,7 +15,6 @@ use std::collections::HashMap;
 
 use affgrasp_cell::perception::{Perceived, StageTimes};
 use affgrasp_core::robot::Shape;
-use affgrasp_core::task::Affordance;
 use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
 use affgrasp_wire::affgrasp::{
@@ -25,6 +24,7 @@ use affgrasp_wire::affgrasp::{
 use affgrasp_wire::standard::{Header, Point, Pose, Quaternion, Vector3 as RosVector3};
 use nalgebra::{Point3, Vector3};
 use primitive_executor::body::HeldTool;
+use primitive_executor::primitives::Motion;
 use primitive_executor::primitives::PrimitiveParams;
 use primitive_executor::runner::{check_gripper, plan_task};
 use primitive_executor::scene::TaskScene;
@@ -364,10 +364,11 @@ fn fuzz_every_planned_command_of_a_task_passes_the_gate() {
     let p = planner();
     let params = PrimitiveParams::default();
     let task = prop::sample::select(vec![
-        Some(Affordance::Cut),
-        Some(Affordance::Pound),
-        Some(Affordance::Contain),
-        Some(Affordance::Support),
+        Some(Motion::Cut),
+        Some(Motion::Pound),
+        Some(Motion::Pour),
+        Some(Motion::Support),
+        Some(Motion::Flip),
         None,
     ]);
     let strategy = (start(&p), task, perceived());

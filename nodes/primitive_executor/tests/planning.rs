@@ -242,7 +242,7 @@ fn goals_in_the_camera_frame_are_taken_through_the_urdf() {
 fn cut_and_pound_primitives_plan_from_the_lifted_arm() {
     use affgrasp_core::task::Affordance;
     use nalgebra::{Point3, Vector3};
-    use primitive_executor::primitives::{plan_primitive, PrimitiveParams, ToolUse};
+    use primitive_executor::primitives::{plan_primitive, Motion, PrimitiveParams, ToolUse};
     let p = planner();
     // A knife lying along x: handle grasped at x = 0.40, blade centre 12 cm further at x = 0.52.
     let grasp = top_grasp(0.40, -0.10, 0.02, std::f64::consts::FRAC_PI_2);
@@ -271,7 +271,7 @@ fn cut_and_pound_primitives_plan_from_the_lifted_arm() {
     let cut = plan_primitive(
         &p,
         &q_lifted,
-        Affordance::Cut,
+        Motion::Cut,
         &tool,
         &PrimitiveParams::default(),
     )
@@ -310,7 +310,7 @@ fn cut_and_pound_primitives_plan_from_the_lifted_arm() {
     let pound = plan_primitive(
         &p,
         &q_lifted,
-        Affordance::Pound,
+        Motion::Pound,
         &tool,
         &PrimitiveParams::default(),
     )
@@ -319,14 +319,7 @@ fn cut_and_pound_primitives_plan_from_the_lifted_arm() {
         pound.iter().filter(|s| s.stage() == Stage::Strike).count(),
         3
     );
-    let e = plan_primitive(
-        &p,
-        &q_lifted,
-        Affordance::Scoop,
-        &tool,
-        &PrimitiveParams::default(),
-    )
-    .unwrap_err();
+    let e = Motion::of(Affordance::Scoop, "scoop").unwrap_err();
     assert!(e.to_string().contains("no `scoop` primitive"), "{e}");
 }
 

@@ -6,9 +6,9 @@
 //!
 //! One file per primitive, each planning its own named stages after a common "move above
 //! target": [`cut`] (knife, scissors), [`pound`] (hammer), [`pour`] (cup, pan) and [`support`]
-//! (spatula, shovel, trowel: slide under and lift). The other affordances, and the verbs of an
-//! affordance whose motion its primitive is not ("flip"), are refused until their primitives
-//! exist.
+//! (spatula, shovel, trowel: slide under and lift, or flip). The other affordances, and the
+//! verbs of an affordance whose motion no primitive does ("spread"), are refused until their
+//! primitives exist.
 
 use affgrasp_core::task::Affordance;
 use std::f64::consts::PI;
@@ -17,6 +17,7 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::stages::{Planner, RefusedGoal, Step};
 use crate::status::Stage;
+use crate::trajectory::Turn;
 
 mod cut;
 mod handover;
@@ -94,6 +95,12 @@ pub struct PrimitiveParams {
     /// there (m, s)
     pub support_lift: f64,
     pub support_hold_s: f64,
+    /// flip: how high above the surface the lifted blade's underside is set down again (m),
+    /// how far it is then turned about the target's edge (rad), and how far pushed on across
+    /// (m) to tip the target, standing on that edge, onto its top
+    pub flip_low: f64,
+    pub flip_turn: f64,
+    pub flip_push: f64,
 }
 
 impl Default for PrimitiveParams {
@@ -121,6 +128,9 @@ impl Default for PrimitiveParams {
             support_past: 0.02,
             support_lift: 0.06,
             support_hold_s: 2.0,
+            flip_low: 0.0085,
+            flip_turn: 85f64.to_radians(),
+            flip_push: 0.03,
         }
     }
 }
@@ -216,42 +226,64 @@ impl ToolUse {
     }
 }
 
-/// Whether `affordance` has a primitive ([`plan_primitive`] refuses the others).
-pub fn has_primitive(affordance: Affordance) -> bool {
-    matches!(
-        affordance,
-        Affordance::Cut | Affordance::Pound | Affordance::Contain | Affordance::Support
-    )
+/// The motion a primitive carries out: its affordance's, or another the task's verb asks of
+/// that affordance's tool ("flip" the pancake with a spatula).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Motion {
+    Cut,
+    Pound,
+    Pour,
+    /// slide the blade under the target and lift it
+    Support,
+    /// slide under and lift as [`Motion::Support`], then set the target down on its edge and
+    /// turn it over onto the surface
+    Flip,
 }
 
-/// Verbs of the support affordance that ask for another motion than sliding under and lifting:
-/// turning the target over, spreading, digging.
-const SUPPORT_VERBS_NOT_PLANNED: &[&str] = &["flip", "turn over", "turn", "spread", "dig"];
+/// Verbs of the support affordance that turn the target over.
+const FLIP_VERBS: &[&str] = &["flip", "turn over"];
 
-/// Whether the primitive of `affordance` carries out what `verb` (as the task wrote it) asks:
-/// the affordance has a primitive, and the verb is not one whose motion that primitive is not.
-pub fn check_primitive(affordance: Affordance, verb: &str) -> Result<(), RefusedGoal> {
-    if !has_primitive(affordance) {
-        return Err(RefusedGoal::NoPrimitive(affordance));
+/// Verbs of the support affordance that ask for a motion no primitive has: spreading, digging.
+const SUPPORT_VERBS_NOT_PLANNED: &[&str] = &["spread", "dig"];
+
+impl Motion {
+    /// The motion that carries out `verb` (as the task wrote it) with a tool of `affordance`;
+    /// Err where the affordance has no primitive, or its primitive does not do what the verb
+    /// asks.
+    pub fn of(affordance: Affordance, verb: &str) -> Result<Motion, RefusedGoal> {
+        let verb = verb.to_lowercase();
+        match affordance {
+            Affordance::Cut => Ok(Motion::Cut),
+            Affordance::Pound => Ok(Motion::Pound),
+            Affordance::Contain => Ok(Motion::Pour),
+            Affordance::Support if FLIP_VERBS.contains(&verb.as_str()) => Ok(Motion::Flip),
+            Affordance::Support if SUPPORT_VERBS_NOT_PLANNED.contains(&verb.as_str()) => {
+                Err(RefusedGoal::VerbNotPlanned { verb, affordance })
+            }
+            Affordance::Support => Ok(Motion::Support),
+            other => Err(RefusedGoal::NoPrimitive(other)),
+        }
     }
-    let verb = verb.to_lowercase();
-    if affordance == Affordance::Support && SUPPORT_VERBS_NOT_PLANNED.contains(&verb.as_str()) {
-        return Err(RefusedGoal::VerbNotPlanned { verb, affordance });
+
+    /// The affordance whose tool carries out this motion.
+    pub fn affordance(self) -> Affordance {
+        match self {
+            Motion::Cut => Affordance::Cut,
+            Motion::Pound => Affordance::Pound,
+            Motion::Pour => Affordance::Contain,
+            Motion::Support | Motion::Flip => Affordance::Support,
+        }
     }
-    Ok(())
 }
 
-/// Plans the primitive of `affordance` from the arm at `q_now` (holding the tool, lifted).
+/// Plans the primitive doing `motion` from the arm at `q_now` (holding the tool, lifted).
 pub fn plan_primitive(
     planner: &Planner,
     q_now: &[f64],
-    affordance: Affordance,
+    motion: Motion,
     tool: &ToolUse,
     params: &PrimitiveParams,
 ) -> Result<Vec<Step>, RefusedGoal> {
-    if !has_primitive(affordance) {
-        return Err(RefusedGoal::NoPrimitive(affordance));
-    }
     let held = tool.as_held(&planner.ik.chain.forward(q_now));
     let mut first_refusal = None;
     for turn in TURNS {
@@ -260,15 +292,15 @@ pub fn plan_primitive(
         let above = params
             .hover
             .max(tool.functional_depth() + params.carry_clearance);
-        let planned =
-            plan.joint(Stage::MoveAboveTarget, above, 0.0)
-                .and_then(|()| match affordance {
-                    Affordance::Cut => cut::plan(&mut plan, params),
-                    Affordance::Pound => pound::plan(&mut plan, params),
-                    Affordance::Contain => pour::plan(&mut plan, params),
-                    Affordance::Support => support::plan(&mut plan, params),
-                    other => Err(RefusedGoal::NoPrimitive(other)),
-                });
+        let planned = plan
+            .joint(Stage::MoveAboveTarget, above, 0.0)
+            .and_then(|()| match motion {
+                Motion::Cut => cut::plan(&mut plan, params),
+                Motion::Pound => pound::plan(&mut plan, params),
+                Motion::Pour => pour::plan(&mut plan, params),
+                Motion::Support => support::plan(&mut plan, params, false),
+                Motion::Flip => support::plan(&mut plan, params, true),
+            });
         match planned {
             Ok(()) => return Ok(plan.steps),
             Err(e) => {
@@ -378,6 +410,13 @@ impl<'a> Plan<'a> {
         settle: f64,
     ) -> Result<(), RefusedGoal> {
         let (s, q) = self.planner.line_to_settled(stage, &self.q, pose, settle)?;
+        self.push(s, q);
+        Ok(())
+    }
+
+    /// The tcp carried through `turn` (an arc about its line).
+    pub fn arc(&mut self, stage: Stage, turn: &Turn) -> Result<(), RefusedGoal> {
+        let (s, q) = self.planner.arc_to(stage, &self.q, turn)?;
         self.push(s, q);
         Ok(())
     }
@@ -497,12 +536,44 @@ mod tests {
     }
 
     #[test]
-    fn a_verb_is_refused_where_its_affordances_primitive_does_another_motion() {
-        assert!(check_primitive(Affordance::Support, "slide").is_ok());
-        assert!(check_primitive(Affordance::Support, "lift").is_ok());
-        assert!(check_primitive(Affordance::Cut, "cut").is_ok());
-        for verb in ["flip", "Turn over", "spread"] {
-            let e = check_primitive(Affordance::Support, verb).unwrap_err();
+    fn the_verb_picks_the_motion_and_is_refused_where_no_primitive_does_what_it_asks() {
+        assert_eq!(
+            Motion::of(Affordance::Support, "slide").ok(),
+            Some(Motion::Support)
+        );
+        assert_eq!(
+            Motion::of(Affordance::Support, "lift").ok(),
+            Some(Motion::Support)
+        );
+        assert_eq!(
+            Motion::of(Affordance::Support, "flip").ok(),
+            Some(Motion::Flip)
+        );
+        assert_eq!(
+            Motion::of(Affordance::Support, "Turn over").ok(),
+            Some(Motion::Flip)
+        );
+        assert_eq!(Motion::of(Affordance::Cut, "cut").ok(), Some(Motion::Cut));
+        assert_eq!(
+            Motion::of(Affordance::Contain, "pour").ok(),
+            Some(Motion::Pour)
+        );
+        for m in [
+            Motion::Cut,
+            Motion::Pound,
+            Motion::Pour,
+            Motion::Support,
+            Motion::Flip,
+        ] {
+            assert_eq!(
+                Motion::of(m.affordance(), "use")
+                    .ok()
+                    .map(Motion::affordance),
+                Some(m.affordance())
+            );
+        }
+        for verb in ["spread", "Dig"] {
+            let e = Motion::of(Affordance::Support, verb).unwrap_err();
             assert!(
                 matches!(&e, RefusedGoal::VerbNotPlanned { verb: v, .. } if *v == verb.to_lowercase()),
                 "{e:?}"
@@ -510,7 +581,7 @@ mod tests {
             assert!(e.to_string().contains("slide"), "{e}");
         }
         assert!(matches!(
-            check_primitive(Affordance::Stick, "skewer"),
+            Motion::of(Affordance::Stick, "skewer"),
             Err(RefusedGoal::NoPrimitive(Affordance::Stick))
         ));
     }

@@ -38,8 +38,7 @@ mod tests {
             let lifted = Translation3::new(0.0, 0.0, p.config.lift_height) * variant;
             let q_lifted = p.ik.solve(&lifted, &HOME).unwrap();
             let steps =
-                super::super::plan_primitive(&p, &q_lifted, Affordance::Pound, &tool, &params)
-                    .unwrap();
+                super::super::plan_primitive(&p, &q_lifted, Motion::Pound, &tool, &params).unwrap();
             let strike = steps.iter().find(|s| s.stage() == Stage::Strike).unwrap();
             let Step::Move { trajectory, .. } = strike else {
                 panic!("{strike:?}")

@@ -180,7 +180,7 @@ mod tests {
         let params = PrimitiveParams::default();
         let lifted = Translation3::new(0.0, 0.0, p.config.lift_height) * g;
         let q_lifted = p.ik.solve(&lifted, &HOME).unwrap();
-        let steps = plan_primitive(&p, &q_lifted, Affordance::Contain, &tool, &params).unwrap();
+        let steps = plan_primitive(&p, &q_lifted, Motion::Pour, &tool, &params).unwrap();
         let stages: Vec<Stage> = steps.iter().map(Step::stage).collect();
         assert_eq!(
             stages,

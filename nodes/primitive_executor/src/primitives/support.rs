@@ -7,6 +7,11 @@
 //! beyond the target's far edge ("slide under"), then raised by `support_lift` while turned
 //! level again, and held still there ("lift on blade").
 //!
+//! To flip the target ("flip the pancake"), the lifted blade is then set down level just above
+//! the surface ("lower to surface"), turned about the line along the tool's axis through the
+//! target's edge ("turn over"), which stands the target on that edge against the blade, pushed on
+//! across the axis so that the target tips past upright onto its top ("push over"), and raised.
+//!
 //! Pitched, the blade meets the target's rim with its top face, a ramp the target rides up,
 //! rather than with its front edge, which would push the target along the table. The front and
 //! the lowest point are the furthest and lowest of the held tool's points: the corners of the box
@@ -15,11 +20,12 @@
 //! the motion limits check against the table (kept 1 mm above it); a blade 3 mm thin is only in
 //! the outline, and its front is meant to touch the table, as a spatula's does.
 
-use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::{Plan, PrimitiveParams, ToolUse};
 use crate::stages::RefusedGoal;
 use crate::status::Stage;
+use crate::trajectory::Turn;
 
 /// Without an outline of the tool, the blade's front is taken this far past the functional point
 /// (the centroid of the functional part's visible surface) along the tool's axis, at the part's
@@ -29,7 +35,12 @@ use crate::status::Stage;
 /// pitch's sine.
 const FRONT_PAST_FUNCTIONAL: f64 = 0.045;
 
-pub(crate) fn plan(plan: &mut Plan<'_>, params: &PrimitiveParams) -> Result<(), RefusedGoal> {
+/// Plans the support primitive; with `flip`, turning the lifted target over after it.
+pub(crate) fn plan(
+    plan: &mut Plan<'_>,
+    params: &PrimitiveParams,
+    flip: bool,
+) -> Result<(), RefusedGoal> {
     let tool = plan.tool;
     let points = held_points(
         tool,
@@ -57,7 +68,60 @@ pub(crate) fn plan(plan: &mut Plan<'_>, params: &PrimitiveParams) -> Result<(), 
         Translation3::from(under.translation.vector + Vector3::z() * params.support_lift),
         tool.grasp.rotation,
     );
-    plan.line_pose_settled(Stage::LiftOnBlade, &lifted, params.support_hold_s)
+    plan.line_pose_settled(Stage::LiftOnBlade, &lifted, params.support_hold_s)?;
+    if !flip {
+        return Ok(());
+    }
+    let level = Blade {
+        rotation: tool.grasp.rotation,
+        low: tool.support_height() + params.flip_low,
+        ..blade
+    };
+    let set_down = level.at_height(&lifted);
+    plan.line_pose(Stage::LowerToSurface, &set_down)?;
+    // Turned about the target's edge on one side of the blade, then the other.
+    let start = plan.checkpoint();
+    let mut first_refusal = None;
+    for side in [1.0, -1.0] {
+        match turn_over(plan, params, &set_down, side) {
+            Ok(()) => return Ok(()),
+            Err(e) => {
+                first_refusal.get_or_insert(e);
+                plan.rewind(&start);
+            }
+        }
+    }
+    Err(first_refusal.unwrap_or(RefusedGoal::BadPose))
+}
+
+/// The flip from the blade set down level at `set_down` with the target on it: turned by
+/// `flip_turn` about the line along the tool's axis through the target's edge on the `side`
+/// (+1: +z × axis) at the blade's height ("turn over"), which stands the target on that edge
+/// against the blade; pushed `flip_push` on across the axis ("push over"), which tips the
+/// target past upright onto its top; raised by `hover` ("raise").
+fn turn_over(
+    plan: &mut Plan<'_>,
+    params: &PrimitiveParams,
+    set_down: &Isometry3<f64>,
+    side: f64,
+) -> Result<(), RefusedGoal> {
+    let tool = plan.tool;
+    let axis = tool.tool_axis();
+    let across = Vector3::z().cross(&axis) * side;
+    let c = tool.target_centre;
+    let edge = half_extent_along(&tool.target_size, &across);
+    let pivot = Point3::new(c.x, c.y, 0.0) + across * edge;
+    let turn = Turn {
+        pivot: Point3::new(pivot.x, pivot.y, tool.support_height() + params.flip_low),
+        axis: Unit::new_normalize(-axis * side),
+        angle: params.flip_turn,
+    };
+    plan.arc(Stage::TurnOver, &turn)?;
+    let turned = turn.apply(set_down, 1.0);
+    let pushed = Translation3::from(across * params.flip_push) * turned;
+    plan.line_pose(Stage::PushOver, &pushed)?;
+    let raised = Translation3::new(0.0, 0.0, params.hover) * pushed;
+    plan.line_pose(Stage::Raise, &raised)
 }
 
 /// The held tool's points in the tcp frame: the corners of its box (if any), and the blade's
@@ -80,6 +144,7 @@ fn pitched(rotation: &UnitQuaternion<f64>, axis: &Vector3<f64>, pitch: f64) -> U
 }
 
 /// The held tool at one orientation, placed by its front and its lowest point.
+#[derive(Clone, Copy)]
 struct Blade<'a> {
     tool: &'a ToolUse,
     points: &'a [Vector3<f64>],
@@ -108,6 +173,23 @@ impl Blade<'_> {
             Vector3::new(c.x, c.y, 0.0) + axis * (along - front) - across * functional.dot(&across);
         Isometry3::from_parts(
             Translation3::new(h.x, h.y, self.low + up - lowest),
+            self.rotation,
+        )
+    }
+}
+
+impl Blade<'_> {
+    /// `pose`'s position moved up or down so that the tool's lowest point is at [`Blade::low`],
+    /// at this blade's orientation.
+    fn at_height(&self, pose: &Isometry3<f64>) -> Isometry3<f64> {
+        let lowest = self
+            .points
+            .iter()
+            .map(|p| (self.rotation * p).z)
+            .fold(f64::INFINITY, f64::min);
+        let t = pose.translation.vector;
+        Isometry3::from_parts(
+            Translation3::new(t.x, t.y, self.low - lowest),
             self.rotation,
         )
     }
@@ -175,7 +257,7 @@ mod tests {
         let params = PrimitiveParams::default();
         let lifted = Translation3::new(0.0, 0.0, p.config.lift_height) * g;
         let q_lifted = p.ik.solve(&lifted, &HOME).unwrap();
-        let steps = plan_primitive(&p, &q_lifted, Affordance::Support, &tool, &params).unwrap();
+        let steps = plan_primitive(&p, &q_lifted, Motion::Support, &tool, &params).unwrap();
         let ends = move_ends(&steps, &p);
         let stages: Vec<Stage> = ends.iter().map(|(s, _)| *s).collect();
         assert_eq!(
@@ -260,6 +342,96 @@ mod tests {
         let (a, b) = (&trajectory.points[n - 2], &trajectory.points[n - 1]);
         assert_eq!(a.positions, b.positions);
         assert!((b.time - a.time - params.support_hold_s).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_flip_sets_the_lifted_blade_down_turns_it_about_the_targets_edge_and_pushes_on() {
+        let mut p = planner();
+        let g = top_grasp(0.42, 0.14, 0.02, 0.0);
+        let (tool, held) = spatula(g);
+        p.limits.held = Some(held.clone());
+        let params = PrimitiveParams::default();
+        let lifted = Translation3::new(0.0, 0.0, p.config.lift_height) * g;
+        let q_lifted = p.ik.solve(&lifted, &HOME).unwrap();
+        let support = plan_primitive(&p, &q_lifted, Motion::Support, &tool, &params).unwrap();
+        let flip = plan_primitive(&p, &q_lifted, Motion::Flip, &tool, &params).unwrap();
+        // the support's stages, then the flip's own
+        let names = |steps: &[Step]| steps.iter().map(Step::stage).collect::<Vec<_>>();
+        assert_eq!(names(&flip)[..support.len()], names(&support)[..]);
+        let ends = move_ends(&flip, &p);
+        let stages: Vec<Stage> = ends[ends.len() - 4..].iter().map(|(s, _)| *s).collect();
+        assert_eq!(
+            stages,
+            [
+                Stage::LowerToSurface,
+                Stage::TurnOver,
+                Stage::PushOver,
+                Stage::Raise
+            ]
+        );
+        let [(_, top), (_, down), (_, turned), (_, pushed), (_, raised)] =
+            ends[ends.len() - 5..].try_into().unwrap();
+        let held_tool = tool.as_held(&p.ik.chain.forward(&q_lifted));
+        let points = held_points(&held_tool, Some(&held.points_in_tcp));
+        let lowest = |pose: &Isometry3<f64>| {
+            points
+                .iter()
+                .map(|c| at(pose, c).z)
+                .fold(f64::INFINITY, f64::min)
+        };
+        // set down level, straight below the lift, the tool's underside `flip_low` up
+        assert!(down.rotation.angle_to(&top.rotation) < 1e-3);
+        let d = top.translation.vector - down.translation.vector;
+        assert!(d.x.hypot(d.y) < 1e-3, "{d:?}");
+        assert!(
+            (lowest(&down) - params.flip_low).abs() < 1e-3,
+            "{}",
+            lowest(&down)
+        );
+        // turned by `flip_turn` about the axis of the tool (horizontal, kept where it was)
+        let axis_in_tcp = held_tool.grasp.inverse().rotation * held_tool.tool_axis();
+        let (a0, a1) = (down.rotation * axis_in_tcp, turned.rotation * axis_in_tcp);
+        assert!(
+            (a0 - a1).norm() < 1e-3 && a1.z.abs() < 1e-3,
+            "{a0:?} {a1:?}"
+        );
+        let roll = (turned.rotation * down.rotation.inverse()).angle();
+        assert!((roll - params.flip_turn).abs() < 1e-3, "turned {roll} rad");
+        // about a line at the target's edge across the axis, the blade's height: the tcp kept
+        // its distance from it
+        let across = Vector3::z().cross(&a1);
+        let c = tool.target_centre;
+        let r = half_extent_along(&tool.target_size, &across);
+        let dist = |pose: &Isometry3<f64>| {
+            [1.0, -1.0].map(|side| {
+                let pivot = Vector3::new(c.x, c.y, params.flip_low) + across * side * r;
+                (pose.translation.vector - pivot).cross(&a1).norm()
+            })
+        };
+        // on the arc about it all the way, not on the chord
+        let Some(Step::Move { trajectory, .. }) =
+            flip.iter().find(|s| s.stage() == Stage::TurnOver)
+        else {
+            panic!("no turn over")
+        };
+        let before = dist(&down);
+        let side = (0..2)
+            .find(|k| (before[*k] - dist(&turned)[*k]).abs() < 2e-3)
+            .expect("the tcp kept its distance from neither edge's line");
+        for point in &trajectory.points {
+            let d = dist(&p.ik.chain.forward(&point.positions))[side];
+            assert!(
+                (d - before[side]).abs() < 2e-3,
+                "{d} m from the line, {} at the start",
+                before[side]
+            );
+        }
+        // pushed on horizontally across the axis, then raised straight up
+        let push = pushed.translation.vector - turned.translation.vector;
+        assert!((push.norm() - params.flip_push).abs() < 1e-3 && push.z.abs() < 1e-3);
+        assert!(push.dot(&a1).abs() < 1e-3);
+        let up = raised.translation.vector - pushed.translation.vector;
+        assert!((up - Vector3::z() * params.hover).norm() < 1e-3, "{up:?}");
     }
 
     #[test]
