@@ -24,6 +24,13 @@ def mat_from_quat_wxyz(q) -> np.ndarray:
     return R.reshape(3, 3)
 
 
+def rotation_about(axis, angle: float) -> np.ndarray:
+    """The rotation by ``angle`` (rad, right-handed) about ``axis`` (Rodrigues)."""
+    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
 def top_down_rotation(yaw: float) -> np.ndarray:
     """tcp orientation pointing straight down (tcp z = -Z) with tcp x along (cos yaw, sin yaw, 0):
     the fingers then close along the horizontal direction perpendicular to yaw."""

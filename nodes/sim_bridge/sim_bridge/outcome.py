@@ -181,7 +181,8 @@ def _pose_in(p_ref, R_ref, p, R) -> list[float]:
 
 def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[str, np.ndarray],
                   sim_time: float | None = None, touched: set[tuple[str, str]] | None = None,
-                  touched_geoms: set[tuple[str, str]] | None = None) -> dict:
+                  touched_geoms: set[tuple[str, str]] | None = None,
+                  initial_up: dict[str, np.ndarray] | None = None) -> dict:
     """The JSON-able outcome: objects, lifted ids, contacts, finger contacts, holding, what each
     object touches now, and every pair of things that touched since the scene was loaded ("a|b"), and of their geoms (as
     `contacts` names them), looked at every few physics steps in sim time: a judge that polls
@@ -195,12 +196,15 @@ def trial_outcome(bm: BuiltModel, data: mujoco.MjData, initial_positions: dict[s
         R = data.xmat[b].reshape(3, 3)
         p0 = np.asarray(initial_positions.get(oid, p))
         lift = float(p[2] - p0[2])
+        up0 = np.asarray((initial_up or {}).get(oid, R[:, 2]))
         objs[oid] = {
             "type": bm.object_types[oid],
             "position": [float(v) for v in p],
             "quaternion": [float(v) for v in data.xquat[b]],
             "initial_position": [float(v) for v in p0],
             "lift_height": lift,
+            # how far its up axis (body z) turned from the start, degrees: a flipped pancake's ~180
+            "turned_deg": float(np.degrees(np.arccos(np.clip(np.dot(R[:, 2], up0), -1.0, 1.0)))),
             "pose_in_tcp": _pose_in(p_tcp, R_tcp, p, R),
         }
         if lift > LIFT_THRESHOLD:

@@ -59,6 +59,25 @@ def move_tcp(sim: Simulator, pos, R, duration: float, n: int = 10, settle: float
     sim.step_for(duration + settle)
 
 
+def turn_tcp(sim: Simulator, pivot, axis, angle: float, duration: float, n: int = 30,
+             settle: float = 0.2) -> None:
+    """Turns the tcp by ``angle`` (rad, right-handed) about the line through ``pivot`` along
+    ``axis``, on the arc about it: a held tool turned about an edge resting on a surface."""
+    p0, R0 = sim.tcp_pose()
+    pivot = np.asarray(pivot, dtype=float)
+    q = np.asarray(sim.arm.setpoint(sim.time)[0], dtype=float)
+    pts = []
+    for i in range(1, n + 1):
+        s = i / n
+        Rr = kinematics.rotation_about(axis, angle * s)
+        q, res = kinematics.solve_ik(sim.bm, pivot + Rr @ (p0 - pivot), Rr @ R0, q)
+        if res > 1e-3:
+            raise RuntimeError(f"IK failed at waypoint {i}/{n} of the turn (residual {res:.4f})")
+        pts.append(TrajectoryPoint(duration * s, q.tolist()))
+    sim.command_arm(TrajectoryRequest(list(ARM_JOINTS), pts))
+    sim.step_for(duration + settle)
+
+
 def gripper(sim: Simulator, opening_per_finger: float, duration: float = 0.6, effort: float | None = None,
             settle: float = 0.3) -> None:
     eff = None if effort is None else [effort]

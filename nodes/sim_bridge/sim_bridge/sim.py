@@ -70,6 +70,7 @@ class Simulator:
         self.data: mujoco.MjData | None = None
         self.scene: Scene | None = None
         self.initial_positions: dict[str, np.ndarray] = {}
+        self.initial_up: dict[str, np.ndarray] = {}  # each object's body z axis, after the settle
         self.load(scene, keep_time=False)
 
     # ------------------------------------------------------------------ scene
@@ -120,6 +121,7 @@ class Simulator:
         mujoco.mj_forward(bm.model, data)
         self.step_for(SETTLE_S)
         self.initial_positions = {oid: data.xpos[b].copy() for oid, b in bm.object_bodies.items()}
+        self.initial_up = {oid: data.xmat[b].reshape(3, 3)[:, 2].copy() for oid, b in bm.object_bodies.items()}
         self._initial_qpos = {oid: data.qpos[qa:qa + 7].copy() for oid, qa in bm.object_qadr.items()}
 
     # ------------------------------------------------------------------ physics
@@ -245,7 +247,8 @@ class Simulator:
         return outcome.held_object(self.bm, self.data) is not None
 
     def outcome(self) -> dict:
-        return outcome.trial_outcome(self.bm, self.data, self.initial_positions, touched=self.touched,
+        return outcome.trial_outcome(self.bm, self.data, self.initial_positions, initial_up=self.initial_up,
+                                     touched=self.touched,
                                      touched_geoms=self.touched_geoms)
 
     def object_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sim_bridge import scripted
+from sim_bridge import kinematics, scripted
 from sim_bridge.scene import parse_scene
 from sim_bridge.sim import Simulator
 
@@ -28,15 +28,12 @@ def _scene(scenes_dir, spatula_variant, pancake_variant, tool="spatula"):
     return parse_scene(doc)
 
 
-def _rotation_about(axis, angle):
-    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
-
-
-def _slide_under(sim: Simulator, grip: float = 0.0) -> dict:
+def _slide_under(sim: Simulator, grip: float = 0.0, flip: bool = False) -> dict:
     """The scripted support, the handle grasped `grip` m ahead of its middle; returns the
-    outcome after the lift and 2 s held still."""
+    outcome after the lift and 2 s held still. With `flip`, then the flip as the executor plans
+    it: the blade set down level, its underside 8.5 mm up, turned 85 degrees about the line
+    along its axis through the pancake's edge at that height, pushed 3 cm on across the axis,
+    raised 6 cm; returns the outcome 1 s after."""
     bm = sim.bm
     b = bm.object_bodies["spatula_1"]
     spec = bm.object_specs["spatula_1"]
@@ -58,7 +55,7 @@ def _slide_under(sim: Simulator, grip: float = 0.0) -> dict:
     axis = R_obj[:, 0].copy()
     axis[2] = 0.0
     axis /= np.linalg.norm(axis)
-    pitch = _rotation_about(np.cross([0.0, 0.0, 1.0], axis), PITCH)  # the front goes down
+    pitch = kinematics.rotation_about(np.cross([0.0, 0.0, 1.0], axis), PITCH)  # the front goes down
     front, R_pitched = pitch @ front, pitch @ R_level
     pancake = sim.data.xpos[bm.object_bodies["pancake_1"]].copy()
     r = bm.object_specs["pancake_1"].geoms[0].size[0]
@@ -72,7 +69,33 @@ def _slide_under(sim: Simulator, grip: float = 0.0) -> dict:
     scripted.move_tcp(sim, end, R_pitched, 2.5, n=20)
     scripted.move_tcp(sim, end + [0, 0, 0.06], R_level, 2.0, n=20)
     sim.step_for(2.0)
+    if not flip:
+        return sim.outcome()
+    tcp, R = sim.tcp_pose()
+    underside = min(sim.data.geom_xpos[g][2] - spec_half_height
+                    for g, spec_half_height in _support_geoms(sim))
+    low = 0.0085
+    scripted.move_tcp(sim, tcp - [0, 0, underside - low], R, 1.0)
+    tcp, R = sim.tcp_pose()
+    across = np.cross([0.0, 0.0, 1.0], axis)
+    # the pancake's edge across the axis, where it lay at the start (as perception saw it)
+    pivot = pancake + across * r
+    pivot[2] = low
+    scripted.turn_tcp(sim, pivot, -axis, math.radians(85), 2.0)
+    tcp, R = sim.tcp_pose()
+    scripted.move_tcp(sim, tcp + across * 0.03, R, 1.0)
+    scripted.move_tcp(sim, tcp + across * 0.03 + [0, 0, 0.06], R, 1.0)
+    sim.step_for(1.0)
     return sim.outcome()
+
+
+def _support_geoms(sim: Simulator):
+    """The tool's support geoms (ids) and their half heights."""
+    spec = sim.bm.object_specs["spatula_1"]
+    out = []
+    for k, g in enumerate(x for x in spec.geoms if x.part == "support"):
+        out.append((sim.bm.model.geom(f"spatula_1/support/{k}").id, g.size[2]))
+    return out
 
 
 @pytest.mark.parametrize("tool,variant,pancake_variant,grip", [
@@ -86,6 +109,19 @@ def test_a_pitched_blade_slides_under_the_pancake_and_lifts_it_off_the_table(
     out = _slide_under(sim, grip)
     assert out["touching"]["pancake_1"] == ["spatula_1"], out["touching"]["pancake_1"]
     assert out["objects"]["pancake_1"]["lift_height"] >= 0.03
+    assert out["objects"]["pancake_1"]["turned_deg"] < 30
+    assert out["holding"] == "spatula_1"
+
+
+@pytest.mark.parametrize("tool,variant,pancake_variant,grip", [
+    ("spatula", 0, 0, 0.0), ("spatula", 2, 1, 0.0), ("spatula", 1, 2, 0.035), ("trowel", 0, 0, 0.0)])
+def test_the_lifted_pancake_set_down_turned_on_its_edge_and_pushed_over_lands_upside_down(
+        urdf_path, scenes_dir, tool, variant, pancake_variant, grip):
+    sim = Simulator(urdf_path, _scene(scenes_dir, variant, pancake_variant, tool))
+    out = _slide_under(sim, grip, flip=True)
+    pancake = out["objects"]["pancake_1"]
+    assert pancake["turned_deg"] > 120, pancake
+    assert out["touching"]["pancake_1"] == ["world"], out["touching"]["pancake_1"]
     assert out["holding"] == "spatula_1"
 
 
