@@ -6,3 +6,4 @@ trials:
   - {task: "pound the nail", scene: hammer_nail.yaml, affordance: pound, seeds: [1, 2, 3, 4, 5, 6], variants: {hammer_1: [1, 2]}}
   - {task: "pour the beans into the bowl", scene: cup_beans_bowl.yaml, affordance: contain, seeds: [1, 2, 3, 4, 5], variants: {cup_1: [1, 2]}}
   - {task: "slide the spatula under the pancake", scene: spatula_pancake.yaml, affordance: support, seeds: [1, 2, 3, 4, 5], variants: {spatula_1: [1, 2]}}
+  - {task: "flip the pancake", scene: spatula_pancake.yaml, affordance: support, criterion: flip, seeds: [1, 2, 3, 4, 5], variants: {spatula_1: [1, 2]}}

@@ -54,7 +54,9 @@ Counted per trial (ground truth only):
   touched the target during the task (the sim's record of touching geoms, kept in sim time, and the
   contacts polled while the primitive ran); pour, >= 80 % of the container's items in the target
   and none spilled before the tip; support, the target >= 3 cm up resting on the tool alone when
-  the task ends and 2 s of sim time later;
+  the task ends and 2 s of sim time later; an entry's `criterion: flip` (support), the target
+  >= 3 cm up on the tool alone at the end of the lift's hold (the last look while `lift on blade`
+  ran), and at the end on the table alone with its up axis turned > 120 degrees;
 - collateral: another object than the tool and the target moved > 2 cm or tipped > 20 degrees.
 """
 from __future__ import annotations
@@ -86,7 +88,9 @@ from task_latency import BIN, LAUNCH, READY_NODES, REPO, Launch  # noqa: E402
 SCENES = LAUNCH / "scenes"
 MASKS_TOPIC = "/gat_segmenter/affordance_masks"
 NO_PARTS = {"chosen": None, "iou_grasp": None, "iou_functional": None}  # no masks were published
-ENTRY_KEYS = {"task", "scene", "affordance", "tool", "seeds", "variants", "jitter"}
+ENTRY_KEYS = {"task", "scene", "affordance", "tool", "seeds", "variants", "jitter", "criterion"}
+# criteria an entry may ask for instead of its affordance's own, each with that affordance
+CRITERIA = {"flip": "support"}
 SPEC_KEYS = {"trials", "baselines"}
 CELL = "cell"
 # the baselines a spec can name: full_cell.yaml's launch arguments that make each
@@ -101,6 +105,8 @@ AFFORDANCES = {"cut", "pound", "contain", "scoop", "support", "screw", "stick"}
 # support: how high the target must end up on the blade (m), and how long it stays there (s)
 SUPPORT_LIFT = 0.03
 SUPPORT_HOLD_S = 2.0
+# flip: how far the target's up axis must end turned from the start (degrees)
+FLIP_TURNED_DEG = 120.0
 CONTACT_STAGES = {"cut": {"saw"}, "pound": {"strike"}, "contain": {"pour", "drain"}}
 POURED = 0.8
 # the geoms of a target type that the tool must touch (`<id>/<these>`); any of its geoms otherwise
@@ -161,6 +167,10 @@ def load_spec(path: Path) -> list[dict]:
             scene = load_scene(scene_path)
         except SceneError as e:
             err(str(e))
+        criterion = entry.get("criterion")
+        if criterion is not None and CRITERIA.get(criterion) != entry["affordance"]:
+            err(f"criterion {criterion!r} is not one of affordance {entry['affordance']!r} "
+                f"(known: {', '.join(f'{c} ({a})' for c, a in CRITERIA.items())})")
         tool = entry.get("tool")
         if tool is not None and (tool not in scene.by_id or scene.by_id[tool].spec.category != "tool"):
             err(f"tool: {tool!r} is not a tool of {scene_path.name}")
@@ -193,7 +203,7 @@ def load_spec(path: Path) -> list[dict]:
                     err(f"no layout of {scene_path.name} jittered by {jitter} keeps every object on the table, "
                         f"clear of the others and of the robot in {LAYOUT_DRAWS} draws (seed {seed})")
             trials.append({"id": tid, "task": entry["task"], "scene": str(scene_path), "target": scene.target,
-                           "tool": tool,
+                           "tool": tool, "criterion": criterion,
                            "affordance": entry["affordance"], "seed": seed, "variant": [oid, v] if oid else None,
                            "layout": layout, "system": CELL})
     return trials + [{**t, "id": f"{t['id']}|baseline {b}", "system": b} for b in baselines for t in trials]
@@ -323,7 +333,7 @@ def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = 
         part_labels = call(labels_cli, "part labels")
         pub.publish(String(data=trial["task"]))
         deadline = t_start + limit_s
-        at_grasp, at_tip, touches = None, None, []
+        at_grasp, at_tip, on_blade, touches = None, None, None, []
         contact_stages = CONTACT_STAGES.get(trial["affordance"], set())
         while not final and time.monotonic() < deadline:
             spin_until(lambda: bool(final), 0.2)
@@ -331,12 +341,14 @@ def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = 
                 at_grasp = outcome()
             if at_tip is None and stages.get("tip") == "running":
                 at_tip = outcome()
+            if trial.get("criterion") == "flip" and stages.get("lift on blade") == "running":
+                on_blade = outcome()
             if any(stages.get(s) == "running" for s in contact_stages):
                 touches.append(outcome()["contacts"])
         timed_out = not final
         after = outcome()
         later = None
-        if trial["affordance"] == "support" and final.get("state") == "done":
+        if trial["affordance"] == "support" and not trial.get("criterion") and final.get("state") == "done":
             # what the blade lifted is still on it 2 s of sim time later
             spin_until(lambda: outcome()["sim_time"] >= after["sim_time"] + SUPPORT_HOLD_S, 30)
             later = outcome()
@@ -356,7 +368,7 @@ def run_one(trial: dict, domain: int, limit_s: float, overlay_png: str | None = 
         if overlay_png:
             overlay(seg, labels, legend, parts["chosen"], Path(overlay_png))
     return judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_out, statuses,
-                 time.monotonic() - t_start, parts, later)
+                 time.monotonic() - t_start, parts, later, on_blade)
 
 
 class Recorder:
@@ -389,7 +401,7 @@ class Recorder:
 
 
 def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_out, statuses, seconds,
-          parts, later=None) -> dict:
+          parts, later=None, on_blade=None) -> dict:
     right = {trial["tool"]} if trial.get("tool") else right_tools(before, trial["affordance"])
     correct_affordance = bool(parts["chosen"] in right and parts["iou_grasp"] >= IOU_FLOOR
                               and parts["iou_functional"] >= IOU_FLOOR) if parts["chosen"] else False
@@ -409,6 +421,14 @@ def judge(trial, before, at_grasp, at_tip, touches, after, stages, final, timed_
         detail = {"items": n0, "in_target": poured, "spilled_on_the_way": spilled_on_way,
                   "spilled": len(after["loose_items"])}
         on_target = n0 > 0 and poured >= POURED * n0 and spilled_on_way == 0
+    elif trial.get("criterion") == "flip":
+        # up on the blade alone at the end of the lift's hold, then on the table alone, turned over
+        up = (on_blade or {}).get("objects", {}).get(target, {}).get("lift_height", 0.0)
+        turned = after["objects"].get(target, {}).get("turned_deg", 0.0)
+        detail = {"lift_m": round(up, 3), "on_blade_touching": (on_blade or {}).get("touching", {}).get(target),
+                  "turned_deg": round(turned, 1), "touching": after.get("touching", {}).get(target)}
+        on_target = bool(held and target) and up >= SUPPORT_LIFT and detail["on_blade_touching"] == [held] \
+            and turned > FLIP_TURNED_DEG and detail["touching"] == ["world"]
     elif trial["affordance"] == "support":
         # the target up off the table on the tool alone at the end and 2 s later
         ends = [o for o in (after, later) if o is not None]

@@ -68,7 +68,7 @@ def test_malformed_unknown_and_unsupported_tasks_are_refused_without_motion(laun
         "cut\x07cake": "control character (U+0007)",
         "cut the cake " * 16: "characters long",
         "scoop the soup": "no `scoop` primitive",
-        "flip the pancake": "`flip` is not planned yet",
+        "spread the pancake": "`spread` is not planned yet",
         "hand me the lightsaber": "not a tool the cell knows",
     }
     for text, reason in cases.items():

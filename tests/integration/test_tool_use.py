@@ -197,3 +197,34 @@ def test_slide_under_the_pancake_lifts_it_on_the_spatulas_blade_and_holds_it(
         assert out["touching"]["pancake_1"] == ["spatula_1"], out["touching"]["pancake_1"]
     assert held["holding"] == "spatula_1"
     assert_no_error_lines(l)
+
+
+# The phrasings of the flip, in turn over the seeds: the even seeds name the tool.
+FLIP_TASKS = ("use the spatula to flip the pancake", "flip the pancake")
+
+
+@pytest.mark.parametrize("variant,seed", SUPPORT_TRIALS)
+def test_flip_the_pancake_lifts_it_on_the_blade_then_turns_it_over_onto_the_table(
+        launch, client_for, tmp_path, variant, seed):
+    task = FLIP_TASKS[seed % 2]
+    scene = scene_with_variant(tmp_path, "spatula_pancake.yaml", "spatula_1", variant)
+    c, status, l = start_task(launch, client_for, scene, task, f"seed:={seed}")
+    c.spin_until(lambda: status.find("lift on blade", "done") or status.failure(), 300, "the lift on the blade")
+    assert status.failure() is None, status.text()
+    # the support's criterion first: lifted on the blade, touching nothing else, after the 2 s hold
+    lifted = c.trial_outcome()
+    pancake = lifted["objects"]["pancake_1"]
+    assert pancake["lift_height"] >= 0.03 and lifted["touching"]["pancake_1"] == ["spatula_1"], (
+        pancake, lifted["touching"]["pancake_1"])
+    c.spin_until(lambda: status.find("all stages", "done") or status.failure(), 150, "the flip")
+    assert status.failure() is None, status.text()
+    stages = [StatusLog.value(s, "stage") for s in status.items if StatusLog.value(s, "state") == "done"]
+    assert stages[-6:] == ["lower to surface", "turn over", "push over", "raise", "applied", "all stages"], stages
+    flipped = c.trial_outcome()
+    pancake = flipped["objects"]["pancake_1"]
+    print(f"flip, spatula variant {variant}, seed {seed} ({task!r}): pancake turned {pancake['turned_deg']:.0f} degrees, "
+          f"touching {flipped['touching']['pancake_1']}")
+    assert pancake["turned_deg"] > 120, pancake
+    assert flipped["touching"]["pancake_1"] == ["world"], flipped["touching"]["pancake_1"]
+    assert flipped["holding"] == "spatula_1"
+    assert_no_error_lines(l)

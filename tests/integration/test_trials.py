@@ -32,6 +32,7 @@ def runner(*args, timeout=60):
     ('{task: "cut cake", scene: knife_cake.yaml, affordance: cut, seeds: [1, 1]}', "is listed twice"),
     ('{task: "cut cake", scene: nowhere.yaml, affordance: cut}', "file not found"),
     ('{task: "cut cake", scene: knife_cake.yaml, affordance: cut, colour: red}', "unknown key(s) ['colour']"),
+    ('{task: "cut cake", scene: knife_cake.yaml, affordance: cut, criterion: flip}', "criterion 'flip' is not one of"),
     ('{task: "", scene: knife_cake.yaml, affordance: cut}', "`task` must be a non-empty string"),
     ('{task: "cut cake", scene: knife_cake.yaml, affordance: cut, tool: bottle_1}', "tool: 'bottle_1' is not a tool"),
     ('{task: "cut cake", scene: knife_cake.yaml, affordance: cut, jitter: {xy: 0.5}}', "`jitter` must map xy"),
@@ -191,3 +192,38 @@ def test_the_support_judge_wants_the_target_up_on_the_tool_alone_at_the_end_and_
     assert interaction(outcome(0.02, ["spatula_1"]), on_blade)[0] is False  # too low
     assert interaction(outcome(0.07, ["spatula_1", "world"]), on_blade)[0] is False  # on the table too
     assert interaction(on_blade, None) == (False, "primitive missed the target")  # never looked again
+
+
+def test_the_flip_judge_wants_the_target_up_on_the_blade_then_on_the_table_turned_over():
+    """Flip: the pancake counts as flipped when it was >= 3 cm up on the spatula alone at the end
+    of the lift's hold and ends on the table alone, its up axis turned > 120 degrees."""
+    spec = importlib.util.spec_from_file_location("trials", RUNNER)
+    trials = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(trials)
+
+    rest = {"position": [0.4, 0.0, 0.02], "quaternion": [1.0, 0.0, 0.0, 0.0]}
+    grasped = {"holding": "spatula_1", "finger_contacts": {"left_finger_link": ["spatula_1/grasp/0"],
+                                                           "right_finger_link": ["spatula_1/grasp/0"]}}
+    trial = {"task": "flip the pancake", "affordance": "support", "criterion": "flip", "target": "pancake_1",
+             "tool": None}
+    final = {"stage": "all stages", "state": "done"}
+    parts = {"chosen": "spatula_1", "iou_grasp": 0.9, "iou_functional": 0.9}
+
+    def outcome(lift, touching, turned=0.0):
+        objects = {"spatula_1": {"type": "spatula", **rest, "lift_height": 0.1},
+                   "pancake_1": {"type": "pancake", **rest, "lift_height": lift, "turned_deg": turned}}
+        return {"objects": objects, "touching": {"pancake_1": touching}, "loose_items": [], "contents": {}}
+
+    def interaction(on_blade, after):
+        before = outcome(0.0, ["world"])
+        r = trials.judge(trial, before, grasped, None, [], after, {}, final, False, [], 1.0, parts, None, on_blade)
+        return r["interaction"], r["cause"]
+
+    up, flipped = outcome(0.06, ["spatula_1"]), outcome(0.0, ["world"], 179.0)
+    assert interaction(up, flipped) == (True, None)
+    assert interaction(up, outcome(0.0, ["world"], 4.0))[0] is False  # set down unturned
+    assert interaction(up, outcome(0.0, ["world"], 95.0))[0] is False  # left on its edge
+    assert interaction(up, outcome(0.0, ["spatula_1", "world"], 170.0))[0] is False  # leaning on the blade
+    assert interaction(outcome(0.02, ["spatula_1"]), flipped)[0] is False  # never lifted 3 cm
+    assert interaction(outcome(0.06, ["spatula_1", "world"]), flipped)[0] is False  # pushed, not lifted
+    assert interaction(None, flipped) == (False, "primitive missed the target")  # never looked on the blade
