@@ -122,6 +122,8 @@ pub enum StepError {
     Slipped,
     #[error("the gripper did not reach {0:.3} m")]
     GripperStuck(f64),
+    #[error("the fingers closing on the object did not come to rest within {0:.1} s")]
+    FingersUnsettled(f64),
     #[error("gripper command refused: {0}")]
     GripperRefused(String),
     #[error("nobody took the tool within {0:.0} s")]
@@ -133,10 +135,13 @@ pub enum StepError {
 }
 
 impl StepError {
-    /// A grasp that missed (the fingers closed on nothing) or did not hold on the lift: a new
-    /// try may succeed.
+    /// A grasp that missed (the fingers closed on nothing, or kept moving on an object that
+    /// turned or slid between them) or did not hold on the lift: a new try may succeed.
     pub fn is_missed_grasp(&self) -> bool {
-        matches!(self, StepError::NothingGrasped | StepError::Slipped)
+        matches!(
+            self,
+            StepError::NothingGrasped | StepError::Slipped | StepError::FingersUnsettled(_)
+        )
     }
 }
 
@@ -877,7 +882,11 @@ where
                 }
             }
             if overdue(s.stamp, t0, limit, start) {
-                return Err(StepError::GripperStuck(width));
+                return Err(if expect_object {
+                    StepError::FingersUnsettled(limit)
+                } else {
+                    StepError::GripperStuck(width)
+                });
             }
         }
     }

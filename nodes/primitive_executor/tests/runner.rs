@@ -55,6 +55,10 @@ struct KinematicArm {
     /// moved after it was perceived); `missing` while one of them is closed
     misses: usize,
     missing: bool,
+    /// closes on the object that many times with the fingers never at rest on it (they creep
+    /// back and forth: the object turns between them)
+    creeps: usize,
+    creeping: bool,
     /// no more states after this stamp
     silent_after: Option<f64>,
     /// report NaN joint positions from this stamp on
@@ -89,6 +93,8 @@ impl KinematicArm {
             loose: false,
             misses: 0,
             missing: false,
+            creeps: 0,
+            creeping: false,
             silent_after: None,
             nan_after: None,
             wrench_after: None,
@@ -112,6 +118,9 @@ impl KinematicArm {
             if self.finger >= w && f < w {
                 f = w;
                 self.holding = true;
+            }
+            if self.creeping && self.holding && self.finger_goal < w {
+                f = w - 5e-4 * (self.stamp * 20.0).sin().abs();
             }
         }
         if f > self.object.unwrap_or(f64::INFINITY) + 1e-3 {
@@ -182,6 +191,8 @@ impl Arm for KinematicArm {
         if position < self.finger {
             self.missing = self.misses > 0;
             self.misses = self.misses.saturating_sub(1);
+            self.creeping = self.creeps > 0;
+            self.creeps = self.creeps.saturating_sub(1);
             if self.regain && self.object.is_none() {
                 self.object = self.dropped.take();
             }
@@ -610,6 +621,28 @@ fn a_missed_grasp_is_released_backed_off_perceived_again_and_the_next_try_succee
         .find(|(a, b)| b.translation.z - a.translation.z > 0.9 * planner.config.approach_distance)
         .is_some();
     assert!(retreat, "no move backed off by the approach distance");
+    assert_all_gated(&r);
+}
+
+#[test]
+fn fingers_that_never_come_to_rest_on_the_object_are_a_missed_grasp_tried_again() {
+    let mut arm = KinematicArm::new(Some(0.01));
+    arm.creeps = 1;
+    let mut r = runner(arm, Ok(perceived("knife")));
+    run(&mut r, Goal::Task("cut cake".into()));
+    let lines = r.status().lines();
+    let finals = r.status().finals();
+    assert_eq!(finals.len(), 1, "{lines:#?}");
+    assert_eq!(finals[0].stage, Stage::AllStages, "{lines:#?}");
+    let retry = &lines[first_retry(&lines)];
+    assert!(
+        retry.starts_with(
+            "task: retry: running: try 2 of 3 after close gripper: the fingers closing on the \
+             object did not come to rest within"
+        ),
+        "{retry}"
+    );
+    assert_eq!(r.perception().calls.load(Ordering::SeqCst), 2);
     assert_all_gated(&r);
 }
 
