@@ -110,9 +110,8 @@ fn turn_over(
     let across = Vector3::z().cross(&axis) * side;
     let c = tool.target_centre;
     let edge = half_extent_along(&tool.target_size, &across);
-    let pivot = Point3::new(c.x, c.y, 0.0) + across * edge;
     let turn = Turn {
-        pivot: Point3::new(pivot.x, pivot.y, tool.support_height() + params.flip_low),
+        pivot: Point3::new(c.x, c.y, tool.support_height() + params.flip_low) + across * edge,
         axis: Unit::new_normalize(-axis * side),
         angle: params.flip_turn,
     };
@@ -176,9 +175,7 @@ impl Blade<'_> {
             self.rotation,
         )
     }
-}
 
-impl Blade<'_> {
     /// `pose`'s position moved up or down so that the tool's lowest point is at [`Blade::low`],
     /// at this blade's orientation.
     fn at_height(&self, pose: &Isometry3<f64>) -> Isometry3<f64> {
