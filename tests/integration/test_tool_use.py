@@ -163,9 +163,9 @@ def test_pour_the_beans_into_the_bowl_tips_the_container_over_it_without_spillin
 # detector's classifier calls the spatula's variant 2 a trowel, so a task naming the spatula is
 # refused there: docs/tool_use.md.)
 SUPPORT_TASKS = ("slide the spatula under the pancake", "slide under the pancake")
-# The spatula's variants 1 and 2 lift the pancake in about 4 of 5 trials (the blade sometimes
-# slides past it untouched; docs/tool_use.md): CI runs variant 0 over the seeds until the cause
-# is found. AFFGRASP_SUPPORT_VARIANTS=1,2 adds them.
+# The spatula's variants 1 and 2 lift the pancake in about 4 of 5 trials (the pancake sometimes
+# ends on the table: lost on the lift, in the one miss looked at closely; docs/tool_use.md): CI
+# runs variant 0 over the seeds until the cause is found. AFFGRASP_SUPPORT_VARIANTS=1,2 adds them.
 SUPPORT_TRIALS = [(0, s) for s in SEEDS] + [
     (int(v), SEEDS[0]) for v in os.environ.get("AFFGRASP_SUPPORT_VARIANTS", "").split(",") if v]
 
