@@ -132,13 +132,28 @@ def test_a_trial_past_its_time_limit_is_killed_and_counted_as_a_timeout(tmp_path
     assert t["cause"] == "timeout" and not t["interaction"], t
 
 
+def _trials_module():
+    """tests/bench/trials.py, imported from its file."""
+    spec = importlib.util.spec_from_file_location("trials", RUNNER)
+    trials = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(trials)
+    return trials
+
+
+# What the support and flip judges' tests share: an object's pose at rest, the spatula held by
+# its handle after the pick, a task that ended with every stage done, the segmenter's areas on it.
+AT_REST = {"position": [0.4, 0.0, 0.02], "quaternion": [1.0, 0.0, 0.0, 0.0]}
+SPATULA_GRASPED = {"holding": "spatula_1", "finger_contacts": {"left_finger_link": ["spatula_1/grasp/0"],
+                                                               "right_finger_link": ["spatula_1/grasp/0"]}}
+ALL_DONE = {"stage": "all stages", "state": "done"}
+SPATULA_PARTS = {"chosen": "spatula_1", "iou_grasp": 0.9, "iou_functional": 0.9}
+
+
 def test_the_judge_counts_a_stroke_the_sim_recorded_that_polling_missed():
     """A saw stroke shorter than the runner's poll (a sim faster than real time) is in the sim's
     record of touching geoms: the interaction counts; a record the scene held before the task
     (the knife resting against the cake) does not, nor a touch by the handle."""
-    spec = importlib.util.spec_from_file_location("trials", RUNNER)
-    trials = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(trials)
+    trials = _trials_module()
 
     rest = {"position": [0.4, 0.0, 0.02], "quaternion": [1.0, 0.0, 0.0, 0.0]}
     objects = {"knife_1": {"type": "knife", **rest}, "cake_1": {"type": "cake", **rest}}
@@ -164,17 +179,12 @@ def test_the_judge_counts_a_stroke_the_sim_recorded_that_polling_missed():
 def test_the_support_judge_wants_the_target_up_on_the_tool_alone_at_the_end_and_later():
     """Support: the pancake counts as lifted when it is >= 3 cm up touching only the spatula when
     the task ends and 2 s later; on the table, still touching it, or fallen off later, it does not."""
-    spec = importlib.util.spec_from_file_location("trials", RUNNER)
-    trials = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(trials)
+    trials = _trials_module()
 
-    rest = {"position": [0.4, 0.0, 0.02], "quaternion": [1.0, 0.0, 0.0, 0.0]}
-    grasped = {"holding": "spatula_1", "finger_contacts": {"left_finger_link": ["spatula_1/grasp/0"],
-                                                           "right_finger_link": ["spatula_1/grasp/0"]}}
+    rest, grasped = AT_REST, SPATULA_GRASPED
     trial = {"task": "slide the spatula under the pancake", "affordance": "support", "target": "pancake_1",
              "tool": None}
-    final = {"stage": "all stages", "state": "done"}
-    parts = {"chosen": "spatula_1", "iou_grasp": 0.9, "iou_functional": 0.9}
+    final, parts = ALL_DONE, SPATULA_PARTS
 
     def outcome(lift, touching):
         objects = {"spatula_1": {"type": "spatula", **rest, "lift_height": 0.1},
@@ -197,17 +207,12 @@ def test_the_support_judge_wants_the_target_up_on_the_tool_alone_at_the_end_and_
 def test_the_flip_judge_wants_the_target_up_on_the_blade_then_on_the_table_turned_over():
     """Flip: the pancake counts as flipped when it was >= 3 cm up on the spatula alone at the end
     of the lift's hold and ends on the table alone, its up axis turned > 120 degrees."""
-    spec = importlib.util.spec_from_file_location("trials", RUNNER)
-    trials = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(trials)
+    trials = _trials_module()
 
-    rest = {"position": [0.4, 0.0, 0.02], "quaternion": [1.0, 0.0, 0.0, 0.0]}
-    grasped = {"holding": "spatula_1", "finger_contacts": {"left_finger_link": ["spatula_1/grasp/0"],
-                                                           "right_finger_link": ["spatula_1/grasp/0"]}}
+    rest, grasped = AT_REST, SPATULA_GRASPED
     trial = {"task": "flip the pancake", "affordance": "support", "criterion": "flip", "target": "pancake_1",
              "tool": None}
-    final = {"stage": "all stages", "state": "done"}
-    parts = {"chosen": "spatula_1", "iou_grasp": 0.9, "iou_functional": 0.9}
+    final, parts = ALL_DONE, SPATULA_PARTS
 
     def outcome(lift, touching, turned=0.0):
         objects = {"spatula_1": {"type": "spatula", **rest, "lift_height": 0.1},

@@ -233,6 +233,18 @@ mod tests {
         (tool, held)
     }
 
+    /// The planner holding the spatula grasped at its handle's front end, the tool, its box as
+    /// held, and the arm's joints lifted with it.
+    fn lifted_spatula() -> (Planner, ToolUse, HeldTool, Vec<f64>) {
+        let mut p = planner();
+        let g = top_grasp(0.42, 0.14, 0.02, 0.0);
+        let (tool, held) = spatula(g);
+        p.limits.held = Some(held.clone());
+        let lifted = Translation3::new(0.0, 0.0, p.config.lift_height) * g;
+        let q_lifted = p.ik.solve(&lifted, &HOME).unwrap();
+        (p, tool, held, q_lifted)
+    }
+
     fn move_ends(steps: &[Step], p: &Planner) -> Vec<(Stage, Isometry3<f64>)> {
         steps
             .iter()
@@ -247,13 +259,8 @@ mod tests {
 
     #[test]
     fn the_pitched_blade_goes_down_beside_the_target_slides_under_it_and_lifts_it_level() {
-        let mut p = planner();
-        let g = top_grasp(0.42, 0.14, 0.02, 0.0);
-        let (tool, held) = spatula(g);
-        p.limits.held = Some(held.clone());
+        let (p, tool, held, q_lifted) = lifted_spatula();
         let params = PrimitiveParams::default();
-        let lifted = Translation3::new(0.0, 0.0, p.config.lift_height) * g;
-        let q_lifted = p.ik.solve(&lifted, &HOME).unwrap();
         let steps = plan_primitive(&p, &q_lifted, Motion::Support, &tool, &params).unwrap();
         let ends = move_ends(&steps, &p);
         let stages: Vec<Stage> = ends.iter().map(|(s, _)| *s).collect();
@@ -343,13 +350,8 @@ mod tests {
 
     #[test]
     fn a_flip_sets_the_lifted_blade_down_turns_it_about_the_targets_edge_and_pushes_on() {
-        let mut p = planner();
-        let g = top_grasp(0.42, 0.14, 0.02, 0.0);
-        let (tool, held) = spatula(g);
-        p.limits.held = Some(held.clone());
+        let (p, tool, held, q_lifted) = lifted_spatula();
         let params = PrimitiveParams::default();
-        let lifted = Translation3::new(0.0, 0.0, p.config.lift_height) * g;
-        let q_lifted = p.ik.solve(&lifted, &HOME).unwrap();
         let support = plan_primitive(&p, &q_lifted, Motion::Support, &tool, &params).unwrap();
         let flip = plan_primitive(&p, &q_lifted, Motion::Flip, &tool, &params).unwrap();
         // the support's stages, then the flip's own
