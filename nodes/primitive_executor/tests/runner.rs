@@ -576,16 +576,23 @@ fn first_retry(lines: &[String]) -> usize {
         .unwrap_or_else(|| panic!("no retry: {lines:#?}"))
 }
 
-#[test]
-fn a_missed_grasp_is_released_backed_off_perceived_again_and_the_next_try_succeeds() {
-    let mut arm = KinematicArm::new(Some(0.01));
-    arm.misses = 1;
+/// Runs "cut cake" with a knife in view on `arm`; asserts it ended once, all stages done, and
+/// returns the runner and its status lines.
+fn cut_cake_done(arm: KinematicArm) -> (TestRunner, Vec<String>) {
     let mut r = runner(arm, Ok(perceived("knife")));
     run(&mut r, Goal::Task("cut cake".into()));
     let lines = r.status().lines();
     let finals = r.status().finals();
     assert_eq!(finals.len(), 1, "{lines:#?}");
     assert_eq!(finals[0].stage, Stage::AllStages, "{lines:#?}");
+    (r, lines)
+}
+
+#[test]
+fn a_missed_grasp_is_released_backed_off_perceived_again_and_the_next_try_succeeds() {
+    let mut arm = KinematicArm::new(Some(0.01));
+    arm.misses = 1;
+    let (r, lines) = cut_cake_done(arm);
     let retry = first_retry(&lines);
     assert_eq!(
         lines[retry],
@@ -628,12 +635,7 @@ fn a_missed_grasp_is_released_backed_off_perceived_again_and_the_next_try_succee
 fn fingers_that_never_come_to_rest_on_the_object_are_a_missed_grasp_tried_again() {
     let mut arm = KinematicArm::new(Some(0.01));
     arm.creeps = 1;
-    let mut r = runner(arm, Ok(perceived("knife")));
-    run(&mut r, Goal::Task("cut cake".into()));
-    let lines = r.status().lines();
-    let finals = r.status().finals();
-    assert_eq!(finals.len(), 1, "{lines:#?}");
-    assert_eq!(finals[0].stage, Stage::AllStages, "{lines:#?}");
+    let (r, lines) = cut_cake_done(arm);
     let retry = &lines[first_retry(&lines)];
     assert!(
         retry.starts_with(

@@ -537,27 +537,16 @@ mod tests {
 
     #[test]
     fn the_verb_picks_the_motion_and_is_refused_where_no_primitive_does_what_it_asks() {
-        assert_eq!(
-            Motion::of(Affordance::Support, "slide").ok(),
-            Some(Motion::Support)
-        );
-        assert_eq!(
-            Motion::of(Affordance::Support, "lift").ok(),
-            Some(Motion::Support)
-        );
-        assert_eq!(
-            Motion::of(Affordance::Support, "flip").ok(),
-            Some(Motion::Flip)
-        );
-        assert_eq!(
-            Motion::of(Affordance::Support, "Turn over").ok(),
-            Some(Motion::Flip)
-        );
-        assert_eq!(Motion::of(Affordance::Cut, "cut").ok(), Some(Motion::Cut));
-        assert_eq!(
-            Motion::of(Affordance::Contain, "pour").ok(),
-            Some(Motion::Pour)
-        );
+        for (affordance, verb, motion) in [
+            (Affordance::Support, "slide", Motion::Support),
+            (Affordance::Support, "lift", Motion::Support),
+            (Affordance::Support, "flip", Motion::Flip),
+            (Affordance::Support, "Turn over", Motion::Flip),
+            (Affordance::Cut, "cut", Motion::Cut),
+            (Affordance::Contain, "pour", Motion::Pour),
+        ] {
+            assert_eq!(Motion::of(affordance, verb).ok(), Some(motion), "{verb}");
+        }
         for m in [
             Motion::Cut,
             Motion::Pound,
