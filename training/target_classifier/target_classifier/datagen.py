@@ -1,7 +1,7 @@
 """Object crops as the cell camera sees them, rendered by MuJoCo through the sim bridge.
 
 A scene = the cell (robot at home, table, the cell camera: sim_bridge.model_builder) with 3-6
-objects of the library at random positions and yaws on the table, random variants of the split,
+objects of the library at random positions and yaws on the table, some containers holding beans, random variants of the split,
 random instance seeds (lengths +-8 %, colours) and an extra colour/brightness jitter. One 640x480
 RGB + segmentation render per scene; every object seen with enough pixels gives one crop around its
 visible pixels' box (jittered a little, as the depth proposals' boxes differ from the true
@@ -20,6 +20,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
+import affgrasp_objects as objlib  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
@@ -29,7 +30,7 @@ from .crops import CropParams, crop_rgb, mask_box  # noqa: E402
 from .dataset import contact_sheet, load_split  # noqa: E402,F401
 from sim_bridge.camera import CameraRenderer  # noqa: E402
 from sim_bridge.model_builder import CAMERA_NAME, ModelConfig, build_model, set_joint_state  # noqa: E402
-from sim_bridge.scene import Scene, SceneError, parse_scene  # noqa: E402
+from sim_bridge.scene import MAX_CONTENTS, Scene, SceneError, parse_scene  # noqa: E402
 from sim_bridge.sim import HOME_POSITIONS  # noqa: E402
 
 URDF = REPO / "urdf" / "affgrasp_arm.urdf"
@@ -38,6 +39,8 @@ X_RANGE = (0.22, 0.75)
 Y_RANGE = (-0.42, 0.42)
 MIN_PIXELS = 250  # an object seen with fewer pixels gives no crop
 SPLITS = {"train": TRAIN_VARIANTS, "test": TEST_VARIANTS}
+# How often a container (bowl, cup, pan, ladle) holds beans, as the scoop's and the pour's do.
+CONTENTS_P = 0.4
 
 
 def _jitter_colours(spec, rng: np.random.Generator):
@@ -68,9 +71,30 @@ def sample_scene(rng: np.random.Generator, types: list[str], variants, tries: in
                 continue
             objs = cand
             break
+        else:
+            continue
+        if objs[-1]["id"] == f"{t}_{i}":
+            _fill_some(objs, seed, rng)
     scene = parse_scene({"objects": objs, "seed": seed})
     placed = tuple(replace(p, spec=_jitter_colours(p.spec, rng)) for p in scene.objects)
     return Scene(scene.path, placed, None, scene.seed, "", {p.id: p for p in placed})
+
+
+def _fill_some(objs: list[dict], seed: int, rng: np.random.Generator) -> None:
+    """Gives the last object, a container, loose items in CONTENTS_P of the scenes: a bowl of
+    beans is still a bowl. As many as fit at most, fewer when the draw does not fit."""
+    o = objs[-1]
+    if rng.random() >= CONTENTS_P or objlib.build_object(o["type"], o["variant"]).cavity is None:
+        return
+    count = int(rng.integers(1, MAX_CONTENTS + 1))
+    while count >= 1:
+        o["contents"] = {"type": "bean", "count": count, "variant": int(rng.integers(0, objlib.ITEM_VARIANTS))}
+        try:
+            parse_scene({"objects": objs, "seed": seed})
+            return
+        except SceneError:
+            count //= 2
+    del o["contents"]
 
 
 def jitter_box(box, width: int, height: int, rng: np.random.Generator, sigma: float = 0.04):
@@ -104,6 +128,8 @@ def render_scene(scene: Scene, rng: np.random.Generator, config: ModelConfig | N
     inst_map = inst_of_geom[geom_ids]  # -1 maps to the last entry: -1
     out = []
     for k, p in enumerate(scene.objects):
+        if p.type not in CLASSES:  # a loose item: not a class of the detector
+            continue
         mask = inst_map == k
         n = int(mask.sum())
         box = mask_box(mask)

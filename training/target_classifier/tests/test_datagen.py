@@ -27,3 +27,19 @@ def test_split_files(tmp_path):
     crops, labels = load_split(tmp_path, "test")
     assert crops.shape == (len(CLASSES), 224, 224, 3)
     assert sorted(labels.tolist()) == list(range(len(CLASSES)))
+
+
+def test_containers_hold_beans_in_some_scenes_and_the_beans_give_no_crop():
+    from target_classifier.datagen import render_scene, sample_scene
+
+    rng = np.random.default_rng(3)
+    filled = 0
+    for _ in range(6):
+        scene = sample_scene(rng, ["bowl", "cup", "knife"], (0, 1))
+        beans = [p for p in scene.objects if p.type == "bean"]
+        filled += bool(beans)
+        # a container's beans lie in it: their ids name it
+        assert all(p.id.split("_bean_")[0] in ("bowl_0", "cup_1") for p in beans), [p.id for p in beans]
+        objs, _ = render_scene(scene, rng)
+        assert sorted(t for t, *_ in objs) == ["bowl", "cup", "knife"]
+    assert 0 < filled < 6, filled
