@@ -1,11 +1,11 @@
 """Object crops as the cell camera sees them, rendered by MuJoCo through the sim bridge.
 
 A scene = the cell (robot at home, table, the cell camera: sim_bridge.model_builder) with 3-6
-objects of the library at random positions and yaws on the table, some containers holding beans, random variants of the split,
-random instance seeds (lengths +-8 %, colours) and an extra colour/brightness jitter. One 640x480
-RGB + segmentation render per scene; every object seen with enough pixels gives one crop around its
-visible pixels' box (jittered a little, as the depth proposals' boxes differ from the true
-silhouette), cut with the detector's crop rule (crops.py).
+objects of the library at random positions and yaws on the table, random variants of the split,
+random instance seeds (lengths +-8 %, colours) and an extra colour/brightness jitter; some
+containers hold beans. One 640x480 RGB + segmentation render per scene; every object seen with
+enough pixels gives one crop around its visible pixels' box (jittered a little, as the depth
+proposals' boxes differ from the true silhouette), cut with the detector's crop rule (crops.py).
 
 Output per split (DIR/<split>/): crops.npy (N x 224 x 224 x 3 uint8), labels.npy (N int64, index
 into CLASSES), meta.jsonl (type, variant, box, visible pixels per crop).
@@ -39,7 +39,7 @@ X_RANGE = (0.22, 0.75)
 Y_RANGE = (-0.42, 0.42)
 MIN_PIXELS = 250  # an object seen with fewer pixels gives no crop
 SPLITS = {"train": TRAIN_VARIANTS, "test": TEST_VARIANTS}
-# How often a container (bowl, cup, pan, ladle) holds beans, as the scoop's and the pour's do.
+# How often a container (bowl, cup, pan, ladle) holds beans, as the pour's cup does.
 CONTENTS_P = 0.4
 
 
@@ -73,8 +73,7 @@ def sample_scene(rng: np.random.Generator, types: list[str], variants, tries: in
             break
         else:
             continue
-        if objs[-1]["id"] == f"{t}_{i}":
-            _fill_some(objs, seed, rng)
+        _fill_some(objs, seed, rng)
     scene = parse_scene({"objects": objs, "seed": seed})
     placed = tuple(replace(p, spec=_jitter_colours(p.spec, rng)) for p in scene.objects)
     return Scene(scene.path, placed, None, scene.seed, "", {p.id: p for p in placed})
