@@ -140,7 +140,7 @@ def _trials_module():
     return trials
 
 
-# What the support and flip judges' tests share: an object's pose at rest, the spatula held by
+# What the judges' tests share: an object's pose at rest, the spatula held by
 # its handle after the pick, a task that ended with every stage done, the segmenter's areas on it.
 AT_REST = {"position": [0.4, 0.0, 0.02], "quaternion": [1.0, 0.0, 0.0, 0.0]}
 SPATULA_GRASPED = {"holding": "spatula_1", "finger_contacts": {"left_finger_link": ["spatula_1/grasp/0"],
@@ -155,14 +155,13 @@ def test_the_judge_counts_a_stroke_the_sim_recorded_that_polling_missed():
     (the knife resting against the cake) does not, nor a touch by the handle."""
     trials = _trials_module()
 
-    rest = {"position": [0.4, 0.0, 0.02], "quaternion": [1.0, 0.0, 0.0, 0.0]}
-    objects = {"knife_1": {"type": "knife", **rest}, "cake_1": {"type": "cake", **rest}}
+    objects = {"knife_1": {"type": "knife", **AT_REST}, "cake_1": {"type": "cake", **AT_REST}}
     grasped = {"holding": "knife_1", "finger_contacts": {"left_finger_link": ["knife_1/grasp/0"],
                                                          "right_finger_link": ["knife_1/grasp/0"]}}
     blade = {"geom1": "cake_1/body/0", "geom2": "knife_1/cut/0"}
     handle = {"geom1": "cake_1/body/0", "geom2": "knife_1/grasp/0"}
     trial = {"task": "cut cake", "affordance": "cut", "target": "cake_1", "tool": None}
-    final = {"stage": "all stages", "state": "done"}
+    final = ALL_DONE
     parts = {"chosen": "knife_1", "iou_grasp": 0.9, "iou_functional": 0.9}
 
     def interaction(before_record, after_record):
