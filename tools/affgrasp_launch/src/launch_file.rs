@@ -397,7 +397,7 @@ fn list<'a, I: IntoIterator<Item = &'a String>>(names: I) -> String {
 }
 
 /// Substitutes inside a parameter value, recursively; substituted scalars are read again as YAML
-/// so that numbers and booleans get their type.
+/// so that numbers, booleans and lists of them (`[0.1, 2]`, an array parameter) get their type.
 fn substitute_value(v: &Value, scope: &Scope) -> Result<Value, String> {
     Ok(match v {
         Value::String(s) => {
@@ -405,6 +405,14 @@ fn substitute_value(v: &Value, scope: &Scope) -> Result<Value, String> {
             if any {
                 match serde_yaml::from_str::<Value>(&text) {
                     Ok(typed @ (Value::Bool(_) | Value::Number(_))) => typed,
+                    Ok(Value::Sequence(items))
+                        if !items.is_empty()
+                            && items
+                                .iter()
+                                .all(|i| matches!(i, Value::Bool(_) | Value::Number(_))) =>
+                    {
+                        Value::Sequence(items)
+                    }
                     _ => Value::String(text),
                 }
             } else {
@@ -741,6 +749,7 @@ nodes:
 arguments:
   scene: {description: scene path}
   rate: {default: "30"}
+  offset: {default: "[0.5, -1, 2e-3]"}
 environment: {LEVEL: inner}
 nodes:
   - name: sim_bridge
@@ -753,6 +762,8 @@ nodes:
       flag: "$(env AFFGRASP_TEST_UNSET_VAR true)"
       label: "rate $(arg rate)"
       nested: {list: ["$(arg rate)", x]}
+      offset: "$(arg offset)"
+      words: "[$(arg rate), x]"
       use_sim_time: true
   - name: primitive_executor
     executable: primitive_executor
@@ -855,6 +866,10 @@ nodes:
         assert_eq!(p["flag"], Value::Bool(true));
         assert_eq!(p["label"], Value::String("rate 12.5".into()));
         assert_eq!(p["nested"]["list"][0], Value::from(12.5));
+        // a substituted list of numbers is an array parameter; one with words stays a string
+        let offset: Vec<f64> = serde_yaml::from_value(p["offset"].clone()).unwrap();
+        assert_eq!(offset, [0.5, -1.0, 2e-3]);
+        assert_eq!(p["words"], Value::String("[12.5, x]".into()));
         assert_eq!(p["use_sim_time"], Value::Bool(true));
         assert_eq!(sim.environment["MUJOCO_GL"], "osmesa");
         assert_eq!(sim.environment["LEVEL"], "inner");
