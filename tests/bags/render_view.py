@@ -210,6 +210,9 @@ def image_array(msg) -> np.ndarray:
     if msg.encoding == "32FC1":
         a = np.frombuffer(bytes(msg.data), np.dtype("<f4") if not msg.is_bigendian else np.dtype(">f4"))
         return a.reshape(msg.height, msg.step // 4)[:, :msg.width]
+    if msg.encoding in ("16UC1", "mono16"):  # millimetres, as a driver publishes depth (REP-118)
+        a = np.frombuffer(bytes(msg.data), np.dtype("<u2") if not msg.is_bigendian else np.dtype(">u2"))
+        return a.reshape(msg.height, msg.step // 2)[:, :msg.width].astype(np.float32) / 1000.0
     raise SystemExit(f"unsupported image encoding {msg.encoding}")
 
 
@@ -663,7 +666,7 @@ def render(bag: Path, at: float = 0.0) -> tuple[Image.Image, dict]:
 
     dep = image_array(depth.msg)
     lo, hi = DEPTH_RANGE_M
-    x0, y0, _ = paste_image(img, "depth", f"Depth (/camera/depth/image_raw, 32FC1 m, {lo}-{hi} m)",
+    x0, y0, _ = paste_image(img, "depth", f"Depth (/camera/depth/image_raw, {lo}-{hi} m)",
                             colourise_depth(dep, lo, hi))
     # the colour bar of the depth ramp
     bar = colourise_depth(np.tile(np.linspace(lo, hi, 160, dtype=np.float32), (10, 1)), lo, hi)

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 import affgrasp_objects as objlib
+from .rgbd_sensor import extrinsic_offset
 from .urdf import UrdfError, UrdfInfo, load_urdf
 
 ARM_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
@@ -61,6 +62,9 @@ class ModelConfig:
     camera_fovy_deg: float = 58.0
     camera_width: int = 640
     camera_height: int = 480
+    # where the rendering camera sits in the optical frame the URDF gives, [x y z m, roll pitch yaw
+    # rad]: a calibration error the cell's nodes are not told of (rgbd_sensor.extrinsic_offset)
+    camera_extrinsic_error: tuple[float, ...] = (0.0,) * 6
 
     def validate(self) -> None:
         for name in ("arm_kp", "arm_kv", "arm_armature"):
@@ -75,6 +79,7 @@ class ModelConfig:
             raise ValueError(f"camera_fovy_deg must be in [1, 170], got {self.camera_fovy_deg}")
         if not (16 <= self.camera_width <= 4096 and 16 <= self.camera_height <= 4096):
             raise ValueError(f"camera size {self.camera_width}x{self.camera_height} out of range 16..4096")
+        extrinsic_offset(self.camera_extrinsic_error)
 
 
 @dataclass
@@ -231,9 +236,10 @@ def build_model(urdf_path: str | Path, placed_objects=(), config: ModelConfig | 
     eq.solref = [0.005, 1.0]
 
     # --- camera on the optical frame: MuJoCo cameras look along -z with +y up, REP-103 optical
-    #     frames along +z with +y down: a half turn about x.
+    #     frames along +z with +y down: a half turn about x; and off by the calibration error.
     cam_body = spec.body(CAMERA_LINK)
-    cam_body.add_camera(name=CAMERA_NAME, quat=[0.0, 1.0, 0.0, 0.0], fovy=float(cfg.camera_fovy_deg))
+    cam_pos, cam_quat = extrinsic_offset(cfg.camera_extrinsic_error)
+    cam_body.add_camera(name=CAMERA_NAME, pos=cam_pos, quat=cam_quat, fovy=float(cfg.camera_fovy_deg))
 
     # --- table, legs, floor, lights
     wb = spec.worldbody

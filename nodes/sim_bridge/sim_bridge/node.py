@@ -20,6 +20,7 @@ import time
 import zlib
 from concurrent.futures import Future
 
+import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
@@ -38,6 +39,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import frames, outcome
 from .camera import CameraRenderer, Intrinsics
+from .rgbd_sensor import MODELS as CAMERA_MODELS, RgbdSensor
 from .model_builder import CAMERA_LINK, CAMERA_NAME, BASE_LINK, ModelConfig
 from .scene import SceneError, load_scene
 from .sim import HOME_POSITIONS, Simulator
@@ -76,6 +78,12 @@ PARAMETERS = {
     "camera_width": (_D.camera_width, "image width, px", True),
     "camera_height": (_D.camera_height, "image height, px", True),
     "camera_fovy_deg": (_D.camera_fovy_deg, "vertical field of view, deg", True),
+    "camera_model": ("ideal", "ideal: the renders as they are, depth 32FC1 metres; rgbd: what a real RGB-D "
+                     "camera delivers, depth noise, holes, colour noise and exposure, depth 16UC1 millimetres "
+                     "(rgbd_sensor.py)", True),
+    "camera_extrinsic_error": (list(_D.camera_extrinsic_error), "with camera_model rgbd, where the rendering camera "
+                               "sits in the optical frame the URDF gives, [x y z m, roll pitch yaw rad]: a "
+                               "calibration error the cell is not told of", True),
     "real_time_factor": (1.0, "sim time per wall time; 0 = as fast as possible", False),
     "frame_dir": ("out/frames", "directory for ~/save_frame and periodic frames", False),
     "save_frames_every_s": (0.0, "save a frame every this many s of sim time; 0 = off", False),
@@ -158,15 +166,28 @@ class SimBridgeNode(Node):
                           arm_armature=tuple(p["arm_armature"]), finger_kp=p["finger_kp"],
                           finger_kv=p["finger_kv"], finger_force=p["finger_force"],
                           camera_fovy_deg=p["camera_fovy_deg"], camera_width=p["camera_width"],
-                          camera_height=p["camera_height"])
+                          camera_height=p["camera_height"],
+                          camera_extrinsic_error=tuple(p["camera_extrinsic_error"]))
+        if p["camera_model"] not in CAMERA_MODELS:
+            raise StartupError(f"parameter camera_model must be one of {', '.join(CAMERA_MODELS)}, "
+                               f"got {p['camera_model']!r}")
+        self._camera_model = p["camera_model"]
         try:
-            cfg.validate()
+            cfg.validate()  # the extrinsic error too, whichever the model
+        except ValueError as e:
+            raise StartupError(str(e)) from e
+        if self._camera_model == "ideal":  # the bare renders, from exactly where the URDF says
+            cfg.camera_extrinsic_error = (0.0,) * 6
+        try:
             scene = load_scene(p["scene"], p["seed"])
             workspace = Workspace.from_bounds(p["workspace_min"], p["workspace_max"])
             self.sim = Simulator(p["urdf_path"], scene, cfg, p["home_positions"], workspace=workspace)
         except (UrdfError, SceneError, ValueError) as e:
             raise StartupError(str(e)) from e
         self.intr = Intrinsics.from_fovy(cfg.camera_width, cfg.camera_height, cfg.camera_fovy_deg)
+        if self._camera_model == "rgbd":
+            self.log.info(f"camera: rgbd sensor model (depth 16UC1 mm), {cfg.camera_extrinsic_error} "
+                          "[m, rad] off the URDF's optical frame")
         self.log.info(f"loaded {p['urdf_path']} and scene {p['scene']} "
                       f"({len(scene.objects)} objects: {', '.join(o.id for o in scene.objects)})")
         self.log.info(f"arm trajectories keep the tool-centre point in {workspace.lower.tolist()}.."
@@ -193,6 +214,7 @@ class SimBridgeNode(Node):
         self.stop = threading.Event()
         self.thread_error: str | None = None
         self._renderer: CameraRenderer | None = None
+        self._sensor: RgbdSensor | None = None
         self._last_frame = None  # (rgb, depth, sim time)
         self._reanchor = False
         self._thread = threading.Thread(target=self._physics_thread, name="physics", daemon=True)
@@ -301,10 +323,20 @@ class SimBridgeNode(Node):
             self._renderer.close()
             self._renderer = None
         self._renderer = CameraRenderer(self.sim.bm.model, CAMERA_NAME, self.intr.width, self.intr.height)
+        if self._camera_model == "rgbd":  # the noise of one scene and seed is the same on every reset
+            self._sensor = RgbdSensor(self.intr.fx, np.random.default_rng([self.sim.scene.seed % 2**32, 0x5E75]))
+
+    def _render(self) -> tuple[np.ndarray, np.ndarray]:
+        """The camera's frame: rgb uint8, depth float32 metres (the sensor's millimetres, with it on)."""
+        rgb, depth = self._renderer.render(self.sim.data)
+        if self._sensor is None:
+            return rgb, depth
+        rgb, mm = self._sensor.look(rgb, depth)
+        return rgb, mm.astype(np.float32) / 1000.0
 
     def _save_frame(self, fresh: bool) -> list[str]:
         if fresh or self._last_frame is None:
-            rgb, depth = self._renderer.render(self.sim.data)
+            rgb, depth = self._render()
             t = self.sim.time
         else:
             rgb, depth, t = self._last_frame
@@ -467,7 +499,7 @@ class SimBridgeNode(Node):
         return ci
 
     def _publish_camera(self, t: float) -> None:
-        rgb, depth = self._renderer.render(self.sim.data)
+        rgb, depth = self._render()
         self._last_frame = (rgb, depth, t)
         stamp = _stamp(t)
         h, w = rgb.shape[:2]
@@ -480,8 +512,12 @@ class SimBridgeNode(Node):
         dm = Image()
         dm.header.stamp = stamp
         dm.header.frame_id = CAMERA_LINK
-        dm.height, dm.width, dm.encoding, dm.is_bigendian, dm.step = h, w, "32FC1", 0, 4 * w
-        dm.data = array.array("B", depth.astype("<f4").tobytes())
+        if self._sensor is None:
+            dm.height, dm.width, dm.encoding, dm.is_bigendian, dm.step = h, w, "32FC1", 0, 4 * w
+            dm.data = array.array("B", depth.astype("<f4").tobytes())
+        else:  # as a driver publishes it: millimetres, 0 = no reading (REP-118)
+            dm.height, dm.width, dm.encoding, dm.is_bigendian, dm.step = h, w, "16UC1", 0, 2 * w
+            dm.data = array.array("B", np.rint(depth * 1000.0).astype("<u2").tobytes())
         self.pub_depth.publish(dm)
         ci = self._camera_info(stamp)
         self.pub_rgb_info.publish(ci)
