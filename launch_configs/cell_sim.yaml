@@ -7,6 +7,8 @@ arguments:
   scene: {default: "$(dirname)/scenes/pick_block.yaml", description: "scene YAML for the sim bridge (objects, target)"}
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
   rate: {default: "15.0", description: "camera rate, Hz (a float: 10.0, not 10)"}
+  camera_model: {default: "$(env AFFGRASP_CAMERA_MODEL ideal)", description: "ideal: the bare renders (depth 32FC1 m); rgbd: what a real RGB-D camera delivers (noise, holes, exposure; depth 16UC1 mm; docs/camera.md)"}
+  camera_extrinsic_error: {default: "[0.003, -0.002, 0.002, 0.004, -0.003, 0.002]", description: "with camera_model rgbd: where the camera really is in the optical frame the URDF gives, [x y z m, roll pitch yaw rad]; the cell is not told"}
   real_time_factor: {default: "1.0", description: "sim time per wall time (a float; 0.0: as fast as the simulator can)"}
   sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19): the simulated world yields the cores to the cell's nodes"}
   sim_idle: {default: "true", description: "run the simulator under SCHED_IDLE: it gets a core only when the cell's nodes leave it idle"}
@@ -22,6 +24,8 @@ nodes:
       real_time_factor: "$(arg real_time_factor)"  # the nodes time on /clock: faster than 1 shortens trials
       camera_rate_hz: "$(arg rate)"       # Hz; 15 is the most rclpy -> Rust delivers without loss at
                                           # 640x480 RELIABLE (shared/notes/dds.md: 20-30 Hz lost 10-50 %)
+      camera_model: "$(arg camera_model)"  # rgbd: sim_bridge/rgbd_sensor.py
+      camera_extrinsic_error: "$(arg camera_extrinsic_error)"  # 3 mm and 0.2 deg: a good hand-eye calibration
       nice: "$(arg sim_nice)"             # above 0 the sim's renderer and physics yield the cores to perception
       cpu_idle: "$(arg sim_idle)"         # SCHED_IDLE: a waking perception thread takes the core at once
     environment:

@@ -6,6 +6,7 @@ arguments:
   scene: {default: "$(dirname)/scenes/knife_cake.yaml", description: "scene YAML for the sim bridge"}
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
   rate: {default: "15.0", description: "camera rate, Hz (a float; cell_sim.yaml)"}
+  camera_model: {default: "$(env AFFGRASP_CAMERA_MODEL ideal)", description: "ideal: the bare renders; rgbd: a real RGB-D camera's noise, holes and 16UC1 depth (cell_sim.yaml)"}
   real_time_factor: {default: "1.0", description: "sim time per wall time (a float; 0.0: as fast as it can; cell_sim.yaml)"}
   sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19; cell_sim.yaml)"}
   sim_idle: {default: "true", description: "run the simulator under SCHED_IDLE (cell_sim.yaml)"}
@@ -23,6 +24,7 @@ arguments:
 include:
   - file: "$(dirname)/cell_sim.yaml"
     arguments: {scene: "$(arg scene)", seed: "$(arg seed)", rate: "$(arg rate)", real_time_factor: "$(arg real_time_factor)",
+                  camera_model: "$(arg camera_model)",
                   sim_nice: "$(arg sim_nice)",
                   sim_idle: "$(arg sim_idle)", object_choice: "$(arg object_choice)",
                   exact_task_parsing: "$(arg exact_task_parsing)"}
