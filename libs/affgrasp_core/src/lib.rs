@@ -5,6 +5,7 @@
 //! - [`vocabulary`]: the object library's types by the words a task uses for them.
 //! - [`camera`]: the pinhole camera model from sensor_msgs/CameraInfo.
 //! - [`image`]: sensor_msgs/Image to and from plain buffers (depth, colour, masks).
+//! - [`depth_filter`]: edge-preserving smoothing of a real camera's noisy depth (a median).
 //! - [`rgbd_crop`]: pixel boxes and square RGB-D crops around them (the detector's and the
 //!   segmenter's model inputs), mapped back to full-image pixels.
 //! - [`height_map`]: the scene's height map in the base frame from one depth image, the collision
@@ -15,6 +16,7 @@
 //! - [`logging`]: one `tracing` set-up for every node and tool.
 
 pub mod camera;
+pub mod depth_filter;
 pub mod height_map;
 pub mod image;
 pub mod logging;

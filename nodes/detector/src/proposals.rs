@@ -3,6 +3,9 @@
 //!
 //! 1. Every pixel with depth is back-projected and moved into base_link.
 //! 2. The support plane is the known table plane, or fitted by RANSAC (seeded, deterministic).
+//!    Then, for a real camera's depth, the points may be smoothed: each moves along its camera ray
+//!    to the median height of its neighbours (`affgrasp_core::depth_filter`, edge-preserving),
+//!    since a real camera's noise is as high as a knife blade lying on the table stands above it.
 //! 3. Pixels higher than `grow_height` above the plane (and below `max_height`, inside the
 //!    optional workspace box, not in the optional ignore mask) are joined into 8-connected image
 //!    components; two neighbours join only when their 3-D distance is below `max_neighbour_gap`
@@ -15,6 +18,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use affgrasp_core::camera::PinholeCamera;
+use affgrasp_core::depth_filter::{median_filter, DepthSmoothing};
 use affgrasp_core::rgbd_crop::PixelBox;
 use nalgebra::{
     Isometry3, Matrix3, Point3, SymmetricEigen, Translation3, Unit, UnitQuaternion, Vector3,
@@ -114,6 +118,8 @@ pub struct ProposalParams {
     pub merge_contained: bool,
     /// Only points inside this box (base_link) count, when given.
     pub workspace: Option<Aabb>,
+    /// The points' smoothing once the plane is known (off by default: an ideal camera).
+    pub smoothing: DepthSmoothing,
 }
 
 impl Default for ProposalParams {
@@ -130,6 +136,7 @@ impl Default for ProposalParams {
             merge_radius_px: 3,
             merge_contained: true,
             workspace: None,
+            smoothing: DepthSmoothing::OFF,
         }
     }
 }
@@ -146,6 +153,9 @@ impl ProposalParams {
         if !(self.max_range > 0.0) || !(self.max_neighbour_gap > 0.0) {
             return bad("max_range and max_neighbour_gap must be positive");
         }
+        self.smoothing
+            .validate()
+            .map_err(|e| ProposalError::InvalidParams(e.to_string()))?;
         if let SupportPlane::Fit(r) = &self.plane {
             if r.iterations == 0 || r.stride == 0 || !(r.inlier_threshold > 0.0) {
                 return bad("RANSAC needs iterations > 0, stride > 0 and inlier_threshold > 0");
@@ -431,7 +441,14 @@ pub fn propose(
             });
         }
     }
-    let cloud = Cloud::from_depth(depth, camera, camera_in_base, params.max_range)?;
+    if depth.len() != n {
+        return Err(ProposalError::DepthSize {
+            got: depth.len(),
+            width: camera.width,
+            height: camera.height,
+        });
+    }
+    let mut cloud = Cloud::from_depth(depth, camera, camera_in_base, params.max_range)?;
     if !cloud.any_valid() {
         return Err(ProposalError::NoDepth);
     }
@@ -439,6 +456,7 @@ pub fn propose(
         SupportPlane::Known(p) => *p,
         SupportPlane::Fit(r) => fit_support_plane(&cloud, ignore, r)?,
     };
+    smooth_heights(&mut cloud, &plane, camera_in_base, &params.smoothing)?;
     Ok(propose_in_cloud(
         &cloud,
         &plane,
@@ -446,6 +464,43 @@ pub fn propose(
         params,
         camera_in_base,
     ))
+}
+
+/// Moves each valid point along its camera ray to the median height above `plane` of its
+/// neighbours (edge-preserving: [`median_filter`]). Points seen at a grazing angle to the plane
+/// (their ray less than 6 degrees from it) keep their place.
+fn smooth_heights(
+    cloud: &mut Cloud,
+    plane: &Plane,
+    camera_in_base: &Isometry3<f64>,
+    s: &DepthSmoothing,
+) -> Result<(), ProposalError> {
+    if s.radius == 0 {
+        return Ok(());
+    }
+    let nf: Vector3<f32> = plane.normal.into_inner().cast();
+    let off = plane.offset as f32;
+    let heights: Vec<f32> = cloud
+        .points
+        .iter()
+        .map(|p| nf.dot(&p.coords) + off)
+        .collect();
+    let smoothed = median_filter(&heights, &cloud.valid, cloud.width, cloud.height, s)
+        .map_err(|e| ProposalError::InvalidParams(e.to_string()))?;
+    let origin: Point3<f32> = Point3::from(camera_in_base.translation.vector).cast();
+    let min_sin = 6f32.to_radians().sin();
+    for i in 0..cloud.points.len() {
+        if !cloud.valid[i] || smoothed[i] == heights[i] {
+            continue;
+        }
+        let ray = cloud.points[i] - origin;
+        let along = nf.dot(&ray); // height change per unit of the ray
+        if along.abs() < min_sin * ray.norm() {
+            continue;
+        }
+        cloud.points[i] += ray * ((smoothed[i] - heights[i]) / along);
+    }
+    Ok(())
 }
 
 /// Class 0: not an object pixel; 1: object (grow) pixel; 2: seed pixel.

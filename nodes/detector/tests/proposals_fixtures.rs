@@ -1,5 +1,6 @@
 //! Proposals on sim-rendered scenes against the renderer's per-pixel object labels.
 
+use affgrasp_core::depth_filter::DepthSmoothing;
 use affgrasp_fixtures::{iou, Fixture};
 use detector::proposals::{propose, ProposalError, ProposalParams, RansacParams, SupportPlane};
 
@@ -63,6 +64,70 @@ fn ransac_plane_gives_the_same_objects() {
     };
     check_scene("knife_cake", 4, &params);
     check_scene("clutter", 7, &params);
+}
+
+/// The frames as `camera_model:=rgbd` delivers them (tests/data/frames, `--camera rgbd`): the
+/// RGB-D sensor model's noise and holes, and the camera 3 mm and 0.3 degrees off the pose the URDF
+/// gives. A fitted table plane and a median over 5 x 5 pixels find each object once and nothing
+/// else.
+#[test]
+fn a_real_cameras_frames_give_the_same_objects() {
+    let params = ProposalParams {
+        plane: SupportPlane::Fit(RansacParams::default()),
+        smoothing: DepthSmoothing::default(),
+        ..Default::default()
+    };
+    check_scene("knife_cake_rgbd", 4, &params);
+    check_scene("clutter_rgbd", 7, &params);
+    check_scene("spatula_pancake_rgbd", 3, &params);
+}
+
+/// Why the node smooths and fits: on the same frames, the noise alone starts objects of its own,
+/// and the table the URDF gives is millimetres off the one the camera sees.
+#[test]
+fn a_real_cameras_frames_need_the_smoothing_and_the_fitted_plane() {
+    let count = |name: &str, params: &ProposalParams| {
+        let fx = Fixture::load(name);
+        let robot = fx.robot_mask();
+        propose(
+            &fx.depth,
+            &fx.camera,
+            &fx.camera_in_base,
+            Some(&robot),
+            params,
+        )
+        .unwrap()
+        .len()
+    };
+    let unsmoothed = ProposalParams {
+        plane: SupportPlane::Fit(RansacParams::default()),
+        ..Default::default()
+    };
+    let n = count("knife_cake_rgbd", &unsmoothed);
+    assert!(n >= 8, "{n} proposals for 4 objects without smoothing");
+    let unfitted = ProposalParams::default();
+    let fx = Fixture::load("spatula_pancake_rgbd");
+    let props = propose(
+        &fx.depth,
+        &fx.camera,
+        &fx.camera_in_base,
+        Some(&fx.robot_mask()),
+        &unfitted,
+    )
+    .unwrap();
+    let table = fx.mask_of(&fx.label_ids(|l| l["kind"] == "table"));
+    let (w, h) = (fx.camera.width, fx.camera.height);
+    let most_table = props
+        .iter()
+        .map(|p| {
+            let m = p.full_mask(w, h);
+            m.iter().zip(&table).filter(|(a, b)| **a && **b).count() as f64 / p.pixel_count as f64
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        most_table > 0.5,
+        "with the URDF's table a proposal is table: {most_table:.2}"
+    );
 }
 
 #[test]

@@ -11,7 +11,10 @@ Usage (from the repository root, in the sim bridge's venv, which scripts/setup.s
   MUJOCO_GL=osmesa "$AFFGRASP_PYTHON" tests/data/frames/render_fixtures.py \
       knife_cake clutter hammer_nail empty knife_cake_clutter knife_cake_tall
 Each NAME is a scene of launch_configs/scenes; `empty` is the bare table. --out defaults to this
-script's folder.
+script's folder. With --camera rgbd the frame is what the cell's launch files give the nodes: the
+RGB-D sensor model (sim_bridge/rgbd_sensor.py, seeded as the node seeds it) and the camera off by
+cell_sim.yaml's extrinsic error (the pose in NAME.json stays the nominal one the cell knows); the
+files are then NAME_rgbd_*.
 """
 from __future__ import annotations
 
@@ -31,7 +34,8 @@ import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from sim_bridge.camera import CameraRenderer, Intrinsics  # noqa: E402
-from sim_bridge.model_builder import CAMERA_NAME  # noqa: E402
+from sim_bridge.model_builder import CAMERA_NAME, ModelConfig  # noqa: E402
+from sim_bridge.rgbd_sensor import RgbdSensor  # noqa: E402
 from affgrasp_objects import parse_geom_name  # noqa: E402
 from sim_bridge.scene import Scene, load_scene  # noqa: E402
 from sim_bridge.sim import Simulator  # noqa: E402
@@ -39,17 +43,33 @@ from sim_bridge.sim import Simulator  # noqa: E402
 WIDTH, HEIGHT, FOVY = 640, 480, 58.0
 
 
-def render(name: str, out: Path) -> None:
+def launch_default(arg: str):
+    """An argument's default in launch_configs/cell_sim.yaml, read as YAML."""
+    import yaml
+    text = (REPO / "launch_configs" / "cell_sim.yaml").read_text()
+    return yaml.safe_load(yaml.safe_load(text)["arguments"][arg]["default"])
+
+
+def render(name: str, out: Path, camera: str = "ideal") -> None:
     urdf = str(REPO / "urdf" / "affgrasp_arm.urdf")
     if name == "empty":
         scene = Scene(path="<empty>", objects=())
     else:
         scene = load_scene(REPO / "launch_configs" / "scenes" / f"{name}.yaml")
-    sim = Simulator(urdf, scene)
+    config = None
+    if camera == "rgbd":
+        config = ModelConfig(camera_extrinsic_error=tuple(launch_default("camera_extrinsic_error")))
+    sim = Simulator(urdf, scene, config)
     m, d = sim.bm.model, sim.data
     with CameraRenderer(m, CAMERA_NAME, WIDTH, HEIGHT) as r:
         rgb, depth = r.render(d)
         seg = r.render_segmentation(d)
+    if camera == "rgbd":
+        sensor = RgbdSensor(Intrinsics.from_fovy(WIDTH, HEIGHT, FOVY).fx,
+                            np.random.default_rng([scene.seed % 2**32, 0x5E75]))
+        rgb, mm = sensor.look(rgb, depth)
+        depth = mm.astype(np.float32) / 1000.0
+        name = f"{name}_rgbd"
     # per-pixel labels: (instance, part) for object geoms, "table", "robot", "world"
     legend: list[dict] = [{"kind": "none"}]
     index: dict[tuple, int] = {}
@@ -92,7 +112,7 @@ def render(name: str, out: Path) -> None:
     pos, quat = sim.camera_pose()
     intr = Intrinsics.from_fovy(WIDTH, HEIGHT, FOVY)
     meta = {
-        "scene": name, "width": WIDTH, "height": HEIGHT,
+        "scene": name, "camera": camera, "width": WIDTH, "height": HEIGHT,
         "fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy,
         "depth_unit_m": 1e-4,
         "camera_position": [float(x) for x in pos], "camera_quat_wxyz": [float(x) for x in quat],
@@ -109,11 +129,12 @@ def render(name: str, out: Path) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent)
+    ap.add_argument("--camera", choices=("ideal", "rgbd"), default="ideal")
     ap.add_argument("scenes", nargs="+")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     for s in a.scenes:
-        render(s, a.out)
+        render(s, a.out, a.camera)
 
 
 if __name__ == "__main__":
