@@ -41,6 +41,7 @@ nodes:
       urdf_path: "$(arg urdf)"
       object_choice: "$(arg object_choice)"  # the GAT chooses (gat), or the classifier alone (a baseline)
       exact_task_parsing: "$(arg exact_task_parsing)"
+      depth_profile: "$(arg camera_model)"  # the depth it gets: ideal, or rgbd (smoothed; docs/camera.md)
       use_sim_time: true                  # the sim bridge publishes /clock
   - name: state_publisher                 # as robot_state_publisher: /robot_description, /tf_static, /tf
     executable: state_publisher

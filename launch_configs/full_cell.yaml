@@ -29,7 +29,7 @@ include:
                   sim_idle: "$(arg sim_idle)", object_choice: "$(arg object_choice)",
                   exact_task_parsing: "$(arg exact_task_parsing)"}
   - file: "$(dirname)/perception.yaml"
-    arguments: {gat_model: "$(arg gat_model)", gat_threads: "$(arg gat_threads)", gat_precision: "$(arg gat_precision)",
+    arguments: {camera_model: "$(arg camera_model)", gat_model: "$(arg gat_model)", gat_threads: "$(arg gat_threads)", gat_precision: "$(arg gat_precision)",
                   warmup_crops: "$(arg warmup_crops)", gat_spin: "$(arg gat_spin)",
                   gat_depth: "$(arg gat_depth)", grasp_area: "$(arg grasp_area)",
                   gat_min_score: "$(arg gat_min_score)", gat_skip_non_tools: "$(arg gat_skip_non_tools)"}

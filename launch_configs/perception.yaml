@@ -8,6 +8,7 @@
 # each result to anyone who listens.
 description: Perception, detection to grasp candidates.
 arguments:
+  camera_model: {default: "$(env AFFGRASP_CAMERA_MODEL ideal)", description: "the depth the detector gets: ideal (a simulator's exact renders) or rgbd (a real RGB-D camera's; docs/camera.md)"}
   sim_time: {default: "true", description: "follow the sim bridge's /clock (false with a real camera)"}
   urdf: {default: "$(dirname)/../urdf/affgrasp_arm.urdf", description: "the robot description (camera pose, gripper geometry)"}
   target_model: {default: "$(dirname)/../nodes/detector/models/target_classifier", description: "the detector's target classifier (ONNX + metadata.json)"}
@@ -30,6 +31,7 @@ nodes:
       model_dir: "$(arg target_model)"
       precision: "$(arg detector_precision)"
       warmup_crops: "$(arg warmup_crops)"
+      depth_profile: "$(arg camera_model)"  # rgbd: fitted table, smoothed depth (docs/camera.md)
       use_sim_time: "$(arg sim_time)"
   - name: gat_segmenter
     executable: gat_segmenter

@@ -11,7 +11,10 @@
 //! the table rather than on depth: a median is exact on a level surface, and the table is level,
 //! while its depth slopes across the image. Values marked invalid (no reading) take no part.
 
+use nalgebra::{Isometry3, Unit, Vector3};
 use thiserror::Error;
+
+use crate::camera::PinholeCamera;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DepthSmoothing {
@@ -39,7 +42,29 @@ impl Default for DepthSmoothing {
     }
 }
 
-#[derive(Debug, Error, PartialEq)]
+/// What kind of depth a node receives, so that it can set itself for it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DepthProfile {
+    /// Exact depth: the simulator's bare renders (`camera_model: ideal`).
+    #[default]
+    Ideal,
+    /// A real RGB-D camera's: millimetres of noise, holes, a calibration a few millimetres off
+    /// (`camera_model: rgbd`, or the camera of a real cell).
+    Rgbd,
+}
+
+impl DepthProfile {
+    /// The smoothing such depth needs.
+    pub fn smoothing(self) -> DepthSmoothing {
+        match self {
+            DepthProfile::Ideal => DepthSmoothing::OFF,
+            DepthProfile::Rgbd => DepthSmoothing::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Error, PartialEq)]
 pub enum DepthFilterError {
     #[error("depth smoothing radius {0} px is more than 10")]
     Radius(u32),
@@ -111,6 +136,62 @@ pub fn median_filter(
     Ok(out)
 }
 
+/// The depth image whose points sit at the median height of their neighbours above the plane
+/// `normal . p + offset = 0` (base frame; `camera_in_base` is the optical frame's pose): each
+/// reading moves along its pixel's ray. Readings whose ray runs within 6 degrees of the plane
+/// keep their value, and 0 (no reading) stays 0.
+pub fn smooth_depth_over_plane(
+    depth: &[f32],
+    camera: &PinholeCamera,
+    camera_in_base: &Isometry3<f64>,
+    normal: &Unit<Vector3<f64>>,
+    offset: f64,
+    s: &DepthSmoothing,
+) -> Result<Vec<f32>, DepthFilterError> {
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    if depth.len() != w * h {
+        return Err(DepthFilterError::Size {
+            len: depth.len(),
+            width: camera.width,
+            height: camera.height,
+        });
+    }
+    s.validate()?;
+    if s.radius == 0 {
+        return Ok(depth.to_vec());
+    }
+    // per pixel, the height of the camera and the height gained per metre of depth
+    let n_cam = camera_in_base.rotation.inverse() * normal.into_inner();
+    let origin_height = (normal.dot(&camera_in_base.translation.vector) + offset) as f32;
+    let min_sin = 6f64.to_radians().sin();
+    let mut rise = vec![0.0f32; w * h];
+    let mut valid = vec![false; w * h];
+    let mut heights = vec![0.0f32; w * h];
+    for v in 0..h {
+        for u in 0..w {
+            let i = v * w + u;
+            let d = depth[i];
+            let ray = camera.deproject(u as f64, v as f64, 1.0).coords; // per metre of depth
+            let k = n_cam.dot(&ray);
+            if d > 0.0 && d.is_finite() && k.abs() >= min_sin * ray.norm() {
+                rise[i] = k as f32;
+                valid[i] = true;
+                heights[i] = origin_height + rise[i] * d;
+            }
+        }
+    }
+    let smoothed = median_filter(&heights, &valid, camera.width, camera.height, s)?;
+    Ok((0..w * h)
+        .map(|i| {
+            if valid[i] {
+                (smoothed[i] - origin_height) / rise[i]
+            } else {
+                depth[i]
+            }
+        })
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -174,6 +255,61 @@ mod tests {
                 (mean - want).abs() < 0.0015,
                 "column {u}: {mean} not {want}"
             );
+        }
+    }
+
+    #[test]
+    fn depth_over_the_table_is_smoothed_in_height_and_a_blade_keeps_its_outline() {
+        // a camera 1 m above the table looking straight down, 40 x 30 px
+        let camera = PinholeCamera {
+            width: 40,
+            height: 30,
+            fx: 40.0,
+            fy: 40.0,
+            cx: 19.5,
+            cy: 14.5,
+        };
+        let down = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.0, 0.0, 1.0),
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        );
+        let (w, h) = (40usize, 30usize);
+        // the table at 1 m, a blade 3 mm high in columns 10..20, +-3 mm of noise
+        let clean: Vec<f32> = (0..w * h)
+            .map(|i| {
+                if (10..20).contains(&(i % w)) {
+                    0.997
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        let noisy: Vec<f32> = clean
+            .iter()
+            .enumerate()
+            .map(|(i, d)| d + 0.003 * noise(i))
+            .collect();
+        let s = DepthSmoothing::default();
+        let out =
+            smooth_depth_over_plane(&noisy, &camera, &down, &Vector3::z_axis(), 0.0, &s).unwrap();
+        let err = |img: &[f32]| {
+            let e: Vec<f32> = (2..h - 2)
+                .flat_map(|v| (2..w - 2).map(move |u| v * w + u))
+                .map(|i| img[i] - clean[i])
+                .collect();
+            (e.iter().map(|x| x * x).sum::<f32>() / e.len() as f32).sqrt()
+        };
+        assert!(
+            err(&out) < err(&noisy) / 2.5,
+            "{} -> {}",
+            err(&noisy),
+            err(&out)
+        );
+        // and without noise, it changes nothing
+        let same =
+            smooth_depth_over_plane(&clean, &camera, &down, &Vector3::z_axis(), 0.0, &s).unwrap();
+        for (a, b) in same.iter().zip(&clean) {
+            assert!((a - b).abs() < 1e-6, "{a} {b}");
         }
     }
 

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use affgrasp_cell::camera_service::CameraServiceConfig;
 use affgrasp_cell::params::Validate;
-use affgrasp_core::depth_filter::DepthSmoothing;
+use affgrasp_core::depth_filter::DepthProfile;
 use serde::Deserialize;
 
 use crate::recognition::Precision;
@@ -29,25 +29,6 @@ fn d_threads() -> usize {
 fn d_precision() -> Precision {
     Precision::Int8
 }
-fn d_smoothing_radius() -> u32 {
-    DepthSmoothing::OFF.radius
-}
-fn d_smoothing_step() -> f32 {
-    DepthSmoothing::default().max_step
-}
-
-/// Where the detector takes the table plane from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TablePlane {
-    /// z = 0 in the base frame, exactly: the camera pose in the URDF is taken as true.
-    #[default]
-    Known,
-    /// Fitted to each depth image (RANSAC): right also where the camera's calibration is a few
-    /// millimetres off, as a real one's is.
-    Fit,
-}
-
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
@@ -82,25 +63,10 @@ pub struct Config {
     /// The classifier file to run: `int8` (the quantised one, default) or `fp32` (the classifier only).
     #[serde(default = "d_precision")]
     pub precision: Precision,
-    /// The table plane: z = 0 (`known`) or fitted to each depth image (`fit`).
+    /// The depth it receives: `ideal` (the simulator's exact renders) or `rgbd` (a real RGB-D
+    /// camera's), which the proposals are set for (`ProposalParams::for_depth`).
     #[serde(default)]
-    pub table_plane: TablePlane,
-    /// Edge-preserving median smoothing of the depth before proposals, window half-size in
-    /// pixels (0: none; 2 for a real camera's depth).
-    #[serde(default = "d_smoothing_radius")]
-    pub depth_smoothing_radius: u32,
-    /// Readings further than this from a pixel's take no part in its median, m.
-    #[serde(default = "d_smoothing_step")]
-    pub depth_smoothing_step: f32,
-}
-
-impl Config {
-    pub fn depth_smoothing(&self) -> DepthSmoothing {
-        DepthSmoothing {
-            radius: self.depth_smoothing_radius,
-            max_step: self.depth_smoothing_step,
-        }
-    }
+    pub depth_profile: DepthProfile,
 }
 
 impl Validate for Config {
@@ -115,9 +81,6 @@ impl Validate for Config {
         if self.threads == 0 {
             return Err("`threads` must be at least 1".into());
         }
-        self.depth_smoothing()
-            .validate()
-            .map_err(|e| e.to_string())?;
         Ok(())
     }
 }

@@ -23,9 +23,9 @@ use affgrasp_wire::standard::Time;
 use anyhow::Context as _;
 use nalgebra::Point3;
 
-use crate::config::{Config, TablePlane};
+use crate::config::Config;
 use crate::detect::{detect, DetectError};
-use crate::proposals::{Aabb, Plane, ProposalParams, RansacParams, SupportPlane};
+use crate::proposals::{Aabb, ProposalParams};
 use crate::recognizer::Recognizer;
 
 pub const NODE_NAME: &str = "detector";
@@ -115,17 +115,12 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         )
     })?;
     let params = ProposalParams {
-        plane: match cfg.table_plane {
-            TablePlane::Fit => SupportPlane::Fit(RansacParams::default()),
-            TablePlane::Known => SupportPlane::Known(Plane::table()),
-        },
-        smoothing: cfg.depth_smoothing(),
         max_height: cfg.max_object_height,
         workspace: Some(Aabb {
             min: Point3::from(cfg.workspace_min),
             max: Point3::from(cfg.workspace_max),
         }),
-        ..ProposalParams::default()
+        ..ProposalParams::for_depth(cfg.depth_profile)
     };
     params
         .validate()

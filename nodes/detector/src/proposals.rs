@@ -18,7 +18,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use affgrasp_core::camera::PinholeCamera;
-use affgrasp_core::depth_filter::{median_filter, DepthSmoothing};
+use affgrasp_core::depth_filter::{smooth_depth_over_plane, DepthProfile, DepthSmoothing};
 use affgrasp_core::rgbd_crop::PixelBox;
 use nalgebra::{
     Isometry3, Matrix3, Point3, SymmetricEigen, Translation3, Unit, UnitQuaternion, Vector3,
@@ -142,6 +142,21 @@ impl Default for ProposalParams {
 }
 
 impl ProposalParams {
+    /// The settings for `depth`: for a real camera's, a fitted table plane (its calibration is
+    /// millimetres off), the median smoothing, and pieces up to 6 px apart merged (holes split a
+    /// thin rim); for exact depth, the defaults.
+    pub fn for_depth(depth: DepthProfile) -> Self {
+        match depth {
+            DepthProfile::Ideal => ProposalParams::default(),
+            DepthProfile::Rgbd => ProposalParams {
+                plane: SupportPlane::Fit(RansacParams::default()),
+                smoothing: depth.smoothing(),
+                merge_radius_px: 6,
+                ..ProposalParams::default()
+            },
+        }
+    }
+
     pub fn validate(&self) -> Result<(), ProposalError> {
         let bad = |what: &str| Err(ProposalError::InvalidParams(what.to_string()));
         if !(self.grow_height > 0.0 && self.grow_height <= self.seed_height) {
@@ -441,13 +456,6 @@ pub fn propose(
             });
         }
     }
-    if depth.len() != n {
-        return Err(ProposalError::DepthSize {
-            got: depth.len(),
-            width: camera.width,
-            height: camera.height,
-        });
-    }
     let mut cloud = Cloud::from_depth(depth, camera, camera_in_base, params.max_range)?;
     if !cloud.any_valid() {
         return Err(ProposalError::NoDepth);
@@ -456,7 +464,18 @@ pub fn propose(
         SupportPlane::Known(p) => *p,
         SupportPlane::Fit(r) => fit_support_plane(&cloud, ignore, r)?,
     };
-    smooth_heights(&mut cloud, &plane, camera_in_base, &params.smoothing)?;
+    if params.smoothing.radius > 0 {
+        let smoothed = smooth_depth_over_plane(
+            depth,
+            camera,
+            camera_in_base,
+            &plane.normal,
+            plane.offset,
+            &params.smoothing,
+        )
+        .map_err(|e| ProposalError::InvalidParams(e.to_string()))?;
+        cloud = Cloud::from_depth(&smoothed, camera, camera_in_base, params.max_range)?;
+    }
     Ok(propose_in_cloud(
         &cloud,
         &plane,
@@ -464,43 +483,6 @@ pub fn propose(
         params,
         camera_in_base,
     ))
-}
-
-/// Moves each valid point along its camera ray to the median height above `plane` of its
-/// neighbours (edge-preserving: [`median_filter`]). Points seen at a grazing angle to the plane
-/// (their ray less than 6 degrees from it) keep their place.
-fn smooth_heights(
-    cloud: &mut Cloud,
-    plane: &Plane,
-    camera_in_base: &Isometry3<f64>,
-    s: &DepthSmoothing,
-) -> Result<(), ProposalError> {
-    if s.radius == 0 {
-        return Ok(());
-    }
-    let nf: Vector3<f32> = plane.normal.into_inner().cast();
-    let off = plane.offset as f32;
-    let heights: Vec<f32> = cloud
-        .points
-        .iter()
-        .map(|p| nf.dot(&p.coords) + off)
-        .collect();
-    let smoothed = median_filter(&heights, &cloud.valid, cloud.width, cloud.height, s)
-        .map_err(|e| ProposalError::InvalidParams(e.to_string()))?;
-    let origin: Point3<f32> = Point3::from(camera_in_base.translation.vector).cast();
-    let min_sin = 6f32.to_radians().sin();
-    for i in 0..cloud.points.len() {
-        if !cloud.valid[i] || smoothed[i] == heights[i] {
-            continue;
-        }
-        let ray = cloud.points[i] - origin;
-        let along = nf.dot(&ray); // height change per unit of the ray
-        if along.abs() < min_sin * ray.norm() {
-            continue;
-        }
-        cloud.points[i] += ray * ((smoothed[i] - heights[i]) / along);
-    }
-    Ok(())
 }
 
 /// Class 0: not an object pixel; 1: object (grow) pixel; 2: seed pixel.

@@ -1,6 +1,6 @@
 //! Proposals on sim-rendered scenes against the renderer's per-pixel object labels.
 
-use affgrasp_core::depth_filter::DepthSmoothing;
+use affgrasp_core::depth_filter::DepthProfile;
 use affgrasp_fixtures::{iou, Fixture};
 use detector::proposals::{propose, ProposalError, ProposalParams, RansacParams, SupportPlane};
 
@@ -68,18 +68,38 @@ fn ransac_plane_gives_the_same_objects() {
 
 /// The frames as `camera_model:=rgbd` delivers them (tests/data/frames, `--camera rgbd`): the
 /// RGB-D sensor model's noise and holes, and the camera 3 mm and 0.3 degrees off the pose the URDF
-/// gives. A fitted table plane and a median over 5 x 5 pixels find each object once and nothing
-/// else.
+/// gives. Set for such depth (a fitted table plane, a median over 5 x 5 pixels, pieces up to
+/// 6 px apart merged), the proposals find each object once and nothing else.
 #[test]
 fn a_real_cameras_frames_give_the_same_objects() {
-    let params = ProposalParams {
-        plane: SupportPlane::Fit(RansacParams::default()),
-        smoothing: DepthSmoothing::default(),
-        ..Default::default()
-    };
+    let params = ProposalParams::for_depth(DepthProfile::Rgbd);
     check_scene("knife_cake_rgbd", 4, &params);
     check_scene("clutter_rgbd", 7, &params);
     check_scene("spatula_pancake_rgbd", 3, &params);
+    // the cup's rim, split by the holes along it, is one object (the 4 objects, and a bean that
+    // shows over the rim: no proposal of its own)
+    let fx = Fixture::load("cup_beans_bowl_rgbd");
+    let props = propose(
+        &fx.depth,
+        &fx.camera,
+        &fx.camera_in_base,
+        Some(&fx.robot_mask()),
+        &params,
+    )
+    .unwrap();
+    assert_eq!(props.len(), 4);
+    let (w, h) = (fx.camera.width, fx.camera.height);
+    for inst in ["cup_1", "bowl_1", "knife_1", "block_1"] {
+        let truth = fx.instance_mask(inst);
+        let best = props
+            .iter()
+            .map(|p| iou(&p.full_mask(w, h), &truth))
+            .fold(0.0, f64::max);
+        assert!(
+            best >= 0.7,
+            "cup_beans_bowl_rgbd: {inst} best IoU {best:.3}"
+        );
+    }
 }
 
 /// Why the node smooths and fits: on the same frames, the noise alone starts objects of its own,

@@ -11,7 +11,7 @@ fn readme_parameter_table_matches_config() {
         |t| {
             t.trace_simple_type::<Precision>().unwrap();
             t.trace_simple_type::<RecognizerKind>().unwrap();
-            t.trace_simple_type::<detector::config::TablePlane>()
+            t.trace_simple_type::<affgrasp_core::depth_filter::DepthProfile>()
                 .unwrap();
         },
     );

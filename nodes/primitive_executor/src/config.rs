@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use affgrasp_cell::params::Validate;
 use affgrasp_cell::perception::ObjectChoice;
+use affgrasp_core::depth_filter::DepthProfile;
 use serde::Deserialize;
 
 fn d_base() -> String {
@@ -162,6 +163,10 @@ pub struct Config {
     /// (the scene's height map), m.
     #[serde(default = "d_scene_margin")]
     pub scene_margin: f64,
+    /// The depth it receives: `ideal` (the simulator's exact renders) or `rgbd` (a real RGB-D
+    /// camera's), which its scene is smoothed for (`DepthProfile::smoothing`).
+    #[serde(default)]
+    pub depth_profile: DepthProfile,
     /// A motion stops when /joint_states is silent this long, s (of /clock on sim time).
     #[serde(default = "d_silence")]
     pub joint_states_timeout_s: f64,

@@ -3,6 +3,7 @@
 //! checked as chains of spheres that cover their collision shapes.
 
 use affgrasp_core::camera::PinholeCamera;
+use affgrasp_core::depth_filter::{smooth_depth_over_plane, DepthFilterError};
 use affgrasp_core::height_map::{depth_points, GridSpec, HeightMap, HeightMapError};
 use affgrasp_core::robot::Shape;
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -140,6 +141,8 @@ pub enum SceneError {
     UnknownFrame(String),
     #[error(transparent)]
     Map(#[from] HeightMapError),
+    #[error("the depth image's smoothing: {0}")]
+    Smoothing(#[from] DepthFilterError),
 }
 
 /// The points `view` saw more than `above` over the table, in the base frame: every
@@ -154,13 +157,21 @@ pub fn view_points(
         .robot
         .fixed_transform(&cfg.base_link, &view.frame)
         .map_err(|_| SceneError::UnknownFrame(view.frame.clone()))?;
-    let floor = cfg.cell_min[2] + above;
-    Ok(depth_points(
+    let table = cfg.cell_min[2];
+    let depth = smooth_depth_over_plane(
         &view.depth,
         &view.camera,
         &camera_in_base,
+        &Vector3::z_axis(),
+        -table,
+        &cfg.depth_profile.smoothing(),
+    )?;
+    Ok(depth_points(
+        &depth,
+        &view.camera,
+        &camera_in_base,
         STRIDE,
-        floor,
+        table + above,
     )?)
 }
 
