@@ -3,7 +3,9 @@
 A scene = the cell (robot at home, table, the cell camera: sim_bridge.model_builder) with 3-6
 objects of the library at random positions and yaws on the table, random variants of the split,
 random instance seeds (lengths +-8 %, colours) and an extra colour/brightness jitter; some
-containers hold beans. One 640x480 RGB + segmentation render per scene; every object seen with
+containers hold beans. Half the scenes are seen through the sim bridge's RGB-D sensor model
+(colour noise, exposure and white balance: sim_bridge/rgbd_sensor.py), as the cell sees them with
+camera_model rgbd. One 640x480 RGB + segmentation render per scene; every object seen with
 enough pixels gives one crop around its visible pixels' box (jittered a little, as the depth
 proposals' boxes differ from the true silhouette), cut with the detector's crop rule (crops.py).
 
@@ -28,8 +30,9 @@ from tqdm import tqdm  # noqa: E402
 from . import CLASSES, REPO, TEST_VARIANTS, TRAIN_VARIANTS  # noqa: E402
 from .crops import CropParams, crop_rgb, mask_box  # noqa: E402
 from .dataset import contact_sheet, load_split  # noqa: E402,F401
-from sim_bridge.camera import CameraRenderer  # noqa: E402
+from sim_bridge.camera import CameraRenderer, Intrinsics  # noqa: E402
 from sim_bridge.model_builder import CAMERA_NAME, ModelConfig, build_model, set_joint_state  # noqa: E402
+from sim_bridge.rgbd_sensor import RgbdSensor  # noqa: E402
 from sim_bridge.scene import MAX_CONTENTS, Scene, SceneError, parse_scene  # noqa: E402
 from sim_bridge.sim import HOME_POSITIONS  # noqa: E402
 
@@ -41,6 +44,8 @@ MIN_PIXELS = 250  # an object seen with fewer pixels gives no crop
 SPLITS = {"train": TRAIN_VARIANTS, "test": TEST_VARIANTS}
 # How often a container (bowl, cup, pan, ladle) holds beans, as the pour's cup does.
 CONTENTS_P = 0.4
+# How often a scene is seen through the RGB-D sensor model rather than as the bare render.
+REAL_CAMERA_P = 0.5
 
 
 def _jitter_colours(spec, rng: np.random.Generator):
@@ -119,6 +124,9 @@ def render_scene(scene: Scene, rng: np.random.Generator, config: ModelConfig | N
     with CameraRenderer(m, CAMERA_NAME, cfg.camera_width, cfg.camera_height) as r:
         rgb, _ = r.render(d, depth=False)
         seg = r.render_segmentation(d)
+    if rng.random() < REAL_CAMERA_P:
+        fx = Intrinsics.from_fovy(cfg.camera_width, cfg.camera_height, cfg.camera_fovy_deg).fx
+        rgb = RgbdSensor(fx, rng).colour(rgb)
     geom_ids = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
     inst_of_geom = np.full(m.ngeom + 1, -1, dtype=np.int64)
     ids = [p.id for p in scene.objects]

@@ -43,3 +43,16 @@ def test_containers_hold_beans_in_some_scenes_and_the_beans_give_no_crop():
         objs, _ = render_scene(scene, rng)
         assert sorted(t for t, *_ in objs) == ["bowl", "cup", "knife"]
     assert 0 < filled < 6, filled
+
+
+def test_half_the_scenes_are_seen_through_the_rgbd_sensor_model(monkeypatch):
+    from target_classifier import datagen
+
+    scene = datagen.sample_scene(np.random.default_rng(4), ["cake", "knife"], (0, 1))
+    renders = {}
+    for p in (0.0, 1.0):
+        monkeypatch.setattr(datagen, "REAL_CAMERA_P", p)
+        renders[p] = datagen.render_scene(scene, np.random.default_rng(5))[1].astype(np.int16)
+    # the sensor's noise: neighbouring pixels of the flat table differ, of the bare render hardly
+    rough = {p: np.abs(np.diff(r[400:460, 50:150], axis=1)).mean() for p, r in renders.items()}
+    assert rough[1.0] > 1.0 > rough[0.0], rough
