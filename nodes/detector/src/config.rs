@@ -29,6 +29,7 @@ fn d_threads() -> usize {
 fn d_precision() -> Precision {
     Precision::Int8
 }
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
