@@ -158,16 +158,23 @@ pub fn view_points(
         .fixed_transform(&cfg.base_link, &view.frame)
         .map_err(|_| SceneError::UnknownFrame(view.frame.clone()))?;
     let table = cfg.cell_min[2];
-    let depth = smooth_depth_over_plane(
-        &view.depth,
-        &view.camera,
-        &camera_in_base,
-        &Vector3::z_axis(),
-        -table,
-        &cfg.depth_profile.smoothing(),
-    )?;
+    let smoothing = cfg.depth_profile.smoothing();
+    let smoothed;
+    let depth = if smoothing.radius > 0 {
+        smoothed = smooth_depth_over_plane(
+            &view.depth,
+            &view.camera,
+            &camera_in_base,
+            &Vector3::z_axis(),
+            -table,
+            &smoothing,
+        )?;
+        &smoothed
+    } else {
+        &view.depth
+    };
     Ok(depth_points(
-        &depth,
+        depth,
         &view.camera,
         &camera_in_base,
         STRIDE,
