@@ -28,7 +28,7 @@ def _one_frame(**params):
                               qos_profile_sensor_data)
         ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
         ex.add_node(n)
-        end = time.monotonic() + 60
+        end = time.monotonic() + 120  # best effort: under load frames are lost, one pair is enough
         while time.monotonic() < end and len(got) < 2:
             ex.spin_once(timeout_sec=0.1)
         n.destroy_node()
@@ -37,7 +37,10 @@ def _one_frame(**params):
     return got
 
 
-def test_the_rgbd_camera_publishes_16uc1_millimetres_with_holes(tmp_path):
+def test_the_rgbd_camera_publishes_16uc1_millimetres_with_holes(tmp_path, monkeypatch):
+    # Fast DDS's default socket buffers lose most 640x480 frames, best effort (shared/notes/dds.md,
+    # "Large messages"); the node and this client both get 4 MB, as the launch files give them
+    monkeypatch.setenv("FASTDDS_BUILTIN_TRANSPORTS", "DEFAULT?sockets_size=4MB")
     proc, log = base._start(tmp_path, camera_model="rgbd",
                             camera_extrinsic_error=[0.003, -0.002, 0.002, 0.004, -0.003, 0.002])
     try:
