@@ -46,6 +46,18 @@ fn check_scene(name: &str, expected_objects: usize, params: &ProposalParams) {
     }
 }
 
+/// The proposals of a fixture's frame, the robot left out.
+fn proposals(fx: &Fixture, params: &ProposalParams) -> Vec<detector::proposals::Proposal> {
+    propose(
+        &fx.depth,
+        &fx.camera,
+        &fx.camera_in_base,
+        Some(&fx.robot_mask()),
+        params,
+    )
+    .unwrap()
+}
+
 #[test]
 fn knife_cake_has_four_objects() {
     check_scene("knife_cake", 4, &ProposalParams::default());
@@ -79,14 +91,7 @@ fn a_real_cameras_frames_give_the_same_objects() {
     // the cup's rim, split by the holes along it, is one object (the 4 objects, and a bean that
     // shows over the rim: no proposal of its own)
     let fx = Fixture::load("cup_beans_bowl_rgbd");
-    let props = propose(
-        &fx.depth,
-        &fx.camera,
-        &fx.camera_in_base,
-        Some(&fx.robot_mask()),
-        &params,
-    )
-    .unwrap();
+    let props = proposals(&fx, &params);
     assert_eq!(props.len(), 4);
     let (w, h) = (fx.camera.width, fx.camera.height);
     for inst in ["cup_1", "bowl_1", "knife_1", "block_1"] {
@@ -127,14 +132,7 @@ fn a_real_cameras_frames_need_the_smoothing_and_the_fitted_plane() {
     assert!(n >= 8, "{n} proposals for 4 objects without smoothing");
     let unfitted = ProposalParams::default();
     let fx = Fixture::load("spatula_pancake_rgbd");
-    let props = propose(
-        &fx.depth,
-        &fx.camera,
-        &fx.camera_in_base,
-        Some(&fx.robot_mask()),
-        &unfitted,
-    )
-    .unwrap();
+    let props = proposals(&fx, &unfitted);
     let table = fx.mask_of(&fx.label_ids(|l| l["kind"] == "table"));
     let (w, h) = (fx.camera.width, fx.camera.height);
     let most_table = props
