@@ -53,6 +53,7 @@ nodes:
     parameters:
       urdf_path: "$(arg urdf)"
       grasp_area: "$(arg grasp_area)"     # the graspable part (the cell), or the whole object (a baseline)
+      depth_profile: "$(arg camera_model)"  # rgbd: smoothed depth, heights from the table seen around the part
       use_sim_time: "$(arg sim_time)"
   - name: debug_overlay                   # a look at it: detections, masks, grasps over the RGB frame
     executable: debug_overlay

@@ -150,6 +150,12 @@ pub fn answer(
         part: part.clone(),
         source,
     })?;
+    if let Some(off) = set.seen_table_offset {
+        tracing::debug!(
+            offset_mm = off * 1e3,
+            "the table around the part is seen this far over the URDF's"
+        );
+    }
     if set.grasps.is_empty() {
         return Err(AnswerError::AllRejected {
             part,

@@ -17,6 +17,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use affgrasp_core::camera::PinholeCamera;
+use affgrasp_core::depth_filter::{smooth_depth_over_plane, DepthProfile, DepthSmoothing};
 use nalgebra::{
     Isometry3, Matrix3, Point3, Rotation3, SymmetricEigen, Translation3, Unit, UnitQuaternion,
     Vector3,
@@ -86,7 +87,19 @@ pub struct GraspParams {
     /// Grasps returned at most.
     pub max_grasps: usize,
     pub weights: ScoreWeights,
+    /// The depth's smoothing before anything else (off: an ideal camera's depth).
+    pub smoothing: DepthSmoothing,
+    /// Heights are taken from the table seen around the part rather than from `table_z`: the
+    /// window's points within [`SEEN_TABLE_BAND`] of `table_z`, outside the grasped object, give
+    /// the table's height there (their median), and every point is moved by its difference to
+    /// `table_z`. A camera whose calibration is millimetres off sees the table, and the part on
+    /// it, millimetres higher or lower than the arm has it: table points seen 3 mm high stop the
+    /// fingers 3 mm above the table, as if they were an obstacle.
+    pub seen_table: bool,
 }
+
+/// How close to `table_z` a point must be to count towards the table seen around the part (m).
+pub const SEEN_TABLE_BAND: f64 = 0.01;
 
 impl Default for GraspParams {
     fn default() -> Self {
@@ -112,13 +125,33 @@ impl Default for GraspParams {
             nms_angle: 20f64.to_radians(),
             max_grasps: 20,
             weights: ScoreWeights::default(),
+            smoothing: DepthSmoothing::OFF,
+            seen_table: false,
         }
     }
 }
 
 impl GraspParams {
+    /// The settings for `depth`: for a real camera's, smoothed depth, heights from the table seen
+    /// around the part, and points up to 3 mm over it taken as the table (the smoothed noise is
+    /// under a millimetre); for exact depth, the defaults.
+    pub fn for_depth(depth: DepthProfile) -> Self {
+        match depth {
+            DepthProfile::Ideal => GraspParams::default(),
+            DepthProfile::Rgbd => GraspParams {
+                smoothing: depth.smoothing(),
+                seen_table: true,
+                min_point_height: 0.003,
+                ..GraspParams::default()
+            },
+        }
+    }
+
     pub fn validate(&self) -> Result<(), GraspError> {
         let bad = |s: &str| Err(GraspError::InvalidParams(s.to_string()));
+        self.smoothing
+            .validate()
+            .map_err(|e| GraspError::InvalidParams(e.to_string()))?;
         if self.samples == 0 || self.max_grasps == 0 {
             return bad("samples and max_grasps must be positive");
         }
@@ -192,6 +225,9 @@ pub struct GraspSet {
     pub grasps: Vec<Grasp>,
     pub candidates: usize,
     pub rejections: Rejections,
+    /// With [`GraspParams::seen_table`], how far the table seen around the part was above
+    /// `table_z` (m; None: no table in view there, or not asked).
+    pub seen_table_offset: Option<f64>,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -213,6 +249,8 @@ pub enum GraspError {
     TooFewPartPoints { points: usize, needed: usize },
     #[error("invalid grasp parameters: {0}")]
     InvalidParams(String),
+    #[error("the depth's smoothing: {0}")]
+    Smoothing(String),
 }
 
 /// SplitMix64: deterministic for a seed, independent of any crate's RNG version.
@@ -254,6 +292,8 @@ struct Scene {
     points: Vec<Pt>,
     /// Indices into `points` of the part.
     part: Vec<usize>,
+    /// how far the table seen around the part was above `table_z` (m), when looked for
+    seen_table_offset: Option<f64>,
 }
 
 fn check_size(got: usize, cam: &PinholeCamera, what: &'static str) -> Result<(), GraspError> {
@@ -333,6 +373,25 @@ fn build_scene(
     let mut slot = vec![usize::MAX; ww * (wv1 - wv0 + 1)];
     let mut points = Vec::new();
     let mut part = Vec::new();
+    let seen_table_offset = if params.seen_table {
+        let mut near: Vec<f64> = Vec::new();
+        for v in wv0..=wv1 {
+            for u in wu0..=wu1 {
+                let i = v * w + u;
+                if !valid(i) || input.part_mask[i] || input.own_mask.is_some_and(|m| m[i]) {
+                    continue;
+                }
+                let dz = to_base(u, v, input.depth[i]).z - params.table_z;
+                if dz.abs() < SEEN_TABLE_BAND {
+                    near.push(dz);
+                }
+            }
+        }
+        median(&mut near)
+    } else {
+        None
+    };
+    let shift = Vector3::z() * -seen_table_offset.unwrap_or(0.0);
     let min_z = params.table_z + params.min_point_height;
     for v in wv0..=wv1 {
         for u in wu0..=wu1 {
@@ -346,7 +405,7 @@ fn build_scene(
             if !in_scene {
                 continue;
             }
-            let p = to_base(u, v, input.depth[i]);
+            let p = to_base(u, v, input.depth[i]) + shift;
             if p.z < min_z {
                 continue;
             }
@@ -402,7 +461,21 @@ fn build_scene(
             }
         }
     }
-    Ok(Scene { points, part })
+    Ok(Scene {
+        points,
+        part,
+        seen_table_offset,
+    })
+}
+
+/// The median of `values` (reordered), None for none.
+fn median(values: &mut [f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mid = values.len() / 2;
+    let (_, m, _) = values.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(*m)
 }
 
 /// Principal axes of points (columns, largest variance first) and their mean.
@@ -463,6 +536,24 @@ pub fn propose_grasps(
     params: &GraspParams,
 ) -> Result<GraspSet, GraspError> {
     params.validate()?;
+    let smoothed;
+    let input = if params.smoothing.radius > 0 {
+        smoothed = smooth_depth_over_plane(
+            input.depth,
+            input.camera,
+            input.camera_in_base,
+            &Vector3::z_axis(),
+            -params.table_z,
+            &params.smoothing,
+        )
+        .map_err(|e| GraspError::Smoothing(e.to_string()))?;
+        &GraspInput {
+            depth: &smoothed,
+            ..*input
+        }
+    } else {
+        input
+    };
     let scene = build_scene(input, gripper, params)?;
     let part_pts = || scene.part.iter().map(|&k| &scene.points[k].p);
     let (part_mean, part_axes, _) =
@@ -714,5 +805,6 @@ pub fn propose_grasps(
         grasps,
         candidates: params.samples,
         rejections: rej,
+        seen_table_offset: scene.seen_table_offset,
     })
 }

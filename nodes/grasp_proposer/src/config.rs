@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use affgrasp_cell::camera_service::CameraServiceConfig;
 use affgrasp_cell::params::Validate;
+use affgrasp_core::depth_filter::DepthProfile;
 use serde::Deserialize;
 
 use crate::answer::GraspArea;
@@ -47,6 +48,11 @@ pub struct Config {
     /// handover) or `whole_object` (both predicted parts: the trials' grasp-only baseline).
     #[serde(default)]
     pub grasp_area: GraspArea,
+    /// The depth it receives: `ideal` (the simulator's exact renders) or `rgbd` (a real RGB-D
+    /// camera's): smoothed, and heights taken from the table seen around the part
+    /// (`GraspParams::for_depth`).
+    #[serde(default)]
+    pub depth_profile: DepthProfile,
 }
 
 impl Validate for Config {

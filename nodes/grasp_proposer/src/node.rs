@@ -106,7 +106,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         samples: cfg.samples,
         seed: cfg.seed,
         max_grasps: cfg.max_grasps,
-        ..GraspParams::default()
+        ..GraspParams::for_depth(cfg.depth_profile)
     };
     params
         .validate()

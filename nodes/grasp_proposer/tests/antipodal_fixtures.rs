@@ -1,5 +1,6 @@
 //! Grasps on sim-rendered scenes, checked against the renderer's ground-truth geometry.
 
+use affgrasp_core::depth_filter::DepthProfile;
 use affgrasp_core::robot::RobotModel;
 use affgrasp_fixtures::Fixture;
 use grasp_proposer::antipodal::{
@@ -208,4 +209,61 @@ fn mask_without_depth_gives_a_reason() {
         propose_grasps(&input, &gripper(), &GraspParams::default()).unwrap_err(),
         GraspError::EmptyPart
     );
+}
+
+/// The best grasp of the spatula's handle on the frame the cell's launch files deliver with
+/// `camera_model: rgbd` (the sensor's noise and holes, the camera 3 mm and 0.3 degrees off the
+/// URDF's pose), its scene everything in view but the spatula, as the node asks: the grasp, and
+/// the lowest of its fingers' corners (m, base frame).
+fn spatula_grasp_on_rgbd_frame(params: &GraspParams) -> (Grasp, f64, Option<f64>) {
+    let fx = Fixture::load("spatula_pancake_rgbd");
+    let g = gripper();
+    let part = fx.part_mask("spatula_1", "grasp");
+    let spatula = fx.instance_mask("spatula_1");
+    let scene: Vec<bool> = spatula.iter().map(|m| !m).collect();
+    let own: Vec<bool> = spatula.iter().zip(&part).map(|(s, p)| *s && !p).collect();
+    let input = GraspInput {
+        depth: &fx.depth,
+        camera: &fx.camera,
+        camera_in_base: &fx.camera_in_base,
+        part_mask: &part,
+        scene_mask: Some(&scene),
+        own_mask: Some(&own),
+    };
+    let set = propose_grasps(&input, &g, params).unwrap();
+    let best = set.grasps.first().expect("a grasp").clone();
+    let lowest = g
+        .fingers(best.opening, 0.0)
+        .iter()
+        .flat_map(|f| {
+            let best = &best;
+            [-1.0, 1.0].into_iter().flat_map(move |sx| {
+                [-1.0, 1.0].into_iter().flat_map(move |sy| {
+                    [-1.0, 1.0].into_iter().map(move |sz| {
+                        let c = f.center + f.half.component_mul(&Vector3::new(sx, sy, sz));
+                        (best.pose * Point3::from(c)).z
+                    })
+                })
+            })
+        })
+        .fold(f64::INFINITY, f64::min);
+    (best, lowest, set.seen_table_offset)
+}
+
+#[test]
+fn on_a_real_cameras_frame_the_fingers_go_down_the_handle_to_the_table() {
+    // the handle stands 25 mm high on the table
+    let rgbd = GraspParams::for_depth(DepthProfile::Rgbd);
+    let (best, lowest, seen) = spatula_grasp_on_rgbd_frame(&rgbd);
+    let seen = seen.expect("the table seen around the handle");
+    assert!(seen.abs() < 0.005, "the table seen {seen} m off");
+    assert!(
+        (0.002 - 1e-9..0.004).contains(&lowest),
+        "the fingers' lowest corner {lowest:.4} m over the table (tcp {:.4})",
+        best.pose.translation.z
+    );
+    // set for exact depth, the noise and the calibration's offset stop the fingers higher up:
+    // table readings 1 mm over the table are obstacles
+    let (_, lowest, _) = spatula_grasp_on_rgbd_frame(&GraspParams::default());
+    assert!(lowest > 0.005, "{lowest}");
 }

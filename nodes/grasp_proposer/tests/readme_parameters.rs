@@ -9,6 +9,8 @@ fn readme_parameter_table_matches_config() {
         concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"),
         |t| {
             t.trace_simple_type::<GraspArea>().unwrap();
+            t.trace_simple_type::<affgrasp_core::depth_filter::DepthProfile>()
+                .unwrap();
         },
     );
 }
