@@ -961,6 +961,10 @@ where
     }
 }
 
+/// How much a blade's grasp a millimetre higher counts against it, as millimetres further from
+/// the functional part.
+const HOLD_HEIGHT_WEIGHT: f64 = 2.0;
+
 /// How far past the centroid of a container's handle, away from the container, its grasp is
 /// aimed (m): the visible handle's centroid lies toward the wall, and a 2 cm finger pad centred
 /// closer than about 1.5 cm to the wall touches it.
@@ -986,7 +990,7 @@ pub enum TaskPlanError {
 /// `motion`, or with `None` the handover of the object to the target (the hand; candidates
 /// deepest and closing along the handle first). Candidates are tried
 /// nearest the functional part first (a grasp near a heavy head keeps the tool from turning in
-/// the fingers; a container's: nearest a point [`HANDLE_OUTWARD`] past its handle's middle,
+/// the fingers; a blade's, deepest too, [`HOLD_HEIGHT_WEIGHT`]; a container's: nearest a point [`HANDLE_OUTWARD`] past its handle's middle,
 /// closing across the handle), the proposer's score breaking near-ties; the first for which the
 /// pick and the primitive both plan within the limits wins. Err: why none did.
 pub fn plan_task(
@@ -1014,6 +1018,12 @@ pub fn plan_task(
                 let middle = point(&chosen.graspable_point) - handle_axis * HANDLE_OUTWARD;
                 (at - middle).norm() + 0.1 * (p.rotation * Vector3::y()).dot(&handle_axis).abs()
             }
+            // a blade slid under a flat target is held by as much of its handle as the fingers
+            // take: held higher, it turns in the fingers under its weight, and a front 3 mm
+            // higher than planned pushes the pancake along
+            Some(Motion::Support | Motion::Flip) => {
+                (at - functional).norm() + HOLD_HEIGHT_WEIGHT * at.z
+            }
             Some(_) => (at - functional).norm(),
             // A handover holds the tool by its functional part alone, and the handle's weight
             // turns it about the fingers' closing line: the deepest grasp (lowest tcp) encloses
@@ -1035,6 +1045,12 @@ pub fn plan_task(
     let reach = scene
         .tool_outline
         .map(|b| b.reach_along(&functional, &handle_axis));
+    if let Some(r) = reach {
+        tracing::info!(
+            reach_mm = r * 1e3,
+            "the tool's outline reaches past its functional part"
+        );
+    }
     let mut order: Vec<usize> = (0..grasps.grasps.len()).collect();
     order.sort_by(|a, b| key(&grasps.grasps[*a]).total_cmp(&key(&grasps.grasps[*b])));
     let mut first_refusal = None;

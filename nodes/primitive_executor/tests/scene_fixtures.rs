@@ -1,14 +1,14 @@
 //! The collision model on sim-rendered depth frames (tests/data/frames): what goes into the height map,
 //! and the pick planned around a tall bottle that stands between the arm and the knife.
 
-use nalgebra::Point3;
-use primitive_executor::scene::{build, view_points, Scene, TABLE_TOLERANCE};
+use nalgebra::{Point3, Vector3};
+use primitive_executor::scene::{build, view_points, Scene, TaskScene, TABLE_TOLERANCE};
 use primitive_executor::stages::{Planner, Step};
 use primitive_executor::trajectory::{check, PlanError};
 
 mod common;
 use common::fixture::{depth_view, Fixture, CAMERA_FRAME, SIM_HOME as HOME};
-use common::{planner, top_grasp};
+use common::{planner, planner_with, top_grasp};
 
 fn scene_without(p: &Planner, fx: &Fixture, left_out: &[&str]) -> Scene {
     let boxes: Vec<_> = left_out.iter().map(|o| fx.object_box(o)).collect();
@@ -120,4 +120,59 @@ fn the_pick_goes_around_the_tall_bottle_and_the_blind_one_would_not() {
         check(&t, &q, &seeing.ik.chain, &seeing.limits).unwrap();
         q = t.last_positions().unwrap().to_vec();
     }
+}
+
+/// The labelled pixels of `mask` in the base frame, by the camera pose the cell knows (the
+/// URDF's), where the frame has a depth reading.
+fn labelled_points(fx: &Fixture, mask: &[bool]) -> Vec<Point3<f64>> {
+    let w = fx.camera.width as usize;
+    (mask.iter().enumerate())
+        .filter(|(k, m)| **m && fx.depth[*k] > 0.0)
+        .map(|(k, _)| {
+            let (u, v) = ((k % w) as f64, (k / w) as f64);
+            fx.camera_in_base * fx.camera.deproject(u, v, f64::from(fx.depth[k]))
+        })
+        .collect()
+}
+
+/// How far the spatula's outline reaches past its blade's middle along the handle-to-blade axis,
+/// as the executor fits it (`TaskScene::tool_outline`) and as the labels give it, on the frame
+/// the cell's launch files deliver with `camera_model: rgbd` (the sensor's noise and holes, the
+/// camera 3 mm and 0.3 degrees off the URDF's pose) and the executor set for it.
+fn outline_reach_on_rgbd_frame(profile: &str) -> (f64, f64) {
+    let p = planner_with(&[("depth_profile", profile)]);
+    let fx = Fixture::load("spatula_pancake_rgbd");
+    let blade = labelled_points(&fx, &fx.part_mask("spatula_1", "support"));
+    let handle = labelled_points(&fx, &fx.part_mask("spatula_1", "grasp"));
+    let mean = |ps: &[Point3<f64>]| {
+        Point3::from(ps.iter().map(|p| p.coords).sum::<Vector3<f64>>() / ps.len() as f64)
+    };
+    let (functional, graspable) = (mean(&blade), mean(&handle));
+    let axis =
+        Vector3::new(functional.x - graspable.x, functional.y - graspable.y, 0.0).normalize();
+    let truth = blade
+        .iter()
+        .map(|q| (q - functional).dot(&axis))
+        .fold(f64::MIN, f64::max);
+    let scene = TaskScene::build(
+        &p,
+        &depth_view(&fx),
+        &HOME,
+        fx.object_box("spatula_1"),
+        fx.object_box("pancake_1"),
+    )
+    .unwrap();
+    let outline = scene.tool_outline.expect("an outline of the spatula");
+    (outline.reach_along(&functional, &axis), truth)
+}
+
+#[test]
+fn the_spatulas_outline_on_a_real_cameras_frame_reaches_as_far_as_its_blade() {
+    let (reach, truth) = outline_reach_on_rgbd_frame("rgbd");
+    assert!(
+        (reach - truth).abs() < 0.004,
+        "the outline reaches {:.1} mm past the blade's middle, the blade {:.1} mm",
+        reach * 1e3,
+        truth * 1e3
+    );
 }

@@ -14,8 +14,18 @@ pub const HOME: [f64; 6] = [0.0, 0.2, 1.6, 0.0, 1.34, 0.0];
 
 /// A planner for the cell's URDF with every other parameter at its default.
 pub fn planner() -> Planner {
+    planner_with(&[])
+}
+
+/// A planner for the cell's URDF with the node parameters `params` (name, value as on the
+/// command line) and every other at its default.
+pub fn planner_with(params: &[(&str, &str)]) -> Planner {
+    let mut params: Vec<(String, String)> = (params.iter())
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    params.push(("urdf_path".into(), URDF.into()));
     let args = affgrasp_cell::ros_args::RosArgs {
-        params: vec![("urdf_path".into(), URDF.into())],
+        params,
         ..Default::default()
     };
     let cfg: Config = affgrasp_cell::params::load_config(&args, "/primitive_executor")
