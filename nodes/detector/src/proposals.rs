@@ -12,7 +12,8 @@
 //!    (a depth-discontinuity break).
 //! 4. A component is kept when it has at least one pixel higher than `seed_height` (hysteresis:
 //!    thin parts such as a knife blade lying flat stay attached to their object, flat noise does
-//!    not start one) and at least `min_pixels` pixels.
+//!    not start one) and at least `min_pixels` pixels; with `attach_fragments`, a smaller one
+//!    over a kept object's footprint joins that object.
 
 // `!(x > 0.0)` is meant: a NaN parameter must fail validation too.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -116,6 +117,10 @@ pub struct ProposalParams {
     pub merge_radius_px: u32,
     /// Merge a lower component lying inside another's footprint (a container's floor).
     pub merge_contained: bool,
+    /// A component too small to be an object (under `min_pixels`) that lies inside an object's
+    /// footprint is part of it rather than dropped: a nail's head over its board, whose dark,
+    /// 4 mm shank a real camera loses.
+    pub attach_fragments: bool,
     /// Only points inside this box (base_link) count, when given.
     pub workspace: Option<Aabb>,
     /// The points' smoothing once the plane is known (off by default: an ideal camera).
@@ -135,6 +140,7 @@ impl Default for ProposalParams {
             merge_gap: 0.025,
             merge_radius_px: 3,
             merge_contained: true,
+            attach_fragments: false,
             workspace: None,
             smoothing: DepthSmoothing::OFF,
         }
@@ -152,6 +158,7 @@ impl ProposalParams {
                 plane: SupportPlane::Fit(RansacParams::default()),
                 smoothing: depth.smoothing(),
                 merge_radius_px: 6,
+                attach_fragments: true,
                 ..ProposalParams::default()
             },
         }
@@ -538,6 +545,7 @@ fn propose_in_cloud(
     let mut stack: Vec<usize> = Vec::new();
     let mut members: Vec<usize> = Vec::new();
     let mut comps: Vec<Vec<usize>> = Vec::new();
+    let mut fragments: Vec<Vec<usize>> = Vec::new();
     let base_to_camera = camera_in_base.inverse();
     for start in 0..class.len() {
         if class[start] == 0 || label[start] != u32::MAX {
@@ -572,6 +580,8 @@ fn propose_in_cloud(
         }
         if has_seed && members.len() >= params.min_pixels {
             comps.push(std::mem::take(&mut members));
+        } else if has_seed && params.attach_fragments {
+            fragments.push(std::mem::take(&mut members));
         } else {
             for &i in &members {
                 label[i] = u32::MAX - 1;
@@ -585,10 +595,13 @@ fn propose_in_cloud(
         }
     }
     let groups = merge_groups(cloud, &label, &comps, params);
+    let mut objects: Vec<Vec<usize>> = (groups.iter())
+        .map(|g| g.iter().flat_map(|&k| comps[k].iter().copied()).collect())
+        .collect();
+    attach(cloud, &mut objects, &fragments);
     let mut out = Vec::new();
-    for g in groups {
-        let all: Vec<usize> = g.iter().flat_map(|&k| comps[k].iter().copied()).collect();
-        out.push(build_proposal(cloud, plane, &all, base_to_camera));
+    for all in &objects {
+        out.push(build_proposal(cloud, plane, all, base_to_camera));
     }
     out.sort_by(|a, b| {
         b.pixel_count
@@ -684,6 +697,24 @@ fn merge_groups(
         groups.entry(root).or_default().push(k);
     }
     groups.into_values().collect()
+}
+
+/// Adds each of `fragments` (pixel indices) to the first of `objects` whose footprint holds 90 %
+/// of its points and whose image box holds its own; drops the others.
+fn attach(cloud: &Cloud, objects: &mut [Vec<usize>], fragments: &[Vec<usize>]) {
+    let prints: Vec<Footprint> = objects.iter().map(|o| Footprint::of(cloud, o)).collect();
+    for f in fragments {
+        let box_of = Footprint::of(cloud, f).bbox;
+        let holder = prints.iter().position(|p| {
+            let inside = (f.iter())
+                .filter(|&&i| p.contains_xy(&cloud.points[i], 0.005))
+                .count();
+            p.bbox_contains(&box_of) && inside * 10 >= f.len() * 9
+        });
+        if let Some(k) = holder {
+            objects[k].extend_from_slice(f);
+        }
+    }
 }
 
 /// A component's horizontal footprint: a rectangle along its principal axes, its highest z and
@@ -906,6 +937,41 @@ mod tests {
         assert!((p.max_height - 0.05).abs() < 1e-4);
         assert!((p.obb.half_extents.z - 0.025).abs() < 1e-4);
         assert!((p.centroid_camera.z - 0.95).abs() < 1e-4);
+    }
+
+    #[test]
+    fn a_fragment_over_an_objects_footprint_is_part_of_it_when_asked() {
+        // the box, a 2 x 2 px nail head 5 cm over its middle (too far above it to join it) and
+        // another 2 x 2 px piece standing alone on the table
+        let mut d = scene_with_box();
+        for (v, u) in [
+            (14, 37),
+            (14, 38),
+            (15, 37),
+            (15, 38),
+            (30, 5),
+            (30, 6),
+            (31, 5),
+            (31, 6),
+        ] {
+            d[v * 64 + u] = 0.90;
+        }
+        let run = |attach_fragments| {
+            let params = ProposalParams {
+                attach_fragments,
+                ..ProposalParams::default()
+            };
+            propose(&d, &camera(), &down(), None, &params).unwrap()
+        };
+        let dropped = run(false);
+        assert_eq!(dropped.len(), 1);
+        assert_eq!(dropped[0].pixel_count, 146);
+        assert!((dropped[0].max_height - 0.05).abs() < 1e-4);
+        let attached = run(true);
+        assert_eq!(attached.len(), 1);
+        assert_eq!(attached[0].pixel_count, 150);
+        assert!((attached[0].max_height - 0.10).abs() < 1e-4);
+        assert!(ProposalParams::for_depth(DepthProfile::Rgbd).attach_fragments);
     }
 
     #[test]

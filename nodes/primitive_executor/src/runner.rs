@@ -637,6 +637,15 @@ where
             "planned the task among the scene"
         );
         if let Some(g) = perceived.grasps.grasps.get(plan.grasp) {
+            let p = &g.pose.position;
+            tracing::info!(
+                frame = %perceived.grasps.header.frame_id,
+                x = p.x,
+                y = p.y,
+                z = p.z,
+                graspable = ?perceived.chosen.graspable_point,
+                "the chosen grasp's tcp"
+            );
             self.status.grasp_chosen(&perceived.grasps.header, g);
         }
         let detail = format!(
