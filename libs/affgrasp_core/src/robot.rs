@@ -390,6 +390,36 @@ impl RobotModel {
         }
         Ok(chain.forward(&[]))
     }
+
+    /// Puts `link`, fixed to `base`, at `pose` in `base`, as a calibration updates a URDF: the
+    /// origin of the first joint below `base` on the way moves, so that every frame below it
+    /// moves with it. Returns that joint's name.
+    pub fn set_fixed_transform(
+        &mut self,
+        base: &str,
+        link: &str,
+        pose: &Isometry3<f64>,
+    ) -> Result<String, RobotError> {
+        let chain = self.chain(base, link)?;
+        let not_fixed = || RobotError::NotAChain {
+            base: base.to_string(),
+            tip: link.to_string(),
+        };
+        if chain.joints.is_empty() || chain.joints.iter().any(|j| j.kind != JointKind::Fixed) {
+            return Err(not_fixed());
+        }
+        let rest = chain.joints[1..]
+            .iter()
+            .fold(Isometry3::identity(), |acc, j| acc * j.origin);
+        let name = chain.joints[0].name.clone();
+        let joint = self
+            .joints
+            .iter_mut()
+            .find(|j| j.name == name)
+            .ok_or_else(not_fixed)?;
+        joint.origin = pose * rest.inverse();
+        Ok(name)
+    }
 }
 
 /// A serial chain of joints from a base link to a tip link.
@@ -567,6 +597,53 @@ mod tests {
         }
         let (lo, hi) = Shape::Sphere { radius: 0.1 }.bounds(&pose);
         assert!((hi - lo - Vector3::repeat(0.2)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_calibrated_camera_moves_its_mount_and_the_frames_below_it() {
+        let mut m = RobotModel::from_file(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../urdf/affgrasp_arm.urdf"
+        ))
+        .unwrap();
+        let before = m
+            .fixed_transform("base_link", "camera_optical_frame")
+            .unwrap();
+        let moved = before
+            * Isometry3::new(
+                Vector3::new(0.003, -0.002, 0.002),
+                Vector3::new(0.004, -0.003, 0.002),
+            );
+        let joint = m
+            .set_fixed_transform("base_link", "camera_optical_frame", &moved)
+            .unwrap();
+        assert_eq!(joint, "camera_mount_joint");
+        let after = m
+            .fixed_transform("base_link", "camera_optical_frame")
+            .unwrap();
+        assert!(
+            (after.to_homogeneous() - moved.to_homogeneous())
+                .abs()
+                .max()
+                < 1e-12
+        );
+        let link = m.fixed_transform("base_link", "camera_link").unwrap();
+        let optical = m.joint("camera_optical_joint").unwrap().origin;
+        assert!(
+            ((link * optical).to_homogeneous() - moved.to_homogeneous())
+                .abs()
+                .max()
+                < 1e-12
+        );
+        // A frame that a moving joint carries is no calibration target.
+        assert!(matches!(
+            m.set_fixed_transform("base_link", "tcp", &moved),
+            Err(RobotError::NotAChain { .. })
+        ));
+        assert!(matches!(
+            m.set_fixed_transform("base_link", "no_such_link", &moved),
+            Err(RobotError::UnknownLink(_))
+        ));
     }
 
     #[test]

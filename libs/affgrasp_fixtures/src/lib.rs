@@ -172,6 +172,12 @@ impl Fixture {
         self.mask_of(&self.label_ids(pred))
     }
 
+    /// The joint positions `/joint_states` gave at this frame, rad and m.
+    pub fn joint_positions(&self) -> std::collections::HashMap<String, f64> {
+        serde_json::from_value(self.meta["joint_positions"].clone())
+            .unwrap_or_else(|e| panic!("frame {}: no `joint_positions`: {e}", self.meta["scene"]))
+    }
+
     pub fn robot_mask(&self) -> Vec<bool> {
         self.mask(|l| l["kind"] == "robot")
     }

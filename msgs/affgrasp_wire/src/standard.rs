@@ -180,6 +180,22 @@ pub struct Transform {
 ros_message!(Transform, "geometry_msgs", "Transform");
 
 impl Transform {
+    /// The rigid motion, the quaternion normalised; `None` unless every number is finite and the
+    /// quaternion's length is within 1e-3 of 1.
+    pub fn to_isometry(&self) -> Option<nalgebra::Isometry3<f64>> {
+        let (t, r) = (&self.translation, &self.rotation);
+        let q = nalgebra::Quaternion::new(r.w, r.x, r.y, r.z);
+        let finite = [t.x, t.y, t.z, r.w, r.x, r.y, r.z]
+            .iter()
+            .all(|v| v.is_finite());
+        (finite && (q.norm() - 1.0).abs() <= 1e-3).then(|| {
+            nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::new(t.x, t.y, t.z),
+                nalgebra::UnitQuaternion::from_quaternion(q),
+            )
+        })
+    }
+
     pub fn from_isometry(iso: &nalgebra::Isometry3<f64>) -> Self {
         let t = iso.translation.vector;
         let pose = Pose::from_isometry(iso);

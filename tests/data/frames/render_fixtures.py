@@ -4,8 +4,9 @@ Per scene NAME it writes, into --out:
   NAME_depth.png   16-bit grey, depth along the optical axis in units of 0.1 mm (0 = no data)
   NAME_rgb.png     8-bit RGB
   NAME_labels.png  8-bit grey, per-pixel label index (legend in NAME.json; 0 = nothing rendered)
-  NAME.json        intrinsics, camera pose in base_link, the label legend, and every object
-                   geom's pose and size in base_link (ground-truth geometry)
+  NAME.json        intrinsics, camera pose in base_link, the joint positions /joint_states gives,
+                   the label legend, and every object geom's pose and size in base_link
+                   (ground-truth geometry)
 
 Usage (from the repository root, in the sim bridge's venv, which scripts/setup.sh makes):
   MUJOCO_GL=osmesa "$AFFGRASP_PYTHON" tests/data/frames/render_fixtures.py \
@@ -110,12 +111,14 @@ def render(name: str, out: Path, camera: str = "ideal") -> None:
             "rot": [float(x) for x in d.geom_xmat[gid]],  # row-major 3x3, geom frame in base_link
         })
     pos, quat = sim.camera_pose()
+    js = sim.joint_state()
     intr = Intrinsics.from_fovy(WIDTH, HEIGHT, FOVY)
     meta = {
         "scene": name, "camera": camera, "width": WIDTH, "height": HEIGHT,
         "fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy,
         "depth_unit_m": 1e-4,
         "camera_position": [float(x) for x in pos], "camera_quat_wxyz": [float(x) for x in quat],
+        "joint_positions": dict(zip(js.names, js.position)),  # what /joint_states says at this frame
         "labels": legend, "geoms": geoms,
     }
     q = np.clip(np.round(depth / 1e-4), 0, 65535).astype(np.uint16)
