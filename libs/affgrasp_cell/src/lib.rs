@@ -8,10 +8,12 @@
 //!   remapping and [`qos`] presets.
 //! - [`camera_frames`] and [`camera_service`]: the one skeleton of the camera-fed services (frames
 //!   with one stamp-matching policy, the first-frame gate, the reply); a node supplies a handler.
+//! - [`camera_pose`]: the camera's pose, the URDF's or the calibrated one `camera_calibrator` publishes.
 //! - [`startup`]: a camera-fed node's start-up (model warm-up, requests held until the first frames).
 //! - [`perception`]: the client side of the perception services, as the task runner calls them.
 
 pub mod camera_frames;
+pub mod camera_pose;
 pub mod camera_service;
 pub mod cell_node;
 pub mod params;

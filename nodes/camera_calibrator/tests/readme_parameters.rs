@@ -1,0 +1,11 @@
+//! The README's parameter table names exactly the fields of `Config` (plus `use_sim_time`).
+
+use camera_calibrator::node::Config;
+
+#[test]
+fn readme_parameter_table_matches_config() {
+    affgrasp_fixtures::readme::assert_readme_documents::<Config>(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"),
+        |_| {},
+    );
+}
