@@ -8,6 +8,7 @@
 //! | in | `/camera/color/image_raw` (colour nodes) | sensor_msgs/Image | sensor data |
 //! | in | `/camera/depth/image_raw` | sensor_msgs/Image | sensor data |
 //! | in | `/camera/color/camera_info` (colour nodes), `/camera/depth/camera_info` (depth only) | sensor_msgs/CameraInfo | sensor data |
+//! | in (with `camera.pose: calibrated`) | `/camera_calibrator/camera_pose` | geometry_msgs/TransformStamped | reliable, transient local, depth 1 |
 //! | out | the node's answer topic | the handler's `Published` | reliable, transient local, depth 1 (a late reader gets the last) |
 //! | service | the node's service | the handler's `Service` | services |
 //!
@@ -20,12 +21,13 @@ use nalgebra::Isometry3;
 use serde::Serialize;
 
 use crate::camera_frames::{Frame, FrameError, FramePolicy, FrameStore, Streams};
+use crate::camera_pose::{CameraPoseError, CameraPoseSource, CameraPoses, CALIBRATED_POSE_TOPIC};
 use crate::cell_node::{shutdown_signal, CellNode};
 use crate::qos;
 use crate::startup::FirstFrameGate;
-use affgrasp_core::robot::{RobotError, RobotModel};
+use affgrasp_core::robot::RobotModel;
 use affgrasp_wire::affgrasp::Outcome;
-use affgrasp_wire::standard::{CameraInfo, Image, Time};
+use affgrasp_wire::standard::{CameraInfo, Image, Time, TransformStamped};
 use affgrasp_wire::{RosMessage, RosService};
 
 pub const COLOR_TOPIC: &str = "/camera/color/image_raw";
@@ -37,21 +39,22 @@ pub const DEPTH_INFO_TOPIC: &str = "/camera/depth/camera_info";
 pub type Request<H> = <<H as CameraHandler>::Service as RosService>::Request;
 pub type Response<H> = <<H as CameraHandler>::Service as RosService>::Response;
 
-/// One frame to answer from, with the camera's pose in the base frame (from the URDF).
+/// One frame to answer from, with the camera's pose in the base frame (the URDF's or the
+/// calibrated one, by `camera.pose`).
 pub struct CameraFrame<'a> {
     pub frame: Frame<'a>,
     pub camera_in_base: Isometry3<f64>,
 }
 
 /// Why a camera service has no answer to a request: no frame fits it, the frame's camera is not
-/// in the URDF, or the handler failed. Its text goes into the reply's `message` unchanged, and
+/// in the URDF or not yet calibrated, or the handler failed. Its text goes into the reply's `message` unchanged, and
 /// from there onto `/affgrasp/status`.
 #[derive(Debug, thiserror::Error)]
 pub enum ServiceError<E: std::fmt::Display> {
     #[error(transparent)]
     Frame(#[from] FrameError),
-    #[error("camera frame `{frame}`: {source}")]
-    CameraPose { frame: String, source: RobotError },
+    #[error(transparent)]
+    CameraPose(#[from] CameraPoseError),
     #[error("{0}")]
     Handler(E),
 }
@@ -113,6 +116,10 @@ pub struct CameraServiceConfig {
     /// (wall).
     #[serde(default = "d_first_frame_wait")]
     pub first_frame_wait_s: f64,
+    /// Whose camera pose: `urdf` (the URDF's mount), or `calibrated` (camera_calibrator's, on
+    /// `/camera_calibrator/camera_pose`; requests wait for it as for the first frames).
+    #[serde(default)]
+    pub pose: CameraPoseSource,
 }
 
 impl Default for CameraServiceConfig {
@@ -121,6 +128,7 @@ impl Default for CameraServiceConfig {
             base_frame: d_base_frame(),
             max_frame_age_s: d_max_frame_age(),
             first_frame_wait_s: d_first_frame_wait(),
+            pose: CameraPoseSource::Urdf,
         }
     }
 }
@@ -159,6 +167,7 @@ impl CameraServiceConfig {
             },
             first_frame_wait: Duration::from_secs_f64(self.first_frame_wait_s),
             base_frame: self.base_frame.clone(),
+            pose: self.pose,
         }
     }
 }
@@ -176,6 +185,7 @@ pub struct CameraServiceSpec {
     pub first_frame_wait: Duration,
     /// The frame the camera's pose is looked up in.
     pub base_frame: String,
+    pub pose: CameraPoseSource,
 }
 
 /// Answers one request from the store: the frame by the policy, the camera's pose, the handler.
@@ -184,7 +194,7 @@ fn answer<H: CameraHandler>(
     req: &Request<H>,
     frames: &FrameStore,
     now: f64,
-    robot: &RobotModel,
+    poses: &CameraPoses,
     spec: &CameraServiceSpec,
 ) -> Result<H::Answer, ServiceError<H::Error>> {
     let stamp = handler.frame_stamp(req);
@@ -198,13 +208,7 @@ fn answer<H: CameraHandler>(
             frame.offset_s
         );
     }
-    let camera = &frame.depth.header.frame_id;
-    let camera_in_base = (robot.fixed_transform(&spec.base_frame, camera)).map_err(|source| {
-        ServiceError::CameraPose {
-            frame: camera.clone(),
-            source,
-        }
-    })?;
+    let camera_in_base = poses.camera_in_base(&frame.depth.header.frame_id)?;
     let frame = CameraFrame {
         frame,
         camera_in_base,
@@ -213,7 +217,7 @@ fn answer<H: CameraHandler>(
 }
 
 /// Next item of an optional stream; never, without one.
-async fn next_of<S: futures::Stream + Unpin>(s: &mut Option<S>) -> Option<S::Item> {
+pub async fn next_of<S: futures::Stream + Unpin>(s: &mut Option<S>) -> Option<S::Item> {
     match s {
         Some(s) => s.next().await,
         None => std::future::pending().await,
@@ -239,6 +243,13 @@ pub async fn serve<H: CameraHandler>(
         Streams::DepthOnly => DEPTH_INFO_TOPIC,
     };
     let info_sub = node.subscription::<CameraInfo>(info_topic, qos::sensor_data())?;
+    let mut poses = CameraPoses::new(robot.clone(), &spec.base_frame, spec.pose);
+    let calibration_sub = match spec.pose {
+        CameraPoseSource::Calibrated => {
+            Some(node.subscription::<TransformStamped>(CALIBRATED_POSE_TOPIC, qos::latched())?)
+        }
+        CameraPoseSource::Urdf => None,
+    };
     let answers = node.publisher::<H::Published>(&spec.answers, qos::latched())?;
     let server = node.server::<H::Service>(&spec.service)?;
     // after subscribing: the camera's first frames arrive while the model warms up
@@ -252,6 +263,7 @@ pub async fn serve<H: CameraHandler>(
 
     let mut frames = FrameStore::new(spec.streams);
     let mut colors = color_sub.as_ref().map(|s| Box::pin(s.async_stream()));
+    let mut calibrations = calibration_sub.as_ref().map(|s| Box::pin(s.async_stream()));
     let depths = depth_sub.async_stream();
     let infos = info_sub.async_stream();
     let requests = server.receive_request_stream();
@@ -280,6 +292,20 @@ pub async fn serve<H: CameraHandler>(
                 Some(Err(e)) => { tracing::warn!("camera info dropped: {e:?}"); None }
                 None => return Ok(()),
             },
+            c = next_of(&mut calibrations) => match c {
+                Some(Ok((msg, _))) => {
+                    match poses.apply(&msg) {
+                        Ok((m, rad)) => tracing::info!(
+                            "camera `{}` calibrated: {:.1} mm and {:.3} deg from the URDF's pose",
+                            msg.child_frame_id, m * 1e3, rad.to_degrees()
+                        ),
+                        Err(e) => tracing::error!("{e}"),
+                    }
+                    None
+                }
+                Some(Err(e)) => { tracing::warn!("calibration dropped: {e:?}"); None }
+                None => return Ok(()),
+            },
             _ = tick.tick() => None,
             r = requests.next() => match r {
                 Some(Ok(request)) => Some(request),
@@ -287,9 +313,9 @@ pub async fn serve<H: CameraHandler>(
                 None => return Ok(()),
             },
         };
-        for (id, req) in gate.admit(request, frames.ready()) {
+        for (id, req) in gate.admit(request, frames.ready() && poses.ready()) {
             let started = Instant::now();
-            let result = answer(&mut handler, &req, &frames, node.clock_now(), robot, &spec);
+            let result = answer(&mut handler, &req, &frames, node.clock_now(), &poses, &spec);
             match &result {
                 Ok(a) => {
                     H::log_answer(&req, a, started.elapsed().as_secs_f64() * 1e3);

@@ -13,6 +13,7 @@
 //! | in | `/detector/detections` | affgrasp_msgs/ObjectDetectionArray | reliable, transient local, depth 1 |
 //! | in | `/gat_segmenter/affordance_masks` | affgrasp_msgs/AffordanceSegmentation | reliable, transient local, depth 1 |
 //! | in | `/grasp_proposer/grasp_candidates` | affgrasp_msgs/GraspCandidateArray | reliable, transient local, depth 1 |
+//! | in (with `camera_pose: calibrated`) | `/camera_calibrator/camera_pose` | geometry_msgs/TransformStamped | reliable, transient local, depth 1 |
 //! | out | `~/image` | sensor_msgs/Image (bgr8) | sensor data |
 //! | out | `~/markers` | visualization_msgs/MarkerArray | reliable, transient local, depth 1 |
 
@@ -20,7 +21,10 @@ use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use affgrasp_cell::camera_service::{COLOR_INFO_TOPIC, COLOR_TOPIC, DEPTH_INFO_TOPIC, DEPTH_TOPIC};
+use affgrasp_cell::camera_pose::{CameraPoseSource, CameraPoses, CALIBRATED_POSE_TOPIC};
+use affgrasp_cell::camera_service::{
+    next_of, COLOR_INFO_TOPIC, COLOR_TOPIC, DEPTH_INFO_TOPIC, DEPTH_TOPIC,
+};
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::params::{load_config, Validate};
 use affgrasp_cell::qos;
@@ -28,7 +32,7 @@ use affgrasp_cell::ros_args::RosArgs;
 use affgrasp_core::camera::PinholeCamera;
 use affgrasp_core::robot::RobotModel;
 use affgrasp_wire::affgrasp::{AffordanceSegmentation, GraspCandidateArray, ObjectDetectionArray};
-use affgrasp_wire::standard::{CameraInfo, Image, MarkerArray, PoseStamped};
+use affgrasp_wire::standard::{CameraInfo, Image, MarkerArray, PoseStamped, TransformStamped};
 use anyhow::Context as _;
 use futures::StreamExt;
 use serde::Deserialize;
@@ -81,6 +85,9 @@ pub struct Config {
     /// The part markers take every `part_stride`-th pixel of each mask, in both directions.
     #[serde(default = "d_stride")]
     pub part_stride: u32,
+    /// Whose camera pose: `urdf`, or `calibrated` (camera_calibrator's; nothing is drawn before it).
+    #[serde(default)]
+    pub camera_pose: CameraPoseSource,
 }
 
 impl Validate for Config {
@@ -137,6 +144,14 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         node.subscription::<PoseStamped>("/primitive_executor/chosen_grasp", qos::latched())?;
     let image_pub = node.publisher::<Image>("~/image", qos::sensor_data())?;
     let marker_pub = node.publisher::<MarkerArray>("~/markers", qos::latched())?;
+    let mut poses = CameraPoses::new(robot.clone(), &cfg.base_frame, cfg.camera_pose);
+    let calibration_sub = match cfg.camera_pose {
+        CameraPoseSource::Calibrated => {
+            Some(node.subscription::<TransformStamped>(CALIBRATED_POSE_TOPIC, qos::latched())?)
+        }
+        CameraPoseSource::Urdf => None,
+    };
+    let mut calibrations = calibration_sub.as_ref().map(|s| Box::pin(s.async_stream()));
     tracing::info!(
         "ready: overlays on {}, markers on {}",
         node.resolve("~/image"),
@@ -149,7 +164,8 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     // The part points of a segmentation, from the depth frame it was made from (else the newest).
     let place_parts = |seg: &AffordanceSegmentation,
                        depths: &VecDeque<Image>,
-                       info: Option<&CameraInfo>|
+                       info: Option<&CameraInfo>,
+                       poses: &CameraPoses|
      -> anyhow::Result<Option<PartPoints>> {
         let (Some(info), Some(newest)) = (info, depths.back()) else {
             return Ok(None);
@@ -159,9 +175,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
             .find(|d| d.header.stamp == seg.header.stamp)
             .unwrap_or(newest);
         let camera = PinholeCamera::from_camera_info(info)?;
-        let camera_in_base = robot
-            .fixed_transform(&cfg.base_frame, &depth.header.frame_id)
-            .with_context(|| format!("depth frame `{}`", depth.header.frame_id))?;
+        let camera_in_base = poses.camera_in_base(&depth.header.frame_id)?;
         Ok(Some(part_points(
             seg,
             depth,
@@ -236,7 +250,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
             },
             d = det_s.next() => if let Some(Ok((m, _))) = d { dets = Some(m); dirty = true },
             s = seg_s.next() => if let Some(Ok((m, _))) = s {
-                parts = place_parts(&m, &depths, depth_info.as_ref()).unwrap_or_else(|e| {
+                parts = place_parts(&m, &depths, depth_info.as_ref(), &poses).unwrap_or_else(|e| {
                     tracing::warn!("no part markers: {e:#}");
                     None
                 });
@@ -246,6 +260,11 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
             g = grasp_s.next() => if let Some(Ok((m, _))) = g { grasps = Some(m); dirty = true },
             t = task_s.next() => if let Some(Ok((m, _))) = t { task = Some(m); chosen = None; dirty = true },
             c = chosen_s.next() => if let Some(Ok((m, _))) = c { chosen = Some(m); dirty = true },
+            c = next_of(&mut calibrations) => if let Some(Ok((m, _))) = c {
+                if let Err(e) = poses.apply(&m) {
+                    tracing::error!("{e}");
+                }
+            },
             c = colors.next() => {
                 let Some(Ok((color, _))) = c else { continue };
                 if last.elapsed() < period && once.is_none() {
@@ -256,15 +275,15 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
                     continue;
                 }
                 let Some(cam_info) = info.as_ref() else { continue };
+                if !poses.ready() {
+                    continue;
+                }
                 if once.is_some() && dets.is_none() {
                     continue;
                 }
                 last = Instant::now();
                 let camera = PinholeCamera::from_camera_info(cam_info)?;
-                let base_in_camera = robot
-                    .fixed_transform(&cfg.base_frame, &color.header.frame_id)
-                    .with_context(|| format!("camera frame `{}`", color.header.frame_id))?
-                    .inverse();
+                let base_in_camera = poses.camera_in_base(&color.header.frame_id)?.inverse();
                 let layers = Layers { detections: dets.as_ref(), segmentation: seg.as_ref(), grasps: grasps.as_ref(), max_grasps: cfg.max_grasps };
                 let img = draw(&color, &layers, &camera, &base_in_camera)?;
                 if let Some((path, _)) = &once {

@@ -6,6 +6,9 @@ use debug_overlay::node::Config;
 fn readme_parameter_table_matches_config() {
     affgrasp_fixtures::readme::assert_readme_documents::<Config>(
         concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"),
-        |_| {},
+        |t| {
+            t.trace_simple_type::<affgrasp_cell::camera_pose::CameraPoseSource>()
+                .unwrap();
+        },
     );
 }

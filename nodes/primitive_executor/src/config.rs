@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use affgrasp_cell::camera_pose::CameraPoseSource;
 use affgrasp_cell::params::Validate;
 use affgrasp_cell::perception::ObjectChoice;
 use affgrasp_core::depth_filter::DepthProfile;
@@ -167,6 +168,9 @@ pub struct Config {
     /// camera's), which its scene is smoothed for (`DepthProfile::smoothing`).
     #[serde(default)]
     pub depth_profile: DepthProfile,
+    /// Whose camera pose its scene is built with: `urdf`, or `calibrated` (camera_calibrator's).
+    #[serde(default)]
+    pub camera_pose: CameraPoseSource,
     /// A motion stops when /joint_states is silent this long, s (of /clock on sim time).
     #[serde(default = "d_silence")]
     pub joint_states_timeout_s: f64,

@@ -6,6 +6,7 @@
 //! | in | `~/place_pose` | geometry_msgs/PoseStamped | reliable, depth 10 |
 //! | in | `/joint_states` | sensor_msgs/JointState | reliable, depth 10 |
 //! | in | `/camera/depth/image_raw`, `/camera/depth/camera_info` | sensor_msgs/Image, CameraInfo | sensor data (best effort, depth 1), read when a task perceives |
+//! | in (with `camera_pose: calibrated`) | `/camera_calibrator/camera_pose` | geometry_msgs/TransformStamped | reliable, transient local, depth 1 |
 //! | out | `/arm_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
 //! | out | `/gripper_controller/joint_trajectory` | trajectory_msgs/JointTrajectory | reliable, depth 10 |
 //! | out | `/affgrasp/status` | diagnostic_msgs/DiagnosticStatus | reliable, depth 50 |
@@ -17,6 +18,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use affgrasp_cell::camera_pose::{CameraPoseSource, CameraPoses, CALIBRATED_POSE_TOPIC};
 use affgrasp_cell::camera_service::{DEPTH_INFO_TOPIC, DEPTH_TOPIC};
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::params::load_config;
@@ -33,7 +35,7 @@ use affgrasp_text::{default_model_dir, SentenceEncoder, TaskReader};
 use affgrasp_wire::affgrasp::GraspCandidate;
 use affgrasp_wire::standard::{
     CameraInfo, DiagnosticStatus, Duration as RosDuration, Header, Image, JointState,
-    JointTrajectory, JointTrajectoryPoint, KeyValue, PoseStamped,
+    JointTrajectory, JointTrajectoryPoint, KeyValue, PoseStamped, TransformStamped,
 };
 use anyhow::Context as _;
 use futures::StreamExt;
@@ -247,6 +249,9 @@ struct CellPerception {
     depth: Subscription<Image>,
     info: Subscription<CameraInfo>,
     last: std::sync::Mutex<(Option<Image>, Option<CameraInfo>)>,
+    /// with `camera_pose: calibrated`, camera_calibrator's pose
+    calibration: Option<Subscription<TransformStamped>>,
+    poses: std::sync::Mutex<CameraPoses>,
 }
 
 /// The newest message a reader holds, if one came since the last take.
@@ -294,10 +299,27 @@ impl Perception for CellPerception {
             .inspect_err(|e| unusable(e))
             .ok()?;
         let depth = depth_metres(image).inspect_err(|e| unusable(e)).ok()?;
+        let mut poses = self.poses.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(c) = self.calibration.as_ref().and_then(newest) {
+            match poses.apply(&c) {
+                Ok((m, rad)) => tracing::info!(
+                    "camera `{}` calibrated: {:.1} mm and {:.3} deg from the URDF's pose",
+                    c.child_frame_id,
+                    m * 1e3,
+                    rad.to_degrees()
+                ),
+                Err(e) => tracing::error!("{e}"),
+            }
+        }
+        let camera_in_base = poses
+            .camera_in_base(&image.header.frame_id)
+            .inspect_err(|e| unusable(e))
+            .ok()?;
         Some(DepthView {
             camera,
             depth,
             frame: image.header.frame_id.clone(),
+            camera_in_base,
         })
     }
 }
@@ -369,6 +391,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let (config, sim_time) = load_config::<Config>(&args, &fqn)?;
     let robot =
         RobotModel::from_file(&config.urdf_path).context("loading the robot description")?;
+    let poses = CameraPoses::new(robot.clone(), &config.base_link, config.camera_pose);
     let planner = Planner::new(robot, config).context("the arm chain in the URDF")?;
     let mut node = CellNode::start(NODE_NAME, &args, sim_time)?;
     let arm =
@@ -411,6 +434,13 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         depth: node.subscription::<Image>(DEPTH_TOPIC, qos::sensor_data())?,
         info: node.subscription::<CameraInfo>(DEPTH_INFO_TOPIC, qos::sensor_data())?,
         last: Default::default(),
+        calibration: match poses.source() {
+            CameraPoseSource::Calibrated => {
+                Some(node.subscription::<TransformStamped>(CALIBRATED_POSE_TOPIC, qos::latched())?)
+            }
+            CameraPoseSource::Urdf => None,
+        },
+        poses: std::sync::Mutex::new(poses),
     };
 
     // The task being run, latched: a viewer that matched `/affgrasp/task`'s publisher late (or

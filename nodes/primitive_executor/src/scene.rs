@@ -133,12 +133,12 @@ pub struct DepthView {
     pub camera: PinholeCamera,
     /// the optical frame the image is in (fixed to the base in the URDF)
     pub frame: String,
+    /// that frame's pose in the base frame: the URDF's, or the calibrated one
+    pub camera_in_base: Isometry3<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SceneError {
-    #[error("the depth image's frame `{0}` is not fixed to the base in the URDF")]
-    UnknownFrame(String),
     #[error(transparent)]
     Map(#[from] HeightMapError),
     #[error("the depth image's smoothing: {0}")]
@@ -153,10 +153,7 @@ pub fn view_points(
     above: f64,
 ) -> Result<Vec<Point3<f64>>, SceneError> {
     let cfg = &planner.config;
-    let camera_in_base = planner
-        .robot
-        .fixed_transform(&cfg.base_link, &view.frame)
-        .map_err(|_| SceneError::UnknownFrame(view.frame.clone()))?;
+    let camera_in_base = view.camera_in_base;
     let table = cfg.cell_min[2];
     let smoothing = cfg.depth_profile.smoothing();
     let smoothed;

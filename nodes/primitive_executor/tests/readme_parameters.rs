@@ -8,6 +8,8 @@ fn readme_parameter_table_matches_config() {
     affgrasp_fixtures::readme::assert_readme_documents::<Config>(
         concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"),
         |t| {
+            t.trace_simple_type::<affgrasp_cell::camera_pose::CameraPoseSource>()
+                .unwrap();
             t.trace_simple_type::<ObjectChoice>().unwrap();
             t.trace_simple_type::<affgrasp_core::depth_filter::DepthProfile>()
                 .unwrap();

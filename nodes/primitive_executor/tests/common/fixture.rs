@@ -16,5 +16,6 @@ pub fn depth_view(fx: &Fixture) -> DepthView {
         depth: fx.depth.clone(),
         camera: fx.camera,
         frame: CAMERA_FRAME.into(),
+        camera_in_base: fx.camera_in_base,
     }
 }
