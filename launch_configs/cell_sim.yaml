@@ -13,6 +13,7 @@ arguments:
   sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19): the simulated world yields the cores to the cell's nodes"}
   sim_idle: {default: "true", description: "run the simulator under SCHED_IDLE: it gets a core only when the cell's nodes leave it idle"}
   object_choice: {default: "gat", description: "who chooses the object to use: gat (the GAT's affordance score) or classifier (the detector's classifier alone: a baseline)"}
+  camera_pose: {default: "$(env AFFGRASP_CAMERA_POSE urdf)", description: "whose camera pose the executor's scene uses: urdf, or calibrated (camera_calibrator's, which perception.yaml runs)"}
   exact_task_parsing: {default: "false", description: "the executor reads tasks by the exact parser alone, without the sentence encoder (less memory; unknown phrasings are refused)"}
 nodes:
   - name: sim_bridge
@@ -42,6 +43,7 @@ nodes:
       object_choice: "$(arg object_choice)"  # the GAT chooses (gat), or the classifier alone (a baseline)
       exact_task_parsing: "$(arg exact_task_parsing)"
       depth_profile: "$(arg camera_model)"  # the depth it gets: ideal, or rgbd (smoothed; docs/camera.md)
+      camera_pose: "$(arg camera_pose)"
       use_sim_time: true                  # the sim bridge publishes /clock
   - name: state_publisher                 # as robot_state_publisher: /robot_description, /tf_static, /tf
     executable: state_publisher

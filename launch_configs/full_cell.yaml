@@ -21,15 +21,16 @@ arguments:
   gat_skip_non_tools: {default: "true", description: "no GAT crop for a candidate the classifier surely names as no tool (perception.yaml)"}
   object_choice: {default: "gat", description: "who chooses the object: gat, or classifier (cell_sim.yaml)"}
   exact_task_parsing: {default: "false", description: "tasks read by the exact parser alone, no sentence encoder (cell_sim.yaml)"}
+  camera_pose: {default: "$(env AFFGRASP_CAMERA_POSE urdf)", description: "whose camera pose every node uses: urdf, or calibrated (camera_calibrator's; perception.yaml)"}
 include:
   - file: "$(dirname)/cell_sim.yaml"
     arguments: {scene: "$(arg scene)", seed: "$(arg seed)", rate: "$(arg rate)", real_time_factor: "$(arg real_time_factor)",
                   camera_model: "$(arg camera_model)",
                   sim_nice: "$(arg sim_nice)",
                   sim_idle: "$(arg sim_idle)", object_choice: "$(arg object_choice)",
-                  exact_task_parsing: "$(arg exact_task_parsing)"}
+                  exact_task_parsing: "$(arg exact_task_parsing)", camera_pose: "$(arg camera_pose)"}
   - file: "$(dirname)/perception.yaml"
-    arguments: {camera_model: "$(arg camera_model)", gat_model: "$(arg gat_model)", gat_threads: "$(arg gat_threads)", gat_precision: "$(arg gat_precision)",
+    arguments: {camera_model: "$(arg camera_model)", camera_pose: "$(arg camera_pose)", gat_model: "$(arg gat_model)", gat_threads: "$(arg gat_threads)", gat_precision: "$(arg gat_precision)",
                   warmup_crops: "$(arg warmup_crops)", gat_spin: "$(arg gat_spin)",
                   gat_depth: "$(arg gat_depth)", grasp_area: "$(arg grasp_area)",
                   gat_min_score: "$(arg gat_min_score)", gat_skip_non_tools: "$(arg gat_skip_non_tools)"}

@@ -9,6 +9,7 @@
 description: Perception, detection to grasp candidates.
 arguments:
   camera_model: {default: "$(env AFFGRASP_CAMERA_MODEL ideal)", description: "the depth the detector gets: ideal (a simulator's exact renders) or rgbd (a real RGB-D camera's; docs/camera.md)"}
+  camera_pose: {default: "$(env AFFGRASP_CAMERA_POSE urdf)", description: "whose camera pose the nodes use: urdf (the URDF's mount as it is) or calibrated (camera_calibrator's, found from the table and the arm in view; it runs and logs what it finds either way)"}
   sim_time: {default: "true", description: "follow the sim bridge's /clock (false with a real camera)"}
   urdf: {default: "$(dirname)/../urdf/affgrasp_arm.urdf", description: "the robot description (camera pose, gripper geometry)"}
   target_model: {default: "$(dirname)/../nodes/detector/models/target_classifier", description: "the detector's target classifier (ONNX + metadata.json)"}
@@ -23,6 +24,12 @@ arguments:
   gat_spin: {default: "true", description: "the GAT segmenter's idle ONNX Runtime threads spin-wait for work during a run (false: they sleep)"}
   warmup_crops: {default: "8", description: "detector and segmenter run their models at start-up for batches of 1..N crops (0: no warm-up)"}
 nodes:
+  - name: camera_calibrator               # with the arm at rest: the camera's pose from the table and the arm it sees
+    executable: camera_calibrator
+    respawn: true
+    parameters:
+      urdf_path: "$(arg urdf)"
+      use_sim_time: "$(arg sim_time)"
   - name: detector
     executable: detector
     respawn: true
@@ -32,6 +39,7 @@ nodes:
       precision: "$(arg detector_precision)"
       warmup_crops: "$(arg warmup_crops)"
       depth_profile: "$(arg camera_model)"  # rgbd: fitted table, smoothed depth (docs/camera.md)
+      camera.pose: "$(arg camera_pose)"
       use_sim_time: "$(arg sim_time)"
   - name: gat_segmenter
     executable: gat_segmenter
@@ -46,6 +54,7 @@ nodes:
       threads: "$(arg gat_threads)"       # ONNX Runtime intra-op threads
       spin_wait: "$(arg gat_spin)"        # idle intra-op threads spin (faster on free cores, costly on busy ones)
       warmup_crops: "$(arg warmup_crops)" # the first task as fast as the next ones
+      camera.pose: "$(arg camera_pose)"
       use_sim_time: "$(arg sim_time)"
   - name: grasp_proposer
     executable: grasp_proposer
@@ -54,6 +63,7 @@ nodes:
       urdf_path: "$(arg urdf)"
       grasp_area: "$(arg grasp_area)"     # the graspable part (the cell), or the whole object (a baseline)
       depth_profile: "$(arg camera_model)"  # rgbd: smoothed depth, heights from the table seen around the part
+      camera.pose: "$(arg camera_pose)"
       use_sim_time: "$(arg sim_time)"
   - name: debug_overlay                   # a look at it: detections, masks, grasps over the RGB frame
     executable: debug_overlay
@@ -61,4 +71,5 @@ nodes:
     parameters:
       urdf_path: "$(arg urdf)"
       rate_hz: 5.0                        # Hz, most overlays per second on /debug_overlay/image
+      camera_pose: "$(arg camera_pose)"
       use_sim_time: "$(arg sim_time)"

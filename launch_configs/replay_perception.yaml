@@ -19,4 +19,5 @@ nodes:
 include:
   - file: "$(dirname)/perception.yaml"
     arguments: {gat_model: "$(arg gat_model)", gat_depth: "$(arg gat_depth)", gat_threads: "$(arg gat_threads)",
-                  gat_precision: "$(arg gat_precision)", detector_precision: "$(arg detector_precision)", warmup_crops: "$(arg warmup_crops)"}
+                  gat_precision: "$(arg gat_precision)", detector_precision: "$(arg detector_precision)", warmup_crops: "$(arg warmup_crops)",
+                  camera_pose: urdf}   # the recorded frames as the cell saw them (camera_calibrator still logs what it finds)

@@ -90,10 +90,15 @@ class Launch:
 
     def wait_ready(self, names: list[str], timeout=120.0):
         """Until each named node has logged `ready:` (the detector and the segmenter do so after their
-        model warm-up), so that a trial times a task on a cell that is up, not its start-up."""
+        model warm-up), and a camera_calibrator that runs has published the camera's pose, so that a
+        trial times a task on a cell that is up, not its start-up."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if all(any(l.startswith(f"[{n}] ") and " ready: " in l for l in self.lines) for n in names):
+            lines = list(self.lines)
+            calibrating = any(l.startswith("[camera_calibrator] ") for l in lines) and not any(
+                l.startswith("[camera_calibrator] ") and "camera frames unsubscribed" in l for l in lines)
+            if not calibrating and all(any(l.startswith(f"[{n}] ") and " ready: " in l for l in lines)
+                                       for n in names):
                 return
             if self.proc.poll() is not None:
                 break

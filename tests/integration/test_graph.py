@@ -3,7 +3,7 @@ the launch file, and every topic and service with the type and the node a ROS 2 
 from __future__ import annotations
 
 NODES = {"sim_bridge", "primitive_executor", "detector", "gat_segmenter", "grasp_proposer", "state_publisher",
-         "debug_overlay"}
+         "debug_overlay", "camera_calibrator"}
 # What only the sim's judge (and a viewer) may read: a real cell has no such signal.
 GROUND_TRUTH_TOPICS = {"/sim/ground_truth/holding", "/sim/ground_truth/tf"}
 
@@ -14,7 +14,10 @@ def is_ground_truth(topic: str) -> bool:
 # topic -> (type, the publishing nodes, subscribing nodes among others)
 TOPICS = {
     "/clock": ("rosgraph_msgs/msg/Clock", {"sim_bridge"}, set()),
-    "/joint_states": ("sensor_msgs/msg/JointState", {"sim_bridge"}, {"primitive_executor", "state_publisher"}),
+    "/joint_states": ("sensor_msgs/msg/JointState", {"sim_bridge"},
+                      {"primitive_executor", "state_publisher", "camera_calibrator"}),
+    "/camera_calibrator/camera_pose": ("geometry_msgs/msg/TransformStamped", {"camera_calibrator"},
+                                       {"state_publisher"}),
     "/robot_description": ("std_msgs/msg/String", {"state_publisher"}, set()),
     "/tf_static": ("tf2_msgs/msg/TFMessage", {"state_publisher"}, set()),
     "/tf": ("tf2_msgs/msg/TFMessage", {"state_publisher"}, set()),
@@ -22,7 +25,8 @@ TOPICS = {
     "/debug_overlay/markers": ("visualization_msgs/msg/MarkerArray", {"debug_overlay"}, set()),
     "/primitive_executor/chosen_grasp": ("geometry_msgs/msg/PoseStamped", {"primitive_executor"}, {"debug_overlay"}),
     "/camera/color/image_raw": ("sensor_msgs/msg/Image", {"sim_bridge"}, {"detector", "gat_segmenter"}),
-    "/camera/depth/image_raw": ("sensor_msgs/msg/Image", {"sim_bridge"}, {"detector", "grasp_proposer"}),
+    "/camera/depth/image_raw": ("sensor_msgs/msg/Image", {"sim_bridge"},
+                                {"detector", "grasp_proposer", "camera_calibrator"}),
     "/camera/color/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, {"detector", "gat_segmenter"}),
     "/camera/depth/camera_info": ("sensor_msgs/msg/CameraInfo", {"sim_bridge"}, {"grasp_proposer"}),
     "/camera/pose": ("geometry_msgs/msg/PoseStamped", {"sim_bridge"}, set()),

@@ -12,6 +12,7 @@ secured DDS")."""
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import time
 from pathlib import Path
@@ -96,7 +97,7 @@ def test_cut_cake_with_perception_on_another_host(launch, client_for):
     host = PerceptionHost(domain)
     try:
         # the link is up before this side's participants start: they list their interfaces once
-        host.wait_until(lambda lines: any("[launch] all 4 nodes up" in x for x in lines), 90,
+        host.wait_until(lambda lines: any(re.search(r"\[launch\] all \d+ nodes up", x) for x in lines), 90,
                         lambda: "the perception host did not come up:\n" + host.output())
         l = launch("cell_sim.yaml", f"scene:={LAUNCH_DIR / 'scenes' / 'knife_cake.yaml'}", domain=domain)
         l.wait_up()
