@@ -50,8 +50,9 @@ impl Default for RegistrationParams {
             min_robot_points: 300,
             max_translation_m: 0.05,
             max_rotation_rad: 5f64.to_radians(),
-            max_std_translation_m: 0.001,
-            max_std_rotation_rad: 0.05f64.to_radians(),
+            // through the RGB-D sensor model with the arm at home: 0.55 mm / 0.038 deg
+            max_std_translation_m: 0.002,
+            max_std_rotation_rad: 0.1f64.to_radians(),
         }
     }
 }

@@ -112,7 +112,13 @@ fn through_a_real_cameras_sensor_the_registration_finds_the_calibration_error() 
 
 #[test]
 fn where_the_camera_is_where_the_urdf_says_the_registration_leaves_it_there() {
-    for name in ["knife_cake", "hammer_nail", "empty", "knife_cake_tall", "knife_cake_clutter"] {
+    for name in [
+        "knife_cake",
+        "hammer_nail",
+        "empty",
+        "knife_cake_tall",
+        "knife_cake_clutter",
+    ] {
         let (f, r) = registered(name);
         let off = workspace_disagreement_mm(&r.camera_in_base, &f.camera_in_base);
         println!("{name}: correction moves the workspace {off:.2} mm");
