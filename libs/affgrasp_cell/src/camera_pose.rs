@@ -12,6 +12,10 @@ use std::collections::BTreeSet;
 use affgrasp_core::robot::{RobotError, RobotModel};
 use affgrasp_wire::standard::TransformStamped;
 use nalgebra::Isometry3;
+use ros2_client::Subscription;
+
+use crate::cell_node::{CellNode, StartError};
+use crate::qos;
 
 /// Where `camera_calibrator` publishes the camera's pose.
 pub const CALIBRATED_POSE_TOPIC: &str = "/camera_calibrator/camera_pose";
@@ -108,6 +112,33 @@ impl CameraPoses {
         self.calibrated.insert(frame.clone());
         let moved = before.inverse() * pose;
         Ok((moved.translation.vector.norm(), moved.rotation.angle()))
+    }
+
+    /// [`CameraPoses::apply`], logged: how far the camera moved, or why the calibration was
+    /// refused.
+    pub fn apply_logged(&mut self, msg: &TransformStamped) {
+        match self.apply(msg) {
+            Ok((moved, turned)) => tracing::info!(
+                "camera `{}` calibrated: {:.1} mm and {:.3} deg from the URDF's pose",
+                msg.child_frame_id,
+                moved * 1e3,
+                turned.to_degrees()
+            ),
+            Err(e) => tracing::error!("{e}"),
+        }
+    }
+
+    /// The subscription to the calibrated pose a node with `source` reads: none for `urdf`.
+    pub fn subscribe(
+        node: &mut CellNode,
+        source: CameraPoseSource,
+    ) -> Result<Option<Subscription<TransformStamped>>, StartError> {
+        match source {
+            CameraPoseSource::Calibrated => Ok(Some(
+                node.subscription::<TransformStamped>(CALIBRATED_POSE_TOPIC, qos::latched())?,
+            )),
+            CameraPoseSource::Urdf => Ok(None),
+        }
     }
 
     /// The pose of camera frame `frame` in the base frame.

@@ -21,13 +21,13 @@ use nalgebra::Isometry3;
 use serde::Serialize;
 
 use crate::camera_frames::{Frame, FrameError, FramePolicy, FrameStore, Streams};
-use crate::camera_pose::{CameraPoseError, CameraPoseSource, CameraPoses, CALIBRATED_POSE_TOPIC};
+use crate::camera_pose::{CameraPoseError, CameraPoseSource, CameraPoses};
 use crate::cell_node::{shutdown_signal, CellNode};
 use crate::qos;
 use crate::startup::FirstFrameGate;
 use affgrasp_core::robot::RobotModel;
 use affgrasp_wire::affgrasp::Outcome;
-use affgrasp_wire::standard::{CameraInfo, Image, Time, TransformStamped};
+use affgrasp_wire::standard::{CameraInfo, Image, Time};
 use affgrasp_wire::{RosMessage, RosService};
 
 pub const COLOR_TOPIC: &str = "/camera/color/image_raw";
@@ -244,12 +244,7 @@ pub async fn serve<H: CameraHandler>(
     };
     let info_sub = node.subscription::<CameraInfo>(info_topic, qos::sensor_data())?;
     let mut poses = CameraPoses::new(robot.clone(), &spec.base_frame, spec.pose);
-    let calibration_sub = match spec.pose {
-        CameraPoseSource::Calibrated => {
-            Some(node.subscription::<TransformStamped>(CALIBRATED_POSE_TOPIC, qos::latched())?)
-        }
-        CameraPoseSource::Urdf => None,
-    };
+    let calibration_sub = CameraPoses::subscribe(&mut node, spec.pose)?;
     let answers = node.publisher::<H::Published>(&spec.answers, qos::latched())?;
     let server = node.server::<H::Service>(&spec.service)?;
     // after subscribing: the camera's first frames arrive while the model warms up
@@ -293,16 +288,7 @@ pub async fn serve<H: CameraHandler>(
                 None => return Ok(()),
             },
             c = next_of(&mut calibrations) => match c {
-                Some(Ok((msg, _))) => {
-                    match poses.apply(&msg) {
-                        Ok((m, rad)) => tracing::info!(
-                            "camera `{}` calibrated: {:.1} mm and {:.3} deg from the URDF's pose",
-                            msg.child_frame_id, m * 1e3, rad.to_degrees()
-                        ),
-                        Err(e) => tracing::error!("{e}"),
-                    }
-                    None
-                }
+                Some(Ok((msg, _))) => { poses.apply_logged(&msg); None }
                 Some(Err(e)) => { tracing::warn!("calibration dropped: {e:?}"); None }
                 None => return Ok(()),
             },

@@ -21,7 +21,7 @@ use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use affgrasp_cell::camera_pose::{CameraPoseSource, CameraPoses, CALIBRATED_POSE_TOPIC};
+use affgrasp_cell::camera_pose::{CameraPoseSource, CameraPoses};
 use affgrasp_cell::camera_service::{
     next_of, COLOR_INFO_TOPIC, COLOR_TOPIC, DEPTH_INFO_TOPIC, DEPTH_TOPIC,
 };
@@ -32,7 +32,7 @@ use affgrasp_cell::ros_args::RosArgs;
 use affgrasp_core::camera::PinholeCamera;
 use affgrasp_core::robot::RobotModel;
 use affgrasp_wire::affgrasp::{AffordanceSegmentation, GraspCandidateArray, ObjectDetectionArray};
-use affgrasp_wire::standard::{CameraInfo, Image, MarkerArray, PoseStamped, TransformStamped};
+use affgrasp_wire::standard::{CameraInfo, Image, MarkerArray, PoseStamped};
 use anyhow::Context as _;
 use futures::StreamExt;
 use serde::Deserialize;
@@ -145,12 +145,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
     let image_pub = node.publisher::<Image>("~/image", qos::sensor_data())?;
     let marker_pub = node.publisher::<MarkerArray>("~/markers", qos::latched())?;
     let mut poses = CameraPoses::new(robot.clone(), &cfg.base_frame, cfg.camera_pose);
-    let calibration_sub = match cfg.camera_pose {
-        CameraPoseSource::Calibrated => {
-            Some(node.subscription::<TransformStamped>(CALIBRATED_POSE_TOPIC, qos::latched())?)
-        }
-        CameraPoseSource::Urdf => None,
-    };
+    let calibration_sub = CameraPoses::subscribe(&mut node, cfg.camera_pose)?;
     let mut calibrations = calibration_sub.as_ref().map(|s| Box::pin(s.async_stream()));
     tracing::info!(
         "ready: overlays on {}, markers on {}",
@@ -260,11 +255,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
             g = grasp_s.next() => if let Some(Ok((m, _))) = g { grasps = Some(m); dirty = true },
             t = task_s.next() => if let Some(Ok((m, _))) = t { task = Some(m); chosen = None; dirty = true },
             c = chosen_s.next() => if let Some(Ok((m, _))) = c { chosen = Some(m); dirty = true },
-            c = next_of(&mut calibrations) => if let Some(Ok((m, _))) = c {
-                if let Err(e) = poses.apply(&m) {
-                    tracing::error!("{e}");
-                }
-            },
+            c = next_of(&mut calibrations) => if let Some(Ok((m, _))) = c { poses.apply_logged(&m) },
             c = colors.next() => {
                 let Some(Ok((color, _))) = c else { continue };
                 if last.elapsed() < period && once.is_none() {

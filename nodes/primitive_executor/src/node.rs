@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use affgrasp_cell::camera_pose::{CameraPoseSource, CameraPoses, CALIBRATED_POSE_TOPIC};
+use affgrasp_cell::camera_pose::CameraPoses;
 use affgrasp_cell::camera_service::{DEPTH_INFO_TOPIC, DEPTH_TOPIC};
 use affgrasp_cell::cell_node::{shutdown_signal, CellNode};
 use affgrasp_cell::params::load_config;
@@ -301,15 +301,7 @@ impl Perception for CellPerception {
         let depth = depth_metres(image).inspect_err(|e| unusable(e)).ok()?;
         let mut poses = self.poses.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(c) = self.calibration.as_ref().and_then(newest) {
-            match poses.apply(&c) {
-                Ok((m, rad)) => tracing::info!(
-                    "camera `{}` calibrated: {:.1} mm and {:.3} deg from the URDF's pose",
-                    c.child_frame_id,
-                    m * 1e3,
-                    rad.to_degrees()
-                ),
-                Err(e) => tracing::error!("{e}"),
-            }
+            poses.apply_logged(&c);
         }
         let camera_in_base = poses
             .camera_in_base(&image.header.frame_id)
@@ -434,12 +426,7 @@ pub async fn run(args: RosArgs) -> anyhow::Result<()> {
         depth: node.subscription::<Image>(DEPTH_TOPIC, qos::sensor_data())?,
         info: node.subscription::<CameraInfo>(DEPTH_INFO_TOPIC, qos::sensor_data())?,
         last: Default::default(),
-        calibration: match poses.source() {
-            CameraPoseSource::Calibrated => {
-                Some(node.subscription::<TransformStamped>(CALIBRATED_POSE_TOPIC, qos::latched())?)
-            }
-            CameraPoseSource::Urdf => None,
-        },
+        calibration: CameraPoses::subscribe(&mut node, poses.source())?,
         poses: std::sync::Mutex::new(poses),
     };
 
