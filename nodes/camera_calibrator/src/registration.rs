@@ -207,14 +207,14 @@ pub fn register(
     }
 
     // The same points' distances with the URDF's pose, for the log.
-    let before = rms_of(
+    let before = rms(&rows(
         &points,
         *urdf_camera_in_base,
         robot,
         table_z,
         last_band,
         params,
-    );
+    ));
     Ok(Registration {
         camera_in_base: urdf_camera_in_base * correction,
         correction,
@@ -308,17 +308,6 @@ fn rms(rows: &[Row]) -> RobotAndTable {
         robot: of(true),
         table: of(false),
     }
-}
-
-fn rms_of(
-    points: &[Point3<f64>],
-    camera_in_base: Isometry3<f64>,
-    robot: &[PlacedShape],
-    table_z: f64,
-    band: f64,
-    params: &RegistrationParams,
-) -> RobotAndTable {
-    rms(&rows(points, camera_in_base, robot, table_z, band, params))
 }
 
 /// Standard errors of the estimate along its worst-determined translation and rotation
