@@ -11,11 +11,10 @@ import numpy as np
 import yaml
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
 from conftest import LAUNCH_DIR
-from test_pick import StatusLog, wait_for_robot
+from test_tool_use import publish_task
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CAMERA = "camera_optical_frame"
@@ -133,13 +132,7 @@ def test_a_camera_that_cannot_be_placed_leaves_perception_answering_nothing_and_
             {"file": str(tmp_path / "perception.yaml"), "arguments": {"camera_pose": "calibrated"}},
         ]}))
     l = launch(tmp_path / "cell.yaml")
-    l.wait_up()
-    c = client_for(l)
-    wait_for_robot(c)
-    status = StatusLog(c)
-    pub = c.node.create_publisher(String, "/affgrasp/task", 10)
-    c.wait_matched(pub)
-    pub.publish(String(data="cut cake"))
+    c, status = publish_task(l, client_for, "cut cake")
     c.spin_until(lambda: status.failure(), 90, "the task to fail")
     text = status.text()
     assert "/camera_calibrator/camera_pose" in text and "detect" in text, text

@@ -41,6 +41,13 @@ def start_task(launch, client_for, scene, task: str, *arguments):
     executor reads tasks; returns the rclpy client, the status log and the launch."""
     extra = [f"gat_model:={os.environ['AFFGRASP_GAT_MODEL']}"] if os.environ.get("AFFGRASP_GAT_MODEL") else []
     l = launch("full_cell.yaml", f"scene:={scene}", *arguments, *extra)
+    c, status = publish_task(l, client_for, task)
+    return c, status, l
+
+
+def publish_task(l, client_for, task: str):
+    """Once the launch `l` is up and the executor reads tasks, publishes `task`; returns the rclpy
+    client and the status log."""
     l.wait_up()
     c = client_for(l)
     wait_for_robot(c)
@@ -48,7 +55,7 @@ def start_task(launch, client_for, scene, task: str, *arguments):
     pub = c.node.create_publisher(String, "/affgrasp/task", 10)
     c.wait_matched(pub)
     pub.publish(String(data=task))
-    return c, status, l
+    return c, status
 
 
 ERROR_LINE = re.compile(r"\bERROR\b")
