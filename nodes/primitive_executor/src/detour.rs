@@ -240,4 +240,55 @@ mod tests {
             "{why}"
         );
     }
+
+    /// A column 50 cm high beside the gripper at `goal()`, `gap` (m) past the tcp along x.
+    fn column_beside(gap: f64) -> Planner {
+        let g = goal().translation.vector;
+        let mut map = empty_map();
+        map.add_box([g.x + gap, g.y - 0.05], [g.x + gap + 0.05, g.y + 0.05], 0.5);
+        among(map)
+    }
+
+    #[test]
+    fn a_move_that_starts_within_the_margin_gets_out_and_comes_no_closer() {
+        let q0 = planner().ik.solve(&goal(), &HOME).unwrap();
+        let hits = |p: &Planner, margin: f64| {
+            let scene = Scene {
+                margin,
+                ..p.limits.scene.clone().unwrap()
+            };
+            let poses = p.ik.chain.link_poses(&q0);
+            (p.limits.body)
+                .violation(&poses, None, &p.limits.body_limits, Some(&scene))
+                .is_some()
+        };
+        // the nearest column the gripper keeps 5 to 10 mm from: within the 15 mm margin
+        let gap = (0..200)
+            .map(|mm| 0.2 - mm as f64 * 1e-3)
+            .find(|&gap| hits(&column_beside(gap), 0.005))
+            .unwrap()
+            + 0.003;
+        let p = column_beside(gap);
+        assert!(hits(&p, 0.015) && !hits(&p, 0.004), "gap {gap:.3}");
+        let moved = |dx: f64, dz: f64| {
+            p.line_to(Stage::Lift, &q0, &(Translation3::new(dx, 0.0, dz) * goal()))
+        };
+        // straight up beside it, and away from it
+        moved(0.0, 0.1).unwrap();
+        moved(-0.05, 0.0).unwrap();
+        // 5 mm toward it is closer than it started
+        let e = moved(0.005, 0.0).unwrap_err().to_string();
+        assert!(e.contains("obstacle the camera saw"), "{e}");
+        // away, then back within the whole margin: once out, the whole margin holds again
+        let (_, q_away) = moved(-0.05, 0.0).unwrap();
+        let e = (p.line_to(Stage::Lift, &q_away, &goal()))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("within 0.015 m"), "{e}");
+        // a start that overlaps what the camera saw does not move at all
+        let touching = column_beside(gap - 0.012);
+        assert!(hits(&touching, 0.0));
+        let up = Translation3::new(0.0, 0.0, 0.1) * goal();
+        assert!(touching.line_to(Stage::Lift, &q0, &up).is_err());
+    }
 }

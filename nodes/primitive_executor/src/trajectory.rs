@@ -340,12 +340,50 @@ fn path_move(
     Ok(Trajectory { points })
 }
 
+/// The start may be this much closer to an obstacle than the margin a move that starts within
+/// it keeps, m: what inverse kinematics and sampling move a part sideways on a straight line.
+pub const ESCAPE_TOLERANCE: f64 = 0.001;
+
+/// For the arm at `start` (its link poses) within `scene`'s margin of an obstacle but clear of
+/// it: the scene with the margin the start keeps, less [`ESCAPE_TOLERANCE`], that a move checks
+/// against until it is clear by the whole margin. None when the start is clear by the whole
+/// margin, or overlaps what the camera saw, or breaks another limit.
+fn escape_scene(scene: &Scene, start: &[Isometry3<f64>], limits: &MotionLimits) -> Option<Scene> {
+    let with_margin = |margin: f64| Scene {
+        margin,
+        ..scene.clone()
+    };
+    let hits = |margin: f64| {
+        let held = limits.held.as_ref();
+        limits
+            .body
+            .violation(start, held, &limits.body_limits, Some(&with_margin(margin)))
+    };
+    match hits(scene.margin)?.kind {
+        ViolationKind::HitsScene { .. } if hits(0.0).is_none() => {}
+        _ => return None,
+    }
+    // the largest margin the start keeps, by bisection to 1/1024 of the whole
+    let (mut clear, mut hit) = (0.0, scene.margin);
+    for _ in 0..10 {
+        let mid = (clear + hit) / 2.0;
+        if hits(mid).is_none() {
+            clear = mid;
+        } else {
+            hit = mid;
+        }
+    }
+    Some(with_margin((clear - ESCAPE_TOLERANCE).max(0.0)))
+}
+
 /// The gate every trajectory passes before it is sent: positions in the joint limits, speeds
 /// between points within the URDF velocity limits, the change of speed from one segment to the
 /// next within `max_acceleration` (the arm starts at rest), the tool-centre point inside the
 /// workspace, and every collision shape of the arm and gripper, and the held tool, above the
 /// table by its clearance and inside the cell's box (checked at every point and in between at
-/// least every 5 mm of the tcp and 0.01 rad of every joint). `q_start` is where the arm is now.
+/// least every 5 mm of the tcp and 0.01 rad of every joint), and clear of the scene by its
+/// margin. `q_start` is where the arm is now: a move that starts within the margin of an obstacle
+/// keeps the margin it starts with ([`escape_scene`]) until it is clear by the whole margin.
 pub fn check(
     traj: &Trajectory,
     q_start: &[f64],
@@ -360,6 +398,12 @@ pub fn check(
             q_start.len()
         )));
     }
+    // The arm is where it is: a move that starts within the scene's margin of an obstacle (a
+    // lifted tool beside a tall bottle) may get out of it, coming no closer than it starts.
+    let mut escape = limits
+        .scene
+        .as_ref()
+        .and_then(|s| escape_scene(s, &chain.link_poses(q_start), limits));
     let mut prev_t = 0.0;
     let mut prev_q = q_start.to_vec();
     let mut prev_v = vec![0.0; n];
@@ -435,12 +479,20 @@ pub fn check(
                     z: tcp.z,
                 });
             }
-            if let Some(v) = limits.body.violation(
-                &poses,
-                limits.held.as_ref(),
-                &limits.body_limits,
-                limits.scene.as_ref(),
-            ) {
+            let violation = |scene: Option<&Scene>| {
+                let v =
+                    limits
+                        .body
+                        .violation(&poses, limits.held.as_ref(), &limits.body_limits, scene);
+                v.map(|v| (v, scene.map_or(0.0, |s| s.margin)))
+            };
+            let mut found = violation(limits.scene.as_ref());
+            if found.is_none() {
+                escape = None;
+            } else if escape.is_some() {
+                found = violation(escape.as_ref());
+            }
+            if let Some((v, margin)) = found {
                 let (t0, t1) = (prev_t, p.time);
                 return Err(match v.kind {
                     ViolationKind::BelowTable { z, floor } => PlanError::BelowTable {
@@ -464,7 +516,7 @@ pub fn check(
                         top_x: top.x,
                         top_y: top.y,
                         top_z: top.z,
-                        margin: limits.scene.as_ref().map_or(0.0, |s| s.margin),
+                        margin,
                         t0,
                         t1,
                     },
