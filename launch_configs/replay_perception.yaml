@@ -12,6 +12,8 @@ arguments:
   gat_precision: {default: "int8", description: "the GAT model's file: int8 or fp32"}
   detector_precision: {default: "int8", description: "the detector's target classifier file: int8 or fp32"}
   warmup_crops: {default: "8", description: "model warm-up at start-up, batches of 1..N crops (0: none)"}
+  camera_model: {default: "ideal", description: "the camera the bag was recorded with, for the nodes' depth profile: the kept bags are ideal renders"}
+  camera_pose: {default: "urdf", description: "the camera pose the nodes use: urdf, as the kept bags were recorded; calibrated runs camera_calibrator on the bag's first still frame, which differs from launch to launch"}
 nodes:
   - name: affgrasp_bag_player
     executable: affgrasp_bag
@@ -20,4 +22,4 @@ include:
   - file: "$(dirname)/perception.yaml"
     arguments: {gat_model: "$(arg gat_model)", gat_depth: "$(arg gat_depth)", gat_threads: "$(arg gat_threads)",
                   gat_precision: "$(arg gat_precision)", detector_precision: "$(arg detector_precision)", warmup_crops: "$(arg warmup_crops)",
-                  camera_pose: urdf}   # the recorded frames as the cell saw them (camera_calibrator still logs what it finds)
+                  camera_model: "$(arg camera_model)", camera_pose: "$(arg camera_pose)"}

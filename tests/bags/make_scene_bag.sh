@@ -6,6 +6,8 @@
 #   tests/bags/make_scene_bag.sh [SCENE (pick_block)] [SECONDS (3)] [SETTLE (0)] [OUT_DIR]
 # The kept bags: pick_block (3 s, the interop tests) and knife_cake_clutter (1 s, settle 2 s, the
 # replay determinism test and the latency benchmark).
+# The camera is cell_sim.yaml's, rgbd by default: the kept bags were recorded with
+# AFFGRASP_CAMERA_MODEL=ideal, as the default of replay_perception.yaml's camera_model says.
 # DDS stays on loopback: everything runs inside scripts/netns.sh.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"

@@ -13,6 +13,7 @@ import re
 from pathlib import Path
 
 import pytest
+import yaml
 from cell_harness import ProcessOutput, RosClient, readers_matched
 
 REPO = Path(__file__).resolve().parents[2]
@@ -31,6 +32,15 @@ def pytest_configure(config):
     for var in ("AFFGRASP_BIN_DIR", "AFFGRASP_PYTHON"):
         if not os.environ.get(var):
             pytest.exit(f"{var} is not set: run the tests through scripts/test.sh", returncode=2)
+
+
+def launch_default(launch_file: str, argument: str) -> str:
+    """What a launch argument is when a test does not set it: its default in the launch file, a
+    `$(env VAR fallback)` read from this environment as the launcher does."""
+    doc = yaml.safe_load((LAUNCH_DIR / launch_file).read_text())
+    value = str(doc["arguments"][argument]["default"])
+    m = re.fullmatch(r"\$\(env (\w+) (\S+)\)", value)
+    return os.environ.get(m[1], m[2]) if m else value
 
 
 def next_domain() -> int:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, TransformStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from sim_bridge.model_builder import build_model
@@ -15,7 +15,7 @@ from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
-from conftest import LAUNCH_DIR, REPO
+from conftest import LAUNCH_DIR, REPO, launch_default
 from test_pick import StatusLog
 
 URDF = REPO / "urdf" / "affgrasp_arm.urdf"
@@ -81,13 +81,14 @@ def test_tf_robot_description_and_markers_of_a_running_task(launch, client_for):
     l.wait_up()
     c = client_for(l)
     n = c.node
-    got = {"description": [], "static": [], "tf": [], "js": [], "markers": [], "chosen": []}
+    got = {"description": [], "static": [], "tf": [], "js": [], "markers": [], "chosen": [], "calibrated": []}
     n.create_subscription(String, "/robot_description", got["description"].append, LATCHED)
     n.create_subscription(TFMessage, "/tf_static", got["static"].append, LATCHED)
     n.create_subscription(TFMessage, "/tf", got["tf"].append, RELIABLE)
     n.create_subscription(JointState, "/joint_states", got["js"].append, RELIABLE)
     n.create_subscription(MarkerArray, "/debug_overlay/markers", got["markers"].append, LATCHED)
     n.create_subscription(PoseStamped, "/primitive_executor/chosen_grasp", got["chosen"].append, LATCHED)
+    n.create_subscription(TransformStamped, "/camera_calibrator/camera_pose", got["calibrated"].append, LATCHED)
     c.spin_until(lambda: got["description"] and got["static"] and got["tf"], 60, "/robot_description, /tf_static, /tf")
 
     # robot_state_publisher's contract: the URDF as it is on disk; the fixed joints, once
@@ -144,6 +145,15 @@ def test_tf_robot_description_and_markers_of_a_running_task(launch, client_for):
     poses = compose(list(got["static"][-1].transforms) + list(tf.transforms), "base_link")
     truth = mujoco_link_poses(js)
     assert len(truth) >= 10, sorted(truth)
+    if launch_default("full_cell.yaml", "camera_pose") == "calibrated":
+        # the camera is where camera_calibrator found it (test_camera_calibration.py checks that
+        # against where the sim renders from), not on the URDF's mount that MuJoCo's body keeps
+        assert got["calibrated"], "no pose on /camera_calibrator/camera_pose"
+        pose = got["calibrated"][-1]
+        assert pose.header.frame_id == "base_link" and pose.child_frame_id == "camera_optical_frame"
+        assert np.allclose(poses["camera_optical_frame"], homogeneous(pose), atol=1e-6)
+        for link in ("camera_link", "camera_optical_frame"):
+            truth.pop(link)
     for link, want in truth.items():
         have = poses[link]
         err = np.linalg.norm(have[:3, 3] - want[:3, 3])
