@@ -5,9 +5,9 @@
 # SETTLE seconds of sim time. Run from anywhere after `source scripts/setup.sh` and `cargo build`:
 #   tests/bags/make_scene_bag.sh [SCENE (pick_block)] [SECONDS (3)] [SETTLE (0)] [OUT_DIR]
 # The kept bags: pick_block (3 s, the interop tests) and knife_cake_clutter (1 s, settle 2 s, the
-# replay determinism test and the latency benchmark).
-# The camera is cell_sim.yaml's, rgbd by default: the kept bags were recorded with
-# AFFGRASP_CAMERA_MODEL=ideal, as the default of replay_perception.yaml's camera_model says.
+# replay determinism test and the latency benchmark), recorded with AFFGRASP_CAMERA_MODEL=ideal (the
+# default of replay_perception.yaml's camera_model); knife_cake_clutter_rgbd (1 s, settle 2 s, into
+# that OUT_DIR) with the launch files' default camera, rgbd, for the replay test with it.
 # DDS stays on loopback: everything runs inside scripts/netns.sh.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"

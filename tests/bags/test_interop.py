@@ -9,11 +9,12 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from conftest import SCENE, info_json, run_bag  # noqa: E402
+from conftest import RGBD_SCENE, SCENE, info_json, run_bag  # noqa: E402
 import scene_msgs  # noqa: E402
 
 
@@ -383,15 +384,17 @@ def test_play_loops_and_publishes_the_bag_time_on_clock(strings_bag, ros_node, b
     assert all(t0 <= x <= t0 + 2_000_000_000 for x in ns), ns[:5]
 
 
-def test_foxglove_s_mcap_reader_opens_and_decodes_the_recorded_scene():
-    """The MCAP library Foxglove publishes reads the kept scene's file and decodes every message
-    with the ros2msg schemas embedded in it (no ROS installation involved)."""
+@pytest.mark.parametrize("scene,depth_encoding", [(SCENE, "32FC1"), (RGBD_SCENE, "16UC1")], ids=["ideal", "rgbd"])
+def test_foxglove_s_mcap_reader_opens_and_decodes_the_recorded_scene(scene, depth_encoding):
+    """The MCAP library Foxglove publishes reads a kept scene's file and decodes every message
+    with the ros2msg schemas embedded in it (no ROS installation involved); the rgbd sensor's
+    depth as a driver's: 16UC1 millimetres, 0 where there is no reading."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    meta = info_json(SCENE, verify=False)
+    meta = info_json(scene, verify=False)
     want = {t["name"]: t["count"] for t in meta["topics"]}
-    (mcap_file,) = SCENE.glob("*.mcap")
+    (mcap_file,) = scene.glob("*.mcap")
     with mcap_file.open("rb") as f:
         r = make_reader(f, decoder_factories=[DecoderFactory()])
         assert r.get_header().profile == "ros2"
@@ -403,6 +406,10 @@ def test_foxglove_s_mcap_reader_opens_and_decodes_the_recorded_scene():
         for _schema, channel, _msg, decoded in r.iter_decoded_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             if channel.topic == "/camera/depth/image_raw":
-                assert (decoded.width, decoded.height, decoded.encoding) == (640, 480, "32FC1")
+                assert (decoded.width, decoded.height, decoded.encoding) == (640, 480, depth_encoding)
+                if depth_encoding == "16UC1":
+                    mm = np.frombuffer(bytes(decoded.data), dtype="<u2")
+                    assert mm.size == 640 * 480 and 0 < (mm == 0).mean() < 0.2, (mm == 0).mean()
+                    assert 600 < np.median(mm[mm > 0]) < 1600, np.median(mm[mm > 0])
         assert counts == want
         assert [m.name for m in r.iter_metadata()] == ["rosbag2"]

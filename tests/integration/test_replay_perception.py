@@ -5,26 +5,65 @@ grasp_proposer, and perception_probe runs the task runner's chain for "cut cake"
 two launches. The same recorded frame gives the same detections, the same choice and the same
 grasps, bit for bit, in every run of either launch.
 
+The same runs on tests/data/scenes/knife_cake_clutter_rgbd, the scene through the rgbd sensor
+model (the launch files' default camera: noise, holes, 16UC1 depth, 3 mm off the URDF).
+
 The recorded frames themselves are not all identical: resting objects still move by a fraction
-of a millimetre in the physics, and a depth pixel on an object's edge flips between frames. So runs
-are compared frame by frame (the frame's stamp says which one they used; the loop repeats the
-same stamps), and across frames the grasps must agree within a millimetre."""
+of a millimetre in the physics, a depth pixel on an object's edge flips between frames, and the
+rgbd sensor's noise is drawn anew for each frame. So runs are compared frame by frame (the frame's
+stamp says which one they used; the loop repeats the same stamps), and across frames the best
+grasps must agree within a millimetre on the exact renders, and within 3 sigma of one depth
+reading's noise at the grasp's range on the rgbd ones."""
 from __future__ import annotations
 
 import json
-import math
 import os
 import subprocess
 from collections import defaultdict
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
+import pytest
+import yaml
 from PIL import Image as PILImage
+
+from sim_bridge.rgbd_sensor import RgbdSensor
 
 from conftest import REPO
 
-BAG = REPO / "tests" / "data" / "scenes" / "knife_cake_clutter"
-FRAMES_IN_BAG = 6  # camera frames; 7 or more runs in all must use some frame twice
+SCENES = REPO / "tests" / "data" / "scenes"
+BAG = SCENES / "knife_cake_clutter"
+# the same scene through the launch files' default camera, the rgbd sensor (3 mm off, not told)
+RGBD_BAG = SCENES / "knife_cake_clutter_rgbd"
+
+
+
+
+def urdf_camera() -> np.ndarray:
+    """Where the URDF mounts the camera in base_link (camera_mount_joint; the optical frame sits
+    on it)."""
+    joint = ElementTree.parse(REPO / "urdf" / "affgrasp_arm.urdf").find("joint[@name='camera_mount_joint']")
+    assert joint.find("parent").get("link") == "base_link"
+    return np.array([float(v) for v in joint.find("origin").get("xyz").split()])
+
+
+def camera_fx(bag: Path) -> float:
+    """The depth camera's focal length, px, from the bag's first CameraInfo."""
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as reader:
+        (info,) = [c for c in reader.connections if c.topic == "/camera/depth/camera_info"]
+        _, _, raw = next(reader.messages(connections=[info]))
+        return float(reader.deserialize(raw, info.msgtype).k[0])
+
+
+def camera_frames(bag: Path) -> int:
+    """The depth frames in `bag`, from its metadata."""
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    (topic,) = [t for t in meta["topics_with_message_count"]
+                if t["topic_metadata"]["name"] == "/camera/depth/image_raw"]
+    return topic["message_count"]
 
 
 def probe(domain: int, out: Path, repeat: int) -> dict:
@@ -37,8 +76,8 @@ def probe(domain: int, out: Path, repeat: int) -> dict:
     return json.loads(out.read_text())
 
 
-def replay(launch, tmp_path: Path, name: str, repeat: int) -> list[dict]:
-    l = launch("replay_perception.yaml", f"bag:={BAG}")
+def replay(launch, tmp_path: Path, name: str, repeat: int, bag: Path, camera_model: str) -> list[dict]:
+    l = launch("replay_perception.yaml", f"bag:={bag}", f"camera_model:={camera_model}")
     l.wait_up()
     assert "sim_bridge" not in l.output(), "the replay must run without the sim"
     runs = probe(l.domain, tmp_path / f"{name}.json", repeat)["runs"]
@@ -51,10 +90,14 @@ def stamp(run) -> tuple[int, int]:
     return s["sec"], s["nanosec"]
 
 
-def test_replayed_scene_gives_the_same_grasps_for_the_same_frame(launch, tmp_path):
-    runs = replay(launch, tmp_path, "first", 4) + replay(launch, tmp_path, "second", 4)
+@pytest.mark.parametrize("bag,camera_model", [(BAG, "ideal"), (RGBD_BAG, "rgbd")], ids=["ideal", "rgbd"])
+def test_replayed_scene_gives_the_same_grasps_for_the_same_frame(launch, tmp_path, bag, camera_model):
+    frames = camera_frames(bag)
+    repeat = frames // 2 + 1  # two launches of it: some frame is used twice
+    runs = (replay(launch, tmp_path, "first", repeat, bag, camera_model)
+            + replay(launch, tmp_path, "second", repeat, bag, camera_model))
     assert all(r["ok"] for r in runs), runs
-    assert len(runs) > FRAMES_IN_BAG
+    assert len(runs) > frames
 
     first = runs[0]
     labels = {d["id"]: d["label"] for d in first["detections"]}
@@ -66,7 +109,7 @@ def test_replayed_scene_gives_the_same_grasps_for_the_same_frame(launch, tmp_pat
     by_frame = defaultdict(list)
     for r in runs:
         by_frame[stamp(r)].append(r)
-    assert len(by_frame) <= FRAMES_IN_BAG, sorted(by_frame)
+    assert len(by_frame) <= frames, sorted(by_frame)
     repeated = [rs for rs in by_frame.values() if len(rs) > 1]
     assert repeated, "no frame was used twice"
     for rs in by_frame.values():
@@ -75,11 +118,22 @@ def test_replayed_scene_gives_the_same_grasps_for_the_same_frame(launch, tmp_pat
             assert r["chosen"] == rs[0]["chosen"], stamp(r)
             assert r["grasps"] == rs[0]["grasps"], f"frame {stamp(r)}: the grasps differ between runs"
 
-    # across frames: the same object, and the best grasps within a millimetre
-    for r in runs[1:]:
-        assert r["chosen"]["object_id"] == first["chosen"]["object_id"]
-        a, b = first["grasps"][0]["pose"]["position"], r["grasps"][0]["pose"]["position"]
-        assert math.dist((a["x"], a["y"], a["z"]), (b["x"], b["y"], b["z"])) < 1e-3, (a, b)
+    # across frames: the knife, and the best grasps as close as the frames' depth: within a
+    # millimetre on exact renders (a resting object moves a fraction of one), within 3 sigma of
+    # the rgbd sensor's depth noise at the grasp's range on its frames
+    best = [np.array([r["grasps"][0]["pose"]["position"][k] for k in "xyz"]) for r in runs]
+    tolerance = 1e-3
+    if camera_model == "rgbd":
+        fx = camera_fx(bag)
+        tolerance = 3 * RgbdSensor(fx, np.random.default_rng(0)).depth_sigma(
+            max(np.linalg.norm(b - urdf_camera()) for b in best))
+    for r in runs:
+        labels = {d["id"]: d["label"] for d in r["detections"]}
+        assert labels[r["chosen"]["object_id"]] == "knife", (labels, r["chosen"])
+    spread = max(np.linalg.norm(b - best[0]) for b in best)
+    print(f"{bag.name}: best grasps across frames within {spread * 1e3:.2f} mm "
+          f"(tolerance {tolerance * 1e3:.2f} mm)")
+    assert spread < tolerance, [b.tolist() for b in best]
 
 
 def test_debug_overlay_draws_the_results_on_its_topic_and_into_a_png(launch, client_for, tmp_path):
