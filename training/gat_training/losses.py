@@ -30,9 +30,14 @@ def focal_loss(p: torch.Tensor, target: torch.Tensor, alpha: float = 0.25, gamma
     return (pos + neg).mean()
 
 
-def dice_loss(p: torch.Tensor, target: torch.Tensor, smooth: float = 1.0) -> torch.Tensor:
-    inter = (p * target).sum(dim=(0, 2, 3))
-    denom = p.sum(dim=(0, 2, 3)) + target.sum(dim=(0, 2, 3))
+def dice_loss(p: torch.Tensor, target: torch.Tensor, smooth: float = 1.0, across=None) -> torch.Tensor:
+    """Dice over the whole batch, per class. `across`: a differentiable sum of a tensor over the
+    training processes (``distributed.Ranks.sum``), so that each process's share of a global batch
+    gives the global batch's Dice and gradient."""
+    sums = torch.stack([(p * target).sum(dim=(0, 2, 3)), p.sum(dim=(0, 2, 3)) + target.sum(dim=(0, 2, 3))])
+    if across is not None:
+        sums = across(sums)
+    inter, denom = sums
     return (1 - (2 * inter + smooth) / (denom + smooth)).mean()
 
 
@@ -44,12 +49,13 @@ class SegLoss:
     """kind: "bce" (logits), "focal", "focal_dice" (probabilities)."""
 
     def __init__(self, kind: str, focal_weight: float = 20.0, dice_weight: float = 1.0,
-                 focal_alpha: float = 0.25, focal_gamma: float = 2.0):
+                 focal_alpha: float = 0.25, focal_gamma: float = 2.0, across=None):
         if kind not in ("bce", "focal", "focal_dice"):
             raise ValueError(f"loss must be bce, focal or focal_dice, got {kind!r}")
         self.kind = kind
         self.focal_weight, self.dice_weight = focal_weight, dice_weight
         self.alpha, self.gamma = focal_alpha, focal_gamma
+        self.across = across  # the Dice's sums over the training processes (dice_loss)
 
     def __call__(self, out: torch.Tensor, label: torch.Tensor, num_classes: int, background_channel: bool,
                  out_is_logits: bool) -> tuple[torch.Tensor, dict]:
@@ -66,7 +72,7 @@ class SegLoss:
         parts = {"focal": float(fl.detach())}
         loss = self.focal_weight * fl
         if self.kind == "focal_dice":
-            dl = dice_loss(p, target)
+            dl = dice_loss(p, target, across=self.across)
             parts["dice"] = float(dl.detach())
             loss = loss + self.dice_weight * dl
         return loss, parts

@@ -1,6 +1,8 @@
 """Training loop: AdamW, linear warm-up then cosine decay, a wall-clock budget, logs to stdout and
 ``<run>/train.log`` (+ ``metrics.jsonl``), a tqdm bar, checkpoints every ``ckpt_every`` iterations
-and ``final.pt`` at the end. Validation uses a training-domain split (never AED-sim)."""
+and ``final.pt`` at the end. Validation uses a training-domain split (never AED-sim). Under torchrun
+it trains on every rank (``distributed``): ``batch_size`` is the global batch, and the main rank
+alone logs, validates and writes."""
 from __future__ import annotations
 
 import json
@@ -17,6 +19,7 @@ from tqdm import tqdm
 
 from .data import AugConfig, CropSet
 from .datagen.dataset import load_arrays
+from .distributed import Ranks, join, leave, wrap
 from .losses import SegLoss
 from .metrics import confusion, scores
 from .model.gat import GAT, ModelConfig
@@ -103,14 +106,15 @@ def load_checkpoint(path: str | Path) -> tuple[GAT, dict]:
 def evaluate_model(model: GAT, data: CropSet, use_dfi: bool, batch_size: int = 32, limit: int | None = None,
                    progress: bool = False, desc: str = "eval") -> dict:
     model.eval()
+    device = next(model.parameters()).device
     n = len(data) if limit is None else min(limit, len(data))
     cm = np.zeros((model.cfg.num_classes + 1,) * 2, dtype=np.int64)
     for s in tqdm(range(0, n, batch_size), desc=desc, disable=not progress, dynamic_ncols=True, leave=False):
         idx = list(range(s, min(n, s + batch_size)))
         rgb, depth, label = data.batch(idx, None)
-        pred = model.decode(model(rgb, depth if model.dfi is not None else None,
+        pred = model.decode(model(rgb.to(device), depth.to(device) if model.dfi is not None else None,
                                   use_dfi=use_dfi and model.dfi is not None))
-        cm += confusion(label.numpy(), pred.numpy(), model.cfg.num_classes + 1)
+        cm += confusion(label.numpy(), pred.cpu().numpy(), model.cfg.num_classes + 1)
     out = scores(cm)
     out["confusion"] = cm.tolist()
     return out
@@ -138,7 +142,16 @@ def _lr_at(it: int, progress: float, tc: TrainConfig) -> float:
 
 def train(cfg: dict, out_dir: str | Path, train_data: CropSet, val_data: CropSet, threads: int = 2,
           progress: bool = True) -> Path:
-    out = Path(out_dir)
+    ranks = join()
+    try:
+        if not ranks.main:  # the main rank alone writes the run folder and logs
+            return _train(cfg, Path(out_dir), train_data, val_data, threads, False, ranks)
+        return _train_logged(cfg, Path(out_dir), train_data, val_data, threads, progress, ranks)
+    finally:
+        leave(ranks)
+
+
+def _train_logged(cfg, out: Path, train_data, val_data, threads, progress, ranks: Ranks) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     fh = logging.FileHandler(out / "train.log")
     fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
@@ -148,38 +161,45 @@ def train(cfg: dict, out_dir: str | Path, train_data: CropSet, val_data: CropSet
         lg.setLevel(logging.INFO)
     lg.addHandler(fh)
     try:
-        return _train(cfg, out, train_data, val_data, threads, progress)
+        return _train(cfg, out, train_data, val_data, threads, progress, ranks)
     finally:
         lg.removeHandler(fh)
         lg.setLevel(level)
         fh.close()
 
 
-def _train(cfg, out, train_data, val_data, threads, progress) -> Path:
+def _train(cfg, out, train_data, val_data, threads, progress, ranks: Ranks) -> Path:
     torch.set_num_threads(threads)
     mc = ModelConfig.from_dict(cfg.get("model", {}))
     tc = TrainConfig.from_dict(cfg.get("train", {}))
     ac = AugConfig.from_dict(cfg.get("aug"))
-    (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    ranks.share(tc.batch_size)  # a global batch that does not split is refused before anything runs
+    if ranks.main:
+        (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    # the same seeds on every rank: the same weights, batches and augmentation
     torch.manual_seed(tc.seed)
     gen = torch.Generator().manual_seed(tc.seed)
-    model = GAT(mc).to(memory_format=torch.channels_last)
+    gat = GAT(mc).to(memory_format=torch.channels_last)
+    model = wrap(gat, ranks)
     model.train()
-    params = model.trainable_parameters()
-    n_all = sum(p.numel() for p in model.parameters())
+    params = gat.trainable_parameters()
+    n_all = sum(p.numel() for p in gat.parameters())
     n_tr = sum(p.numel() for p in params)
-    log.info("model: %s; %.2f M parameters, %.2f M trainable; LoRA layers %d; DFI %s; head %s; loss %s",
-             mc.encoder, n_all / 1e6, n_tr / 1e6, len(model.lora_layers), mc.dfi, mc.head, tc.loss)
+    if ranks.main:
+        log.info("model: %s; %.2f M parameters, %.2f M trainable; LoRA layers %d; DFI %s; head %s; loss %s; "
+                 "%d process(es), %d crops a batch each", mc.encoder, n_all / 1e6, n_tr / 1e6,
+                 len(gat.lora_layers), mc.dfi, mc.head, tc.loss, ranks.world, ranks.share(tc.batch_size))
     decay = [p for p in params if p.ndim > 1]
     no_decay = [p for p in params if p.ndim <= 1]
     opt = torch.optim.AdamW([{"params": decay, "weight_decay": tc.weight_decay},
                              {"params": no_decay, "weight_decay": 0.0}], lr=tc.lr)
-    loss_fn = SegLoss(tc.loss, tc.focal_weight, tc.dice_weight, tc.focal_alpha, tc.focal_gamma)
+    loss_fn = SegLoss(tc.loss, tc.focal_weight, tc.dice_weight, tc.focal_alpha, tc.focal_gamma,
+                      across=ranks.sum if ranks.distributed else None)
     bg_channel = mc.head == "linear_bg"
     n_train = len(train_data) if tc.train_count is None else min(tc.train_count, len(train_data))
     total = tc.iters
     budget_s = tc.time_budget_min * 60.0 if tc.time_budget_min else None
-    metrics_f = (out / "metrics.jsonl").open("a")
+    metrics_f = (out / "metrics.jsonl").open("a") if ranks.main else None
     t0 = time.time()
     order = torch.randperm(n_train, generator=gen)
     pos = 0
@@ -194,11 +214,11 @@ def _train(cfg, out, train_data, val_data, threads, progress) -> Path:
             order, pos = torch.randperm(n_train, generator=gen), 0
         idx = order[pos:pos + tc.batch_size]
         pos += tc.batch_size
-        rgb, depth, label = train_data.batch(idx, ac, gen, size=_size_at(progress_p, tc))
+        rgb, depth, label = (ranks.rows(t) for t in train_data.batch(idx, ac, gen, size=_size_at(progress_p, tc)))
         lr = _lr_at(it, progress_p, tc)
         for g in opt.param_groups:
             g["lr"] = lr
-        outp = model(rgb, depth if model.dfi is not None else None)
+        outp = model(rgb, depth if gat.dfi is not None else None)
         loss, parts = loss_fn(outp, label, mc.num_classes, bg_channel, out_is_logits=bg_channel)
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -211,10 +231,12 @@ def _train(cfg, out, train_data, val_data, threads, progress) -> Path:
         # the learning-rate schedule and the crop-size phases follow it
         progress_p = it / total
         if budget_s:
-            progress_p = max(progress_p, elapsed / budget_s)
+            progress_p = ranks.from_main(max(progress_p, elapsed / budget_s))
         done = progress_p >= 1.0
         bar.n = min(100.0, 100.0 * progress_p)
-        lv = float(loss.detach())
+        lv = ranks.mean(float(loss.detach()))  # the global batch's: the mean of the ranks' shares
+        if not ranks.main:
+            continue
         run_loss = lv if run_loss is None else 0.95 * run_loss + 0.05 * lv
         bar.set_postfix(it=it, loss=f"{run_loss:.4f}", lr=f"{lr:.2e}")
         if it % tc.log_every == 0 or done:
@@ -225,21 +247,23 @@ def _train(cfg, out, train_data, val_data, threads, progress) -> Path:
                 log.info("iter %d (%.0f%%) loss %.4f (avg %.4f) lr %.2e %.1f img/s", it, 100 * progress_p, lv,
                          run_loss, lr, it * tc.batch_size / elapsed)
         if it % tc.val_every == 0 or done:
-            v = evaluate_model(model, val_data, use_dfi=True, limit=tc.val_count)
+            v = evaluate_model(gat, val_data, use_dfi=True, limit=tc.val_count)
             rec = {"iter": it, "val_miou": v["miou"], "val_f1": v["f1"], "val_acc": v["acc"]}
-            if model.dfi is not None and done:
-                v2 = evaluate_model(model, val_data, use_dfi=False, limit=tc.val_count)
+            if gat.dfi is not None and done:
+                v2 = evaluate_model(gat, val_data, use_dfi=False, limit=tc.val_count)
                 rec["val_miou_no_dfi"] = v2["miou"]
             log.info("validation at %d: %s", it, {k: round(x, 4) for k, x in rec.items()})
             metrics_f.write(json.dumps(rec) + "\n")
             metrics_f.flush()
             model.train()
         if it % tc.ckpt_every == 0 and not done:
-            save_checkpoint(out / "last.pt", model, cfg, {"iter": it})
+            save_checkpoint(out / "last.pt", gat, cfg, {"iter": it})
     bar.close()
-    metrics_f.close()
     final = out / "final.pt"
-    save_checkpoint(final, model, cfg, {"iter": it, "train_seconds": round(time.time() - t0, 1),
+    if not ranks.main:
+        return final
+    metrics_f.close()
+    save_checkpoint(final, gat, cfg, {"iter": it, "train_seconds": round(time.time() - t0, 1),
                                         "train_images": it * tc.batch_size})
     log.info("done: %d iterations in %.1f min -> %s", it, (time.time() - t0) / 60, final)
     return final

@@ -8,9 +8,10 @@ import pytest
 import torch
 import yaml
 
-from gat_training.data import AugConfig, CropSet, augment
+from gat_training.data import AugConfig, augment
 from gat_training.model.gat import GAT, ModelConfig
 from gat_training.train import TrainConfig, load_checkpoint, load_config, save_checkpoint, train
+from tiny_data import tiny_cropset
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "training" / "configs"
@@ -111,22 +112,11 @@ def test_hue_probability_gates_the_rotation():
     assert torch.allclose(out.mean(dim=1), rgb.mean(dim=1), atol=1e-4)
 
 
-def _tiny_cropset(n=8, seed=0):
-    rng = np.random.default_rng(seed)
-    rgb = rng.integers(0, 255, (n, 224, 224, 3), dtype=np.uint8)
-    depth = rng.integers(500, 900, (n, 224, 224)).astype(np.uint16)
-    label = np.zeros((n, 224, 224), np.uint8)
-    label[:, 60:160, 80:140] = 1
-    label[:, 100:130, 90:120] = 2
-    rgb[label == 1] = (200, 40, 40)
-    return CropSet(rgb, depth, label)
-
-
 def test_a_short_training_run_writes_logs_metrics_and_a_loadable_checkpoint(tmp_path):
     cfg = {"model": {"pretrained": False, "lora_dropout": 0.0},
            "train": {"iters": 4, "batch_size": 4, "warmup": 2, "val_every": 4, "val_count": 4, "ckpt_every": 2,
                      "log_every": 1, "sizes": [[64, 1.0]]}}
-    data = _tiny_cropset()
+    data = tiny_cropset()
     final = train(cfg, tmp_path / "run", data, data, threads=1, progress=False)
     assert final == tmp_path / "run" / "final.pt" and final.exists()
     assert (tmp_path / "run" / "last.pt").exists() and (tmp_path / "run" / "train.log").stat().st_size > 0

@@ -110,7 +110,7 @@ class DepthFeatureInjector(nn.Module):
 
     def _dist2(self, qh: int, qw: int, kh: int, kw: int, like: torch.Tensor, cls: int) -> torch.Tensor:
         """(cls + qh*qw, kh*kw) squared distances in key cells between pixel-centre locations."""
-        key = ("d2", qh, qw, kh, kw, cls, like.dtype)
+        key = ("d2", qh, qw, kh, kw, cls, like.dtype, like.device)
         d2 = self._codes.get(key)
         if d2 is None:
             qy = ((torch.arange(qh, dtype=like.dtype) + 0.5) / qh)[:, None].expand(qh, qw).reshape(-1)
@@ -120,17 +120,18 @@ class DepthFeatureInjector(nn.Module):
             d2 = ((qy[:, None] - ky[None, :]) * kh) ** 2 + ((qx[:, None] - kx[None, :]) * kw) ** 2
             if cls:  # the cls token has no location: no prior
                 d2 = torch.cat([torch.zeros(cls, kh * kw, dtype=like.dtype), d2])
+            d2 = d2.to(like.device)
             self._codes[key] = d2
         return d2
 
     def _code(self, gh: int, gw: int, dim: int, like: torch.Tensor, cls: int = 0) -> torch.Tensor:
-        key = (gh, gw, dim, cls, like.dtype)
+        key = (gh, gw, dim, cls, like.dtype, like.device)
         c = self._codes.get(key)
         if c is None:
             c = sine_position_code(gh, gw, dim, dtype=like.dtype)
             if cls:
                 c = torch.cat([torch.zeros(cls, dim, dtype=like.dtype), c])
-            c = c[None]
+            c = c[None].to(like.device)
             self._codes[key] = c
         return c
 
