@@ -3,7 +3,8 @@
 # Each step is skipped when its output exists (delete it to redo). Usage:
 #
 #   scripts/train.sh venv       build the training venv (PyTorch from PyPI, pinned: training/requirements*.txt)
-#   scripts/train.sh data       render the training, validation and AED-sim crops
+#   scripts/train.sh data       render the training, validation, AED-sim and AED-sim-2 crops (AED-sim-2 checked
+#                               against its frozen hashes, training/results/aed_sim_2.json)
 #   scripts/train.sh train      train the shipped model (configs/$GAT_CONFIG.yaml, ~52 min on 2 cores)
 #   scripts/train.sh export     choose tau on the validation split, export to nodes/gat_segmenter/models/$GAT_MODEL,
 #                               then quantize
@@ -104,6 +105,9 @@ step_data() {
     gen "$domain" 10000 1 "$data/$domain"
     gen train 600 2 "$data/val"
     gen aed_sim 720 3 "$data/aed_sim"
+    # AED-sim-2, frozen: rendered again here, it must be the set its hashes in the repo name
+    gen aed_sim_2 720 2026 "$data/aed_sim_2"
+    gat check-frozen --data "$data/aed_sim_2" --frozen "$repo/training/results/aed_sim_2.json"
 }
 
 step_train() {

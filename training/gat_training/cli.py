@@ -20,6 +20,31 @@ def _generate(a) -> int:
     return 0
 
 
+def _freeze(a) -> int:
+    import json
+    from pathlib import Path
+
+    from .datagen.frozen import fingerprint
+
+    fp = fingerprint(a.data)
+    Path(a.out).write_text(json.dumps(fp, indent=0) + "\n")
+    log.info("%s: %d crops, sha256 %s -> %s", a.data, fp["count"], fp["sha256"], a.out)
+    return 0
+
+
+def _check_frozen(a) -> int:
+    from .datagen.dataset import DatasetError
+    from .datagen.frozen import check
+
+    try:
+        check(a.data, a.frozen)
+    except DatasetError as e:
+        log.error("%s", e)
+        return 1
+    log.info("%s: the frozen set of %s, crop for crop", a.data, a.frozen)
+    return 0
+
+
 def _train(a) -> int:
     from .train import train_from_config
 
@@ -99,7 +124,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m gat_training", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
 
-    g = sub.add_parser("generate", help="render simulated crops (datagen.domains: train, train_dr, aed_sim)")
+    g = sub.add_parser("generate", help="render simulated crops (datagen.domains: train, train_dr, train_dr2, aed_sim, aed_sim_2)")
     g.add_argument("--domain", choices=sorted(DOMAINS), required=True)
     g.add_argument("--count", type=int, required=True)
     g.add_argument("--seed", type=int, required=True)
@@ -107,6 +132,16 @@ def main(argv=None) -> int:
     g.add_argument("--workers", type=int, default=2)
     g.add_argument("--no-progress", action="store_true")
     g.set_defaults(fn=_generate)
+
+    z = sub.add_parser("freeze", help="write a crop folder's fingerprint (a frozen evaluation set's hashes)")
+    z.add_argument("--data", required=True)
+    z.add_argument("--out", required=True, help="the fingerprint JSON (training/results/<set>.json)")
+    z.set_defaults(fn=_freeze)
+
+    k = sub.add_parser("check-frozen", help="check that a crop folder is the frozen set its fingerprint names")
+    k.add_argument("--data", required=True)
+    k.add_argument("--frozen", required=True, help="the fingerprint JSON")
+    k.set_defaults(fn=_check_frozen)
 
     t = sub.add_parser("train", help="train a GAT variant from a YAML config")
     t.add_argument("--config", required=True)

@@ -242,7 +242,8 @@ def _handle_colour(variant: int, offset: int = 0):
 # or for a container (geoms, its Cavity) in the same coordinates.
 
 def _knife(v, s):
-    hl, bl, bw, ht = [(0.11, 0.12, 0.025, 0.025), (0.10, 0.10, 0.021, 0.025), (0.12, 0.14, 0.030, 0.027)][v]
+    hl, bl, bw, ht = [(0.11, 0.12, 0.025, 0.025), (0.10, 0.10, 0.021, 0.025), (0.12, 0.14, 0.030, 0.027),
+                      (0.105, 0.125, 0.027, 0.026)][v]
     hl, bl = hl * s, bl * s
     c = _handle_colour(v)
     return [
@@ -254,7 +255,7 @@ def _knife(v, s):
 
 
 def _fork(v, s):
-    hl, nl, tl, nt = [(0.11, 0.035, 0.04, 4), (0.10, 0.03, 0.035, 3), (0.12, 0.04, 0.045, 4)][v]
+    hl, nl, tl, nt = [(0.11, 0.035, 0.04, 4), (0.10, 0.03, 0.035, 3), (0.12, 0.04, 0.045, 4), (0.115, 0.032, 0.042, 5)][v]
     hl = hl * s
     c = _handle_colour(v, 1)
     g = [_handle(hl, 0.022, 0.025, c, 0.05),
@@ -267,7 +268,8 @@ def _fork(v, s):
 
 
 def _spoon(v, s):
-    hl, nl, br = [(0.11, 0.03, (0.03, 0.021)), (0.10, 0.025, (0.025, 0.018)), (0.12, 0.035, (0.035, 0.025))][v]
+    hl, nl, br = [(0.11, 0.03, (0.03, 0.021)), (0.10, 0.025, (0.025, 0.018)), (0.12, 0.035, (0.035, 0.025)),
+                  (0.105, 0.028, (0.032, 0.024))][v]
     hl = hl * s
     c = _handle_colour(v, 2)
     return [_handle(hl, 0.022, 0.025, c, 0.05),
@@ -276,7 +278,8 @@ def _spoon(v, s):
 
 
 def _ladle(v, s):
-    hl, nl, r, h = [(0.16, 0.05, 0.042, 0.035), (0.14, 0.04, 0.036, 0.03), (0.18, 0.05, 0.048, 0.04)][v]
+    hl, nl, r, h = [(0.16, 0.05, 0.042, 0.035), (0.14, 0.04, 0.036, 0.03), (0.18, 0.05, 0.048, 0.04),
+                    (0.15, 0.045, 0.040, 0.045)][v]
     hl = hl * s
     c = _handle_colour(v, 3)
     cx = nl + r
@@ -298,7 +301,8 @@ def _slick(geoms):
 
 
 def _spatula(v, s):
-    hl, nl, bl, bw = [(0.12, 0.04, 0.09, 0.07), (0.11, 0.035, 0.08, 0.06), (0.13, 0.045, 0.10, 0.08)][v]
+    hl, nl, bl, bw = [(0.12, 0.04, 0.09, 0.07), (0.11, 0.035, 0.08, 0.06), (0.13, 0.045, 0.10, 0.08),
+                      (0.115, 0.04, 0.085, 0.075)][v]
     hl = hl * s
     c = _handle_colour(v, 4)
     return _slick([_handle(hl, 0.022, 0.025, c, 0.05),
@@ -307,10 +311,11 @@ def _spatula(v, s):
 
 
 def _shovel(v, s):
-    hl, nl, bl, bw = [(0.12, 0.05, 0.12, 0.09), (0.11, 0.04, 0.10, 0.08), (0.13, 0.06, 0.13, 0.085)][v]
+    hl, nl, bl, bw = [(0.12, 0.05, 0.12, 0.09), (0.11, 0.04, 0.10, 0.08), (0.13, 0.06, 0.13, 0.085),
+                      (0.115, 0.045, 0.11, 0.095)][v]
     hl = hl * s
     c = _handle_colour(v, 5)
-    metal = [(0.20, 0.30, 0.20, 1.0), DARK_STEEL, (0.55, 0.15, 0.10, 1.0)][v]
+    metal = [(0.20, 0.30, 0.20, 1.0), DARK_STEEL, (0.55, 0.15, 0.10, 1.0), (0.15, 0.25, 0.45, 1.0)][v]
     return _slick([_handle(hl, 0.026, 0.028, c, 0.08),
                    _bar("support", nl, 0.014, 0.006, 0.0, metal, 0.02),
                    _bar("support", bl, bw, 0.003, nl, metal, 0.06),
@@ -319,7 +324,8 @@ def _shovel(v, s):
 
 
 def _trowel(v, s):
-    hl, nl, bl, bw = [(0.11, 0.05, 0.07, 0.07), (0.10, 0.045, 0.06, 0.06), (0.12, 0.05, 0.08, 0.08)][v]
+    hl, nl, bl, bw = [(0.11, 0.05, 0.07, 0.07), (0.10, 0.045, 0.06, 0.06), (0.12, 0.05, 0.08, 0.08),
+                      (0.105, 0.048, 0.075, 0.065)][v]
     hl = hl * s
     c = _handle_colour(v, 0)
     side = bw / (2 * math.sqrt(2)) * 1.0
@@ -332,7 +338,7 @@ def _trowel(v, s):
 
 
 def _screwdriver(v, s):
-    hl, sl, r = [(0.10, 0.10, 0.003), (0.09, 0.08, 0.0025), (0.11, 0.12, 0.0035)][v]
+    hl, sl, r = [(0.10, 0.10, 0.003), (0.09, 0.08, 0.0025), (0.11, 0.12, 0.0035), (0.095, 0.11, 0.003)][v]
     hl, sl = hl * s, sl * s
     c = _handle_colour(v, 2)
     h = 0.026
@@ -343,7 +349,7 @@ def _screwdriver(v, s):
 
 def _hammer(v, s):
     hl, hw, head_len, head_h, head_m = [(0.24, 0.024, 0.11, 0.032, 0.25), (0.21, 0.024, 0.09, 0.03, 0.2),
-                                        (0.27, 0.026, 0.12, 0.034, 0.3)][v]
+                                        (0.27, 0.026, 0.12, 0.034, 0.3), (0.23, 0.025, 0.10, 0.036, 0.28)][v]
     hl = hl * s
     c = _handle_colour(v, 1)
     return [_handle(hl, hw, 0.027, c, 0.10),
@@ -354,7 +360,7 @@ def _hammer(v, s):
 
 
 def _scissors(v, s):
-    hl, bl, hw = [(0.07, 0.09, 0.018), (0.06, 0.08, 0.016), (0.075, 0.11, 0.02)][v]
+    hl, bl, hw = [(0.07, 0.09, 0.018), (0.06, 0.08, 0.016), (0.075, 0.11, 0.02), (0.065, 0.10, 0.017)][v]
     bl = bl * s
     c = _handle_colour(v, 3)
     gap = 0.006
@@ -367,9 +373,9 @@ def _scissors(v, s):
 
 
 def _pan(v, s):
-    r, h, hl = [(0.10, 0.035, 0.15), (0.085, 0.03, 0.13), (0.12, 0.04, 0.16)][v]
+    r, h, hl = [(0.10, 0.035, 0.15), (0.085, 0.03, 0.13), (0.12, 0.04, 0.16), (0.095, 0.033, 0.14)][v]
     c = _handle_colour(v, 0)
-    metal = [(0.20, 0.20, 0.22, 1.0), (0.60, 0.35, 0.20, 1.0), STEEL][v]
+    metal = [(0.20, 0.20, 0.22, 1.0), (0.60, 0.35, 0.20, 1.0), STEEL, (0.15, 0.12, 0.10, 1.0)][v]
     g = [_cyl("contain", r - 0.003, 0.002, (0.0, 0.0, 0.002), metal, 0.12)]
     g += _ring("contain", r, 0.004, 0.0, h, 20, metal, 0.10)
     # the handle leaves the rim at mid-height, raised above the table: easy to close fingers around
@@ -378,9 +384,9 @@ def _pan(v, s):
 
 
 def _cup(v, s):
-    r, h = [(0.040, 0.090), (0.036, 0.080), (0.044, 0.100)][v]
+    r, h = [(0.040, 0.090), (0.036, 0.080), (0.044, 0.100), (0.038, 0.085)][v]
     h = h * s
-    col = [(0.95, 0.95, 0.92, 1.0), (0.20, 0.45, 0.75, 1.0), (0.85, 0.30, 0.20, 1.0)][v]
+    col = [(0.95, 0.95, 0.92, 1.0), (0.20, 0.45, 0.75, 1.0), (0.85, 0.30, 0.20, 1.0), (0.30, 0.65, 0.40, 1.0)][v]
     g = [_cyl("contain", r - 0.003, 0.003, (0.0, 0.0, 0.003), col, 0.05)]
     g += _ring("contain", r, 0.005, 0.0, h, 14, col, 0.12)
     # the handle: a loop on +x, 12 mm thick, its bottom above the table
@@ -497,7 +503,13 @@ class TypeInfo:
 _TYPES: dict[str, TypeInfo] = {}
 
 
-def _reg(name, category, builder, description, n_variants=3, kinematic=False):
+# Tools have a fourth variant (3) that no training set and no model choice uses: AED-sim-2's
+# (training/gat_training/datagen/domains.py).
+TOOL_VARIANTS = 4
+
+
+def _reg(name, category, builder, description, n_variants=None, kinematic=False):
+    n_variants = n_variants or (TOOL_VARIANTS if category == "tool" else 3)
     aff = TOOL_AFFORDANCE.get(name) if category == "tool" else None
     _TYPES[name] = TypeInfo(name, category, aff, n_variants, builder, description, kinematic)
 

@@ -66,7 +66,8 @@ def test_every_variant_builds_and_rests_on_its_footprint(obj_type, urdf_path):
             else:
                 assert parts == [info.category]
     # all variants side by side in one model: it compiles and the names encode instance and part
-    objs = [{"id": f"{obj_type}_{v}", "type": obj_type, "variant": v, "xyz": [0.35 + 0.0 * v, -0.4 + 0.4 * v, 0.0]}
+    spread = 0.9 / max(1, info.n_variants - 1)  # along y, over the table
+    objs = [{"id": f"{obj_type}_{v}", "type": obj_type, "variant": v, "xyz": [0.35, -0.45 + spread * v, 0.0]}
             for v in range(info.n_variants)]
     sc = parse_scene({"objects": objs})
     bm = mb.build_model(urdf_path, sc.objects)

@@ -1,4 +1,5 @@
-"""The two rendering domains: ``train`` and ``aed_sim`` (the held-out, cross-domain evaluation set).
+"""The rendering domains: ``train`` (and its wider ``train_dr``, ``train_dr2``), ``aed_sim`` (the
+held-out, cross-domain evaluation set) and ``aed_sim_2`` (a second one, frozen; below).
 
 AED-sim differs from training on purpose, in the spirit of the paper's cross-domain AED:
 - objects: only variant 2 of each of the 12 tools (training sees variants 0 and 1 only), and
@@ -45,6 +46,7 @@ class Domain:
     views_per_scene: int
     render_size: int = 256
     min_native_px: int = 40
+    light_scheme: str = "random"  # "random" lights, or "warm_cool": a warm key light and cool fills
     extra: dict = field(default_factory=dict)
 
 
@@ -112,7 +114,39 @@ TRAIN_DR2 = dataclasses.replace(
     table_textures=TRAIN_DR.table_textures + _DR2,
 )
 
-DOMAINS = {d.name: d for d in (TRAIN, TRAIN_DR, TRAIN_DR2, AED_SIM)}
+# AED-sim-2: a second held-out set, made once and frozen (its hashes: training/results/aed_sim_2.json),
+# evaluated only at the end of a piece of work and never used to choose a model, tau or an
+# augmentation. Everything it renders is new to training and to AED-sim alike:
+# - objects: variant 3 of each tool, which no other domain renders, and instance seeds 4M-5M;
+# - textures: dots, hexagons, waves and plaid, on objects and tables (none of the other domains');
+# - colours: the "earth" palette (browns, ochres, olives, slate; brass and copper metals);
+# - lighting: a warm key light low over the table and cool fills from the other side, shadows on
+#   most views ("warm_cool");
+# - camera: 0.55-1.0 m, between the two, elevation 30-85 degrees; more clutter.
+AED_SIM_2 = Domain(
+    name="aed_sim_2",
+    variants=(3,),
+    instance_seed_range=(4_000_000, 5_000_000),
+    object_textures=("flat", "dots", "hexagons", "waves", "plaid"),
+    table_textures=("dots", "hexagons", "waves", "plaid"),
+    palette="earth",
+    p_library_colours=0.2,
+    p_metal_functional=0.5,
+    light_tint=0.1,
+    light_intensity=(0.3, 0.9),
+    headlight=(0.1, 0.35),
+    p_shadows=0.7,
+    distance=(0.55, 1.0),
+    elevation_deg=(30.0, 85.0),
+    margin=(0.08, 0.3),
+    centre_jitter=0.12,
+    n_clutter=(2, 6),
+    p_occluder=0.35,
+    views_per_scene=4,
+    light_scheme="warm_cool",
+)
+
+DOMAINS = {d.name: d for d in (TRAIN, TRAIN_DR, TRAIN_DR2, AED_SIM, AED_SIM_2)}
 
 
 def get_domain(name: str) -> Domain:

@@ -249,6 +249,33 @@ class SceneRenderer:
     def _lights(self, rng: np.random.Generator) -> bool:
         d, m = self.scene.domain, self.scene.model
         shadows = bool(rng.random() < d.p_shadows)
+        if d.light_scheme == "warm_cool":
+            self._warm_key_cool_fill(rng, shadows)
+        else:
+            self._random_lights(rng, shadows)
+        h = rng.uniform(*d.headlight)
+        m.vis.headlight.ambient[:] = h * 0.6
+        m.vis.headlight.diffuse[:] = h
+        m.vis.headlight.specular[:] = 0.05
+        return shadows
+
+    def _warm_key_cool_fill(self, rng: np.random.Generator, shadows: bool) -> None:
+        """AED-sim-2's lighting: a warm key light low over the table (tungsten, 15-35 degrees up)
+        and cool fill lights from the other side (daylight through a window)."""
+        d, m = self.scene.domain, self.scene.model
+        key_az = rng.uniform(-math.pi, math.pi)
+        for k in range(m.nlight):
+            az = key_az if k == 0 else key_az + math.pi + rng.uniform(-0.8, 0.8)
+            el = math.radians(rng.uniform(15, 35) if k == 0 else rng.uniform(40, 80))
+            m.light_dir[k] = -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+            inten = rng.uniform(*d.light_intensity) * (1.0 if k == 0 else rng.uniform(0.2, 0.5))
+            tint = np.array([1.0, 0.78, 0.5]) if k == 0 else np.array([0.65, 0.8, 1.0])
+            m.light_diffuse[k] = np.clip(inten * tint * (1.0 + rng.uniform(-d.light_tint, d.light_tint, 3)), 0, 1.5)
+            m.light_specular[k] = rng.uniform(0.1, 0.4)
+            m.light_castshadow[k] = shadows and k == 0
+
+    def _random_lights(self, rng: np.random.Generator, shadows: bool) -> None:
+        d, m = self.scene.domain, self.scene.model
         for k in range(m.nlight):
             az, el = rng.uniform(-math.pi, math.pi), rng.uniform(math.radians(35), math.radians(88))
             m.light_dir[k] = -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
@@ -257,11 +284,6 @@ class SceneRenderer:
             m.light_diffuse[k] = np.clip(inten * tint, 0, 1.5)
             m.light_specular[k] = rng.uniform(0.0, 0.3)
             m.light_castshadow[k] = shadows and k == 0
-        h = rng.uniform(*d.headlight)
-        m.vis.headlight.ambient[:] = h * 0.6
-        m.vis.headlight.diffuse[:] = h
-        m.vis.headlight.specular[:] = 0.05
-        return shadows
 
     def _camera(self, rng: np.random.Generator) -> dict:
         sc, d, m = self.scene, self.scene.domain, self.scene.model

@@ -6,7 +6,8 @@ import colorsys
 import numpy as np
 
 TEXTURE_KINDS = ("flat", "gradient", "checker", "wood", "noise", "speckle", "edge", "cross", "stripes",
-                 "camo", "voronoi", "marble", "grain", "rings", "blotches", "scratches", "diamonds", "plasma")
+                 "camo", "voronoi", "marble", "grain", "rings", "blotches", "scratches", "diamonds", "plasma",
+                 "dots", "hexagons", "waves", "plaid")
 
 
 def hsv(h: float, s: float, v: float) -> np.ndarray:
@@ -24,6 +25,13 @@ def sample_colour(rng: np.random.Generator, palette: str) -> np.ndarray:
         if k < 0.8:  # pastel
             return hsv(rng.random(), rng.uniform(0.15, 0.4), rng.uniform(0.85, 1.0))
         return hsv(rng.random(), rng.uniform(0.0, 0.3), rng.uniform(0.05, 0.3))  # near black
+    if palette == "earth":  # AED-sim-2's: muted earth tones, olives and slate blues
+        k = rng.random()
+        if k < 0.5:  # browns, ochres, terracotta
+            return hsv(rng.uniform(0.02, 0.12), rng.uniform(0.35, 0.7), rng.uniform(0.25, 0.75))
+        if k < 0.75:  # olives and moss
+            return hsv(rng.uniform(0.15, 0.28), rng.uniform(0.3, 0.6), rng.uniform(0.25, 0.6))
+        return hsv(rng.uniform(0.55, 0.65), rng.uniform(0.2, 0.45), rng.uniform(0.3, 0.65))  # slate
     raise ValueError(f"unknown palette {palette!r}")
 
 
@@ -31,6 +39,8 @@ def sample_metal(rng: np.random.Generator, palette: str) -> np.ndarray:
     if palette == "train":
         v = rng.uniform(0.45, 0.85)
         return np.clip(v + rng.uniform(-0.04, 0.04, 3), 0, 1)
+    if palette == "earth":  # brass, copper and bronze
+        return np.clip(rng.uniform(0.35, 0.8) * np.array([1.0, rng.uniform(0.6, 0.85), rng.uniform(0.3, 0.55)]), 0, 1)
     v = rng.uniform(0.25, 0.95)  # darker and brighter metals, warmer or colder tints
     return np.clip(v * (1 + rng.uniform(-0.12, 0.12, 3)), 0, 1)
 
@@ -123,6 +133,27 @@ def make_texture(kind: str, rng: np.random.Generator, c1: np.ndarray, c2: np.nda
         t = sum(np.sin(2 * np.pi * (rng.uniform(1, 6) * (np.cos(a) * xx + np.sin(a) * yy)) + rng.uniform(0, 6.3))
                 for a in rng.uniform(0, np.pi, 3))
         t = 1 / (1 + np.exp(-t * rng.uniform(1, 4)))
+    # AED-sim-2's kinds: none of training's or AED-sim's
+    elif kind == "dots":  # a regular grid of round dots (polka)
+        k, r = rng.uniform(3, 10), rng.uniform(0.15, 0.4)
+        fx, fy = (xx * k) % 1.0 - 0.5, (yy * k) % 1.0 - 0.5
+        t = (np.hypot(fx, fy) < r).astype(float)
+    elif kind == "hexagons":  # hexagonal tiles with dark grout
+        k = rng.uniform(3, 9)
+        q, r = xx * k * 2 / 3, (-xx * k / 3 + yy * k / np.sqrt(3))
+        cube = np.stack([q, r, -q - r])
+        rounded = np.round(cube)
+        frac = np.abs(cube - rounded)
+        t = (frac.max(axis=0) < rng.uniform(0.3, 0.42)).astype(float)
+    elif kind == "waves":  # smooth sinusoidal bands, bent along the other axis
+        a = rng.uniform(0, np.pi)
+        u, v = np.cos(a) * xx + np.sin(a) * yy, -np.sin(a) * xx + np.cos(a) * yy
+        t = 0.5 + 0.5 * np.sin(2 * np.pi * (rng.uniform(3, 9) * u + rng.uniform(0.1, 0.4) * np.sin(2 * np.pi * 2 * v)))
+    elif kind == "plaid":  # crossing bands of two widths, mixed where they cross
+        k1, k2 = rng.uniform(2, 6), rng.uniform(6, 14)
+        t = 0.5 * ((xx * k1) % 1.0 < 0.3) + 0.3 * ((yy * k1) % 1.0 < 0.3) + 0.2 * ((xx * k2) % 1.0 < 0.2)
+        t = t + 0.2 * ((yy * k2) % 1.0 < 0.2)
+        t = np.clip(t, 0, 1).astype(float)
     else:
         raise ValueError(f"unknown texture kind {kind!r}")
     rgb = c1[None, None, :] * (1 - t[..., None]) + c2[None, None, :] * t[..., None]
