@@ -19,7 +19,7 @@ from cell_harness import ProcessOutput, RosClient
 
 REPO = Path(__file__).resolve().parents[2]
 SCENE = REPO / "tests" / "data" / "scenes" / "pick_block"
-# knife_cake_clutter through the rgbd sensor model (tests/bags/make_scene_bag.sh, the default camera)
+# knife_cake_clutter through the rgbd sensor model (tests/bags/make_scene_bag.sh, AFFGRASP_CAMERA_MODEL=rgbd)
 RGBD_SCENE = REPO / "tests" / "data" / "scenes" / "knife_cake_clutter_rgbd"
 
 # Large images from RustDDS need bigger Fast DDS socket buffers on the rclpy side.

@@ -7,7 +7,7 @@
 # The kept bags: pick_block (3 s, the interop tests) and knife_cake_clutter (1 s, settle 2 s, the
 # replay determinism test and the latency benchmark), recorded with AFFGRASP_CAMERA_MODEL=ideal (the
 # default of replay_perception.yaml's camera_model); knife_cake_clutter_rgbd (1 s, settle 2 s, into
-# that OUT_DIR) with the launch files' default camera, rgbd, for the replay test with it.
+# that OUT_DIR) with AFFGRASP_CAMERA_MODEL=rgbd, for the replay test with the sensor model.
 # DDS stays on loopback: everything runs inside scripts/netns.sh.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"

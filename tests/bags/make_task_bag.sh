@@ -5,9 +5,8 @@
 # markers, the chosen grasp, the task and the status; zstd-compressed chunks. Run from anywhere
 # after `source scripts/setup.sh` and `cargo build`:
 #   tests/bags/make_task_bag.sh [TASK ("cut cake")] [SCENE (knife_cake)] [RATE (2.0)] [OUT_DIR]
-# The kept bag: cut_cake (docs/foxglove), recorded with AFFGRASP_CAMERA_MODEL=ideal (the launch
-# files' default is rgbd). DDS stays on loopback: everything runs inside
-# scripts/netns.sh.
+# The kept bag: cut_cake (docs/foxglove), with the default camera (ideal). DDS stays on loopback:
+# everything runs inside scripts/netns.sh.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 task="${1:-cut cake}"

@@ -6,7 +6,7 @@ two launches. The same recorded frame gives the same detections, the same choice
 grasps, bit for bit, in every run of either launch.
 
 The same runs on tests/data/scenes/knife_cake_clutter_rgbd, the scene through the rgbd sensor
-model (the launch files' default camera: noise, holes, 16UC1 depth, 3 mm off the URDF).
+model (AFFGRASP_CAMERA_MODEL=rgbd: noise, holes, 16UC1 depth, 3 mm off the URDF).
 
 The recorded frames themselves are not all identical: resting objects still move by a fraction
 of a millimetre in the physics, a depth pixel on an object's edge flips between frames, and the
@@ -34,7 +34,7 @@ from conftest import REPO
 
 SCENES = REPO / "tests" / "data" / "scenes"
 BAG = SCENES / "knife_cake_clutter"
-# the same scene through the launch files' default camera, the rgbd sensor (3 mm off, not told)
+# the same scene through the rgbd sensor model (3 mm off, not told)
 RGBD_BAG = SCENES / "knife_cake_clutter_rgbd"
 
 
