@@ -7,13 +7,13 @@ arguments:
   scene: {default: "$(dirname)/scenes/pick_block.yaml", description: "scene YAML for the sim bridge (objects, target)"}
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
   rate: {default: "15.0", description: "camera rate, Hz (a float: 10.0, not 10)"}
-  camera_model: {default: "$(env AFFGRASP_CAMERA_MODEL ideal)", description: "rgbd: what a real RGB-D camera delivers (noise, holes, exposure; depth 16UC1 mm; docs/camera.md); ideal: the bare renders (depth 32FC1 m)"}
+  camera_model: {default: "$(env AFFGRASP_CAMERA_MODEL ideal)", description: "ideal: the bare renders (depth 32FC1 m); rgbd: what a real RGB-D camera delivers (noise, holes, exposure; depth 16UC1 mm; docs/camera.md)"}
   camera_extrinsic_error: {default: "[0.003, -0.002, 0.002, 0.004, -0.003, 0.002]", description: "with camera_model rgbd: where the camera really is in the optical frame the URDF gives, [x y z m, roll pitch yaw rad]; the cell is not told"}
   real_time_factor: {default: "1.0", description: "sim time per wall time (a float; 0.0: as fast as the simulator can)"}
   sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19): the simulated world yields the cores to the cell's nodes"}
   sim_idle: {default: "true", description: "run the simulator under SCHED_IDLE: it gets a core only when the cell's nodes leave it idle"}
   object_choice: {default: "gat", description: "who chooses the object to use: gat (the GAT's affordance score) or classifier (the detector's classifier alone: a baseline)"}
-  camera_pose: {default: "$(env AFFGRASP_CAMERA_POSE urdf)", description: "whose camera pose the executor's scene uses: calibrated (camera_calibrator's, which perception.yaml runs), or urdf"}
+  camera_pose: {default: "$(env AFFGRASP_CAMERA_POSE urdf)", description: "whose camera pose the executor's scene uses: urdf, or calibrated (camera_calibrator's, which perception.yaml runs)"}
   exact_task_parsing: {default: "false", description: "the executor reads tasks by the exact parser alone, without the sentence encoder (less memory; unknown phrasings are refused)"}
 nodes:
   - name: sim_bridge

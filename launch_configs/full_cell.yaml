@@ -6,7 +6,7 @@ arguments:
   scene: {default: "$(dirname)/scenes/knife_cake.yaml", description: "scene YAML for the sim bridge"}
   seed: {default: "0", description: "scene jitter seed; 0 keeps the scene file's own seed"}
   rate: {default: "15.0", description: "camera rate, Hz (a float; cell_sim.yaml)"}
-  camera_model: {default: "$(env AFFGRASP_CAMERA_MODEL ideal)", description: "rgbd: a real RGB-D camera's noise, holes and 16UC1 depth; ideal: the bare renders (cell_sim.yaml)"}
+  camera_model: {default: "$(env AFFGRASP_CAMERA_MODEL ideal)", description: "ideal: the bare renders; rgbd: a real RGB-D camera's noise, holes and 16UC1 depth (cell_sim.yaml)"}
   real_time_factor: {default: "1.0", description: "sim time per wall time (a float; 0.0: as fast as it can; cell_sim.yaml)"}
   sim_nice: {default: "19", description: "CPU niceness of the simulator (0-19; cell_sim.yaml)"}
   sim_idle: {default: "true", description: "run the simulator under SCHED_IDLE (cell_sim.yaml)"}
@@ -21,7 +21,7 @@ arguments:
   gat_skip_non_tools: {default: "true", description: "no GAT crop for a candidate the classifier surely names as no tool (perception.yaml)"}
   object_choice: {default: "gat", description: "who chooses the object: gat, or classifier (cell_sim.yaml)"}
   exact_task_parsing: {default: "false", description: "tasks read by the exact parser alone, no sentence encoder (cell_sim.yaml)"}
-  camera_pose: {default: "$(env AFFGRASP_CAMERA_POSE urdf)", description: "whose camera pose every node uses: calibrated (camera_calibrator's; perception.yaml), or urdf"}
+  camera_pose: {default: "$(env AFFGRASP_CAMERA_POSE urdf)", description: "whose camera pose every node uses: urdf, or calibrated (camera_calibrator's; perception.yaml)"}
 include:
   - file: "$(dirname)/cell_sim.yaml"
     arguments: {scene: "$(arg scene)", seed: "$(arg seed)", rate: "$(arg rate)", real_time_factor: "$(arg real_time_factor)",

@@ -8,8 +8,8 @@
 # each result to anyone who listens.
 description: Perception, detection to grasp candidates.
 arguments:
-  camera_model: {default: "$(env AFFGRASP_CAMERA_MODEL ideal)", description: "the depth the detector gets: rgbd (a real RGB-D camera's; docs/camera.md) or ideal (a simulator's exact renders)"}
-  camera_pose: {default: "$(env AFFGRASP_CAMERA_POSE urdf)", description: "whose camera pose the nodes use: calibrated (camera_calibrator's, found from the table and the arm in view) or urdf (the URDF's mount as it is; the calibrator still runs and logs what it finds)"}
+  camera_model: {default: "$(env AFFGRASP_CAMERA_MODEL ideal)", description: "the depth the detector gets: ideal (a simulator's exact renders) or rgbd (a real RGB-D camera's; docs/camera.md)"}
+  camera_pose: {default: "$(env AFFGRASP_CAMERA_POSE urdf)", description: "whose camera pose the nodes use: urdf (the URDF's mount as it is) or calibrated (camera_calibrator's, found from the table and the arm in view; it runs and logs what it finds either way)"}
   sim_time: {default: "true", description: "follow the sim bridge's /clock (false with a real camera)"}
   urdf: {default: "$(dirname)/../urdf/affgrasp_arm.urdf", description: "the robot description (camera pose, gripper geometry)"}
   target_model: {default: "$(dirname)/../nodes/detector/models/target_classifier", description: "the detector's target classifier (ONNX + metadata.json)"}
