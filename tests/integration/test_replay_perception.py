@@ -125,8 +125,9 @@ def test_replayed_scene_gives_the_same_grasps_for_the_same_frame(launch, tmp_pat
     tolerance = 1e-3
     if camera_model == "rgbd":
         fx = camera_fx(bag)
+        camera = urdf_camera()
         tolerance = 3 * RgbdSensor(fx, np.random.default_rng(0)).depth_sigma(
-            max(np.linalg.norm(b - urdf_camera()) for b in best))
+            max(np.linalg.norm(b - camera) for b in best))
     for r in runs:
         labels = {d["id"]: d["label"] for d in r["detections"]}
         assert labels[r["chosen"]["object_id"]] == "knife", (labels, r["chosen"])

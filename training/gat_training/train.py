@@ -194,7 +194,7 @@ def _train(cfg, out, train_data, val_data, threads, progress, ranks: Ranks) -> P
     opt = torch.optim.AdamW([{"params": decay, "weight_decay": tc.weight_decay},
                              {"params": no_decay, "weight_decay": 0.0}], lr=tc.lr)
     loss_fn = SegLoss(tc.loss, tc.focal_weight, tc.dice_weight, tc.focal_alpha, tc.focal_gamma,
-                      across=ranks.sum if ranks.distributed else None)
+                      across=ranks.sum)
     bg_channel = mc.head == "linear_bg"
     n_train = len(train_data) if tc.train_count is None else min(tc.train_count, len(train_data))
     total = tc.iters
