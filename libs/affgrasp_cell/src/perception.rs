@@ -78,9 +78,27 @@ pub struct PerceptionError {
     /// "detect", "segment" or "choose grasp": the stage names of `/affgrasp/status`.
     pub stage: &'static str,
     pub reason: String,
-    /// The task cannot be done in this scene (a named tool is not there), as opposed to a stage
-    /// that failed.
-    pub refused: bool,
+    pub kind: FailureKind,
+}
+
+/// How a perception stage ended without its result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FailureKind {
+    /// The task cannot be done in this scene (a named tool is not there).
+    Refused,
+    /// The service answered with a failure on the camera frame it read (no target found, no
+    /// object affords the verb, too few points of the part to grasp): a newer frame, with its own
+    /// noise, may give a result.
+    Failed,
+    /// The service gave no answer (its node gone or hung) or the call failed.
+    Lost,
+}
+
+impl PerceptionError {
+    /// Whether the chain may succeed on a newer camera frame.
+    pub fn worth_another_look(&self) -> bool {
+        self.kind == FailureKind::Failed
+    }
 }
 
 /// Why no candidate is left for the segmenter: the task cannot be done in this scene.
@@ -231,12 +249,17 @@ impl PerceptionClients {
         let fail = |stage, reason: String| PerceptionError {
             stage,
             reason,
-            refused: false,
+            kind: FailureKind::Failed,
+        };
+        let lost = |stage, reason: String| PerceptionError {
+            stage,
+            reason,
+            kind: FailureKind::Lost,
         };
         let refuse = |e: ChoiceError| PerceptionError {
             stage: "segment",
             reason: e.to_string(),
-            refused: true,
+            kind: FailureKind::Refused,
         };
         let mut times = StageTimes::default();
 
@@ -246,7 +269,7 @@ impl PerceptionClients {
         };
         let r = call::<DetectObjects>(&self.detect, req, self.timeout)
             .await
-            .map_err(|e| fail("detect", format!("the detector ({}): {e}", self.names[0])))?;
+            .map_err(|e| lost("detect", format!("the detector ({}): {e}", self.names[0])))?;
         times.detect = t.elapsed();
         if !r.success {
             return Err(fail("detect", r.message));
@@ -287,7 +310,7 @@ impl PerceptionClients {
         };
         let r = call::<SegmentAffordances>(&self.segment, req, self.timeout)
             .await
-            .map_err(|e| fail("segment", format!("the segmenter ({}): {e}", self.names[1])))?;
+            .map_err(|e| lost("segment", format!("the segmenter ({}): {e}", self.names[1])))?;
         times.segment = t.elapsed();
         if !r.success {
             return Err(fail("segment", r.message));
@@ -304,7 +327,7 @@ impl PerceptionClients {
         let r = call::<ProposeGrasps>(&self.grasps, req, self.timeout)
             .await
             .map_err(|e| {
-                fail(
+                lost(
                     "choose grasp",
                     format!("the grasp proposer ({}): {e}", self.names[2]),
                 )

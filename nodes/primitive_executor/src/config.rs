@@ -37,9 +37,14 @@ fn d_lift() -> f64 {
 }
 /// The most tries of a grasp a task makes.
 pub const MAX_GRASP_TRIES: u32 = 10;
+/// The most looks at the scene a task's perception takes.
+pub const MAX_PERCEPTION_LOOKS: u32 = 5;
 
 fn d_grasp_tries() -> u32 {
     3
+}
+fn d_perception_looks() -> u32 {
+    2
 }
 fn d_hold() -> f64 {
     2.0
@@ -133,6 +138,12 @@ pub struct Config {
     /// off, and the scene is perceived and grasped again, up to this many times in all.
     #[serde(default = "d_grasp_tries")]
     pub grasp_tries: u32,
+    /// Looks at the scene for one perception: a stage that answers with a failure on one camera
+    /// frame (no target found, no object affording the verb, a part with too few points to grasp)
+    /// runs again on a newer frame, up to this many in all. Refusals and lost services end the
+    /// task at once.
+    #[serde(default = "d_perception_looks")]
+    pub perception_looks: u32,
     /// Opening before a grasp, m (between the fingers).
     #[serde(default = "d_open")]
     pub gripper_open_width: f64,
@@ -238,6 +249,12 @@ impl Validate for Config {
                 self.grasp_tries
             ));
         }
+        if !(1..=MAX_PERCEPTION_LOOKS).contains(&self.perception_looks) {
+            return Err(format!(
+                "`perception_looks` must be 1 to {MAX_PERCEPTION_LOOKS}, got {}",
+                self.perception_looks
+            ));
+        }
         if self.acceleration_limit < self.acceleration {
             return Err(format!(
                 "`acceleration_limit` ({}) must be at least `acceleration` ({})",
@@ -331,6 +348,8 @@ mod tests {
             ("cell_max", "[0.5, 0.5, 0.5]"),
             ("grasp_tries", "0"),
             ("grasp_tries", "11"),
+            ("perception_looks", "0"),
+            ("perception_looks", "6"),
         ] {
             let e = load(&[(key, value)]).unwrap_err();
             let name = key.split('_').next().unwrap();

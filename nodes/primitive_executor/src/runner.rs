@@ -14,7 +14,9 @@
 use std::future::Future;
 use std::time::{Duration, Instant};
 
-use affgrasp_cell::perception::{Milestone, Perceived, PerceptionError, PerceptionQuery};
+use affgrasp_cell::perception::{
+    FailureKind, Milestone, Perceived, PerceptionError, PerceptionQuery,
+};
 use affgrasp_core::robot::JointLimits;
 use affgrasp_core::task::{Affordance, Task};
 use affgrasp_text::TaskReader;
@@ -578,36 +580,27 @@ where
         params: &PrimitiveParams,
     ) -> Option<TaskPlan> {
         let kind = GoalKind::Task;
-        let affordance = query.affordance;
-        let status = &self.status;
-        let perceived = self
-            .perception
-            .perceive(query, |m| match m {
-                Milestone::Detected { target, others } => status.say(
-                    kind,
-                    Stage::Detected,
-                    GoalState::Done,
-                    &format!("target {} and {others} other objects", target.id),
-                ),
-                Milestone::Segmented { chosen } => status.say(
-                    kind,
-                    Stage::Segmented,
-                    GoalState::Done,
-                    &format!(
-                        "{} affords {affordance} (score {:.2})",
-                        chosen.object_id, chosen.score
-                    ),
-                ),
-            })
-            .await;
+        let looks = self.planner.config.perception_looks;
+        let mut look = 1;
+        let perceived = loop {
+            match self.perceive_once(query).await {
+                Err(e) if e.worth_another_look() && look < looks => {
+                    look += 1;
+                    let next = format!("look {look} of {looks}");
+                    let why = format!("{next} after {}: {}", e.stage, e.reason);
+                    self.say(kind, Stage::Retry, GoalState::Running, &why);
+                    self.say(kind, Stage::Retry, GoalState::Done, &next);
+                }
+                other => break other,
+            }
+        };
         let perceived = match perceived {
             Ok(p) => p,
             Err(e) => {
                 let stage = Stage::from_name(e.stage).unwrap_or(Stage::Detect);
-                let state = if e.refused {
-                    GoalState::Refused
-                } else {
-                    GoalState::Failed
+                let state = match e.kind {
+                    FailureKind::Refused => GoalState::Refused,
+                    FailureKind::Failed | FailureKind::Lost => GoalState::Failed,
                 };
                 self.say(kind, stage, state, &e.reason);
                 return None;
@@ -656,6 +649,36 @@ where
         );
         self.say(kind, Stage::GraspChosen, GoalState::Done, &detail);
         Some(plan)
+    }
+
+    /// One look: detects, segments and proposes grasps on the perception nodes' newest frames,
+    /// each milestone reported.
+    async fn perceive_once(
+        &self,
+        query: PerceptionQuery<'_>,
+    ) -> Result<Perceived, PerceptionError> {
+        let kind = GoalKind::Task;
+        let affordance = query.affordance;
+        let status = &self.status;
+        self.perception
+            .perceive(query, |m| match m {
+                Milestone::Detected { target, others } => status.say(
+                    kind,
+                    Stage::Detected,
+                    GoalState::Done,
+                    &format!("target {} and {others} other objects", target.id),
+                ),
+                Milestone::Segmented { chosen } => status.say(
+                    kind,
+                    Stage::Segmented,
+                    GoalState::Done,
+                    &format!(
+                        "{} affords {affordance} (score {:.2})",
+                        chosen.object_id, chosen.score
+                    ),
+                ),
+            })
+            .await
     }
 
     /// The collision model of the scene perception saw, with the arm at `q_now`, the chosen

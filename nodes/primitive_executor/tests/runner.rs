@@ -7,7 +7,7 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use affgrasp_cell::perception::{
-    Milestone, Perceived, PerceptionError, PerceptionQuery, StageTimes,
+    FailureKind, Milestone, Perceived, PerceptionError, PerceptionQuery, StageTimes,
 };
 use affgrasp_wire::affgrasp::{
     AffordanceSegmentation, GraspCandidate, GraspCandidateArray, ObjectDetection,
@@ -203,10 +203,11 @@ impl Arm for KinematicArm {
     }
 }
 
-/// Perception with a canned answer; counts its calls and keeps what each asked for: target,
-/// named tool, handover.
+/// Perception with a canned answer (after `first`, the first call's failure, where set); counts
+/// its calls and keeps what each asked for: target, named tool, handover.
 struct CannedPerception {
     answer: Result<Perceived, PerceptionError>,
+    first: Mutex<Option<PerceptionError>>,
     calls: AtomicUsize,
     queries: Mutex<Vec<(String, Option<String>, bool)>>,
 }
@@ -226,6 +227,9 @@ impl Perception for CannedPerception {
             query.tool.map(String::from),
             query.handover,
         ));
+        if let Some(e) = self.first.lock().unwrap().take() {
+            return Err(e);
+        }
         let p = self.answer.clone()?;
         on_milestone(Milestone::Detected {
             target: &p.target,
@@ -333,6 +337,7 @@ type TestRunner = Runner<KinematicArm, CannedPerception, Recorded>;
 fn runner(arm: KinematicArm, answer: Result<Perceived, PerceptionError>) -> TestRunner {
     let perception = CannedPerception {
         answer,
+        first: Mutex::default(),
         calls: AtomicUsize::new(0),
         queries: Mutex::default(),
     };
@@ -475,7 +480,7 @@ fn a_tool_the_task_names_is_asked_of_perception_and_its_absence_refuses_the_task
     let err = PerceptionError {
         stage: "segment",
         reason: "the task names `scissors`, and there is none in view (seen: knife)".into(),
-        refused: true,
+        kind: FailureKind::Refused,
     };
     let mut r = runner(KinematicArm::new(Some(0.01)), Err(err.clone()));
     run(&mut r, Goal::Task("cut the cake with the scissors".into()));
@@ -485,19 +490,34 @@ fn a_tool_the_task_names_is_asked_of_perception_and_its_absence_refuses_the_task
     assert_eq!(finals[0].state, GoalState::Refused);
     assert_eq!(finals[0].detail, err.reason);
     assert!(r.arm.sent.is_empty());
+    // a refusal is final: no second look
+    assert_eq!(r.perception().calls.load(Ordering::SeqCst), 1);
 }
 
 #[test]
-fn a_perception_failure_ends_the_task_at_its_stage_with_the_reason() {
-    for (stage, reason) in [
-        ("detect", "no `cake` in the scene"),
-        ("segment", "no object affords cut"),
-        ("choose grasp", "no grasp on the graspable part"),
+fn a_perception_failure_ends_the_task_at_its_stage_with_the_reason_after_its_looks() {
+    // a stage that answered with a failure is asked again on a newer frame (2 looks by default);
+    // a lost service is not
+    for (stage, reason, kind, looks) in [
+        ("detect", "no `cake` in the scene", FailureKind::Failed, 2),
+        ("segment", "no object affords cut", FailureKind::Failed, 2),
+        (
+            "choose grasp",
+            "no grasp on the graspable part",
+            FailureKind::Failed,
+            2,
+        ),
+        (
+            "segment",
+            "the segmenter: no answer within 10 s",
+            FailureKind::Lost,
+            1,
+        ),
     ] {
         let err = PerceptionError {
             stage,
             reason: reason.into(),
-            refused: false,
+            kind,
         };
         let mut r = runner(KinematicArm::new(Some(0.01)), Err(err));
         run(&mut r, Goal::Task("cut cake".into()));
@@ -507,7 +527,50 @@ fn a_perception_failure_ends_the_task_at_its_stage_with_the_reason() {
         assert_eq!(finals[0].state, GoalState::Failed);
         assert_eq!(finals[0].detail, reason);
         assert!(r.arm.sent.is_empty());
+        assert_eq!(
+            r.perception().calls.load(Ordering::SeqCst),
+            looks,
+            "{reason}"
+        );
+        let again = format!("task: retry: running: look 2 of 2 after {stage}: {reason}");
+        assert_eq!(
+            r.status().lines().contains(&again),
+            looks == 2,
+            "{:?}",
+            r.status().lines()
+        );
     }
+}
+
+#[test]
+fn a_part_too_small_on_one_frame_is_looked_at_again_and_the_task_goes_on() {
+    let mut r = runner(KinematicArm::new(Some(0.01)), Ok(perceived("knife")));
+    *r.perception().first.lock().unwrap() = Some(PerceptionError {
+        stage: "choose grasp",
+        reason: "no grasp on the grasp part: the part has 1 points with depth, 8 needed".into(),
+        kind: FailureKind::Failed,
+    });
+    run(&mut r, Goal::Task("cut cake".into()));
+    assert_eq!(r.perception().calls.load(Ordering::SeqCst), 2);
+    let lines = r.status().lines();
+    let look = lines.iter().position(|l| {
+        l.starts_with("task: retry: running: look 2 of 2 after choose grasp: no grasp")
+    });
+    let done = lines
+        .iter()
+        .position(|l| l == "task: retry: done: look 2 of 2");
+    let chosen = lines
+        .iter()
+        .position(|l| l.starts_with("task: grasp chosen: done"));
+    assert!(look < done && done < chosen && look.is_some(), "{lines:?}");
+    let finals = r.status().finals();
+    assert_eq!(finals.len(), 1);
+    assert_eq!(
+        (finals[0].stage, finals[0].state),
+        (Stage::AllStages, GoalState::Done),
+        "{lines:?}"
+    );
+    assert_all_gated(&r);
 }
 
 #[test]
