@@ -119,9 +119,17 @@ fn segment_tools(fx: &Fixture, model: &mut GatModel) -> Vec<(String, String, Fou
             affordance: functional.clone(),
             handover: false,
         };
-        let seg = segment(&req, &color, &depth, &info, &fx.camera_in_base, model, &params)
-            .unwrap_or_else(|e| panic!("{} {id}: {e}", fx.meta["scene"]))
-            .chosen;
+        let seg = segment(
+            &req,
+            &color,
+            &depth,
+            &info,
+            &fx.camera_in_base,
+            model,
+            &params,
+        )
+        .unwrap_or_else(|e| panic!("{} {id}: {e}", fx.meta["scene"]))
+        .chosen;
         let to_full = |m: &Image| -> Vec<bool> {
             let mut f = vec![false; full.len()];
             for r in 0..bh {
@@ -140,7 +148,10 @@ fn segment_tools(fx: &Fixture, model: &mut GatModel) -> Vec<(String, String, Fou
         let pixels = graspable.iter().filter(|m| **m).count().max(1);
         let found = Found {
             graspable_iou: iou(&graspable, &fx.part_mask(&id, "grasp")),
-            functional_iou: iou(&to_full(&seg.functional_mask), &fx.part_mask(&id, functional)),
+            functional_iou: iou(
+                &to_full(&seg.functional_mask),
+                &fx.part_mask(&id, functional),
+            ),
             depth_share: with_depth as f64 / pixels as f64,
         };
         out.push((id, functional.clone(), found));
@@ -165,8 +176,14 @@ fn the_sensors_noise_and_holes_cost_the_segmented_parts_little() {
                 ("graspable", e.graspable_iou, s.graspable_iou),
                 ("functional", e.functional_iou, s.functional_iou),
             ] {
-                assert!(a >= MIN_IOU && b >= MIN_IOU, "{scene} {id} {what}: IoU {a:.2} / {b:.2}");
-                assert!(a - b <= MAX_IOU_LOSS, "{scene} {id} {what}: {a:.2} exact, {b:.2} rgbd");
+                assert!(
+                    a >= MIN_IOU && b >= MIN_IOU,
+                    "{scene} {id} {what}: IoU {a:.2} / {b:.2}"
+                );
+                assert!(
+                    a - b <= MAX_IOU_LOSS,
+                    "{scene} {id} {what}: {a:.2} exact, {b:.2} rgbd"
+                );
             }
             assert!(
                 s.depth_share >= MIN_DEPTH_SHARE,
