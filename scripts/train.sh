@@ -150,6 +150,9 @@ step_eval() {
         (cd "$repo" && cargo run --quiet -p gat_segmenter --bin gat_eval -- --model "$model_dir" \
             --data "$data/aed_sim" --threads "$threads" --precision "$p" --no-depth \
             --json "$results/aed_sim_eval_no_depth$suffix.json")
+        # the numbers into the model's card (metadata.json)
+        gat card --model "$model_dir" --eval "aed_sim=$results/aed_sim_eval$suffix.json" \
+            --eval "aed_sim=$results/aed_sim_eval_no_depth$suffix.json"
     done
 }
 

@@ -68,6 +68,23 @@ def _export(a) -> int:
     return 0
 
 
+def _card(a) -> int:
+    from .card import CardError, add_evaluation
+
+    try:
+        for item in a.eval:
+            test_set, sep, report = item.partition("=")
+            if not sep:
+                raise CardError(f"--eval {item!r}: give TEST_SET=REPORT.json")
+            card = add_evaluation(a.model, test_set, report)
+    except CardError as e:
+        log.error("%s", e)
+        return 1
+    log.info("%s: the card now holds %s", a.model,
+             {k: {g: round(v["miou"], 4) for g, v in e.items()} for k, e in card["evaluations"].items()})
+    return 0
+
+
 def _quantize(a) -> int:
     from .quantize import quantize_model_dir
 
@@ -164,6 +181,12 @@ def main(argv=None) -> int:
                    help="background threshold (default: the training config's; choose it on the validation split)")
     e.add_argument("--tau-from", help="a `tau` command's JSON: its selected threshold (overrides --tau)")
     e.set_defaults(fn=_export)
+
+    d = sub.add_parser("card", help="write gat_eval reports on the held-out sets into a model folder's card")
+    d.add_argument("--model", required=True, help="the exported model folder (its metadata.json)")
+    d.add_argument("--eval", action="append", required=True, metavar="TEST_SET=REPORT.json",
+                   help="aed_sim or aed_sim_2, and gat_eval's --json report on it (repeatable)")
+    d.set_defaults(fn=_card)
 
     q = sub.add_parser("quantize", help="add int8 (QDQ) files to an exported model folder")
     q.add_argument("--model", required=True, help="model folder (an export's)")

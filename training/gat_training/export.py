@@ -27,6 +27,7 @@ from torch import nn
 from . import AFFORDANCES, IMAGENET_MEAN, IMAGENET_STD
 from .datagen.dataset import read_index
 from .model.lora import merge_lora
+from .card import card_from_checkpoint
 from .train import load_checkpoint
 
 log = logging.getLogger("gat_training.export")
@@ -145,6 +146,8 @@ def export_model_dir(checkpoint: str | Path, out_dir: str | Path, golden_dir: st
         "model": {**cfg.to_dict(), "lora_merged_layers": n_lora},
         # the run's whole config (model, train, aug) as trained: enough to reproduce it
         "train": {**{k: ck.get(k) for k in ("iter", "train_seconds", "train_images")}, "config": ck.get("config")},
+        # what it learned from; `gat_training card` adds its numbers on the held-out sets
+        "card": card_from_checkpoint(ck),
         **(extra_metadata or {}),
     }
     if golden_dir is not None:

@@ -141,17 +141,19 @@ def _lr_at(it: int, progress: float, tc: TrainConfig) -> float:
 
 
 def train(cfg: dict, out_dir: str | Path, train_data: CropSet, val_data: CropSet, threads: int = 2,
-          progress: bool = True) -> Path:
+          progress: bool = True, train_source: dict | None = None) -> Path:
+    """Trains; ``train_source``, what the training crops are (``card.train_record``), goes into the
+    final checkpoint for the model card."""
     ranks = join()
     try:
         if not ranks.main:  # the main rank alone writes the run folder and logs
-            return _train(cfg, Path(out_dir), train_data, val_data, threads, False, ranks)
-        return _train_logged(cfg, Path(out_dir), train_data, val_data, threads, progress, ranks)
+            return _train(cfg, Path(out_dir), train_data, val_data, threads, False, ranks, train_source)
+        return _train_logged(cfg, Path(out_dir), train_data, val_data, threads, progress, ranks, train_source)
     finally:
         leave(ranks)
 
 
-def _train_logged(cfg, out: Path, train_data, val_data, threads, progress, ranks: Ranks) -> Path:
+def _train_logged(cfg, out: Path, train_data, val_data, threads, progress, ranks: Ranks, train_source) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     fh = logging.FileHandler(out / "train.log")
     fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
@@ -161,14 +163,14 @@ def _train_logged(cfg, out: Path, train_data, val_data, threads, progress, ranks
         lg.setLevel(logging.INFO)
     lg.addHandler(fh)
     try:
-        return _train(cfg, out, train_data, val_data, threads, progress, ranks)
+        return _train(cfg, out, train_data, val_data, threads, progress, ranks, train_source)
     finally:
         lg.removeHandler(fh)
         lg.setLevel(level)
         fh.close()
 
 
-def _train(cfg, out, train_data, val_data, threads, progress, ranks: Ranks) -> Path:
+def _train(cfg, out, train_data, val_data, threads, progress, ranks: Ranks, train_source) -> Path:
     torch.set_num_threads(threads)
     mc = ModelConfig.from_dict(cfg.get("model", {}))
     tc = TrainConfig.from_dict(cfg.get("train", {}))
@@ -264,7 +266,7 @@ def _train(cfg, out, train_data, val_data, threads, progress, ranks: Ranks) -> P
         return final
     metrics_f.close()
     save_checkpoint(final, gat, cfg, {"iter": it, "train_seconds": round(time.time() - t0, 1),
-                                        "train_images": it * tc.batch_size})
+                                        "train_images": it * tc.batch_size, "train_data": train_source or {}})
     log.info("done: %d iterations in %.1f min -> %s", it, (time.time() - t0) / 60, final)
     return final
 
@@ -276,5 +278,8 @@ def load_cropset(folder: str | Path, progress: bool = True) -> CropSet:
 
 def train_from_config(config: str | Path, out: str | Path, train_dir: str, val_dir: str, overrides=(),
                       threads: int = 2, progress: bool = True) -> Path:
+    from .card import train_record
+
     cfg = load_config(config, overrides)
-    return train(cfg, out, load_cropset(train_dir, progress), load_cropset(val_dir, progress), threads, progress)
+    return train(cfg, out, load_cropset(train_dir, progress), load_cropset(val_dir, progress), threads, progress,
+                 train_source=train_record(train_dir))

@@ -117,7 +117,8 @@ def test_a_short_training_run_writes_logs_metrics_and_a_loadable_checkpoint(tmp_
            "train": {"iters": 4, "batch_size": 4, "warmup": 2, "val_every": 4, "val_count": 4, "ckpt_every": 2,
                      "log_every": 1, "sizes": [[64, 1.0]]}}
     data = tiny_cropset()
-    final = train(cfg, tmp_path / "run", data, data, threads=1, progress=False)
+    source = {"learned_from": "video pseudo-labels (a test)", "generator": {"package": "egovideo_labels"}, "crops": 8}
+    final = train(cfg, tmp_path / "run", data, data, threads=1, progress=False, train_source=source)
     assert final == tmp_path / "run" / "final.pt" and final.exists()
     assert (tmp_path / "run" / "last.pt").exists() and (tmp_path / "run" / "train.log").stat().st_size > 0
     recs = [json.loads(x) for x in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
@@ -127,6 +128,7 @@ def test_a_short_training_run_writes_logs_metrics_and_a_loadable_checkpoint(tmp_
     assert val and 0.0 <= val[-1]["val_miou"] <= 1.0 and "val_miou_no_dfi" in val[-1]
     model, ck = load_checkpoint(final)
     assert ck["iter"] == 4 and ck["train_images"] == 16 and ck["config"] == cfg
+    assert ck["train_data"] == source  # for the model card
     # the trained injector moved off zero (beta is trained), and the checkpoint restores the weights
     assert any(torch.count_nonzero(a.beta) > 0 for a in model.dfi.attn)
     state = torch.load(final, weights_only=False)["state_dict"]

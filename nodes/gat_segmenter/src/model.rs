@@ -165,6 +165,16 @@ pub struct ModelMetadata {
     /// The precision loaded by default (absent in folders exported before int8: fp32).
     #[serde(default)]
     pub precision: Precision,
+    /// The model card (training/gat_training/card.py), absent in folders exported before it.
+    #[serde(default)]
+    pub card: Option<ModelCard>,
+}
+
+/// What a model learned from, as its card says (the rest of the card: its numbers on the
+/// held-out sets, read by people and the training tools).
+#[derive(Debug, Clone, Deserialize)]
+pub struct ModelCard {
+    pub learned_from: String,
 }
 
 impl ModelMetadata {

@@ -57,7 +57,14 @@ impl CameraHandler for Segmenter {
         } else {
             "RGB only"
         };
-        format!("{} ({depth}, classes {})", m.name, m.classes.join(", "))
+        let card = m.card.as_ref().map_or("no model card".into(), |c| {
+            format!("learned from {}", c.learned_from)
+        });
+        format!(
+            "{} ({depth}, classes {}; {card})",
+            m.name,
+            m.classes.join(", ")
+        )
     }
 
     /// The frame the detections came from.

@@ -410,3 +410,28 @@ fn metadata_of_the_shipped_model_reads() {
     assert!(m.files.with_depth_int8.is_some() && m.files.no_depth_int8.is_some());
     assert_eq!(m.precision, Precision::Int8);
 }
+
+/// The shipped model's card says what it learned from and gives its AED-sim numbers for the
+/// graphs the cell runs (with the depth injector, fp32 and int8).
+#[test]
+fn the_shipped_models_card_says_what_it_learned_from_and_its_held_out_numbers() {
+    let dir = shipped_dir();
+    let meta = ModelMetadata::read(&dir.join("metadata.json")).expect("metadata");
+    let card = meta.card.expect("a model card");
+    assert!(
+        card.learned_from.starts_with("ground-truth part masks")
+            || card.learned_from.starts_with("video pseudo-labels"),
+        "{}",
+        card.learned_from
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("metadata.json")).unwrap()).unwrap();
+    let aed = &json["card"]["evaluations"]["aed_sim"];
+    for graph in ["fp32", "int8"] {
+        let miou = aed[graph]["miou"].as_f64().unwrap_or(f64::NAN);
+        assert!((0.0..=1.0).contains(&miou), "{graph}: {miou}");
+        assert_eq!(aed[graph]["dataset_generator"]["domain"], "aed_sim");
+        assert_eq!(aed[graph]["depth_injector"], true);
+    }
+    assert!(!json["card"]["seeds"].as_array().unwrap().is_empty());
+}
