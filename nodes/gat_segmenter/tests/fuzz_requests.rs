@@ -24,7 +24,6 @@
 //! ONNX Runtime comes from `$AFFGRASP_VENV` (scripts/setup.sh) or `$ORT_DYLIB_PATH`.
 
 use std::cell::{Cell, RefCell};
-use std::path::Path;
 
 use affgrasp_core::camera::PinholeCamera;
 use affgrasp_core::image::depth_metres;
@@ -38,29 +37,18 @@ use affgrasp_fuzz::fuzz;
 use affgrasp_fuzz::proptest::prelude::*;
 use affgrasp_wire::affgrasp::{ObjectDetection, ObjectDetectionArray, SegmentAffordancesRequest};
 use affgrasp_wire::standard::{CameraInfo, Header, Image, Point, RegionOfInterest, Time};
-use gat_segmenter::model::{DepthMode, GatModel, GatOptions};
+use gat_segmenter::model::GatModel;
 use gat_segmenter::segment::{segment, SegmentParams, Segmented};
 use nalgebra::{Isometry3, Point3};
+
+mod common;
+use common::shipped_model;
 
 /// The node's defaults (config.rs).
 const CROP_MARGIN: f64 = 0.15;
 const MIN_AREA_PX: usize = 20;
 const MIN_SCORE: f32 = 0.75;
 const NON_TOOL_MIN_SCORE: f32 = 0.9;
-
-fn model() -> GatModel {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/gat_mobilenetv2_sim_v5");
-    let opts = GatOptions {
-        threads: 2,
-        spinning: false,
-        depth: DepthMode::WithDepth,
-        precision: None,
-        runtime_library: None,
-    };
-    GatModel::load(&dir, &opts).unwrap_or_else(|e| {
-        panic!("{e} (run the tests through scripts/test.sh, which sets AFFGRASP_VENV)")
-    })
-}
 
 // ------------------------------------------------------------------------------------------------
 // The fixture: a sim render of the knife_cake scene (affgrasp_fixtures, tests/data/frames: 16-bit
@@ -499,7 +487,7 @@ impl Segmenter {
     fn new() -> Segmenter {
         Segmenter {
             base: base(),
-            model: RefCell::new(model()),
+            model: RefCell::new(shipped_model()),
         }
     }
 

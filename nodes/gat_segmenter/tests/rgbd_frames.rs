@@ -6,13 +6,14 @@
 //!
 //! Needs ONNX Runtime: AFFGRASP_VENV (scripts/setup.sh) or ORT_DYLIB_PATH.
 
-use std::path::Path;
-
 use affgrasp_fixtures::{iou, Fixture};
 use affgrasp_wire::affgrasp::{ObjectDetection, ObjectDetectionArray, SegmentAffordancesRequest};
 use affgrasp_wire::standard::{Header, Image, RegionOfInterest, Time};
-use gat_segmenter::model::{DepthMode, GatModel, GatOptions};
+use gat_segmenter::model::GatModel;
 use gat_segmenter::segment::{segment, SegmentParams};
+
+mod common;
+use common::shipped_model;
 
 /// Scenes kept through both cameras.
 const PAIRS: [&str; 2] = ["knife_cake", "clutter"];
@@ -22,20 +23,6 @@ const MIN_IOU: f64 = 0.75;
 const MAX_IOU_LOSS: f64 = 0.05;
 /// The share of the graspable part's pixels that must have a depth reading on the sensor's frame.
 const MIN_DEPTH_SHARE: f64 = 0.8;
-
-fn model() -> GatModel {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/gat_mobilenetv2_sim_v5");
-    let opts = GatOptions {
-        threads: 2,
-        spinning: false,
-        depth: DepthMode::WithDepth,
-        precision: None,
-        runtime_library: None,
-    };
-    GatModel::load(&dir, &opts).unwrap_or_else(|e| {
-        panic!("{e} (run the tests through scripts/test.sh, which sets AFFGRASP_VENV)")
-    })
-}
 
 /// What the segmenter found of one tool: the IoU of its graspable and functional parts with the
 /// true ones, and the share of its graspable pixels with depth.
@@ -161,7 +148,7 @@ fn segment_tools(fx: &Fixture, model: &mut GatModel) -> Vec<(String, String, Fou
 
 #[test]
 fn the_sensors_noise_and_holes_cost_the_segmented_parts_little() {
-    let mut model = model();
+    let mut model = shipped_model();
     for scene in PAIRS {
         let exact = segment_tools(&Fixture::load(scene), &mut model);
         let sensed = segment_tools(&Fixture::load(&format!("{scene}_rgbd")), &mut model);

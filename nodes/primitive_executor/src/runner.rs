@@ -570,8 +570,9 @@ where
         Ok(last_arm_positions(&steps).unwrap_or(state.positions))
     }
 
-    /// Detects, segments and proposes grasps (each milestone reported), then plans the pick and
-    /// the primitive (or handover) from the arm at `q_now`; None once a failure was reported.
+    /// Detects, segments and proposes grasps (each milestone reported; a stage that failed on
+    /// one frame is looked at again, up to `perception_looks`), then plans the pick and the
+    /// primitive (or handover) from the arm at `q_now`; None once a failure was reported.
     async fn perceive_and_plan(
         &mut self,
         query: PerceptionQuery<'_>,
