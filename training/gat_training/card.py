@@ -23,7 +23,7 @@ EVAL_KEYS = ("miou", "f1", "acc", "count", "depth_injector", "dataset_generator"
 
 
 class CardError(ValueError):
-    """A crop set, report or model folder the card cannot be written from."""
+    """A report or model folder the card cannot be written from."""
 
 
 def learned_from(generator: dict) -> str:
@@ -31,13 +31,9 @@ def learned_from(generator: dict) -> str:
     return LEARNED_FROM.get(package, f"unknown: crops made by {package!r}")
 
 
-def train_record(train_dir: str | Path) -> dict:
-    """What a training run learned from: its crop folder's generator and size."""
-    p = Path(train_dir) / "index.json"
-    try:
-        index = json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise CardError(f"{p}: {e}") from e
+def train_record(index: dict) -> dict:
+    """What a training run learned from: its crop folder's generator and size, from the folder's
+    index (``datagen.dataset.read_index``)."""
     generator = index.get("generator") or {}
     return {"learned_from": learned_from(generator), "generator": generator,
             "crops": len(index.get("samples") or [])}

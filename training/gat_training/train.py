@@ -281,5 +281,6 @@ def train_from_config(config: str | Path, out: str | Path, train_dir: str, val_d
     from .card import train_record
 
     cfg = load_config(config, overrides)
-    return train(cfg, out, load_cropset(train_dir, progress), load_cropset(val_dir, progress), threads, progress,
-                 train_source=train_record(train_dir))
+    rgb, depth, label, index = load_arrays(train_dir, progress=progress)
+    return train(cfg, out, CropSet(rgb, depth, label), load_cropset(val_dir, progress), threads, progress,
+                 train_source=train_record(index))

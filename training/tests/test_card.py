@@ -10,21 +10,17 @@ from gat_training.model.gat import GAT, ModelConfig
 from gat_training.train import load_checkpoint, save_checkpoint
 
 
-def _index(folder, package, n=3):
-    folder.mkdir(parents=True)
-    (folder / "index.json").write_text(json.dumps({
-        "generator": {"package": package, "domain": "train_dr2"}, "samples": [{"id": i} for i in range(n)]}))
-    return folder
+def _index(package, n=3):
+    return {"generator": {"package": package, "domain": "train_dr2"}, "samples": [{"id": i} for i in range(n)]}
 
 
-def test_the_labels_source_follows_the_crops_generator(tmp_path):
-    sim = train_record(_index(tmp_path / "sim", "gat_training.datagen"))
-    video = train_record(_index(tmp_path / "video", "egovideo_labels", n=5))
+def test_the_labels_source_follows_the_crops_generator():
+    sim = train_record(_index("gat_training.datagen"))
+    video = train_record(_index("egovideo_labels", n=5))
     assert sim["learned_from"].startswith("ground-truth part masks") and sim["crops"] == 3
     assert video["learned_from"].startswith("video pseudo-labels") and video["crops"] == 5
-    assert train_record(_index(tmp_path / "x", "elsewhere"))["learned_from"].startswith("unknown")
-    with pytest.raises(CardError):
-        train_record(tmp_path / "missing")
+    assert train_record(_index("elsewhere"))["learned_from"].startswith("unknown")
+    assert train_record({})["learned_from"].startswith("unknown") and train_record({})["crops"] == 0
 
 
 def _report(path, domain, model_file="model.onnx", miou=0.61, depth=True):
@@ -35,7 +31,7 @@ def _report(path, domain, model_file="model.onnx", miou=0.61, depth=True):
 
 def test_export_writes_the_card_and_gat_eval_reports_fill_it(tmp_path):
     ck = tmp_path / "model.pt"
-    record = train_record(_index(tmp_path / "video", "egovideo_labels"))
+    record = train_record(_index("egovideo_labels"))
     save_checkpoint(ck, GAT(ModelConfig(pretrained=False)), {"train": {"seed": 3}}, {"iter": 0, "train_data": record})
     assert load_checkpoint(ck)[1]["train_data"] == record
     out = export_model_dir(ck, tmp_path / "model")
