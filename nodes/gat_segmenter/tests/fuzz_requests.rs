@@ -42,7 +42,7 @@ use gat_segmenter::segment::{segment, SegmentParams, Segmented};
 use nalgebra::{Isometry3, Point3};
 
 mod common;
-use common::shipped_model;
+use common::{mono8, shipped_model, true_detection};
 
 /// The node's defaults (config.rs).
 const CROP_MARGIN: f64 = 0.15;
@@ -53,29 +53,6 @@ const NON_TOOL_MIN_SCORE: f32 = 0.9;
 // ------------------------------------------------------------------------------------------------
 // The fixture: a sim render of the knife_cake scene (affgrasp_fixtures, tests/data/frames: 16-bit
 // depth, RGB and instance/part label PNGs, and a JSON legend)
-
-/// The bounding box (x, y, w, h) of a full-image mask.
-fn bbox(mask: &[bool], width: u32) -> (u32, u32, u32, u32) {
-    let (mut u0, mut v0, mut u1, mut v1) = (u32::MAX, u32::MAX, 0, 0);
-    for (i, _) in mask.iter().enumerate().filter(|(_, m)| **m) {
-        let (u, v) = (i as u32 % width, i as u32 / width);
-        (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
-    }
-    assert!(u1 >= u0 && v1 >= v0, "an empty mask");
-    (u0, v0, u1 - u0 + 1, v1 - v0 + 1)
-}
-
-fn mono8(header: &Header, width: u32, height: u32, data: Vec<u8>) -> Image {
-    Image {
-        header: header.clone(),
-        width,
-        height,
-        encoding: "mono8".into(),
-        step: width,
-        data,
-        ..Default::default()
-    }
-}
 
 /// One request with the frame it is answered from, as the node holds them.
 #[derive(Clone)]
@@ -89,7 +66,6 @@ struct Request {
 /// The frame and, as detections, every object of the legend with its box and its mask local to
 /// the box (what the detector sends); the task is "cut".
 fn request(fx: &Fixture) -> Request {
-    let w = fx.camera.width;
     let header = Header {
         stamp: Time {
             sec: 17,
@@ -100,28 +76,7 @@ fn request(fx: &Fixture) -> Request {
     let detections = fx
         .instances()
         .iter()
-        .map(|id| {
-            let full = fx.mask(|l| l["instance"] == id.as_str());
-            let (x, y, bw, bh) = bbox(&full, w);
-            let local = (y..y + bh)
-                .flat_map(|v| (x..x + bw).map(move |u| (u, v)))
-                .map(|(u, v)| if full[(v * w + u) as usize] { 255 } else { 0 })
-                .collect();
-            ObjectDetection {
-                id: id.clone(),
-                label: id.trim_end_matches("_1").into(),
-                score: 0.9,
-                r#box: RegionOfInterest {
-                    x_offset: x,
-                    y_offset: y,
-                    width: bw,
-                    height: bh,
-                    do_rectify: false,
-                },
-                mask: mono8(&header, bw, bh, local),
-                ..Default::default()
-            }
-        })
+        .map(|id| true_detection(fx, id, &header))
         .collect();
     let color = fx.color_image(&header);
     let depth = fx.depth_image(&header);

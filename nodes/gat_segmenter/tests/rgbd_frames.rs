@@ -7,13 +7,13 @@
 //! Needs ONNX Runtime: AFFGRASP_VENV (scripts/setup.sh) or ORT_DYLIB_PATH.
 
 use affgrasp_fixtures::{iou, Fixture};
-use affgrasp_wire::affgrasp::{ObjectDetection, ObjectDetectionArray, SegmentAffordancesRequest};
-use affgrasp_wire::standard::{Header, Image, RegionOfInterest, Time};
+use affgrasp_wire::affgrasp::{ObjectDetectionArray, SegmentAffordancesRequest};
+use affgrasp_wire::standard::{Header, Image, Time};
 use gat_segmenter::model::GatModel;
 use gat_segmenter::segment::{segment, SegmentParams};
 
 mod common;
-use common::shipped_model;
+use common::{shipped_model, true_detection};
 
 /// Scenes kept through both cameras.
 const PAIRS: [&str; 2] = ["knife_cake", "clutter"];
@@ -65,38 +65,9 @@ fn segment_tools(fx: &Fixture, model: &mut GatModel) -> Vec<(String, String, Fou
             continue;
         };
         let full = fx.instance_mask(&id);
-        let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
-        for (i, _) in full.iter().enumerate().filter(|(_, m)| **m) {
-            let (u, v) = (i as u32 % w, i as u32 / w);
-            (x0, y0, x1, y1) = (x0.min(u), y0.min(v), x1.max(u), y1.max(v));
-        }
-        let (bw, bh) = (x1 - x0 + 1, y1 - y0 + 1);
-        let local: Vec<u8> = (y0..=y1)
-            .flat_map(|v| (x0..=x1).map(move |u| (u, v)))
-            .map(|(u, v)| if full[(v * w + u) as usize] { 255 } else { 0 })
-            .collect();
-        let det = ObjectDetection {
-            id: id.clone(),
-            label: "tool".into(),
-            score: 0.9,
-            r#box: RegionOfInterest {
-                x_offset: x0,
-                y_offset: y0,
-                width: bw,
-                height: bh,
-                do_rectify: false,
-            },
-            mask: Image {
-                header: header.clone(),
-                width: bw,
-                height: bh,
-                encoding: "mono8".into(),
-                step: bw,
-                data: local,
-                ..Default::default()
-            },
-            ..Default::default()
-        };
+        let det = true_detection(fx, &id, &header);
+        let (x0, y0) = (det.r#box.x_offset, det.r#box.y_offset);
+        let (bw, bh) = (det.r#box.width, det.r#box.height);
         let req = SegmentAffordancesRequest {
             detections: ObjectDetectionArray {
                 header: header.clone(),
